@@ -1,0 +1,93 @@
+"""Transactional import: validate a whole session, featurize it, then write it in one transaction.
+
+Stages, in order, for each path:
+  1. load   — parse and validate every file (``corpus.session`` or an adapter); nothing written
+  2. hash   — unchanged content already in the store is a no-op; changed content needs ``replace``
+  3. featurize — MFCC, head motion, FAPU, FAPs (``avdb.featurize``)
+  4. write  — one transaction: (old session removed when replacing) + every table of the session
+  5. log    — every attempt, failures included, gets a row in ``imports``
+A failure in any stage leaves the corpus exactly as it was.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from avdb.config import ImportConfig, MfccConfig
+from avdb.errors import AvdbError, InputError
+from avdb.store.corpus_io import delete_session, log_import, session_row, write_session
+from avdb.store.db import Store
+
+
+@dataclass(frozen=True)
+class ImportResult:
+    path: str
+    session: str | None
+    status: str          # imported | replaced | unchanged | failed
+    message: str
+    takes: int = 0
+    frames: int = 0
+
+
+def load_any(path: Path, fmt: str, cfg: ImportConfig):
+    """Parse and validate ``path`` in ``fmt`` (auto | session | hprc | mocha | xrmb)."""
+    from avdb.corpus import adapters
+    from avdb.corpus.session import load_session
+
+    if fmt == "auto":
+        fmt = adapters.detect_format(path)
+    if fmt == "session":
+        return load_session(path, cfg), {}
+    return adapters.load(path, fmt, cfg)
+
+
+def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
+                cfg: ImportConfig = ImportConfig(), mfcc_cfg: MfccConfig = MfccConfig(),
+                _after_partial_write: Callable[[], None] | None = None) -> ImportResult:
+    """Import one session folder (or adapter input) into ``store``; never leaves a half import."""
+    from avdb.featurize.session import featurize_session
+
+    path = Path(path)
+    content_hash = None
+    try:
+        data, fapu_defaults = load_any(path, fmt, cfg)
+        content_hash = data.content_hash
+        name = data.spec.name
+        with store.connect() as conn:
+            old = session_row(conn, name)
+        if old is not None and old["content_hash"] == content_hash:
+            result = ImportResult(str(path), name, "unchanged",
+                                  f"session {name!r} is already in the store with the same content; nothing to do")
+        elif old is not None and not replace:
+            raise InputError(path, f"session {name!r} is already in the store with different content",
+                             fix="pass --replace to swap it for this version")
+        else:
+            feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=fapu_defaults)
+            frames = sum(len(t.fap_t) + len(t.mfcc_t) for t in feats.takes)
+            with store.begin() as conn:
+                if old is not None:
+                    delete_session(conn, old["id"])
+                write_session(conn, data, feats, source_path=str(path.resolve()))
+                if _after_partial_write is not None:
+                    _after_partial_write()
+                log_import(conn, str(path), content_hash, "replaced" if old is not None else "imported",
+                           f"{len(data.takes)} takes")
+            verb = "replaced" if old is not None else "imported"
+            gaps = sum(t.gaps_filled for t in data.takes)
+            msg = f"{verb} session {name!r}: {len(data.takes)} takes, {frames} frames"
+            if gaps:
+                msg += f", {gaps} missing marker frames interpolated"
+            return ImportResult(str(path), name, verb, msg, len(data.takes), frames)
+    except AvdbError as exc:
+        with store.begin() as conn:
+            log_import(conn, str(path), content_hash, "failed", str(exc))
+        raise
+    except Exception as exc:
+        with store.begin() as conn:
+            log_import(conn, str(path), content_hash, "failed", f"{exc.__class__.__name__}: {exc}")
+        raise
+    with store.begin() as conn:
+        log_import(conn, str(path), content_hash, result.status, result.message)
+    return result

@@ -1,0 +1,118 @@
+"""Phone and word labels: Praat TextGrids (long and short forms, UTF-8/UTF-16) and ``.lab`` files.
+
+Readers return :class:`Intervals`; :func:`validate_tier` checks that a tier tiles its span
+(no gaps or overlaps beyond a tolerance) and names the interval that does not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from avdb.errors import InputError
+
+
+@dataclass(frozen=True)
+class Interval:
+    start_s: float
+    end_s: float
+    label: str
+
+
+@dataclass(frozen=True)
+class LabelFile:
+    """Tiers of one label file, by name, each a list of intervals in time order."""
+
+    path: str
+    tiers: dict[str, list[Interval]]
+
+    def tier(self, name: str, *, required: bool = True) -> list[Interval] | None:
+        if name in self.tiers:
+            return self.tiers[name]
+        lowered = {k.lower(): k for k in self.tiers}
+        if name.lower() in lowered:
+            return self.tiers[lowered[name.lower()]]
+        if not required:
+            return None
+        present = ", ".join(repr(k) for k in self.tiers) or "none"
+        raise InputError(self.path, f"no tier named {name!r}; tiers present: {present}",
+                         fix="set phone_tier in session.toml to one of them")
+
+
+def read_textgrid(path: str | Path) -> LabelFile:
+    """Read a Praat TextGrid (long or short form, UTF-8 or UTF-16) with the ``textgrid`` package."""
+    import textgrid
+
+    tg = textgrid.TextGrid(strict=False)
+    try:
+        tg.read(str(path))
+    except Exception as exc:
+        raise InputError(path, f"not a readable Praat TextGrid ({exc.__class__.__name__}: {exc})",
+                         fix="open and re-save it in Praat") from None
+    tiers: dict[str, list[Interval]] = {}
+    for tier in tg.tiers:
+        if tier.__class__.__name__ != "IntervalTier":
+            continue
+        tiers[tier.name] = [Interval(float(iv.minTime), float(iv.maxTime), str(iv.mark or ""))
+                            for iv in tier.intervals]
+    return LabelFile(str(path), tiers)
+
+
+def read_lab(path: str | Path, *, tier: str = "phones", scale: float = 1.0) -> LabelFile:
+    """Read a ``start end label`` per line file (MOCHA/XRMB ``.lab``); times × ``scale`` → s."""
+    out = []
+    try:
+        lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError as exc:
+        raise InputError(path, f"cannot read label file ({exc})") from None
+    for n, line in enumerate(lines, 1):
+        parts = line.split()
+        if not parts or parts[0].startswith("#"):
+            continue
+        if len(parts) < 3:
+            raise InputError(path, "expected 'start end label'", where=f"line {n}")
+        try:
+            t0, t1 = float(parts[0]) * scale, float(parts[1]) * scale
+        except ValueError:
+            raise InputError(path, f"times are not numbers: {line.strip()!r}",
+                             where=f"line {n}") from None
+        out.append(Interval(t0, t1, " ".join(parts[2:])))
+    return LabelFile(str(path), {tier: out})
+
+
+def validate_tier(path: str, tier_name: str, intervals: list[Interval], *,
+                  tolerance_s: float = 1e-4) -> None:
+    """Intervals must be non-empty, increasing, and tile without gaps or overlaps."""
+    if not intervals:
+        raise InputError(path, "the phone tier is empty", where=f"tier {tier_name!r}",
+                         fix="label the phones of this take")
+    for i, iv in enumerate(intervals):
+        where = f"tier {tier_name!r}, interval {i + 1} ({iv.label!r} {iv.start_s:.3f}–{iv.end_s:.3f} s)"
+        if not iv.end_s > iv.start_s:
+            raise InputError(path, "interval ends before it starts", where=where)
+        if i:
+            prev = intervals[i - 1]
+            d = iv.start_s - prev.end_s
+            if d > tolerance_s:
+                raise InputError(path, f"gap of {d * 1000:.1f} ms after the previous interval",
+                                 where=where, fix="close the gap (label it 'sil' if it is silence)")
+            if d < -tolerance_s:
+                raise InputError(path, f"overlaps the previous interval by {-d * 1000:.1f} ms",
+                                 where=where, fix="move the boundary so intervals do not overlap")
+
+
+def write_textgrid(path: str | Path, tiers: dict[str, list[Interval]], *, xmax: float) -> None:
+    """Write a long-form UTF-8 TextGrid that Praat opens."""
+    def q(s: str) -> str:
+        return '"' + s.replace('"', '""') + '"'
+
+    lines = ['File type = "ooTextFile"', 'Object class = "TextGrid"', "",
+             "xmin = 0", f"xmax = {xmax:.6f}", "tiers? <exists>", f"size = {len(tiers)}", "item []:"]
+    for k, (name, ivs) in enumerate(tiers.items(), 1):
+        lines += [f"    item [{k}]:", '        class = "IntervalTier"', f"        name = {q(name)}",
+                  "        xmin = 0", f"        xmax = {xmax:.6f}",
+                  f"        intervals: size = {len(ivs)}"]
+        for i, iv in enumerate(ivs, 1):
+            lines += [f"        intervals [{i}]:", f"            xmin = {iv.start_s:.6f}",
+                      f"            xmax = {iv.end_s:.6f}", f"            text = {q(iv.label)}"]
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

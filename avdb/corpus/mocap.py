@@ -1,0 +1,192 @@
+"""Marker trajectory readers: TRC (Motion Analysis ASCII), C3D (``c3d`` package) and CSV.
+
+Every reader returns :class:`Markers`: positions in millimetres in the capture's own axes, with
+NaN where a marker was not seen. Writers for TRC and CSV are here too (the demo talker and tests).
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from avdb.errors import InputError
+
+UNIT_SCALE = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 0.001, "µm": 0.001}
+
+
+@dataclass(frozen=True)
+class Markers:
+    """Marker trajectories of one take."""
+
+    labels: tuple[str, ...]
+    rate: float              # frames per second
+    xyz: np.ndarray          # [shape=(n_frames, n_markers, 3)] mm, capture axes, NaN = missing
+    path: str = ""
+
+    @property
+    def n_frames(self) -> int:
+        return self.xyz.shape[0]
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_frames / self.rate
+
+    def times(self) -> np.ndarray:
+        return np.arange(self.n_frames) / self.rate
+
+    def index(self, label: str) -> int:
+        return self.labels.index(label)
+
+
+def read_markers(path: str | Path, *, units: str = "mm") -> Markers:
+    """Read a TRC, C3D or CSV file by its extension."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".trc":
+        return read_trc(path)
+    if suffix == ".c3d":
+        return read_c3d(path)
+    if suffix == ".csv":
+        return read_csv(path, units=units)
+    raise InputError(path, f"unknown marker file type {suffix!r}", fix="use .trc, .c3d or .csv")
+
+
+def _scale(path, units: str) -> float:
+    u = units.strip().lower()
+    if u not in UNIT_SCALE:
+        raise InputError(path, f"unknown length unit {units!r}", fix=f"use one of {sorted(UNIT_SCALE)}")
+    return UNIT_SCALE[u]
+
+
+_EMPTY_FIELD = re.compile(r"(?<=\t)(?=\t|\r?\n|$)")
+
+
+def read_trc(path: str | Path) -> Markers:
+    """Motion Analysis TRC: 5 header lines, then ``Frame# Time X1 Y1 Z1 …``; empty = missing."""
+    try:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(path, f"cannot read ({exc})") from None
+    lines = text.split("\n", 5)
+    if len(lines) < 6 or not lines[0].startswith("PathFileType"):
+        raise InputError(path, "not a TRC file (no PathFileType header)", where="line 1",
+                         fix="export the capture as Motion Analysis .trc")
+    keys = lines[1].split("\t")
+    vals = lines[2].split("\t")
+    header = {k.strip(): v.strip() for k, v in zip(keys, vals)}
+    try:
+        rate = float(header["DataRate"])
+        n_markers = int(header["NumMarkers"])
+    except (KeyError, ValueError):
+        raise InputError(path, "header lacks DataRate/NumMarkers", where="line 2–3") from None
+    scale = _scale(path, header.get("Units", "mm"))
+    names = [s.strip() for s in lines[3].split("\t")[2:]]
+    labels = tuple(n for n in names if n)
+    if len(labels) != n_markers:
+        raise InputError(path, f"{len(labels)} marker names for NumMarkers={n_markers}", where="line 4")
+    body = _EMPTY_FIELD.sub("nan", lines[5].strip("\n").replace("\r", ""))
+    ncol = 2 + 3 * n_markers
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter="\t", usecols=range(ncol), ndmin=2)
+    except ValueError as exc:
+        raise InputError(path, f"bad data row ({exc})", fix="check the file is complete") from None
+    xyz = data[:, 2:].reshape(len(data), n_markers, 3) * scale
+    return Markers(labels, rate, xyz, str(path))
+
+
+def write_trc(path: str | Path, m: Markers) -> None:
+    """Write ``m`` as TRC (mm, tab-separated, missing values as empty fields)."""
+    n, k, _ = m.xyz.shape
+    head = [f"PathFileType\t4\t(X/Y/Z)\t{Path(path).name}",
+            "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+            f"{m.rate:.2f}\t{m.rate:.2f}\t{n}\t{k}\tmm\t{m.rate:.2f}\t1\t{n}",
+            "Frame#\tTime\t" + "\t".join(f"{lab}\t\t" for lab in m.labels),
+            "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, k + 1)), ""]
+    table = np.column_stack([np.arange(1, n + 1), np.arange(n) / m.rate, m.xyz.reshape(n, -1)])
+    buf = io.StringIO()
+    np.savetxt(buf, table, fmt=["%d", "%.5f"] + ["%.4f"] * (3 * k), delimiter="\t")
+    body = buf.getvalue().replace("nan", "")
+    Path(path).write_text("\n".join(head) + "\n" + body, encoding="utf-8")
+
+
+def read_csv(path: str | Path, *, units: str = "mm") -> Markers:
+    """CSV: a ``time`` column then ``<label>_x,<label>_y,<label>_z``; empty fields are missing."""
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig", errors="replace")
+    except OSError as exc:
+        raise InputError(path, f"cannot read ({exc})") from None
+    first, _, body = text.partition("\n")
+    cols = [c.strip() for c in first.split(",")]
+    if not cols or cols[0].lower() != "time" or (len(cols) - 1) % 3:
+        raise InputError(path, "header must be 'time' then <label>_x,<label>_y,<label>_z",
+                         where="line 1")
+    labels = []
+    for i in range(1, len(cols), 3):
+        stem = cols[i][:-2]
+        if [cols[i], cols[i + 1], cols[i + 2]] != [f"{stem}_x", f"{stem}_y", f"{stem}_z"]:
+            raise InputError(path, f"columns {cols[i:i + 3]} are not one marker's _x,_y,_z",
+                             where="line 1")
+        labels.append(stem)
+    body = re.sub(r"(?<=,)(?=,|\r?\n|$)", "nan", re.sub(r"^,", "nan,", body, flags=re.M))
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise InputError(path, f"bad data row ({exc})") from None
+    t = data[:, 0]
+    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise InputError(path, "time column must increase", where="column 'time'")
+    rate = float(np.round(1.0 / np.median(np.diff(t)), 3))
+    xyz = data[:, 1:].reshape(len(data), len(labels), 3) * _scale(path, units)
+    return Markers(tuple(labels), rate, xyz, str(path))
+
+
+def write_csv(path: str | Path, m: Markers) -> None:
+    n, k, _ = m.xyz.shape
+    header = "time," + ",".join(f"{lab}_{a}" for lab in m.labels for a in "xyz")
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([m.times(), m.xyz.reshape(n, -1)]), fmt="%.6f", delimiter=",")
+    Path(path).write_text(header + "\n" + buf.getvalue().replace("nan", ""), encoding="utf-8")
+
+
+def read_c3d(path: str | Path) -> Markers:
+    """C3D through the ``c3d`` package; residual < 0 marks a missing point."""
+    import c3d
+
+    try:
+        with open(path, "rb") as fh:
+            reader = c3d.Reader(fh)
+            labels = tuple(s.strip() for s in reader.point_labels)
+            rate = float(reader.point_rate)
+            units = reader.get("POINT:UNITS").string_value.strip() if reader.get("POINT:UNITS") else "mm"
+            frames = [pts[:, :4].copy() for _, pts, _ in reader.read_frames()]
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError(path, f"corrupt or unreadable C3D ({exc.__class__.__name__}: {exc})",
+                         fix="re-export it from the capture software") from None
+    if not frames:
+        raise InputError(path, "C3D holds no frames")
+    pts = np.stack(frames)
+    xyz = pts[:, :, :3].astype(float)
+    xyz[pts[:, :, 3] < 0] = np.nan
+    return Markers(labels, rate, xyz * _scale(path, units or "mm"), str(path))
+
+
+def write_c3d(path: str | Path, m: Markers) -> None:
+    import c3d
+
+    w = c3d.Writer(point_rate=m.rate, point_scale=-1.0)
+    w.set_point_labels(list(m.labels))
+    frames = []
+    for f in m.xyz:
+        pts = np.zeros((len(m.labels), 5), dtype=np.float32)
+        ok = np.all(np.isfinite(f), axis=1)
+        pts[ok, :3] = f[ok]
+        pts[~ok, 3] = -1
+        frames.append((pts, np.zeros((0, 0), dtype=np.float32)))
+    w.add_frames(frames)
+    with open(path, "wb") as fh:
+        w.write(fh)

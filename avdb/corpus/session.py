@@ -1,0 +1,303 @@
+"""Session folders (the native format, DESIGN.md §3.1): manifest parsing and full validation.
+
+:func:`load_session` reads and validates *everything* of a session folder and returns a
+:class:`SessionData` of numpy arrays; nothing is written anywhere. The importer only writes what
+this function accepted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avdb.config import ImportConfig
+from avdb.corpus.audio import Audio, read_wav
+from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
+from avdb.corpus.mocap import Markers, read_markers
+from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
+from avdb.errors import InputError
+
+MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
+AXIS_NAMES = ("x", "y", "z")
+SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier",
+                "markers", "head", "fapu", "max_gap", "format"}
+SPLITS = ("train", "validation", "test", "none")
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
+
+
+def check_name(name: str, *, what: str, path) -> str:
+    """Names from files are data: no path separators, no '..', no control characters."""
+    if not _SAFE_NAME.match(name) or ".." in name:
+        raise InputError(path, f"{what} name {name!r} is not allowed",
+                         fix="use letters, digits, '_', '-', '.' and spaces only (no '/', '..' "
+                             "or control characters)")
+    return name
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    """``session.toml`` as parsed and checked."""
+
+    folder: Path
+    name: str
+    speaker: str
+    units: str = "mm"
+    axes: tuple[str, str, str] = ("x", "y", "z")
+    neutral: str = "silence"
+    phone_tier: str = "phones"
+    word_tier: str = "words"
+    markers: dict[str, str] = field(default_factory=dict)   # FDP id → marker label
+    head: tuple[str, ...] = ()
+    fapu: dict[str, float] = field(default_factory=dict)    # MNS0/MW0/ENS0/ES0 in `units`
+    max_gap: int = 10
+    format: str = "session"
+
+    def to_json_dict(self) -> dict:
+        return {"name": self.name, "speaker": self.speaker, "units": self.units,
+                "axes": list(self.axes), "neutral": self.neutral, "phone_tier": self.phone_tier,
+                "markers": self.markers, "head": list(self.head), "fapu": self.fapu,
+                "max_gap": self.max_gap, "format": self.format}
+
+
+@dataclass(frozen=True)
+class TakeData:
+    """One validated take: audio, labels and (gap-filled) markers."""
+
+    name: str
+    audio: Audio
+    audio_path: str
+    phones: list[Interval]
+    words: list[Interval]
+    markers: Markers                 # gaps filled; NaN only for markers not mapped
+    gaps_filled: int
+    content_hash: str
+    sentence: str | None = None
+    repetition: int | None = None
+    text: str | None = None
+    split: str = "none"
+
+
+@dataclass(frozen=True)
+class SessionData:
+    spec: SessionSpec
+    takes: list[TakeData]
+    content_hash: str
+
+
+def parse_axes(value, path) -> tuple[str, str, str]:
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(isinstance(a, str) and re.fullmatch(r"[+-]?[xyz]", a) for a in value)
+            or len({a[-1] for a in value}) != 3):
+        raise InputError(path, f"axes = {value!r} is not a signed permutation of x, y, z",
+                         where="key 'axes'", fix='e.g. axes = ["-y", "z", "x"]')
+    return tuple(a if a[0] in "+-" else "+" + a for a in value)  # type: ignore[return-value]
+
+
+def read_spec(folder: Path, cfg: ImportConfig = ImportConfig()) -> SessionSpec:
+    path = folder / "session.toml"
+    if not path.exists():
+        raise InputError(folder, "no session.toml in this folder",
+                         fix="add one (see README: session folders), or pass --format hprc|mocha|xrmb")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - SESSION_KEYS)
+    if unknown:
+        raise InputError(path, f"unknown key(s) {', '.join(unknown)}",
+                         fix=f"known keys: {', '.join(sorted(SESSION_KEYS))}")
+    if "speaker" not in data:
+        raise InputError(path, "missing key 'speaker'", fix='add speaker = "<name>"')
+    markers = data.get("markers", {})
+    if not isinstance(markers, dict) or not all(isinstance(v, str) for v in markers.values()):
+        raise InputError(path, "[markers] must map FDP ids to marker labels", where="[markers]")
+    head = data.get("head", [])
+    if head and len(head) < 3:
+        raise InputError(path, f"head lists {len(head)} markers; at least 3 are needed",
+                         where="key 'head'", fix="list the 5 rigid head markers, or omit head")
+    fapu = data.get("fapu", {})
+    bad = sorted(set(fapu) - {"MNS0", "MW0", "ENS0", "ES0"})
+    if bad:
+        raise InputError(path, f"unknown [fapu] key(s) {', '.join(bad)}", where="[fapu]",
+                         fix="use MNS0, MW0, ENS0, ES0")
+    name = str(data.get("name", folder.resolve().name))
+    return SessionSpec(
+        folder=folder, name=check_name(name, what="session", path=path),
+        speaker=check_name(str(data["speaker"]), what="speaker", path=path),
+        units=str(data.get("units", "mm")), axes=parse_axes(data.get("axes", ["x", "y", "z"]), path),
+        neutral=str(data.get("neutral", "silence")), phone_tier=str(data.get("phone_tier", "phones")),
+        word_tier=str(data.get("word_tier", "words")), markers={str(k): v for k, v in markers.items()},
+        head=tuple(head), fapu={k: float(v) for k, v in fapu.items()},
+        max_gap=int(data.get("max_gap", cfg.max_gap)), format=str(data.get("format", "session")))
+
+
+def read_takes_tsv(folder: Path) -> dict[str, dict]:
+    """Optional ``takes.tsv``: take, sentence, repetition, text, split (header row)."""
+    path = folder / "takes.tsv"
+    if not path.exists():
+        return {}
+    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    header = [h.strip() for h in lines[0].split("\t")]
+    if "take" not in header:
+        raise InputError(path, "header has no 'take' column", where="line 1",
+                         fix="first line: take<TAB>sentence<TAB>repetition<TAB>text<TAB>split")
+    rows = {}
+    for n, line in enumerate(lines[1:], 2):
+        row = dict(zip(header, (c.strip() for c in line.split("\t"))))
+        if row.get("split", "none") not in SPLITS:
+            raise InputError(path, f"split {row['split']!r} is not one of {', '.join(SPLITS)}",
+                             where=f"line {n}")
+        if row.get("repetition"):
+            try:
+                row["repetition"] = int(row["repetition"])
+            except ValueError:
+                raise InputError(path, f"repetition {row['repetition']!r} is not a whole number",
+                                 where=f"line {n}") from None
+        rows[row["take"]] = row
+    return rows
+
+
+def file_hash(*paths: Path) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def fill_gaps(m: Markers, needed: list[str], *, max_gap: int) -> tuple[Markers, int]:
+    """Linearly interpolate missing runs of ≤ ``max_gap`` frames of the ``needed`` markers.
+
+    Runs at the ends are held at the nearest seen value. Longer runs, non-finite values and
+    markers never seen are :class:`InputError` naming the marker and frames.
+    """
+    xyz = m.xyz.copy()
+    if np.isinf(xyz).any():
+        f, k, _ = np.argwhere(np.isinf(xyz))[0]
+        raise InputError(m.path, "non-finite marker value", where=f"marker {m.labels[k]!r}, frame {f + 1}",
+                         fix="re-export the capture; missing values must be empty fields")
+    filled = 0
+    for label in needed:
+        k = m.index(label)
+        miss = np.isnan(xyz[:, k, :]).any(axis=1)
+        if not miss.any():
+            continue
+        if miss.all():
+            raise InputError(m.path, "marker is never seen", where=f"marker {label!r}",
+                             fix="check the [markers] map in session.toml")
+        edges = np.diff(np.concatenate([[0], miss.astype(np.int8), [0]]))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        longest = int(np.argmax(ends - starts))
+        if ends[longest] - starts[longest] > max_gap:
+            raise InputError(
+                m.path, f"gap of {ends[longest] - starts[longest]} frames is longer than "
+                f"max_gap={max_gap}", where=f"marker {label!r}, frames {starts[longest] + 1}–{ends[longest]}",
+                fix="fill the gap in the capture software, or raise max_gap in session.toml")
+        seen = np.flatnonzero(~miss)
+        for a in range(3):
+            xyz[miss, k, a] = np.interp(np.flatnonzero(miss), seen, xyz[seen, k, a])
+        filled += int(miss.sum())
+    return Markers(m.labels, m.rate, xyz, m.path), filled
+
+
+def find_takes(folder: Path, listed: dict[str, dict]) -> list[str]:
+    names = sorted(p.stem for p in folder.glob("*.wav"))
+    for t in listed:
+        if t not in names:
+            raise InputError(folder / "takes.tsv", f"take {t!r} has no {t}.wav", fix="add the file or the row")
+    if not names:
+        raise InputError(folder, "no .wav takes in this session folder")
+    return names
+
+
+def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig) -> TakeData:
+    folder = spec.folder
+    check_name(name, what="take", path=folder / f"{name}.wav")
+    wav = folder / f"{name}.wav"
+    tg_path = folder / f"{name}.TextGrid"
+    if not tg_path.exists():
+        raise InputError(wav, f"no label file {name}.TextGrid beside it", fix="add the TextGrid")
+    mocap_path = next((folder / f"{name}{s}" for s in MOCAP_SUFFIXES if (folder / f"{name}{s}").exists()), None)
+    if mocap_path is None:
+        raise InputError(wav, f"no marker file {name}.trc/.c3d/.csv beside it", fix="add the capture")
+    audio = read_wav(wav)
+    labels = read_textgrid(tg_path)
+    phones = labels.tier(spec.phone_tier)
+    validate_tier(str(tg_path), spec.phone_tier, phones, tolerance_s=cfg.tolerance_s)
+    check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg)
+    words = labels.tier(spec.word_tier, required=False) or []
+    markers = read_markers(mocap_path, units=spec.units)
+    needed = list(dict.fromkeys(list(spec.markers.values()) + list(spec.head)))
+    for label in needed:
+        if label not in markers.labels:
+            raise InputError(mocap_path, f"marker {label!r} named in session.toml is not in the file",
+                             where="[markers]" if label in spec.markers.values() else "head",
+                             fix=f"markers present: {', '.join(markers.labels)}")
+    if markers.duration_s < audio.duration_s - cfg.mocap_short_s:
+        raise InputError(mocap_path, f"mocap ({markers.duration_s:.2f} s) is shorter than the audio "
+                         f"({audio.duration_s:.2f} s)", fix="export the whole take from the capture")
+    markers, filled = fill_gaps(markers, needed, max_gap=spec.max_gap)
+    rep = meta.get("repetition")
+    return TakeData(name=name, audio=audio, audio_path=str(wav.resolve()), phones=phones, words=words,
+                    markers=markers, gaps_filled=filled,
+                    content_hash=file_hash(wav, tg_path, mocap_path),
+                    sentence=meta.get("sentence") or None, repetition=rep if rep != "" else None,
+                    text=meta.get("text") or None, split=meta.get("split") or "none")
+
+
+def check_labels_end(path: str, tier: str, phones: list[Interval], duration_s: float,
+                     cfg: ImportConfig) -> None:
+    if phones[-1].end_s > duration_s + cfg.label_overrun_s:
+        raise InputError(path, f"labels end at {phones[-1].end_s:.3f} s, past the audio end "
+                         f"({duration_s:.3f} s)", where=f"tier {tier!r}, interval {len(phones)}",
+                         fix="align the labels to this recording")
+
+
+def check_rates(takes: list[TakeData], what: str = "mocap") -> None:
+    """All takes of a session share one mocap frame rate and one source audio rate."""
+    for attr, label in (("markers", "mocap frame rate"), ("audio", "audio sample rate")):
+        get = (lambda t: t.markers.rate) if attr == "markers" else (lambda t: t.audio.source_rate)
+        first = takes[0]
+        for t in takes[1:]:
+            if abs(get(t) - get(first)) > 1e-6:
+                path = t.markers.path if attr == "markers" else t.audio_path
+                raise InputError(path, f"{label} {get(t):g} differs from {get(first):g} in take "
+                                 f"{first.name!r} of the same session",
+                                 fix="resample it to the session's rate, or import it as its own session")
+
+
+def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig()) -> SessionData:
+    """Read and validate a whole session folder; raises :class:`InputError` on the first problem."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(folder, "not a folder", fix="pass a session folder")
+    spec = read_spec(folder, cfg)
+    listed = read_takes_tsv(folder)
+    takes = [load_take(spec, n, listed.get(n, {}), cfg) for n in find_takes(folder, listed)]
+    check_rates(takes)
+    if spec.neutral not in ("silence", "silence-per-take") and spec.neutral not in {t.name for t in takes}:
+        raise InputError(folder / "session.toml", f"neutral take {spec.neutral!r} is not in the session",
+                         where="key 'neutral'", fix="name a take, or use \"silence\"")
+    h = hashlib.sha256((folder / "session.toml").read_bytes())
+    if (folder / "takes.tsv").exists():
+        h.update((folder / "takes.tsv").read_bytes())
+    for t in takes:
+        h.update(t.content_hash.encode())
+    return SessionData(spec, takes, h.hexdigest())
+
+
+def phone_rows(phones: list[Interval]) -> list[tuple[str, str, str, bool, float, float]]:
+    """(label, phone, class, is_vowel, start_s, end_s) per interval."""
+    out = []
+    for iv in phones:
+        p = normalise_phone(iv.label)
+        out.append((iv.label, p, phone_class(p), is_vowel(p), iv.start_s, iv.end_s))
+    return out
+
+
+__all__ = ["SessionSpec", "SessionData", "TakeData", "load_session", "LabelFile", "phone_rows"]

@@ -1,0 +1,40 @@
+"""The project's own exceptions. The CLI prints ``str(error)`` as one line and exits 1."""
+
+from __future__ import annotations
+
+
+class AvdbError(Exception):
+    """Base of every error a user can cause and fix."""
+
+
+class InputError(AvdbError):
+    """A file that cannot be used as it is.
+
+    ``path`` names the file, ``where`` the place inside it (tier, interval, marker, frame),
+    ``fix`` what would make it work.
+    """
+
+    def __init__(self, path, problem: str, *, where: str | None = None, fix: str | None = None):
+        self.path = str(path)
+        self.problem = problem
+        self.where = where
+        self.fix = fix
+        msg = f"{self.path}"
+        if where:
+            msg += f" ({where})"
+        msg += f": {problem}"
+        if fix:
+            msg += f" — {fix}"
+        super().__init__(msg)
+
+
+class StoreError(AvdbError):
+    """The store cannot be opened or does not hold what the command needs."""
+
+
+class StoreBusy(StoreError):
+    """Another process holds the store's write lock."""
+
+
+class ConfigError(AvdbError):
+    """An unknown or invalid configuration key or value."""

@@ -1,0 +1,68 @@
+"""Concatenation (DESIGN.md §5 step 6): time-warp each chosen unit's recorded FAP frames onto
+its target interval and cross-fade joins that are not natural."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def warp_times(t: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray, src_start: np.ndarray,
+               src_end: np.ndarray) -> np.ndarray:
+    """Linear time warp: target time → source time of the unit (extends past both ends).
+
+    All arrays [n]; returns [n] source times (s). Start maps to start, end to end.
+    """
+    scale = (src_end - src_start) / np.maximum(tgt_end - tgt_start, 1e-9)
+    return src_start + (t - tgt_start) * scale
+
+
+def sample_bank(bank_t: np.ndarray, bank: np.ndarray, global_t: np.ndarray) -> np.ndarray:
+    """FAPs of the recorded bank at global times (linear interpolation). → [n, 15]."""
+    out = np.empty((len(global_t), bank.shape[1]), dtype=np.float64)
+    for j in range(bank.shape[1]):
+        out[:, j] = np.interp(global_t, bank_t, bank[:, j])
+    return out
+
+
+def concatenate(times: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray,
+                src_start: np.ndarray, src_end: np.ndarray, src_offset: np.ndarray,
+                src_lo: np.ndarray, src_hi: np.ndarray, natural: np.ndarray,
+                bank_t: np.ndarray, bank: np.ndarray, *, smooth_s: float = 0.02) -> np.ndarray:
+    """The synthesized FAP stream on ``times``.
+
+    times : [n_frames] output frame times (s). tgt_start/tgt_end : [N] target intervals (s).
+    src_start/src_end : [N] the chosen units' intervals in their own takes (s); src_offset : [N]
+    their take's offset on the bank's global time axis; src_lo/src_hi : [N] their take's first and
+    last frame time. natural : [N] True where unit j directly follows unit j−1 in its take.
+    bank_t/bank : the recorded training frames (global time, FAPU).
+    Returns [n_frames, 15] FAPU.
+    """
+    n = len(tgt_start)
+    j = np.clip(np.searchsorted(tgt_start, times, side="right") - 1, 0, n - 1)
+    out = _unit_values(times, j, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi,
+                       bank_t, bank)
+    if smooth_s <= 0 or n < 2:
+        return out
+    h = smooth_s / 2
+    b = np.clip(np.searchsorted(tgt_start, times, side="left"), 1, n - 1)   # nearest boundary at or after
+    b_prev = np.clip(b - 1, 1, n - 1)
+    # For each frame, the closest boundary index k (between unit k−1 and k).
+    k = np.where(np.abs(tgt_start[b] - times) <= np.abs(tgt_start[b_prev] - times), b, b_prev)
+    dist = times - tgt_start[k]
+    fade = (np.abs(dist) < h) & ~natural[k]
+    if not fade.any():
+        return out
+    tf, kf = times[fade], k[fade]
+    before = _unit_values(tf, kf - 1, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo,
+                          src_hi, bank_t, bank)
+    after = _unit_values(tf, kf, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi,
+                         bank_t, bank)
+    w = ((dist[fade] + h) / (2 * h))[:, None]
+    out[fade] = (1 - w) * before + w * after
+    return out
+
+
+def _unit_values(t, j, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi, bank_t, bank):
+    src = warp_times(t, tgt_start[j], tgt_end[j], src_start[j], src_end[j])
+    src = np.clip(src, src_lo[j], src_hi[j])
+    return sample_bank(bank_t, bank, src + src_offset[j])

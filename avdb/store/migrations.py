@@ -1,0 +1,12 @@
+"""Named schema migrations, applied in order, each in one transaction with its bookkeeping row.
+
+A store records every migration it has run in ``schema_version``. To change the schema: add a
+column in :mod:`avdb.store.schema`, bump ``SCHEMA_VERSION`` and append ``(version, name, sql)``
+here. A failing migration rolls back and stays pending.
+"""
+
+from __future__ import annotations
+
+# (version reached, name, SQL statements). Version 1 is the initial schema (created from
+# ``schema.metadata``), so the list of upgrades starts at 2.
+MIGRATIONS: list[tuple[int, str, list[str]]] = []

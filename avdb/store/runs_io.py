@@ -1,0 +1,88 @@
+"""Synth runs, their chosen units and frames, evaluations, and the derived-statistics cache."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import FAP_COLUMNS
+from avdb.errors import StoreError
+from avdb.store import schema as s
+from avdb.store.db import fetch_arrays, insert_arrays, next_id
+
+
+def cached_stat(conn, key: str, state: str):
+    row = conn.execute(sa.select(s.stats_cache.c.state, s.stats_cache.c.value_json)
+                       .where(s.stats_cache.c.key == key)).first()
+    return json.loads(row[1]) if row and row[0] == state else None
+
+
+def put_stat(conn, key: str, state: str, value) -> None:
+    conn.execute(s.stats_cache.delete().where(s.stats_cache.c.key == key))
+    conn.execute(s.stats_cache.insert().values(key=key, state=state, value_json=json.dumps(value)))
+
+
+def create_run(conn, name: str, split: str | None, config_json: str, *, replace: bool = True) -> int:
+    old = conn.execute(sa.select(s.synth_runs.c.id).where(s.synth_runs.c.name == name)).first()
+    if old:
+        if not replace:
+            raise StoreError(f"a run named {name!r} exists; choose another --run name")
+        delete_run(conn, int(old[0]))
+    rid = next_id(conn, s.synth_runs)
+    conn.execute(s.synth_runs.insert().values(id=rid, name=name, split=split, config_json=config_json,
+                                              log_json="{}", created_at=_dt.datetime.now().replace(microsecond=0)))
+    return rid
+
+
+def delete_run(conn, run_id: int) -> None:
+    for t in (s.synth_units, s.synth_frames, s.evaluations):
+        conn.execute(t.delete().where(t.c.run_id == run_id))
+    conn.execute(s.synth_runs.delete().where(s.synth_runs.c.id == run_id))
+
+
+def set_run_log(conn, run_id: int, log: dict) -> None:
+    conn.execute(s.synth_runs.update().where(s.synth_runs.c.id == run_id).values(log_json=json.dumps(log)))
+
+
+def save_take(conn, run_id: int, take_id: int, sel, times: np.ndarray, targets) -> None:
+    n = len(sel.rows)
+    insert_arrays(conn, "synth_units", {
+        "run_id": np.full(n, run_id, np.int32), "take_id": np.full(n, take_id, np.int32),
+        "target_idx": np.arange(n, dtype=np.int32), "unit_id": sel.unit_id.astype(np.int64),
+        "target_cost": sel.target_cost.astype(float), "join_cost": sel.join_cost.astype(float),
+        "backoff": sel.backoff.astype(np.int32), "start_s": targets.start_s.astype(float),
+        "end_s": targets.end_s.astype(float)})
+    f = len(times)
+    insert_arrays(conn, "synth_frames", {
+        "run_id": np.full(f, run_id, np.int32), "take_id": np.full(f, take_id, np.int32),
+        "frame": np.arange(f, dtype=np.int32), "t_s": times.astype(float),
+        **{c: sel.frames[:, j].astype(np.float32) for j, c in enumerate(FAP_COLUMNS)}},
+        select="INSERT INTO synth_frames SELECT run_id, take_id, frame, t_s, "
+               + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
+               + " FROM {src}")
+
+
+def run_row(conn, name: str | None = None):
+    q = sa.select(s.synth_runs).order_by(s.synth_runs.c.id.desc())
+    if name:
+        q = q.where(s.synth_runs.c.name == name)
+    row = conn.execute(q).mappings().first()
+    if row is None:
+        names = [r[0] for r in conn.execute(sa.select(s.synth_runs.c.name))]
+        if name:
+            raise StoreError(f"no run {name!r}; there are: {', '.join(names) or 'none'}")
+        raise StoreError("the store has no synth runs yet — run `avdb synth --split validation` first")
+    return row
+
+
+def runs(conn) -> list[dict]:
+    return [dict(r) for r in conn.execute(sa.select(s.synth_runs).order_by(s.synth_runs.c.id)).mappings()]
+
+
+def frames_of(conn, table: str, where: str, params=()) -> dict[str, np.ndarray]:
+    """Frames of ``fap_frames`` or ``synth_frames`` as arrays, ordered by take and frame."""
+    return fetch_arrays(conn, f"SELECT take_id, frame, t_s, {', '.join(FAP_COLUMNS)} FROM {table} "
+                        f"WHERE {where} ORDER BY take_id, frame", params)
