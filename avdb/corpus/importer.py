@@ -91,3 +91,48 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
     with store.begin() as conn:
         log_import(conn, str(path), content_hash, result.status, result.message)
     return result
+
+
+def refresh_features(store: Store, *, takes: list[str] | None = None,
+                     mfcc_cfg: MfccConfig = MfccConfig()) -> list[str]:
+    """``avdb featurize``: recompute frames and units of stored sessions from their source files.
+
+    Splits and names stay as they are. A session whose source files changed since import is
+    refused (import it again with ``--replace``). Idempotent.
+    """
+    import json
+
+    import sqlalchemy as sa
+
+    from avdb.featurize.session import featurize_session
+    from avdb.store import schema as s
+    from avdb.store.corpus_io import invalidate_stats, write_frames, write_units
+
+    with store.connect() as conn:
+        sessions = conn.execute(sa.select(s.sessions)).mappings().all()
+        if takes:
+            wanted = {r[0] for r in conn.execute(sa.select(s.takes.c.session_id).where(s.takes.c.name.in_(takes)))}
+            sessions = [r for r in sessions if r["id"] in wanted]
+    out = []
+    for row in sessions:
+        fmt = json.loads(row["config_json"]).get("format", "session")
+        data, defaults = load_any(Path(row["source_path"]), fmt, ImportConfig())
+        if data.content_hash != row["content_hash"]:
+            raise InputError(row["source_path"], f"source files of session {row['name']!r} changed since import",
+                             fix="run `avdb import --replace` on it instead")
+        feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=defaults)
+        with store.begin() as conn:
+            ids = dict(conn.execute(sa.select(s.takes.c.name, s.takes.c.id)
+                                    .where(s.takes.c.session_id == row["id"])).all())
+            take_ids = [ids[t.name] for t in data.takes]
+            for table in (s.mfcc_frames, s.fap_frames, s.units):
+                conn.execute(table.delete().where(table.c.take_id.in_(take_ids)))
+            for tid, tf in zip(take_ids, feats.takes):
+                write_frames(conn, tid, tf)
+            write_units(conn, take_ids, feats.takes)
+            conn.execute(s.sessions.update().where(s.sessions.c.id == row["id"]).values(
+                fapu_mns=feats.fapu.get("MNS"), fapu_mw=feats.fapu.get("MW"), fapu_ens=feats.fapu.get("ENS"),
+                fapu_es=feats.fapu.get("ES"), fapu_source=feats.fapu_source))
+            invalidate_stats(conn)
+        out.append(f"featurized session {row['name']!r}: {len(take_ids)} takes")
+    return out

@@ -1,0 +1,55 @@
+"""Evaluation metrics on FAP streams: the correlation coefficient of paper Eq. 5 and RMSE.
+
+Streams are [n_frames, 15] in FAPU on the same frame grid; NaN (FAP not captured) is skipped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def cc(synth: np.ndarray, recorded: np.ndarray) -> np.ndarray:
+    """Eq. 5 per column: (1/T) Σ (f̂−μ̂)(f−μ) / (σ̂σ), pooled over all T frames given.
+
+    [n, d] × [n, d] → [d]; NaN where a column has < 2 valid frames or no variance.
+    """
+    synth = np.atleast_2d(np.asarray(synth, float).T).T
+    recorded = np.atleast_2d(np.asarray(recorded, float).T).T
+    if synth.shape != recorded.shape:
+        raise ValueError(f"synth.shape={synth.shape} must equal recorded.shape={recorded.shape}")
+    out = np.full(synth.shape[1], np.nan)
+    for j in range(synth.shape[1]):
+        ok = np.isfinite(synth[:, j]) & np.isfinite(recorded[:, j])
+        if ok.sum() < 2:
+            continue
+        a, b = synth[ok, j], recorded[ok, j]
+        sa, sb = a.std(), b.std()
+        if sa > 0 and sb > 0:
+            out[j] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
+    return out
+
+
+def rmse(synth: np.ndarray, recorded: np.ndarray) -> np.ndarray:
+    """Root-mean-square error per column (FAPU), NaN frames skipped. [n, d] × [n, d] → [d]."""
+    diff = np.asarray(synth, float) - np.asarray(recorded, float)
+    ok = np.isfinite(diff)
+    sq = np.where(ok, diff * diff, 0.0)
+    n = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, np.sqrt(sq.sum(axis=0) / np.maximum(n, 1)), np.nan)
+
+
+def take_mean_cc(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray) -> np.ndarray:
+    """Mean over takes of each take's own CC per column. take : [n] take id of each frame."""
+    per = [cc(synth[take == k], recorded[take == k]) for k in np.unique(take)]
+    if not per:
+        return np.full(synth.shape[1], np.nan)
+    stack = np.vstack(per)
+    with np.errstate(all="ignore"):
+        counts = np.isfinite(stack).sum(0)
+        return np.where(counts > 0, np.nansum(stack, 0) / np.maximum(counts, 1), np.nan)
+
+
+def nanmean(x: np.ndarray) -> float:
+    x = np.asarray(x, float)
+    return float(np.mean(x[np.isfinite(x)])) if np.isfinite(x).any() else float("nan")

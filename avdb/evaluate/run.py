@@ -1,0 +1,169 @@
+"""``avdb evaluate``: score a synth run and the baselines per FAP on validation and test.
+
+Stages: load the run's synthesized frames and the recorded frames of the same takes (same grid)
+→ fit the baselines on the training split → predict the same frames → CC (Eq. 5), per-take CC
+mean, RMSE → store in ``evaluations`` → the JSON object of DESIGN.md §7.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import FAP_COLUMNS, FAP_IDS, MFCC_COLUMNS, EvalConfig
+from avdb.errors import StoreError
+from avdb.evaluate import baselines as bl
+from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
+from avdb.store import runs_io
+from avdb.store.db import Store, fetch_arrays, insert_arrays
+from avdb.store.units_io import UnitTable, load_units
+
+SPLITS = ("validation", "test")
+
+
+@dataclass(frozen=True)
+class SplitFrames:
+    take: np.ndarray        # [n] take id per frame
+    t_s: np.ndarray         # [n]
+    recorded: np.ndarray    # [n, 15]
+    synth: np.ndarray       # [n, 15]
+
+
+def split_frames(conn, run_id: int, split: str) -> SplitFrames | None:
+    cols = ", ".join(f"f.{c} AS r_{c}, s.{c} AS s_{c}" for c in FAP_COLUMNS)
+    d = fetch_arrays(conn, f"""
+        SELECT f.take_id, f.t_s, {cols}
+        FROM fap_frames f
+        JOIN synth_frames s ON s.take_id = f.take_id AND s.frame = f.frame AND s.run_id = ?
+        JOIN takes t ON t.id = f.take_id
+        WHERE t.split = ? ORDER BY f.take_id, f.frame""", (run_id, split))
+    if not len(d["take_id"]):
+        return None
+    return SplitFrames(d["take_id"].astype(np.int64), d["t_s"],
+                       np.column_stack([d[f"r_{c}"] for c in FAP_COLUMNS]),
+                       np.column_stack([d[f"s_{c}"] for c in FAP_COLUMNS]))
+
+
+def mfcc_of(conn, where: str, params=()) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    d = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id "
+                     f"WHERE {where} ORDER BY m.take_id, m.frame", params)
+    mat = np.column_stack([d[c] for c in MFCC_COLUMNS])
+    out = {}
+    for k in np.unique(d["take_id"]):
+        m = d["take_id"] == k
+        out[int(k)] = (d["t_s"][m], mat[m])
+    return out
+
+
+def frame_features(mfcc: dict, take: np.ndarray, t_s: np.ndarray, context: int) -> np.ndarray:
+    parts = []
+    for k in np.unique(take):
+        m = take == k
+        mt, mc = mfcc[int(k)]
+        parts.append((m, bl.context_features(mt, mc, t_s[m], context=context)))
+    out = np.zeros((len(take), parts[0][1].shape[1]))
+    for m, f in parts:
+        out[m] = f
+    return out
+
+
+def bank_frames(units: UnitTable) -> tuple[np.ndarray, np.ndarray]:
+    """(take id, t_s) of every training FAP frame in the units' bank."""
+    offsets = np.array(sorted(units.take_offset.items(), key=lambda kv: kv[1]))
+    i = np.searchsorted(offsets[:, 1], units.bank_t, side="right") - 1
+    return offsets[i, 0].astype(np.int64), units.bank_t - offsets[i, 1]
+
+
+class Baselines:
+    """The three baselines, fitted once on the training split."""
+
+    def __init__(self, conn, units: UnitTable, cfg: EvalConfig):
+        from avdb.select.concatenate import sample_bank
+
+        self.cfg = cfg
+        kt = bl.knot_times(units.start_s, units.end_s)
+        glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
+        traj = sample_bank(units.bank_t, units.bank, glob.reshape(-1)).reshape(len(units), bl.KNOTS, -1)
+        self.phone_mean = bl.fit_phone_mean(units.phone.astype(str), units.phone_class.astype(str), traj)
+        self.train_mfcc = mfcc_of(conn, "t.split = 'train'")
+        take, t_s = bank_frames(units)
+        self.train_faps = units.bank.astype(float)
+        rng = np.random.default_rng(0)
+        sub = np.sort(rng.choice(len(take), size=min(len(take), 60000), replace=False))
+        fk = frame_features(self.train_mfcc, take[sub], t_s[sub], cfg.knn_context)
+        self.knn = bl.fit_frame_knn(fk, self.train_faps[sub], k=cfg.knn_k)
+        fr = frame_features(self.train_mfcc, take, t_s, cfg.ridge_context)
+        self.ridge = bl.fit_ridge(fr, self.train_faps, lam=cfg.ridge_lambda)
+
+    def predict(self, conn, split: str, frames: SplitFrames) -> dict[str, np.ndarray]:
+        mfcc = mfcc_of(conn, "t.split = ?", (split,))
+        ph = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.phone_class, p.start_s, p.end_s FROM phones p "
+                          "JOIN takes t ON t.id = p.take_id WHERE t.split = ? ORDER BY p.take_id, p.idx", (split,))
+        out = {"phone_mean": np.zeros_like(frames.recorded)}
+        for k in np.unique(frames.take):
+            m, p = frames.take == k, ph["take_id"] == k
+            out["phone_mean"][m] = bl.predict_phone_mean(self.phone_mean, ph["phone"][p], ph["phone_class"][p],
+                                                         ph["start_s"][p], ph["end_s"][p], frames.t_s[m])
+        out["frame_knn"] = bl.predict_frame_knn(
+            self.knn, frame_features(mfcc, frames.take, frames.t_s, self.cfg.knn_context))
+        out["ridge_context"] = bl.predict_ridge(
+            self.ridge, frame_features(mfcc, frames.take, frames.t_s, self.cfg.ridge_context))
+        out["train_mean"] = bl.predict_train_mean(self.train_faps, len(frames.take))
+        for k in out:
+            out[k][:, np.isnan(frames.recorded).all(axis=0)] = np.nan
+        return out
+
+
+def score(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray) -> dict:
+    c, r, tm = cc(synth, recorded), rmse(synth, recorded), take_mean_cc(synth, recorded, take)
+    key = [str(f) for f in FAP_IDS]
+    fin = lambda v: None if not np.isfinite(v) else round(float(v), 4)  # noqa: E731
+    return {"cc": {k: fin(v) for k, v in zip(key, c)}, "cc_mean": fin(nanmean(c)),
+            "cc_take_mean": fin(nanmean(tm)), "rmse": {k: fin(v) for k, v in zip(key, r)},
+            "rmse_mean": fin(nanmean(r))}
+
+
+def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = EvalConfig()) -> dict:
+    """Evaluate run ``run`` (default: the newest) on every split it synthesized; store and return."""
+    with store.begin() as conn:
+        row = runs_io.run_row(conn, run)
+        rid = int(row["id"])
+        per_split = {sp: split_frames(conn, rid, sp) for sp in SPLITS}
+        per_split = {k: v for k, v in per_split.items() if v is not None}
+        if not per_split:
+            raise StoreError(f"run {row['name']!r} has no validation or test frames — "
+                             "run `avdb synth --split validation` (and test) first")
+        units = load_units(conn, split="train")
+        base = Baselines(conn, units, cfg)
+        result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
+        conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
+        for sp, fr in per_split.items():
+            s = score(fr.synth, fr.recorded, fr.take)
+            result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s}
+            save_scores(conn, rid, sp, "run", s, len(fr.take))
+            for name, pred in base.predict(conn, sp, fr).items():
+                if name != "train_mean" and name not in cfg.baselines:
+                    continue
+                b = score(pred, fr.recorded, fr.take)
+                result["baselines"].setdefault(name, {})[sp] = b
+                save_scores(conn, rid, sp, name, b, len(fr.take))
+    return result
+
+
+def save_scores(conn, run_id: int, split: str, method: str, s: dict, frames: int) -> None:
+    keys = list(s["cc"]) + ["mean"]
+    ccs = [s["cc"][k] for k in s["cc"]] + [s["cc_mean"]]
+    rm = [s["rmse"][k] for k in s["rmse"]] + [s["rmse_mean"]]
+    nanify = lambda v: np.nan if v is None else v  # noqa: E731
+    insert_arrays(conn, "evaluations", {
+        "run_id": np.full(len(keys), run_id, np.int32), "split": np.array([split] * len(keys), object),
+        "method": np.array([method] * len(keys), object), "fap": np.array(keys, object),
+        "cc": np.array([nanify(v) for v in ccs], float), "rmse": np.array([nanify(v) for v in rm], float),
+        "frames": np.full(len(keys), frames, np.int64),
+        "cc_take_mean": np.array([np.nan] * (len(keys) - 1) + [nanify(s["cc_take_mean"])], float)},
+        select="INSERT INTO evaluations SELECT run_id, split, method, fap, "
+               "CASE WHEN isnan(cc) THEN NULL ELSE cc END, CASE WHEN isnan(rmse) THEN NULL ELSE rmse END, "
+               "frames, CASE WHEN isnan(cc_take_mean) THEN NULL ELSE cc_take_mean END FROM {src}")

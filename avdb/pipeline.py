@@ -1,0 +1,54 @@
+"""``avdb demo``: the whole pipeline on the embedded demo talker, in order:
+generate → import → split (paper scheme) → synth validation + test (``avdb`` and ``paper``) →
+evaluate → report. Each step calls the same library function its CLI command does."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+
+def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_sentences: int = 9, seed: int = 0,
+             say: Callable[[str], None] | None = print) -> dict:
+    from avdb.corpus.demo import DemoConfig, generate_corpus
+    from avdb.corpus.importer import import_path
+    from avdb.evaluate.run import evaluate_run
+    from avdb.evaluate.tables import cc_table
+    from avdb.reports.render import render_report
+    from avdb.select.methods import method_config
+    from avdb.select.synth import synth_split
+    from avdb.store import init_store
+    from avdb.store.corpus_ops import paper_split
+
+    say = say or (lambda _m: None)
+    out = Path(out)
+    t0 = time.perf_counter()
+    folder = generate_corpus(out / "corpus", DemoConfig(sentences=sentences, reps=reps,
+                                                         test_sentences=test_sentences, seed=seed))
+    say(f"generated the demo talker's corpus in {folder} ({time.perf_counter() - t0:.1f} s)")
+    db = out / "avdb.duckdb"
+    store = init_store(db)
+    r = import_path(store, folder, replace=True)
+    say(r.message)
+    with store.begin() as conn:
+        counts = paper_split(conn)
+    say("split (paper scheme): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    results = {}
+    for method in ("paper", "avdb"):
+        cfg = method_config(method)
+        for split in ("validation", "test"):
+            s = synth_split(store, split, run=method, cfg=cfg)
+            say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")
+        results[method] = evaluate_run(store, method)
+    index = render_report(store, out / "report", run="avdb")
+    for method in ("paper", "avdb"):
+        say("")
+        say(cc_table(results[method]))
+    say("")
+    say(f"report: {index}  (open it in a browser; the player is on each take page)")
+    say(f"store: {db}   total {time.perf_counter() - t0:.1f} s")
+    return {"report": str(index), "store": str(db),
+            "runs": {m: {sp: v["cc_mean"] for sp, v in r["splits"].items()} for m, r in results.items()},
+            "baselines": {b: {sp: v["cc_mean"] for sp, v in d.items()}
+                          for b, d in results["avdb"]["baselines"].items()}}

@@ -1,0 +1,147 @@
+"""The documented context of every report page, built from the store (reports only read it).
+
+One dataclass per page: :class:`IndexPage`, :class:`SplitPage`, :class:`TakePage`. Templates use
+only these fields; tests check them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import FAP_COLUMNS, FAP_IDS
+from avdb.featurize.fap import FAP_NAMES, FAP_TABLE
+from avdb.store import runs_io
+from avdb.store.corpus_ops import corpus_info
+from avdb.store.db import fetch_arrays
+
+
+def slug(name: str) -> str:
+    """A file-name-safe slug of any stored name (never a path): [A-Za-z0-9_-] plus a short hash."""
+    base = re.sub(r"[^A-Za-z0-9_-]+", "-", name).strip("-")[:60] or "take"
+    return f"{base}-{hashlib.sha1(name.encode('utf-8', 'surrogatepass')).hexdigest()[:8]}"
+
+
+@dataclass
+class ScoreRow:
+    fap: str
+    name: str
+    values: dict[str, float | None]     # column key ("run:validation", …) → CC
+
+
+@dataclass
+class IndexPage:
+    title: str
+    corpus: dict
+    run: dict
+    config: dict
+    runs: list[dict]
+    columns: list[tuple[str, str]]      # (key, label)
+    table: list[ScoreRow]
+    means: dict[str, float | None]
+    splits: list[dict]                  # name, takes, page
+    sweeps: dict[str, list[dict]]       # parameter → [{value, validation, test}]
+    not_captured: list[str]
+
+
+@dataclass
+class SplitPage:
+    title: str
+    split: str
+    run: str
+    takes: list[dict]                   # name, page, cc_mean, frames
+    table: list[ScoreRow]
+    columns: list[tuple[str, str]]
+
+
+@dataclass
+class TakePage:
+    title: str
+    take: str
+    split: str
+    run: str
+    text: str | None
+    audio: str | None
+    plots: list[dict]                   # fap, name, svg fields
+    units: list[dict]
+    timeline: list[dict]
+    player: dict = field(default_factory=dict)
+
+
+def eval_table(conn, run_id: int) -> tuple[list[tuple[str, str]], list[ScoreRow], dict]:
+    d = conn.execute(sa.text("SELECT split, method, fap, cc FROM evaluations WHERE run_id = :r"),
+                     {"r": run_id}).all()
+    methods = ["run"] + sorted({m for _, m, _, _ in d if m not in ("run",)}, key=lambda m: (m == "train_mean", m))
+    splits = [s for s in ("validation", "test") if any(r[0] == s for r in d)]
+    columns = [(f"{m}:{s}", f"{m} {s}") for m in methods for s in splits]
+    val = {(s, m, f): c for s, m, f, c in d}
+    table = [ScoreRow(str(f), FAP_NAMES[f], {k: val.get((k.split(":")[1], k.split(":")[0], str(f))) for k, _ in columns})
+             for f in FAP_IDS]
+    means = {k: val.get((k.split(":")[1], k.split(":")[0], "mean")) for k, _ in columns}
+    return columns, table, means
+
+
+def run_summaries(conn) -> list[dict]:
+    out = []
+    for r in runs_io.runs(conn):
+        ev = dict(((s, m), c) for s, m, c in conn.execute(sa.text(
+            "SELECT split, method, cc FROM evaluations WHERE run_id = :r AND fap = 'mean'"), {"r": r["id"]}).all())
+        cfg = json.loads(r["config_json"])
+        out.append({"name": r["name"], "method": cfg.get("method"), "created_at": str(r["created_at"]),
+                    "validation": ev.get(("validation", "run")), "test": ev.get(("test", "run")),
+                    "config": cfg})
+    return out
+
+
+def sweeps(summaries: list[dict]) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for r in summaries:
+        m = re.match(r"^sweep-(\w+)=(.+)$", r["name"])
+        if m:
+            out.setdefault(m.group(1), []).append({"value": m.group(2), "validation": r["validation"],
+                                                   "test": r["test"]})
+    for v in out.values():
+        v.sort(key=lambda p: float(p["value"]))
+    return out
+
+
+def take_frames(conn, run_id: int, take_id: int):
+    rec = runs_io.frames_of(conn, "fap_frames", "take_id = ?", (take_id,))
+    syn = runs_io.frames_of(conn, "synth_frames", "take_id = ? AND run_id = ?", (take_id, run_id))
+    return rec, syn
+
+
+def session_player(conn, take_id: int) -> dict:
+    row = conn.execute(sa.text("SELECT s.neutral_json, s.fapu_mns, s.fapu_mw FROM sessions s "
+                               "JOIN takes t ON t.session_id = s.id WHERE t.id = :t"), {"t": take_id}).first()
+    neutral = json.loads(row[0])["fdp"] if row else {}
+    return {"neutral": neutral, "fapu": {"MNS": row[1] if row else None, "MW": row[2] if row else None},
+            "table": {str(k): [v[0], v[1], v[2], v[3]] for k, v in FAP_TABLE.items()},
+            "fap_ids": list(FAP_IDS)}
+
+
+def stream_json(frames: dict) -> dict:
+    if not len(frames["t_s"]):
+        return {"t": [], "faps": []}
+    mat = np.column_stack([frames[c] for c in FAP_COLUMNS])
+    return {"t": [round(float(x), 4) for x in frames["t_s"]],
+            "faps": [[None if not np.isfinite(v) else round(float(v), 1) for v in row] for row in mat]}
+
+
+def corpus_summary(conn) -> dict:
+    info = corpus_info(conn)
+    info["phone_inventory"] = list(info["phone_inventory"].items())
+    return info
+
+
+def take_list(conn, run_id: int, split: str) -> list[dict]:
+    d = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, se.text FROM takes t LEFT JOIN sentences se "
+                     "ON se.id = t.sentence_id WHERE t.split = ? AND t.id IN (SELECT DISTINCT take_id FROM "
+                     "synth_frames WHERE run_id = ?) ORDER BY t.name", (split, run_id))
+    return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": None if t is None else str(t),
+             "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]

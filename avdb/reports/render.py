@@ -1,0 +1,134 @@
+"""``avdb report``: static, self-contained HTML pages from the store (jinja2, autoescape on).
+
+Pages: ``index.html`` (corpus, config, runs, Table 2 with baselines, sweeps), one
+``split-<name>.html`` per split, one ``take-<slug>.html`` per take (FAP plots, unit timeline,
+lip/jaw player with the take's audio copied to ``audio/``). File names are slugs, never names
+from the store, and every write is checked to stay inside the output folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import FAP_COLUMNS, FAP_IDS
+from avdb.featurize.fap import FAP_NAMES
+from avdb.reports import context as ctx
+from avdb.reports.svg import fap_plot, sweep_chart
+from avdb.store import runs_io
+from avdb.store.db import Store, fetch_arrays
+
+TEMPLATES = Path(__file__).parent / "templates"
+
+
+def environment():
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), autoescape=True,
+                             undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    env.filters["cc"] = lambda v: "–" if v is None else f"{v:.3f}"
+    env.globals["asset"] = lambda name: (TEMPLATES / name).read_text(encoding="utf-8")
+    return env
+
+
+def _safe_write(out: Path, name: str, text: str) -> Path:
+    path = (out / name).resolve()
+    if out.resolve() not in path.parents:
+        raise ValueError(f"refusing to write outside the report folder: {name!r}")
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def render_report(store: Store, out: str | Path, *, run: str | None = None) -> Path:
+    """Write the report for run ``run`` (default: newest) into ``out``; returns index.html."""
+    out = Path(out)
+    (out / "audio").mkdir(parents=True, exist_ok=True)
+    env = environment()
+    with store.connect() as conn:
+        row = runs_io.run_row(conn, run)
+        rid = int(row["id"])
+        columns, table, means = ctx.eval_table(conn, rid)
+        summaries = ctx.run_summaries(conn)
+        split_pages = []
+        for split in ("validation", "test"):
+            takes = ctx.take_list(conn, rid, split)
+            if not takes:
+                continue
+            split_pages.append({"name": split, "takes": len(takes), "page": f"split-{split}.html"})
+            for t in takes:
+                page = take_page(conn, rid, row["name"], split, t, out)
+                _safe_write(out, t["page"], env.get_template("take.html").render(page=page))
+                t["cc_mean"] = page.player.get("cc_mean")
+            sp = ctx.SplitPage(f"{split} — {row['name']}", split, row["name"], takes, table,
+                               [c for c in columns if c[0].endswith(":" + split)])
+            _safe_write(out, f"split-{split}.html", env.get_template("split.html").render(page=sp))
+        corpus = ctx.corpus_summary(conn)
+        not_captured = [f"#{f} {FAP_NAMES[f]}" for f, r in zip(FAP_IDS, table)
+                        if all(v is None for v in r.values.values())]
+        index = ctx.IndexPage("avdb report", corpus, {"name": row["name"], "created_at": str(row["created_at"])},
+                              json.loads(row["config_json"]), summaries, columns, table, means, split_pages,
+                              {k: sweep_chart(v) for k, v in ctx.sweeps(summaries).items()}, not_captured)
+    return _safe_write(out, "index.html", env.get_template("index.html").render(page=index))
+
+
+def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Path) -> ctx.TakePage:
+    from avdb.evaluate.metrics import cc, nanmean
+
+    rec, syn = ctx.take_frames(conn, run_id, take["id"])
+    R = np.column_stack([rec[c] for c in FAP_COLUMNS])
+    S = np.column_stack([syn[c] for c in FAP_COLUMNS]) if len(syn["t_s"]) else np.full_like(R, np.nan)
+    plots = []
+    per_fap = cc(S, R) if len(S) == len(R) else np.full(15, np.nan)
+    for j, f in enumerate(FAP_IDS):
+        p = fap_plot(rec["t_s"], R[:, j], syn["t_s"], S[:, j])
+        p.update({"fap": f, "name": FAP_NAMES[f],
+                  "cc": None if not np.isfinite(per_fap[j]) else float(per_fap[j])})
+        plots.append(p)
+    units = fetch_arrays(conn, """
+        SELECT su.target_idx, su.start_s, su.end_s, su.target_cost, su.join_cost, su.backoff,
+               p.label, u.phone AS unit_phone, u.start_s AS src_start, u.end_s AS src_end, st.name AS source
+        FROM synth_units su
+        JOIN units u ON u.id = su.unit_id
+        JOIN takes st ON st.id = u.take_id
+        LEFT JOIN phones p ON p.take_id = su.take_id AND p.idx = su.target_idx
+        WHERE su.run_id = ? AND su.take_id = ? ORDER BY su.target_idx""", (run_id, take["id"]))
+    rows = []
+    dur = max(take["duration_s"], 1e-6)
+    sources = sorted(set(map(str, units["source"])))
+    for i in range(len(units["target_idx"])):
+        rows.append({"idx": int(units["target_idx"][i]), "label": str(units["label"][i]),
+                     "unit_phone": str(units["unit_phone"][i]), "start": float(units["start_s"][i]),
+                     "end": float(units["end_s"][i]), "source": str(units["source"][i]),
+                     "src_start": float(units["src_start"][i]), "src_end": float(units["src_end"][i]),
+                     "target_cost": float(units["target_cost"][i]), "join_cost": float(units["join_cost"][i]),
+                     "backoff": int(units["backoff"][i]),
+                     "x": round(100 * float(units["start_s"][i]) / dur, 3),
+                     "w": round(100 * float(units["end_s"][i] - units["start_s"][i]) / dur, 3),
+                     "hue": (sources.index(str(units["source"][i])) * 47) % 360})
+    audio = copy_audio(conn, take, out)
+    player = {**ctx.session_player(conn, take["id"]), "recorded": ctx.stream_json(rec),
+              "synth": ctx.stream_json(syn), "cc_mean": nanmean(per_fap) if np.isfinite(per_fap).any() else None}
+    return ctx.TakePage(f"{take['name']} — {run_name}", take["name"], split, run_name, take["text"], audio,
+                        plots, rows, rows, player)
+
+
+def copy_audio(conn, take: dict, out: Path) -> str | None:
+    row = conn.execute(sa.text("SELECT audio_path FROM takes WHERE id = :t"), {"t": take["id"]}).first()
+    if not row or not Path(row[0]).exists():
+        return None
+    name = f"audio/{ctx.slug(take['name'])}.wav"
+    dest = (out / name).resolve()
+    if out.resolve() not in dest.parents:
+        return None
+    shutil.copyfile(row[0], dest)
+    return name
+
+
+def page_dict(page) -> dict:
+    """A page context as JSON-able data (for tests and tooling)."""
+    return dataclasses.asdict(page)
