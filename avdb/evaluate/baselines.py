@@ -63,18 +63,23 @@ class FrameKnn:
     targets: np.ndarray
     mean: np.ndarray
     std: np.ndarray
+    basis: np.ndarray      # [d, n_components] PCA projection (k-d trees need few dimensions)
     k: int
 
 
-def fit_frame_knn(features: np.ndarray, faps: np.ndarray, *, k: int = 5) -> FrameKnn:
+def fit_frame_knn(features: np.ndarray, faps: np.ndarray, *, k: int = 5, components: int = 12) -> FrameKnn:
+    """k-NN regression on the first ``components`` principal components of the MFCC window."""
     from scipy.spatial import cKDTree
 
     mean, std = features.mean(0), features.std(0) + 1e-9
-    return FrameKnn(cKDTree((features - mean) / std), faps, mean, std, k)
+    z = (features - mean) / std
+    _, _, vt = np.linalg.svd(z[:: max(1, len(z) // 20000)], full_matrices=False)
+    basis = vt[:components].T
+    return FrameKnn(cKDTree(z @ basis), faps, mean, std, basis, k)
 
 
 def predict_frame_knn(model: FrameKnn, features: np.ndarray) -> np.ndarray:
-    _, idx = model.tree.query((features - model.mean) / model.std, k=model.k)
+    _, idx = model.tree.query(((features - model.mean) / model.std) @ model.basis, k=model.k)
     idx = idx.reshape(len(features), -1)
     return np.nanmean(model.targets[idx], axis=1)
 

@@ -100,9 +100,16 @@ class Selector:
 
     def _add_successors(self, steps, tgt_norm, targets: Targets) -> None:
         extra_t, extra_r = [], []
+        u = self.units
         for j in range(1, len(steps)):
-            succ = self.units.next_row[steps[j - 1][0]]
+            succ = u.next_row[steps[j - 1][0]]
             succ = np.setdiff1d(succ[succ >= 0], steps[j][0])
+            # Only continuations that can stand for this target (as in Festival's clunits):
+            # the same phone, or the same class when the target itself backs off.
+            same = u.phone[succ] == targets.phone[j]
+            if not same.any() and len(steps[j][2]) and steps[j][2].min() > 0:
+                same = u.phone_class[succ] == targets.phone_class[j]
+            succ = succ[same]
             extra_t.append(np.full(len(succ), j))
             extra_r.append(succ)
         if not extra_t:
