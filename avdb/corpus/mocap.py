@@ -138,7 +138,7 @@ def read_csv(path: str | Path, *, units: str = "mm") -> Markers:
     t = data[:, 0]
     if len(t) < 2 or np.any(np.diff(t) <= 0):
         raise InputError(path, "time column must increase", where="column 'time'")
-    rate = float(np.round(1.0 / np.median(np.diff(t)), 3))
+    rate = float(np.round((len(t) - 1) / (t[-1] - t[0]), 3))
     xyz = data[:, 1:].reshape(len(data), len(labels), 3) * _scale(path, units)
     return Markers(tuple(labels), rate, xyz, str(path))
 

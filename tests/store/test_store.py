@@ -1,0 +1,81 @@
+"""The store: schema version, migrations, bulk I/O, locking."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import sqlalchemy as sa
+
+from avdb.errors import StoreBusy, StoreError
+from avdb.store import init_store, open_store
+from avdb.store.db import fetch_arrays, insert_arrays, migrate
+from avdb.store.schema import SCHEMA_VERSION, metadata
+
+
+def test_init_creates_every_table_and_version(tmp_path):
+    s = init_store(tmp_path / "a.duckdb")
+    with s.connect() as conn:
+        names = set(sa.inspect(conn).get_table_names())
+        version = conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar()
+    assert {t.name for t in metadata.sorted_tables} <= names
+    assert version == SCHEMA_VERSION
+
+
+def test_bulk_roundtrip_keeps_values_and_nulls(store):
+    n = 5000
+    cols = {"take_id": np.ones(n, np.int32), "frame": np.arange(n, dtype=np.int32), "t_s": np.arange(n) / 75.0}
+    cols.update({f"fap{i}": np.full(n, np.nan, np.float32) for i in (3, 14, 15, 16, 17, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60)})
+    cols["fap3"] = np.linspace(-100, 100, n).astype(np.float32)
+    with store.begin() as conn:
+        insert_arrays(conn, "fap_frames", cols)
+    with store.connect() as conn:
+        back = fetch_arrays(conn, "SELECT frame, fap3, fap14 FROM fap_frames ORDER BY frame")
+    np.testing.assert_allclose(back["fap3"], cols["fap3"], rtol=1e-6)
+    assert np.isnan(back["fap14"]).all()
+
+
+def test_newer_store_is_refused_with_advice(tmp_path):
+    s = init_store(tmp_path / "a.duckdb")
+    with s.begin() as conn:
+        conn.exec_driver_sql(f"INSERT INTO schema_version VALUES ({SCHEMA_VERSION + 1}, 'future', now())")
+    s.close()
+    with pytest.raises(StoreError, match="newer than this avdb"):
+        open_store(tmp_path / "a.duckdb")
+
+
+def test_failing_migration_rolls_back_and_stays_pending(tmp_path):
+    s = init_store(tmp_path / "a.duckdb")
+    bad = [(SCHEMA_VERSION + 1, "add column then fail",
+            ["ALTER TABLE takes ADD COLUMN extra INTEGER", "SELECT * FROM no_such_table"])]
+    with pytest.raises(Exception):
+        migrate(s, bad)
+    with s.connect() as conn:
+        cols = [r[0] for r in conn.exec_driver_sql("DESCRIBE takes")]
+        version = conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar()
+    assert "extra" not in cols and version == SCHEMA_VERSION
+    good = [(SCHEMA_VERSION + 1, "add column", ["ALTER TABLE takes ADD COLUMN extra INTEGER"])]
+    assert migrate(s, good) == SCHEMA_VERSION + 1
+
+
+def test_missing_store_says_how_to_create_it(tmp_path):
+    with pytest.raises(StoreError, match="avdb init"):
+        open_store(tmp_path / "nothing.duckdb")
+
+
+def test_second_process_gets_store_in_use(tmp_path):
+    path = tmp_path / "a.duckdb"
+    init_store(path).close()
+    holder = subprocess.Popen([sys.executable, "-c",
+                               "import duckdb, sys, time; c = duckdb.connect(sys.argv[1]); "
+                               "print('ready', flush=True); time.sleep(30)", str(path)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        with pytest.raises(StoreBusy, match="in use by another process"):
+            open_store(path)
+    finally:
+        holder.kill()
+        holder.wait()
