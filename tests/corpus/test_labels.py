@@ -1,0 +1,79 @@
+"""TextGrid reading (long/short forms, UTF-8/UTF-16), phone normalisation and classes."""
+
+from __future__ import annotations
+
+import pytest
+
+from avdb.corpus.labels import Interval, read_textgrid, validate_tier, write_textgrid
+from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
+from avdb.errors import InputError
+
+SHORT = '''File type = "ooTextFile"
+Object class = "TextGrid"
+
+0
+0.9
+<exists>
+1
+"IntervalTier"
+"phones"
+0
+0.9
+3
+0
+0.2
+"sil"
+0.2
+0.55
+"AA1"
+0.55
+0.9
+"M"
+'''
+
+
+def test_short_form_textgrid(tmp_path):
+    p = tmp_path / "short.TextGrid"
+    p.write_text(SHORT, encoding="utf-8")
+    tier = read_textgrid(p).tier("phones")
+    assert [(iv.label, iv.start_s, iv.end_s) for iv in tier] == [("sil", 0, 0.2), ("AA1", 0.2, 0.55), ("M", 0.55, 0.9)]
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-16"])
+def test_long_form_roundtrip_in_utf8_and_utf16(tmp_path, encoding):
+    ivs = [Interval(0.0, 0.3, "sil"), Interval(0.3, 0.5, "é"), Interval(0.5, 1.0, "ŋ")]
+    p = tmp_path / "a.TextGrid"
+    write_textgrid(p, {"phones": ivs, "words": [Interval(0, 1.0, "café")]}, xmax=1.0)
+    if encoding == "utf-16":
+        p.write_text(p.read_text(encoding="utf-8"), encoding="utf-16")
+    lf = read_textgrid(p)
+    assert [iv.label for iv in lf.tier("phones")] == ["sil", "é", "ŋ"]
+    assert lf.tier("words")[0].label == "café"
+
+
+def test_missing_tier_lists_the_tiers_present(tmp_path):
+    p = tmp_path / "a.TextGrid"
+    write_textgrid(p, {"segments": [Interval(0, 1, "a")], "words": [Interval(0, 1, "w")]}, xmax=1)
+    with pytest.raises(InputError, match=r"no tier named 'phones'; tiers present: 'segments', 'words'"):
+        read_textgrid(p).tier("phones")
+
+
+def test_garbage_is_not_a_textgrid(tmp_path):
+    p = tmp_path / "a.TextGrid"
+    p.write_bytes(b"\x00\x01 not a textgrid")
+    with pytest.raises(InputError, match="a.TextGrid: not a readable Praat TextGrid"):
+        read_textgrid(p)
+
+
+def test_tolerance_allows_tiny_gaps_only():
+    validate_tier("f", "phones", [Interval(0, 0.1, "a"), Interval(0.10005, 0.2, "b")])
+    with pytest.raises(InputError, match="interval 2"):
+        validate_tier("f", "phones", [Interval(0, 0.1, "a"), Interval(0.1002, 0.2, "b")])
+
+
+def test_normalisation_and_classes():
+    assert normalise_phone("AH0") == "ah" and normalise_phone(" EY1 ") == "ey"
+    assert {normalise_phone(s) for s in ("sil", "sp", "", "pau", "SIL")} == {"sil"}
+    assert phone_class("p") == phone_class("m") == "bilabial"
+    assert phone_class("f") == "labiodental" and phone_class("uw") == "rounded_vowel"
+    assert is_vowel("aa") and not is_vowel("s") and not is_vowel("sil")
