@@ -349,10 +349,19 @@ def bench(sizes: Optional[str] = typer.Option(None, "--sizes", help="Hours, e.g.
         typer.echo(format_table(res))
 
 
+def _click_errors():
+    """(usage-error base, Exit, Abort) for typer, whether it vendors click or not."""
+    base = getattr(getattr(typer, "exceptions", None), "TyperException", None)
+    if base is None:  # older typer on plain click
+        import click
+
+        return click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort
+    return base, typer.Exit, typer.Abort
+
+
 def main() -> None:
     """Console entry point: one clear line and exit 1 for user errors."""
-    import click
-
+    usage, exit_, abort = _click_errors()
     try:
         app(standalone_mode=False)
     except AvdbError as exc:
@@ -360,18 +369,20 @@ def main() -> None:
             raise
         typer.echo(f"error: {exc}", err=True)
         sys.exit(1)
-    except click.exceptions.Abort:
+    except abort:
         typer.echo("aborted", err=True)
         sys.exit(1)
-    except click.exceptions.ClickException as exc:
-        hint = ""
+    except exit_ as exc:
+        sys.exit(getattr(exc, "exit_code", 0))
+    except usage as exc:
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            typer.echo(message)
+            sys.exit(0)
         ctx = getattr(exc, "ctx", None)
-        if ctx is not None:
-            hint = f" (see `{ctx.command_path} --help`)"
-        typer.echo(f"error: {exc.format_message()}{hint}", err=True)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        typer.echo(f"error: {message}{hint}", err=True)
         sys.exit(1)
-    except click.exceptions.Exit as exc:
-        sys.exit(exc.exit_code)
 
 
 if __name__ == "__main__":

@@ -26,9 +26,9 @@ def session_row(conn: sa.Connection, name: str):
 def get_or_create(conn, table: sa.Table, key: str, value, **extra) -> int:
     row = conn.execute(sa.select(table.c.id).where(table.c[key] == value)).first()
     if row:
-        if extra:
-            conn.execute(table.update().where(table.c.id == row[0]).values(
-                **{k: v for k, v in extra.items() if v is not None}))
+        values = {k: v for k, v in extra.items() if v is not None}
+        if values:
+            conn.execute(table.update().where(table.c.id == row[0]).values(**values))
         return int(row[0])
     new = next_id(conn, table)
     conn.execute(table.insert().values(id=new, **{key: value}, **extra))

@@ -1,0 +1,111 @@
+"""The command line as a user runs it: real processes, real files, exit codes and messages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from avdb.cli import app
+
+
+def avdb(*args, env=None, cwd=None, input=None):
+    return subprocess.run([sys.executable, "-m", "avdb.cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=300, cwd=cwd, input=input, env=env)
+
+
+def test_every_command_has_help_with_an_example():
+    import typer.main
+
+    group = typer.main.get_command(app)
+    for name, cmd in group.commands.items():
+        assert cmd.help and "Example" in cmd.help, name
+        r = avdb(name, "--help")
+        assert r.returncode == 0 and "Example" in r.stdout, name
+
+
+def test_wrong_option_is_one_line_and_exit_1():
+    r = avdb("info", "--no-such-option")
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1 and "No such option" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_missing_store_is_one_clear_line(tmp_path):
+    r = avdb("info", "--db", tmp_path / "none.duckdb")
+    assert r.returncode == 1 and r.stderr.startswith("error: ") and "avdb init" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    r = avdb("--debug", "info", "--db", tmp_path / "none.duckdb")
+    assert r.returncode == 1 and "Traceback" in r.stderr
+
+
+def test_full_cli_workflow(tmp_path, demo_corpus):
+    db = tmp_path / "c.duckdb"
+    assert avdb("init", "--db", db).returncode == 0
+    r = avdb("import", demo_corpus, "--db", db)
+    assert r.returncode == 0 and "imported session 'demo'" in r.stdout, r.stderr
+    r = avdb("import", demo_corpus, "--db", db)
+    assert "nothing to do" in r.stdout
+    info = json.loads(avdb("info", "--json", "--db", db).stdout)
+    assert info["takes"] == {"train": 8, "validation": 4, "test": 2, "none": 1, "total": 15}
+    assert info["sessions"] == 1 and info["hours"] > 0 and info["phone_inventory"]["sil"] > 0
+    r = avdb("split", "--scheme", "paper", "--set", "s001_r1=none", "--db", db, "--json")
+    assert json.loads(r.stdout)["none"] == 2
+    r = avdb("split", "--set", "nope=train", "--db", db)
+    assert r.returncode == 1 and "no take named 'nope'" in r.stderr
+    r = avdb("split", "--scheme", "paper", "--db", db)
+    assert "train 8" in r.stdout and "none 1" in r.stdout      # back to the paper scheme
+    for split in ("validation", "test"):
+        r = avdb("synth", "--split", split, "--method", "paper", "--db", db, "--json")
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["takes"] == (4 if split == "validation" else 2)
+    ev = json.loads(avdb("evaluate", "--json", "--db", db).stdout)
+    assert ev["run"] == "paper" and set(ev["splits"]) == {"validation", "test"}
+    assert set(ev["baselines"]) >= {"phone_mean", "frame_knn", "ridge_context"}
+    r = avdb("report", "-o", tmp_path / "rep", "--db", db)
+    assert r.returncode == 0 and (tmp_path / "rep" / "index.html").exists()
+    for suffix in ("fap", "csv", "json"):
+        out = tmp_path / f"new.{suffix}"
+        r = avdb("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid",
+                 "-o", out, "--db", db)
+        assert r.returncode == 0 and out.exists() and "0 phones the corpus lacks" in r.stdout, r.stderr
+    from avdb.formats.fap import read_fap
+    assert read_fap(tmp_path / "new.fap").values.shape[1] == 68
+    r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--db", db)
+    assert r.returncode == 1 and "--labels" in r.stderr
+    r = avdb("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid", "-o",
+             tmp_path / "x.mp4", "--db", db)
+    assert r.returncode == 1 and ".fap, .csv or .json" in r.stderr
+    r = avdb("remove", "demo", "--db", db)
+    assert r.returncode == 1 and "--yes" in r.stderr
+    r = avdb("remove", "demo", "--yes", "--db", db)
+    assert r.returncode == 0 and "15 takes" in r.stdout
+    assert json.loads(avdb("info", "--json", "--db", db).stdout)["takes"]["total"] == 0
+
+
+def test_featurize_is_idempotent(tmp_path, session_copy):
+    db = tmp_path / "f.duckdb"
+    avdb("import", session_copy(), "--db", db)
+
+    def dump():
+        import duckdb
+        c = duckdb.connect(str(db), read_only=True)
+        try:
+            return c.execute("SELECT sum(fap3), count(*), sum(c1) FROM fap_frames JOIN mfcc_frames USING (take_id, frame)").fetchall()
+        finally:
+            c.close()
+    before = dump()
+    r = avdb("featurize", "--db", db)
+    assert r.returncode == 0 and "featurized session 'copy'" in r.stdout
+    assert dump() == pytest.approx(before)
+
+
+def test_env_var_names_the_store(tmp_path):
+    import os
+    env = {**os.environ, "AVDB_DB": str(tmp_path / "env.duckdb")}
+    assert avdb("init", env=env).returncode == 0
+    assert (tmp_path / "env.duckdb").exists()

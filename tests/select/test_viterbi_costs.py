@@ -1,0 +1,90 @@
+"""Viterbi against brute force, cost functions, time warping (pure functions on arrays)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from avdb.select.concatenate import concatenate, warp_times
+from avdb.select.costs import join_costs, neighbour_rows, target_costs
+from avdb.select.viterbi import viterbi
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_viterbi_equals_exhaustive_search(seed):
+    rng = np.random.default_rng(seed)
+    sizes = rng.integers(1, 5, size=rng.integers(1, 6))
+    target = [rng.random(k) for k in sizes]
+    join = [None] + [rng.random((sizes[j - 1], sizes[j])) for j in range(1, len(sizes))]
+    best = min(itertools.product(*[range(k) for k in sizes]),
+               key=lambda p: sum(target[j][c] for j, c in enumerate(p))
+               + sum(join[j][p[j - 1], p[j]] for j in range(1, len(p))))
+    path = viterbi(target, join)
+    assert tuple(path.choice) == best
+    assert path.total == pytest.approx(path.target.sum() + path.join.sum())
+
+
+def test_viterbi_validates_shapes():
+    with pytest.raises(ValueError, match=r"join\[1\].shape=\(2, 2\) must be \(2, 3\)"):
+        viterbi([np.zeros(2), np.zeros(3)], [None, np.zeros((2, 2))])
+
+
+def test_join_cost_is_zero_for_natural_successors():
+    last = np.array([[0.0, 0.0], [1.0, 1.0]])
+    first = np.array([[3.0, 4.0], [1.0, 1.0]])
+    natural = np.array([[True, False], [False, False]])
+    j = join_costs(last, first, natural)
+    assert j[0, 0] == 0.0 and j[0, 1] == pytest.approx(np.sqrt(2)) and j[1, 1] == pytest.approx(0.0)
+    assert j[1, 0] == pytest.approx(np.sqrt(4 + 9))
+
+
+def test_join_cost_skips_uncaptured_faps():
+    last = np.array([[1.0, np.nan]])
+    first = np.array([[4.0, np.nan]])
+    assert join_costs(last, first, np.zeros((1, 1), bool))[0, 0] == pytest.approx(3.0)
+
+
+def test_target_cost_uses_context_in_the_candidates_own_take():
+    # units 0,1,2 are one take (prev/next rows), unit 3 is alone
+    prev_row = np.array([-1, 0, 1, -1])
+    next_row = np.array([1, 2, -1, -1])
+    nb = {m: neighbour_rows(prev_row, next_row, m) for m in (-2, -1, 1, 2)}
+    acoustic = np.array([[0.0], [1.0], [2.0], [1.0]])
+    targets = np.array([[0.0], [1.0], [2.0]])
+    # consonant target 1 (context ±1): unit 1 matches target and both neighbours exactly;
+    # unit 3 matches the centre but has no neighbours → 2 edge penalties × w1
+    cost = target_costs(targets, np.array([False] * 3), np.array([1, 1]), np.array([1, 3]), acoustic, nb,
+                        weights=(1.0, 0.5, 0.25), edge_penalty=4.0)
+    assert cost[0] == pytest.approx(0.0)
+    assert cost[1] == pytest.approx(0.5 * 4 + 0.5 * 4)
+    # vowel target uses ±2: both unit 1's second neighbours are missing → 2 × 0.25 × penalty
+    cost_v = target_costs(targets, np.array([True] * 3), np.array([1]), np.array([1]), acoustic, nb,
+                          weights=(1.0, 0.5, 0.25), edge_penalty=4.0)
+    assert cost_v[0] == pytest.approx(2 * 0.25 * 4)
+
+
+def test_time_warp_preserves_start_and_end_values():
+    bank_t = np.linspace(0, 1, 101)
+    bank = np.column_stack([np.sin(bank_t * 3), bank_t ** 2])
+    times = np.linspace(0, 0.5, 51)
+    out = concatenate(times, np.array([0.0]), np.array([0.5]), np.array([0.2]), np.array([0.8]),
+                      np.array([0.0]), np.array([0.0]), np.array([1.0]), np.array([False]),
+                      bank_t, bank, smooth_s=0.0)
+    np.testing.assert_allclose(out[0], [np.interp(0.2, bank_t, bank[:, j]) for j in range(2)], atol=1e-9)
+    np.testing.assert_allclose(out[-1], [np.interp(0.8, bank_t, bank[:, j]) for j in range(2)], atol=1e-9)
+    assert warp_times(np.array([0.25]), np.array([0.0]), np.array([0.5]), np.array([0.2]), np.array([0.8]))[0] \
+        == pytest.approx(0.5)
+
+
+def test_crossfade_only_at_joins_that_are_not_natural():
+    bank_t = np.r_[np.linspace(0, 1, 101), 10 + np.linspace(0, 1, 101)]
+    bank = np.r_[np.zeros(101), np.ones(101)][:, None]
+    times = np.linspace(0, 1, 101)
+    args = (np.array([0.0, 0.5]), np.array([0.5, 1.0]), np.array([0.0, 0.0]), np.array([0.5, 0.5]),
+            np.array([0.0, 10.0]), np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    hard = concatenate(times, *args, np.array([False, True]), bank_t, bank, smooth_s=0.1)
+    soft = concatenate(times, *args, np.array([False, False]), bank_t, bank, smooth_s=0.1)
+    assert hard[49, 0] == 0.0 and hard[50, 0] == 1.0
+    assert 0.0 < soft[48, 0] < 0.5 < soft[52, 0] < 1.0
