@@ -56,9 +56,15 @@
     scrub.value = String(Math.round(1000 * t / duration));
     clock.textContent = t.toFixed(2) + " s";
   }
+  // The wall clock runs the animation; while the audio really plays, its clock is the master and
+  // the wall clock is pulled onto it, so lips and sound stay in sync.
   function now() {
-    if (audio && !audio.paused && !audio.ended && audio.readyState > 1) return audio.currentTime;
-    return (performance.now() - wall0) / 1000;
+    var w = (performance.now() - wall0) / 1000;
+    if (audio && !audio.paused && !audio.ended && audio.currentTime > 0 && Math.abs(audio.currentTime - w) > 0.04) {
+      wall0 = performance.now() - audio.currentTime * 1000;
+      return audio.currentTime;
+    }
+    return w;
   }
   function tick() {
     if (!playing) return;
