@@ -127,8 +127,7 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
             take_ids = [ids[t.name] for t in data.takes]
             for table in (s.mfcc_frames, s.fap_frames, s.units):
                 conn.execute(table.delete().where(table.c.take_id.in_(take_ids)))
-            for tid, tf in zip(take_ids, feats.takes):
-                write_frames(conn, tid, tf)
+            write_frames(conn, take_ids, feats.takes)
             write_units(conn, take_ids, feats.takes)
             conn.execute(s.sessions.update().where(s.sessions.c.id == row["id"]).values(
                 fapu_mns=feats.fapu.get("MNS"), fapu_mw=feats.fapu.get("MW"), fapu_ens=feats.fapu.get("ENS"),

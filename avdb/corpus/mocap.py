@@ -7,7 +7,6 @@ NaN where a marker was not seen. Writers for TRC and CSV are here too (the demo 
 from __future__ import annotations
 
 import io
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,7 +60,18 @@ def _scale(path, units: str) -> float:
     return UNIT_SCALE[u]
 
 
-_EMPTY_FIELD = re.compile(r"(?<=\t)(?=\t|\r?\n|$)")
+def _fill_empty(body: str, sep: str) -> str:
+    """Empty fields → ``nan`` (plain string replaces: fast on hour-long files)."""
+    body = body.strip("\n")
+    double = sep + sep
+    while double in body:
+        body = body.replace(double, f"{sep}nan{sep}")
+    body = body.replace(f"{sep}\n", f"{sep}nan\n").replace(f"\n{sep}", f"\nnan{sep}")
+    if body.endswith(sep):
+        body += "nan"
+    if body.startswith(sep):
+        body = "nan" + body
+    return body
 
 
 def read_trc(path: str | Path) -> Markers:
@@ -87,7 +97,7 @@ def read_trc(path: str | Path) -> Markers:
     labels = tuple(n for n in names if n)
     if len(labels) != n_markers:
         raise InputError(path, f"{len(labels)} marker names for NumMarkers={n_markers}", where="line 4")
-    body = _EMPTY_FIELD.sub("nan", lines[5].strip("\n").replace("\r", ""))
+    body = _fill_empty(lines[5].replace("\r", ""), "\t")
     ncol = 2 + 3 * n_markers
     try:
         data = np.loadtxt(io.StringIO(body), delimiter="\t", usecols=range(ncol), ndmin=2)
@@ -130,7 +140,7 @@ def read_csv(path: str | Path, *, units: str = "mm") -> Markers:
             raise InputError(path, f"columns {cols[i:i + 3]} are not one marker's _x,_y,_z",
                              where="line 1")
         labels.append(stem)
-    body = re.sub(r"(?<=,)(?=,|\r?\n|$)", "nan", re.sub(r"^,", "nan,", body, flags=re.M))
+    body = _fill_empty(body.replace("\r", ""), ",")
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
     except ValueError as exc:

@@ -31,16 +31,17 @@ def rigid_fit(reference: np.ndarray, observed: np.ndarray) -> tuple[np.ndarray, 
         raise ValueError(f"reference.shape={p.shape}, observed.shape={q.shape}: need (k,3), (n,k,3), k>=3")
     pc = p.mean(axis=0)
     qc = q.mean(axis=1)
-    H = np.einsum("ki,nkj->nij", p - pc, q - qc[:, None, :])   # Σ p' q'^T
+    H = np.matmul((p - pc).T[None], q - qc[:, None, :])       # Σ p' q'ᵀ
     U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(np.einsum("nji,nkj->nik", Vt, U)))  # det(V Uᵀ)
+    V, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    d = np.sign(np.linalg.det(np.matmul(V, Ut)))              # det(V Uᵀ)
     d[d == 0] = 1.0
     D = np.zeros((len(d), 3, 3))
     D[:, 0, 0] = 1.0
     D[:, 1, 1] = 1.0
     D[:, 2, 2] = d
-    R = np.einsum("nji,njk,nlk->nil", Vt, D, U)                 # V D Uᵀ
-    t = qc - np.einsum("nij,j->ni", R, pc)
+    R = np.matmul(np.matmul(V, D), Ut)                        # V D Uᵀ
+    t = qc - np.matmul(R, pc)
     return R, t
 
 
@@ -55,4 +56,4 @@ def remove_head_motion(xyz: np.ndarray, head: list[int] | np.ndarray,
     reference : [shape=(len(head), 3)] head markers in the reference (neutral) pose, mm.
     """
     R, t = rigid_fit(reference, xyz[:, head, :])
-    return np.einsum("nji,nkj->nki", R, xyz - t[:, None, :])
+    return np.matmul(xyz - t[:, None, :], R)     # row vectors: (q − t)ᵀ R = (Rᵀ (q − t))ᵀ

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from avdb.config import MfccConfig
@@ -20,18 +22,28 @@ def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig()) -> tuple[np.nda
     coeffs : [shape=(n_frames, n_mfcc)] float32, c0 dropped, *not* mean-subtracted.
     """
     import librosa
+    import scipy.fft
 
     sr = cfg.sample_rate
     win = int(round(cfg.window_s * sr))
     hop = int(round(cfg.hop_s * sr))
     n_fft = 1 << (win - 1).bit_length()
     y = np.asarray(samples, dtype=np.float32)
-    m = librosa.feature.mfcc(y=y, sr=sr, n_mfcc=cfg.n_mfcc + 1, n_fft=n_fft, win_length=win,
-                             hop_length=hop, n_mels=cfg.n_mels, fmin=cfg.fmin,
-                             fmax=min(cfg.fmax, sr / 2), center=True)
+    # librosa.feature.mfcc's own steps (power mel spectrogram → dB → DCT-II, ortho), with the
+    # mel filter bank built once per configuration instead of once per call.
+    power = np.abs(librosa.stft(y, n_fft=n_fft, hop_length=hop, win_length=win, center=True)) ** 2
+    mel = _mel_basis(sr, n_fft, cfg.n_mels, cfg.fmin, min(cfg.fmax, sr / 2)) @ power
+    m = scipy.fft.dct(librosa.power_to_db(mel), axis=0, type=2, norm="ortho")[: cfg.n_mfcc + 1]
     coeffs = m[1:].T.astype(np.float32)
     t_s = np.arange(coeffs.shape[0]) * hop / sr
     return t_s, coeffs
+
+
+@functools.lru_cache(maxsize=8)
+def _mel_basis(sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float) -> np.ndarray:
+    import librosa
+
+    return librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=n_mels, fmin=fmin, fmax=fmax)
 
 
 def cepstral_mean_subtraction(coeffs: np.ndarray) -> np.ndarray:

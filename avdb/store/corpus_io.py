@@ -71,53 +71,76 @@ def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
         neutral_json=json.dumps({"fdp": feats.neutral, "source": feats.neutral_source}),
         config_json=json.dumps(spec.to_json_dict()), imported_at=_dt.datetime.now().replace(microsecond=0),
         content_hash=data.content_hash))
-    take_id = next_id(conn, s.takes)
-    take_ids = []
-    for take, tf in zip(data.takes, feats.takes):
-        sentence_id = None
-        if take.sentence:
-            sentence_id = get_or_create(conn, s.sentences, "code", take.sentence, text=take.text)
-        conn.execute(s.takes.insert().values(
-            id=take_id, session_id=session_id, sentence_id=sentence_id, repetition=take.repetition,
-            name=take.name, split=take.split, duration_s=take.audio.duration_s,
-            audio_path=take.audio_path, sample_rate=take.audio.source_rate,
-            content_hash=take.content_hash, gaps_filled=take.gaps_filled))
-        write_labels(conn, take_id, phone_rows(take.phones), take.words)
-        write_frames(conn, take_id, tf)
-        take_ids.append(take_id)
-        take_id += 1
+    first = next_id(conn, s.takes)
+    take_ids = list(range(first, first + len(data.takes)))
+    sentence_ids = [get_or_create(conn, s.sentences, "code", t.sentence, text=t.text) if t.sentence else None
+                    for t in data.takes]
+    insert_arrays(conn, "takes", {
+        "id": np.array(take_ids, np.int64), "session_id": np.full(len(take_ids), session_id, np.int64),
+        "sentence_id": np.array([np.nan if i is None else i for i in sentence_ids], float),
+        "repetition": np.array([np.nan if t.repetition is None else t.repetition for t in data.takes], float),
+        "name": np.array([t.name for t in data.takes], object),
+        "split": np.array([t.split for t in data.takes], object),
+        "duration_s": np.array([t.audio.duration_s for t in data.takes]),
+        "audio_path": np.array([t.audio_path for t in data.takes], object),
+        "sample_rate": np.array([t.audio.source_rate for t in data.takes], np.int64),
+        "content_hash": np.array([t.content_hash for t in data.takes], object),
+        "gaps_filled": np.array([t.gaps_filled for t in data.takes], np.int64)},
+        select="INSERT INTO takes (id, session_id, sentence_id, repetition, name, split, duration_s, "
+               "audio_path, sample_rate, content_hash, gaps_filled) SELECT id, session_id, "
+               "CASE WHEN isnan(sentence_id) THEN NULL ELSE sentence_id::INTEGER END, "
+               "CASE WHEN isnan(repetition) THEN NULL ELSE repetition::INTEGER END, name, split, duration_s, "
+               "audio_path, sample_rate, content_hash, gaps_filled FROM {src}")
+    write_labels(conn, take_ids, [phone_rows(t.phones) for t in data.takes], [t.words for t in data.takes])
+    write_frames(conn, take_ids, feats.takes)
     write_units(conn, take_ids, feats.takes)
     invalidate_stats(conn)
     return session_id
 
 
-def write_labels(conn, take_id: int, rows, words) -> None:
-    if rows:
-        cols = list(zip(*rows))
+def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> None:
+    """Phones (label, phone, class, is_vowel, start, end rows) and words of several takes, in bulk."""
+    def cat(per_take, get):
+        return [get(r) for rows in per_take for r in rows]
+
+    tid = np.concatenate([np.full(len(r), t, np.int32) for t, r in zip(take_ids, rows_per_take)] + [np.zeros(0, np.int32)])
+    if len(tid):
         insert_arrays(conn, "phones", {
-            "take_id": np.full(len(rows), take_id, np.int32), "idx": np.arange(len(rows), dtype=np.int32),
-            "label": np.array(cols[0], dtype=object), "phone": np.array(cols[1], dtype=object),
-            "phone_class": np.array(cols[2], dtype=object), "is_vowel": np.array(cols[3], dtype=bool),
-            "start_s": np.array(cols[4], float), "end_s": np.array(cols[5], float)})
-    if words:
+            "take_id": tid, "idx": np.concatenate([np.arange(len(r), dtype=np.int32) for r in rows_per_take]),
+            "label": np.array(cat(rows_per_take, lambda r: r[0]), object),
+            "phone": np.array(cat(rows_per_take, lambda r: r[1]), object),
+            "phone_class": np.array(cat(rows_per_take, lambda r: r[2]), object),
+            "is_vowel": np.array(cat(rows_per_take, lambda r: r[3]), bool),
+            "start_s": np.array(cat(rows_per_take, lambda r: r[4]), float),
+            "end_s": np.array(cat(rows_per_take, lambda r: r[5]), float)})
+    wid = np.concatenate([np.full(len(w), t, np.int32) for t, w in zip(take_ids, words_per_take)] + [np.zeros(0, np.int32)])
+    if len(wid):
         insert_arrays(conn, "words", {
-            "take_id": np.full(len(words), take_id, np.int32), "idx": np.arange(len(words), dtype=np.int32),
-            "label": np.array([w.label for w in words], dtype=object),
-            "start_s": np.array([w.start_s for w in words]), "end_s": np.array([w.end_s for w in words])})
+            "take_id": wid, "idx": np.concatenate([np.arange(len(w), dtype=np.int32) for w in words_per_take]),
+            "label": np.array(cat(words_per_take, lambda w: w.label), object),
+            "start_s": np.array(cat(words_per_take, lambda w: w.start_s), float),
+            "end_s": np.array(cat(words_per_take, lambda w: w.end_s), float)})
 
 
-def write_frames(conn, take_id: int, tf) -> None:
-    n = len(tf.mfcc_t)
-    insert_arrays(conn, "mfcc_frames", {
-        "take_id": np.full(n, take_id, np.int32), "frame": np.arange(n, dtype=np.int32), "t_s": tf.mfcc_t,
-        **{c: tf.mfcc[:, j] for j, c in enumerate(MFCC_COLUMNS)}})
-    n = len(tf.fap_t)
-    insert_arrays(conn, "fap_frames", {
-        "take_id": np.full(n, take_id, np.int32), "frame": np.arange(n, dtype=np.int32), "t_s": tf.fap_t,
-        **{c: tf.fap[:, j] for j, c in enumerate(FAP_COLUMNS)}},
-        select=f"INSERT INTO fap_frames SELECT take_id, frame, t_s, "
-               + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
-               + " FROM {src}")
+def _frames_of(take_ids, feats, t_attr: str, x_attr: str, columns) -> dict[str, np.ndarray]:
+    tid = np.concatenate([np.full(len(getattr(f, t_attr)), t, np.int32) for t, f in zip(take_ids, feats)])
+    out = {"take_id": tid,
+           "frame": np.concatenate([np.arange(len(getattr(f, t_attr)), dtype=np.int32) for f in feats]),
+           "t_s": np.concatenate([getattr(f, t_attr) for f in feats])}
+    x = np.vstack([getattr(f, x_attr) for f in feats])
+    out.update({c: np.ascontiguousarray(x[:, j]) for j, c in enumerate(columns)})
+    return out
+
+
+def write_frames(conn, take_ids: list[int], feats) -> None:
+    """MFCC and FAP frames of several takes in one bulk insert per table (NaN FAP → NULL)."""
+    if not take_ids:
+        return
+    insert_arrays(conn, "mfcc_frames", _frames_of(take_ids, feats, "mfcc_t", "mfcc", MFCC_COLUMNS))
+    insert_arrays(conn, "fap_frames", _frames_of(take_ids, feats, "fap_t", "fap", FAP_COLUMNS),
+                  select="INSERT INTO fap_frames SELECT take_id, frame, t_s, "
+                         + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
+                         + " FROM {src}")
 
 
 def write_units(conn, take_ids: list[int], take_feats) -> None:
