@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import re
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -278,7 +279,9 @@ def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig()) -> Sess
         raise InputError(folder, "not a folder", fix="pass a session folder")
     spec = read_spec(folder, cfg)
     listed = read_takes_tsv(folder)
-    takes = [load_take(spec, n, listed.get(n, {}), cfg) for n in find_takes(folder, listed)]
+    names = find_takes(folder, listed)
+    with ThreadPoolExecutor(max_workers=2) as pool:   # file parsing and resampling release the GIL
+        takes = list(pool.map(lambda n: load_take(spec, n, listed.get(n, {}), cfg), names))
     check_rates(takes)
     if spec.neutral not in ("silence", "silence-per-take") and spec.neutral not in {t.name for t in takes}:
         raise InputError(folder / "session.toml", f"neutral take {spec.neutral!r} is not in the session",

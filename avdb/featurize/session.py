@@ -3,6 +3,7 @@ audio → MFCC. Arrays in, arrays out; no SQL (the importer stores what this ret
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,10 +105,13 @@ def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
         neutral_source += ", eye line levelled"
     neutral0 = fdp_positions(neutrals[0], data.takes[0], spec.markers)
     units, fapu_source = fapu(neutral0, spec.fapu, fapu_defaults)
-    takes = []
-    for take, x, n in zip(data.takes, xyz, neutrals):
+    def one(args) -> TakeFeatures:
+        take, x, n = args
         f = faps(fdp_positions(x, take, spec.markers), fdp_positions(n, take, spec.markers), units)
         mt, mc = mfcc(take.audio.samples, cfg=mfcc_cfg)
-        takes.append(TakeFeatures(mt, cepstral_mean_subtraction(mc), take.markers.times(), f))
+        return TakeFeatures(mt, cepstral_mean_subtraction(mc), take.markers.times(), f)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:   # FFTs release the GIL
+        takes = list(pool.map(one, zip(data.takes, xyz, neutrals)))
     return SessionFeatures(takes, units, fapu_source,
                            {k: [float(v) for v in p] for k, p in neutral0.items()}, neutral_source)

@@ -17,11 +17,14 @@ def warp_times(t: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray, src_st
 
 
 def sample_bank(bank_t: np.ndarray, bank: np.ndarray, global_t: np.ndarray) -> np.ndarray:
-    """FAPs of the recorded bank at global times (linear interpolation). → [n, 15]."""
-    out = np.empty((len(global_t), bank.shape[1]), dtype=np.float64)
-    for j in range(bank.shape[1]):
-        out[:, j] = np.interp(global_t, bank_t, bank[:, j])
-    return out
+    """FAPs of the recorded bank at global times (linear interpolation, held at the ends). → [n, 15].
+
+    One binary search per time for all columns (as ``np.interp`` per column would give)."""
+    if len(bank_t) == 1:
+        return np.repeat(bank[:1].astype(np.float64), len(global_t), axis=0)
+    i = np.clip(np.searchsorted(bank_t, global_t, side="right") - 1, 0, len(bank_t) - 2)
+    w = np.clip((global_t - bank_t[i]) / (bank_t[i + 1] - bank_t[i]), 0.0, 1.0)[:, None]
+    return (1.0 - w) * bank[i] + w * bank[i + 1]
 
 
 def concatenate(times: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray,

@@ -21,7 +21,7 @@ def neighbour_rows(prev_row: np.ndarray, next_row: np.ndarray, m: int) -> np.nda
 def target_costs(target_acoustic: np.ndarray, target_vowel: np.ndarray, cand_target: np.ndarray,
                  cand_row: np.ndarray, unit_acoustic: np.ndarray, unit_neighbours: dict[int, np.ndarray],
                  *, weights: tuple[float, float, float] = (1.0, 0.5, 0.25),
-                 edge_penalty: float = 1.0) -> np.ndarray:
+                 edge_penalty: float = 1.0, groups: np.ndarray | None = None) -> np.ndarray:
     """C^a (Eq. 3) of each (target, candidate) pair.
 
     target_acoustic : [n_targets, 48] normalised acoustic vectors of the input's phones.
@@ -29,22 +29,36 @@ def target_costs(target_acoustic: np.ndarray, target_vowel: np.ndarray, cand_tar
     cand_target, cand_row : [C] the target index and unit row of each pair.
     unit_acoustic : [N, 48] normalised; unit_neighbours : m → [N] rows m places away (−1: none).
     edge_penalty : cost of a missing neighbour (either side at an utterance edge).
+    groups : [n_targets] utterance of each target when several utterances are stacked
+    (neighbours never cross utterances).
     Returns [C] costs.
     """
     n_t = len(target_acoustic)
     cost = np.zeros(len(cand_row))
+    vowel = target_vowel[cand_target]
     for m in (-2, -1, 0, 1, 2):
         w = weights[abs(m)]
         if w == 0:
             continue
-        active = np.ones(len(cand_row), bool) if abs(m) < 2 else target_vowel[cand_target]
-        tj = cand_target + m
-        urow = unit_neighbours[m][cand_row] if m else cand_row
-        ok = active & (tj >= 0) & (tj < n_t) & (urow >= 0)
-        d = np.full(len(cand_row), edge_penalty)
-        if ok.any():
-            d[ok] = np.linalg.norm(target_acoustic[tj[ok]] - unit_acoustic[urow[ok]], axis=1)
-        cost += np.where(active, w * d, 0.0)
+        idx = np.flatnonzero(vowel) if abs(m) == 2 else None      # ±2 context only for vowels
+        ct = cand_target if idx is None else cand_target[idx]
+        cr = cand_row if idx is None else cand_row[idx]
+        tj = ct + m
+        urow = unit_neighbours[m][cr] if m else cr
+        ok = (tj >= 0) & (tj < n_t) & (urow >= 0)
+        if groups is not None and m:
+            ok &= groups[np.clip(tj, 0, n_t - 1)] == groups[ct]
+        d = np.full(len(cr), float(edge_penalty))
+        if ok.all():
+            diff = target_acoustic[tj] - unit_acoustic[urow]
+            d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        elif ok.any():
+            diff = target_acoustic[tj[ok]] - unit_acoustic[urow[ok]]
+            d[ok] = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        if idx is None:
+            cost += w * d
+        else:
+            cost[idx] += w * d
     return cost
 
 

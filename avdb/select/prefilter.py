@@ -1,70 +1,116 @@
 """The candidate pre-filter (DESIGN.md §5 step 1): one SQL query for a batch of utterances.
 
 For every target it returns up to ``prefilter`` training units of the same phone, ranked by
-context agreement (same previous/next phone counts 2, same class 1). A target whose phone the
-training split lacks backs off to units of the same phone class (backoff 1), then to any unit
-(backoff 2).
+context agreement (same previous / next phone count 2 each, same previous / next class 1 each),
+ties broken by a hash of the unit id. A target whose phone the training split lacks backs off to
+units of the same phone class (backoff 1), then to any unit (backoff 2).
+
+The query runs over the training units as integer-coded numpy arrays registered with DuckDB
+(zero copy). To keep its cost independent of the corpus size, each context tier — (phone, prev,
+next), (phone, prev), (phone, next), (phone, prev class, next class), (phone), (class), (any) —
+contributes at most ``prefilter`` units per key, chosen by the same hash.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import sqlalchemy as sa
 
 from avdb.store.db import fetch_arrays, raw
 
+TIERS: dict[str, tuple[str, ...]] = {
+    "ppn": ("phone", "prev", "next"), "pp": ("phone", "prev"), "pn": ("phone", "next"),
+    "pcc": ("phone", "prevc", "nextc"), "p": ("phone",), "c": ("cls",), "any": (),
+}
+LEVEL_OF_TIER = {"ppn": 0, "pp": 0, "pn": 0, "pcc": 0, "p": 0, "c": 1, "any": 2}
+
 PREFILTER_SQL = """
-WITH t AS (SELECT * FROM {src}),
-tu AS (
-    SELECT u.id, u.phone, u.phone_class, u.prev_phone, u.next_phone, u.prev_class, u.next_class
-    FROM units u JOIN takes k ON k.id = u.take_id
-    WHERE k.split = '{split}'
-),
-cand AS (
-    SELECT t.q, tu.id, 0 AS backoff, t.prev_phone AS tp, t.next_phone AS tn, t.prev_class AS tpc,
-           t.next_class AS tnc, tu.prev_phone, tu.next_phone, tu.prev_class, tu.next_class
-    FROM t JOIN tu ON tu.phone = t.phone
-    UNION ALL
-    SELECT t.q, tu.id, 1, t.prev_phone, t.next_phone, t.prev_class, t.next_class,
-           tu.prev_phone, tu.next_phone, tu.prev_class, tu.next_class
-    FROM t JOIN tu ON tu.phone_class = t.phone_class WHERE t.level = 1
-    UNION ALL
-    SELECT t.q, tu.id, 2, t.prev_phone, t.next_phone, t.prev_class, t.next_class,
-           tu.prev_phone, tu.next_phone, tu.prev_class, tu.next_class
-    FROM t CROSS JOIN tu WHERE t.level = 2
-),
-ranked AS (
-    SELECT q, id, backoff, row_number() OVER (
-        PARTITION BY q ORDER BY
-            2 * (prev_phone IS NOT DISTINCT FROM tp)::INT + 2 * (next_phone IS NOT DISTINCT FROM tn)::INT
-            + (prev_class IS NOT DISTINCT FROM tpc)::INT + (next_class IS NOT DISTINCT FROM tnc)::INT DESC,
-            id) AS rank
-    FROM cand
-)
-SELECT q, id, backoff FROM ranked {limit} ORDER BY q, rank
+WITH cand AS (
+{unions}
+), pairs AS (SELECT DISTINCT q, "row" FROM cand)
+SELECT p.q, p."row", t.level AS backoff
+FROM pairs p JOIN {targets} t ON t.q = p.q JOIN {units} u ON u."row" = p."row"
+QUALIFY row_number() OVER (
+    PARTITION BY p.q
+    ORDER BY 2 * (u.prev = t.prev)::INT + 2 * (u.next = t.next)::INT
+             + (u.prevc = t.prevc)::INT + (u.nextc = t.nextc)::INT DESC, u.h
+) <= {limit}
+ORDER BY p.q
 """
 
 
-def prefilter(conn: sa.Connection, targets: dict[str, np.ndarray], *, limit: int | None,
-              split: str = "train") -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class CodedUnits:
+    """Training units as integer codes (−1 = no neighbour) with a tie-breaking hash."""
+
+    phone: np.ndarray
+    cls: np.ndarray
+    prev: np.ndarray
+    next: np.ndarray
+    prevc: np.ndarray
+    nextc: np.ndarray
+    h: np.ndarray
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return {"row": np.arange(len(self.phone), dtype=np.int64), "phone": self.phone, "cls": self.cls,
+                "prev": self.prev, "next": self.next, "prevc": self.prevc, "nextc": self.nextc, "h": self.h}
+
+
+def unit_hash(ids: np.ndarray) -> np.ndarray:
+    """A deterministic scramble of unit ids (splitmix64), for spreading ties across takes."""
+    x = ids.astype(np.uint64) + np.uint64(0x9E3779B97F4A7C15)
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return (x ^ (x >> np.uint64(31))).astype(np.int64) & np.int64(0x7FFFFFFFFFFFFFFF)
+
+
+def tier_tables(units: CodedUnits, limit: int) -> dict[str, dict[str, np.ndarray]]:
+    """For each tier, at most ``limit`` unit rows per key (lowest hash first)."""
+    cols = units.columns()
+    out = {}
+    for name, keys in TIERS.items():
+        if keys:
+            key = np.stack([cols[k] for k in keys], axis=1)
+            _, group = np.unique(key, axis=0, return_inverse=True)
+            group = group.reshape(-1)
+        else:
+            group = np.zeros(len(units.phone), dtype=np.int64)
+        order = np.lexsort((units.h, group))
+        g = group[order]
+        starts = np.r_[0, np.flatnonzero(np.diff(g)) + 1]
+        rank = np.arange(len(g)) - np.repeat(starts, np.diff(np.r_[starts, len(g)]))
+        keep = order[rank < limit]
+        out[name] = {"row": keep.astype(np.int64), **{k: cols[k][keep] for k in keys}}
+    return out
+
+
+def prefilter(conn: sa.Connection, targets: dict[str, np.ndarray], units: CodedUnits,
+              tiers: dict[str, dict[str, np.ndarray]], *, limit: int) -> dict[str, np.ndarray]:
     """Candidates for a batch of targets.
 
-    targets : columns ``q`` (a target's number in the batch), ``phone``, ``phone_class``,
-    ``prev_phone``, ``next_phone``, ``prev_class``, ``next_class`` (None at edges) and ``level``
-    (0 phone, 1 class, 2 any: the back-off the training split forces).
-    limit : at most this many per target; None means no pre-filter (brute force).
-    Returns columns ``q``, ``id`` (unit id) and ``backoff``.
+    targets : integer columns ``q`` (a target's number in the batch), ``phone``, ``cls``, ``prev``,
+    ``next``, ``prevc``, ``nextc`` (−1 at utterance edges) and ``level`` (0 phone, 1 class, 2 any:
+    the back-off the training split forces).
+    Returns columns ``q``, ``row`` (unit row) and ``backoff``, ordered by ``q``.
     """
-    if split not in ("train", "validation", "test", "none"):
-        raise ValueError(f"split={split!r}")
-    where = f"WHERE rank <= {int(limit)}" if limit else ""
     duck = raw(conn)
-    name = "avdb_targets"
-    duck.register(name, targets)
+    names = {"targets": "avdb_pf_targets", "units": "avdb_pf_units"}
+    tables = {names["targets"]: targets, names["units"]: units.columns()}
+    unions = []
+    for tier, keys in TIERS.items():
+        name = f"avdb_pf_tier_{tier}"
+        tables[name] = tiers[tier]
+        on = " AND ".join(f"x.{k} = t.{k}" for k in keys) or "TRUE"
+        unions.append(f'    SELECT t.q, x."row" FROM {names["targets"]} t JOIN {name} x ON {on} '
+                      f"WHERE t.level = {LEVEL_OF_TIER[tier]}")
+    for name, cols in tables.items():
+        duck.register(name, cols)
     try:
-        sql = PREFILTER_SQL.format(src=name, split=split, limit=where)
+        sql = PREFILTER_SQL.format(unions="\n    UNION ALL\n".join(unions), targets=names["targets"],
+                                   units=names["units"], limit=int(limit))
         return fetch_arrays(conn, sql)
     finally:
-        duck.unregister(name)
-
-
+        for name in tables:
+            duck.unregister(name)

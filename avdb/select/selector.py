@@ -1,9 +1,13 @@
-"""Unit selection for one utterance: pre-filtered candidates → costs → Viterbi → FAP stream.
+"""Unit selection for a batch of utterances: candidates → costs → Viterbi → FAP streams.
 
-Stages (DESIGN.md §5): prefilter (SQL, batched, in :mod:`avdb.select.prefilter`) → target cost
-(Eq. 3) → keep the best ``candidates`` + add the successors of the previous step's candidates →
-join cost (Eq. 4) → Viterbi on the normalised total (Eq. 2) → concatenate.
-:class:`Selector` holds everything that does not depend on the input (built once, reused warm).
+Stages (DESIGN.md §5), each vectorised over every target of the batch:
+  1. prefilter   — SQL (:mod:`avdb.select.prefilter`), or every same-phone unit when brute force
+  2. target cost — Eq. 3 for every (target, candidate) pair; keep the best ``candidates``
+  3. successors  — add the training successors of the previous target's candidates (same phone)
+  4. join cost   — Eq. 4, computed per step for all utterances at once, 0 for natural successors
+  5. Viterbi     — on the normalised total of Eq. 2, lock-step over the utterances
+  6. concatenate — warp the chosen units' recorded frames onto the targets, cross-fade joins
+:class:`Selector` holds what does not depend on the input; build it once and reuse it (warm).
 """
 
 from __future__ import annotations
@@ -14,21 +18,24 @@ import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
-from avdb.select.costs import join_costs, neighbour_rows, target_costs
-from avdb.select.viterbi import viterbi
+from avdb.select.costs import neighbour_rows, target_costs
+from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
+from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
+
+UTTERANCE_SPACING_S = 100_000.0
 
 
 @dataclass(frozen=True)
 class Targets:
     """The phones of an input utterance with their acoustic vectors."""
 
-    phone: np.ndarray       # [n] object
+    phone: np.ndarray        # [n] object
     phone_class: np.ndarray  # [n] object
-    is_vowel: np.ndarray    # [n] bool
-    start_s: np.ndarray     # [n]
-    end_s: np.ndarray       # [n]
-    acoustic: np.ndarray    # [n, 48] CMS MFCC thirds (not std-normalised)
+    is_vowel: np.ndarray     # [n] bool
+    start_s: np.ndarray      # [n]
+    end_s: np.ndarray        # [n]
+    acoustic: np.ndarray     # [n, 48] CMS MFCC thirds (not std-normalised)
 
     def __len__(self) -> int:
         return len(self.phone)
@@ -55,91 +62,211 @@ class Selection:
     total: float
 
 
+@dataclass(frozen=True)
+class Batch:
+    """Targets of several utterances stacked: q = 0 … Q−1 over all their phones."""
+
+    utt: np.ndarray          # [Q] utterance of each target
+    pos: np.ndarray          # [Q] position in its utterance
+    lengths: np.ndarray      # [U]
+    norm: np.ndarray         # [Q, 48] std-normalised acoustic vectors
+    is_vowel: np.ndarray     # [Q]
+    phone: np.ndarray        # [Q] int codes (same vocabulary as the units)
+    cls: np.ndarray          # [Q] int codes
+    level: np.ndarray        # [Q] back-off the training split forces: 0 phone, 1 class, 2 any
+
+
 @dataclass
 class Selector:
     units: UnitTable
     scales: Scales
     cfg: SelectConfig
-    norm: np.ndarray = field(init=False)
-    neighbours: dict[int, np.ndarray] = field(init=False)
+    vocab: dict = field(init=False)
 
     def __post_init__(self):
-        self.norm = (self.units.acoustic / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
-        self.neighbours = {m: neighbour_rows(self.units.prev_row, self.units.next_row, m)
-                           for m in (-2, -1, 1, 2)}
-        self.offsets = np.array([self.units.take_offset[int(t)] for t in self.units.take_id])
-        self.lo = np.array([self.units.take_span[int(t)][0] for t in self.units.take_id])
-        self.hi = np.array([self.units.take_span[int(t)][1] for t in self.units.take_id])
+        u = self.units
+        self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
+        self.neighbours = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
+        self.offsets = np.array([u.take_offset[int(t)] for t in u.take_id])
+        self.lo = np.array([u.take_span[int(t)][0] for t in u.take_id])
+        self.hi = np.array([u.take_span[int(t)][1] for t in u.take_id])
+        self.first = np.nan_to_num(u.fap_first.astype(np.float64))
+        self.last = np.nan_to_num(u.fap_last.astype(np.float64))
+        self.first_sq = (self.first ** 2).sum(1)
+        self.last_sq = (self.last ** 2).sum(1)
+        self.vocab = {}
+        self.phone_code = self.code(u.phone)
+        self.class_code = self.code(u.phone_class)
+        prev, nxt = self.neighbours[-1], self.neighbours[1]
+        self.coded = CodedUnits(
+            self.phone_code, self.class_code, np.where(prev >= 0, self.phone_code[prev], -1),
+            np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
+            np.where(nxt >= 0, self.class_code[nxt], -1), unit_hash(u.id))
+        self._tiers = None
+        self.phones_present = set(self.phone_code.tolist())
+        self.classes_present = set(self.class_code.tolist())
 
-    def normalise(self, acoustic: np.ndarray) -> np.ndarray:
-        return (acoustic / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
+    def code(self, names) -> np.ndarray:
+        """Integer codes of phone / class names (one vocabulary, grown as needed)."""
+        out = np.empty(len(names), dtype=np.int64)
+        for i, n in enumerate(names):
+            out[i] = self.vocab.setdefault(str(n), len(self.vocab))
+        return out
 
-    def costs_for(self, tgt_norm, targets: Targets, cand_target, cand_row, backoff) -> np.ndarray:
+    @property
+    def tiers(self):
+        if self._tiers is None:
+            self._tiers = tier_tables(self.coded, self.cfg.prefilter)
+        return self._tiers
+
+    def stack(self, batch: list[Targets]) -> Batch:
+        lengths = np.array([len(t) for t in batch], dtype=np.int64)
+        utt = np.repeat(np.arange(len(batch)), lengths)
+        pos = np.concatenate([np.arange(n) for n in lengths])
+        phone = self.code(np.concatenate([t.phone for t in batch]))
+        cls = self.code(np.concatenate([t.phone_class for t in batch]))
+        level = np.where(np.isin(phone, list(self.phones_present)), 0,
+                         np.where(np.isin(cls, list(self.classes_present)), 1, 2))
+        norm = (np.vstack([t.acoustic for t in batch]) / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
+        return Batch(utt, pos, lengths, norm, np.concatenate([t.is_vowel for t in batch]), phone, cls, level)
+
+    def prefilter_targets(self, b: Batch) -> dict[str, np.ndarray]:
+        """The integer target table the SQL pre-filter joins on (−1 at utterance edges)."""
+        q = np.arange(len(b.utt))
+        first, last = b.pos == 0, b.pos == b.lengths[b.utt] - 1
+        prev = np.where(first, -1, np.roll(b.phone, 1))
+        nxt = np.where(last, -1, np.roll(b.phone, -1))
+        prevc = np.where(first, -1, np.roll(b.cls, 1))
+        nextc = np.where(last, -1, np.roll(b.cls, -1))
+        return {"q": q, "phone": b.phone, "cls": b.cls, "prev": prev, "next": nxt, "prevc": prevc,
+                "nextc": nextc, "level": b.level}
+
+    def all_candidates(self, b: Batch):
+        """Brute force: every unit of the target's phone (or class, or any), no pre-filter."""
+        qs, rows, levels = [], [], []
+        for q in range(len(b.utt)):
+            key = (self.phone_code if b.level[q] == 0 else self.class_code if b.level[q] == 1 else None)
+            r = np.arange(len(self.phone_code)) if key is None else \
+                np.flatnonzero(key == (b.phone[q] if b.level[q] == 0 else b.cls[q]))
+            qs.append(np.full(len(r), q))
+            rows.append(r)
+            levels.append(np.full(len(r), b.level[q]))
+        return np.concatenate(qs), np.concatenate(rows), np.concatenate(levels)
+
+    def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
         cfg = self.cfg
-        c = target_costs(tgt_norm, targets.is_vowel, cand_target, cand_row, self.norm, self.neighbours,
-                         weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * self.scales.d_med)
+        c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
+                         edge_penalty=cfg.edge_penalty * self.scales.d_med, groups=b.utt)
         return c + cfg.backoff_penalty * self.scales.d_med * backoff
 
-    def lattice(self, targets: Targets, cand_target: np.ndarray, cand_row: np.ndarray,
-                cand_backoff: np.ndarray):
-        """Per step: candidate rows, their raw target costs and back-off levels."""
-        cfg = self.cfg
-        tgt_norm = self.normalise(targets.acoustic)
-        cost = self.costs_for(tgt_norm, targets, cand_target, cand_row, cand_backoff)
-        order = np.lexsort((cost, cand_target))
-        cand_target, cand_row, cost, cand_backoff = (a[order] for a in (cand_target, cand_row, cost, cand_backoff))
-        bounds = np.searchsorted(cand_target, np.arange(len(targets) + 1))
-        keep = None if cfg.brute_force else cfg.candidates
-        steps = []
-        for j in range(len(targets)):
-            a, b = bounds[j], bounds[j + 1] if keep is None else min(bounds[j + 1], bounds[j] + keep)
-            steps.append([cand_row[a:b], cost[a:b], cand_backoff[a:b]])
-        if cfg.add_successors and not cfg.brute_force:
-            self._add_successors(steps, tgt_norm, targets)
-        return steps
+    def lattice(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray):
+        """Candidates per target after cost ranking and successors: flat (q, row, cost, backoff)."""
+        cost = self.costs(b, q, row, backoff)
+        order = _order(q, cost, row)
+        q, row, cost, backoff = q[order], row[order], cost[order], backoff[order]
+        if not self.cfg.brute_force:
+            keep = _rank_within(q) < self.cfg.candidates
+            q, row, cost, backoff = q[keep], row[keep], cost[keep], backoff[keep]
+            if self.cfg.add_successors:
+                q, row, cost, backoff = self._with_successors(b, q, row, cost, backoff)
+        return q, row, cost, backoff
 
-    def _add_successors(self, steps, tgt_norm, targets: Targets) -> None:
-        extra_t, extra_r = [], []
+    def _with_successors(self, b: Batch, q, row, cost, backoff):
+        u_next = self.units.next_row
+        sq, srow = q + 1, u_next[row]
+        ok = (srow >= 0) & (sq < len(b.utt))
+        sq, srow = sq[ok], srow[ok]
+        ok = b.utt[sq] == b.utt[sq - 1]
+        sq, srow = sq[ok], srow[ok]
+        # only continuations that can stand for the target (as in Festival's clunits): same phone,
+        # or the same class where the target itself backs off to its class
+        same = np.where(b.level[sq] == 0, self.phone_code[srow] == b.phone[sq], self.class_code[srow] == b.cls[sq])
+        sq, srow = sq[same], srow[same]
+        n = len(self.phone_code) + 1
+        key = np.unique(sq * n + srow)
+        key = key[~np.isin(key, q * n + row)]
+        if not len(key):
+            return q, row, cost, backoff
+        sq, srow = key // n, key % n
+        sb = np.zeros(len(sq), dtype=np.int64)
+        sc = self.costs(b, sq, srow, sb)
+        q, row, cost, backoff = (np.r_[a, x] for a, x in ((q, sq), (row, srow), (cost, sc), (backoff, sb)))
+        order = _order(q, cost, row)
+        return q[order], row[order], cost[order], backoff[order]
+
+    def select(self, batch: list[Targets], q: np.ndarray, row: np.ndarray, backoff: np.ndarray,
+               times: list[np.ndarray], stacked: Batch | None = None) -> list[Selection]:
+        """Choose units for every utterance of ``batch`` and render each on its ``times``."""
+        b = stacked or self.stack(batch)
+        cfg, s = self.cfg, self.scales
+        q, row, cost, backoff = self.lattice(b, q, row, backoff)
+        U, N = len(batch), int(b.lengths.max())
+        slot = _rank_within(q)
+        K = int(slot.max()) + 1
+        R = np.full((U, N, K), -1, dtype=np.int64)
+        T = np.full((U, N, K), np.inf)
+        B = np.zeros((U, N, K), dtype=np.int64)
+        R[b.utt[q], b.pos[q], slot] = row
+        T[b.utt[q], b.pos[q], slot] = cfg.alpha * cost / s.s_a
+        B[b.utt[q], b.pos[q], slot] = backoff
+        w_join = (1.0 - cfg.alpha) / s.s_v
+
+        def join_at(j: int) -> np.ndarray:
+            prev, cur = np.maximum(R[:, j - 1], 0), np.maximum(R[:, j], 0)
+            d2 = (self.last_sq[prev][:, :, None] + self.first_sq[cur][:, None, :]
+                  - 2.0 * np.matmul(self.last[prev], np.swapaxes(self.first[cur], 1, 2)))
+            d = np.sqrt(np.maximum(d2, 0.0))
+            d[self.units.next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
+            return w_join * d
+
+        choice = viterbi_batch(T, join_at, b.lengths)
+        return self._render(batch, b, R, T, B, choice, times)
+
+    def local_join(self, rows: np.ndarray) -> np.ndarray:
+        """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""
+        d = np.linalg.norm(self.last[rows[:-1]] - self.first[rows[1:]], axis=1)
+        d[self.units.next_row[rows[:-1]] == rows[1:]] = 0.0
+        return np.r_[0.0, (1.0 - self.cfg.alpha) / self.scales.s_v * d]
+
+    def _render(self, batch, b: Batch, R, T, B, choice, times) -> list[Selection]:
         u = self.units
-        for j in range(1, len(steps)):
-            succ = u.next_row[steps[j - 1][0]]
-            succ = np.setdiff1d(succ[succ >= 0], steps[j][0])
-            # Only continuations that can stand for this target (as in Festival's clunits):
-            # the same phone, or the same class when the target itself backs off.
-            same = u.phone[succ] == targets.phone[j]
-            if not same.any() and len(steps[j][2]) and steps[j][2].min() > 0:
-                same = u.phone_class[succ] == targets.phone_class[j]
-            succ = succ[same]
-            extra_t.append(np.full(len(succ), j))
-            extra_r.append(succ)
-        if not extra_t:
-            return
-        et, er = np.concatenate(extra_t), np.concatenate(extra_r)
-        if not len(er):
-            return
-        ec = self.costs_for(tgt_norm, targets, et, er, np.zeros(len(er)))
-        for j in range(1, len(steps)):
-            m = et == j
-            if m.any():
-                rows, cost, bo = steps[j]
-                steps[j] = [np.r_[rows, er[m]], np.r_[cost, ec[m]], np.r_[bo, np.zeros(m.sum())]]
+        out_rows, nat, tstart, tend, t_all, spans = [], [], [], [], [], []
+        for k, t in enumerate(batch):
+            n = len(t)
+            rows = R[k, np.arange(n), choice[k, :n]]
+            natural = np.r_[True, u.next_row[rows[:-1]] == rows[1:]]   # utterance start: no fade
+            out_rows.append(rows)
+            nat.append(natural)
+            shift = k * UTTERANCE_SPACING_S
+            tstart.append(t.start_s + shift)
+            tend.append(t.end_s + shift)
+            t_all.append(np.asarray(times[k]) + shift)
+            spans.append(len(times[k]))
+        rows = np.concatenate(out_rows)
+        frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
+                             u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
+                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0)
+        result, f0 = [], 0
+        for k, t in enumerate(batch):
+            n = len(t)
+            r = out_rows[k]
+            natural = nat[k].copy()
+            natural[0] = False
+            lt, lj = T[k, np.arange(n), choice[k, :n]], self.local_join(r)
+            result.append(Selection(r, u.id[r], lt, lj, B[k, np.arange(n), choice[k, :n]], natural,
+                                    frames[f0:f0 + spans[k]], float(lt.sum() + lj.sum())))
+            f0 += spans[k]
+        return result
 
-    def select(self, targets: Targets, cand_target, cand_row, cand_backoff, times: np.ndarray) -> Selection:
-        """Choose units for ``targets`` and render their FAP stream on ``times``."""
-        cfg, u = self.cfg, self.units
-        steps = self.lattice(targets, cand_target, cand_row, cand_backoff)
-        a, s = cfg.alpha, self.scales
-        tcost = [a * st[1] / s.s_a for st in steps]
-        jcost: list[np.ndarray | None] = [None]
-        for j in range(1, len(steps)):
-            prev, cur = steps[j - 1][0], steps[j][0]
-            natural = u.next_row[prev][:, None] == cur[None, :]
-            jcost.append((1 - a) * join_costs(u.fap_last[prev], u.fap_first[cur], natural) / s.s_v)
-        path = viterbi(tcost, jcost)
-        rows = np.array([steps[j][0][c] for j, c in enumerate(path.choice)], dtype=np.int64)
-        backoff = np.array([steps[j][2][c] for j, c in enumerate(path.choice)], dtype=np.int64)
-        natural = np.r_[False, u.next_row[rows[:-1]] == rows[1:]]
-        frames = concatenate(times, targets.start_s, targets.end_s, u.start_s[rows], u.end_s[rows],
-                             self.offsets[rows], self.lo[rows], self.hi[rows], natural,
-                             u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0)
-        return Selection(rows, u.id[rows], path.target, path.join, backoff, natural, frames, path.total)
+
+def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """Indices sorting by target, then cost, then unit row (deterministic)."""
+    return np.lexsort((row, cost, q))
+
+
+def _rank_within(q: np.ndarray) -> np.ndarray:
+    """Position of each element within its run of equal ``q`` (``q`` sorted)."""
+    if not len(q):
+        return q
+    starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
+    return np.arange(len(q)) - np.repeat(starts, np.diff(np.r_[starts, len(q)]))

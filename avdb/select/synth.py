@@ -20,7 +20,7 @@ from avdb.errors import AvdbError, InputError, StoreError
 from avdb.featurize.units import acoustic_vectors
 from avdb.select.prefilter import prefilter
 from avdb.select.scales import cost_scales
-from avdb.select.selector import Scales, Selection, Selector, Targets
+from avdb.select.selector import Batch, Scales, Selection, Selector, Targets
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.units_io import load_units
@@ -48,42 +48,34 @@ def build_selector(conn: sa.Connection, cfg: SelectConfig) -> Selector:
     return Selector(units, Scales(sc["s_a"], sc["s_v"], sc["d_med"]), cfg)
 
 
-def candidates(conn: sa.Connection, sel: Selector, batch: list[Targets]):
-    """One pre-filter query for a batch of utterances → per utterance (target, row, backoff)."""
-    u = sel.units
-    have_phone = set(u.phone.tolist())
-    have_class = set(u.phone_class.tolist())
-    cols: dict[str, list] = {k: [] for k in ("q", "phone", "phone_class", "prev_phone", "next_phone",
-                                              "prev_class", "next_class", "level")}
-    where = []
-    q = 0
-    for k, t in enumerate(batch):
-        n = len(t)
-        for j in range(n):
-            cols["q"].append(q)
-            cols["phone"].append(t.phone[j])
-            cols["phone_class"].append(t.phone_class[j])
-            cols["prev_phone"].append(t.phone[j - 1] if j else None)
-            cols["next_phone"].append(t.phone[j + 1] if j + 1 < n else None)
-            cols["prev_class"].append(t.phone_class[j - 1] if j else None)
-            cols["next_class"].append(t.phone_class[j + 1] if j + 1 < n else None)
-            cols["level"].append(0 if t.phone[j] in have_phone else 1 if t.phone_class[j] in have_class else 2)
-            where.append((k, j))
-            q += 1
-    arrays = {k: np.array(v, dtype=object if k not in ("q", "level") else np.int64) for k, v in cols.items()}
-    limit = None if sel.cfg.brute_force else sel.cfg.prefilter
-    res = prefilter(conn, arrays, limit=limit)
-    row_of = np.full(int(u.id.max()) + 1, -1, dtype=np.int64)
-    row_of[u.id] = np.arange(len(u))
-    qk = np.array([w[0] for w in where])
-    qj = np.array([w[1] for w in where])
-    rq = res["q"].astype(np.int64)
-    out = []
-    for k in range(len(batch)):
-        m = qk[rq] == k
-        out.append((qj[rq[m]], row_of[res["id"][m].astype(np.int64)], res["backoff"][m].astype(np.int64)))
-    levels = arrays["level"]
-    return out, int((levels > 0).sum())
+def candidates(conn: sa.Connection, sel: Selector, b: Batch):
+    """Pre-filtered candidates of a stacked batch: (q, unit row, backoff), ordered by q.
+
+    One SQL query for the whole batch; with ``brute_force`` every same-phone unit instead."""
+    if sel.cfg.brute_force:
+        return sel.all_candidates(b)
+    res = prefilter(conn, sel.prefilter_targets(b), sel.coded, sel.tiers, limit=sel.cfg.prefilter)
+    return res["q"].astype(np.int64), res["row"].astype(np.int64), res["backoff"].astype(np.int64)
+
+
+def select_batch(conn: sa.Connection, sel: Selector, targets: list[Targets], times: list[np.ndarray],
+                 *, exclude_takes: list[int] | None = None, chunk: int = 48) -> list[Selection]:
+    """Select units for many utterances: one pre-filter query and one lock-step search per chunk.
+
+    exclude_takes : per utterance, a take whose own units must not be candidates (or None).
+    Brute force runs one utterance at a time (its lattices are large)."""
+    size = 1 if sel.cfg.brute_force else chunk
+    out: list[Selection] = []
+    for a in range(0, len(targets), size):
+        part = targets[a:a + size]
+        b = sel.stack(part)
+        q, row, backoff = candidates(conn, sel, b)
+        if exclude_takes is not None:
+            own = np.array([-1 if t is None else t for t in exclude_takes[a:a + size]])
+            keep = sel.units.take_id[row] != own[b.utt[q]]
+            q, row, backoff = q[keep], row[keep], backoff[keep]
+        out.extend(sel.select(part, q, row, backoff, times[a:a + size], stacked=b))
+    return out
 
 
 @dataclass(frozen=True)
@@ -120,7 +112,9 @@ def split_targets(conn, split: str) -> list[tuple[int, str, Targets, np.ndarray]
 
 def synth_split(store: Store, split: str, *, run: str | None = None,
                 cfg: SelectConfig = SelectConfig(), progress=None) -> SplitResult:
-    """Synthesize every take of ``split`` from training units; store it as run ``run``."""
+    """Synthesize every take of ``split`` from training units; store it as run ``run``.
+
+    Each take is rendered on its own recorded frame times (so evaluation never resamples)."""
     import time
 
     if split not in ("validation", "test", "train"):
@@ -128,24 +122,37 @@ def synth_split(store: Store, split: str, *, run: str | None = None,
     run = run or f"{cfg.method}"
     t0 = time.perf_counter()
     with store.begin() as conn:
-        sel = build_selector(conn, cfg)
+        sel = selector_for(conn, store, cfg)
         items = split_targets(conn, split)
-        cands, n_backoff = candidates(conn, sel, [t for _, _, t, _ in items])
+        targets = [t for _, _, t, _ in items]
+        times = [tm for _, _, _, tm in items]
+        exclude = [tid for tid, _, _, _ in items] if split == "train" else None
+        results = select_batch(conn, sel, targets, times, exclude_takes=exclude)
         run_id = _run_for(conn, run, split, cfg)
-        speech = 0.0
-        for (tid, name, targets, times), (ct, cr, cb) in zip(items, cands):
-            if split == "train":   # never let a take pick its own units
-                keep = sel.units.take_id[cr] != tid
-                ct, cr, cb = ct[keep], cr[keep], cb[keep]
-            result = sel.select(targets, ct, cr, cb, times)
-            runs_io.save_take(conn, run_id, tid, result, times, targets)
-            speech += float(targets.end_s[-1] - targets.start_s[0])
-            if progress:
-                progress(name)
+        runs_io.save_takes(conn, run_id, [tid for tid, _, _, _ in items], results, times, targets)
+        speech = float(sum(t.end_s[-1] - t.start_s[0] for t in targets))
+        n_backoff = int(sum((r.backoff > 0).sum() for r in results))
         log = _merge_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
                                                 "speech_s": speech})
         runs_io.set_run_log(conn, run_id, log)
+    if progress:
+        progress(len(items))
     return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0)
+
+
+_SELECTORS: dict = {}
+
+
+def selector_for(conn: sa.Connection, store: Store, cfg: SelectConfig) -> Selector:
+    """A warm :class:`Selector` for this store's current training split (cached in-process)."""
+    from avdb.config import to_json
+    from avdb.store.units_io import training_state
+
+    key = (str(store.path), training_state(conn), to_json(cfg))
+    if key not in _SELECTORS:
+        _SELECTORS.clear()
+        _SELECTORS[key] = build_selector(conn, cfg)
+    return _SELECTORS[key]
 
 
 def _run_for(conn, run: str, split: str, cfg: SelectConfig) -> int:
@@ -216,9 +223,9 @@ def synth_file(store: Store, audio: str | Path, labels: str | Path, *, cfg: Sele
     n = int(np.floor(wav.duration_s * cfg.fps)) + 1
     times = np.arange(n) / cfg.fps
     with store.begin() as conn:
-        sel = build_selector(conn, cfg)
-        (c,), n_backoff = candidates(conn, sel, [targets])
-    result = sel.select(targets, *c, times)
+        sel = selector_for(conn, store, cfg)
+        (result,) = select_batch(conn, sel, [targets], [times])
+    n_backoff = int((result.backoff > 0).sum())
     return FileResult(times, result, targets, n_backoff, wav.source_rate, sel.units)
 
 

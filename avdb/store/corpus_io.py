@@ -73,8 +73,7 @@ def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
         content_hash=data.content_hash))
     first = next_id(conn, s.takes)
     take_ids = list(range(first, first + len(data.takes)))
-    sentence_ids = [get_or_create(conn, s.sentences, "code", t.sentence, text=t.text) if t.sentence else None
-                    for t in data.takes]
+    sentence_ids = sentence_ids_for(conn, [(t.sentence, t.text) for t in data.takes])
     insert_arrays(conn, "takes", {
         "id": np.array(take_ids, np.int64), "session_id": np.full(len(take_ids), session_id, np.int64),
         "sentence_id": np.array([np.nan if i is None else i for i in sentence_ids], float),
@@ -96,6 +95,21 @@ def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
     write_units(conn, take_ids, feats.takes)
     invalidate_stats(conn)
     return session_id
+
+
+def sentence_ids_for(conn, pairs: list[tuple[str | None, str | None]]) -> list[int | None]:
+    """Ids of sentence codes (created in bulk when new); None for takes without a sentence."""
+    codes = {c: t for c, t in pairs if c}
+    if not codes:
+        return [None] * len(pairs)
+    have = dict(conn.execute(sa.select(s.sentences.c.code, s.sentences.c.id)
+                             .where(s.sentences.c.code.in_(list(codes)))).all())
+    new = [c for c in codes if c not in have]
+    if new:
+        first = next_id(conn, s.sentences)
+        conn.execute(s.sentences.insert(), [{"id": first + i, "code": c, "text": codes[c]} for i, c in enumerate(new)])
+        have.update({c: first + i for i, c in enumerate(new)})
+    return [have[c] if c else None for c, _ in pairs]
 
 
 def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> None:

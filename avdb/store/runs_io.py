@@ -47,19 +47,28 @@ def set_run_log(conn, run_id: int, log: dict) -> None:
     conn.execute(s.synth_runs.update().where(s.synth_runs.c.id == run_id).values(log_json=json.dumps(log)))
 
 
-def save_take(conn, run_id: int, take_id: int, sel, times: np.ndarray, targets) -> None:
-    n = len(sel.rows)
+def save_takes(conn, run_id: int, take_ids: list[int], sels, times: list[np.ndarray], targets) -> None:
+    """Chosen units (with their cost breakdown) and frames of many takes, one bulk insert each."""
+    if not take_ids:
+        return
+    n = [len(s.rows) for s in sels]
     insert_arrays(conn, "synth_units", {
-        "run_id": np.full(n, run_id, np.int32), "take_id": np.full(n, take_id, np.int32),
-        "target_idx": np.arange(n, dtype=np.int32), "unit_id": sel.unit_id.astype(np.int64),
-        "target_cost": sel.target_cost.astype(float), "join_cost": sel.join_cost.astype(float),
-        "backoff": sel.backoff.astype(np.int32), "start_s": targets.start_s.astype(float),
-        "end_s": targets.end_s.astype(float)})
-    f = len(times)
+        "run_id": np.full(sum(n), run_id, np.int32),
+        "take_id": np.repeat(np.array(take_ids, np.int32), n),
+        "target_idx": np.concatenate([np.arange(k, dtype=np.int32) for k in n]),
+        "unit_id": np.concatenate([s.unit_id for s in sels]).astype(np.int64),
+        "target_cost": np.concatenate([s.target_cost for s in sels]).astype(float),
+        "join_cost": np.concatenate([s.join_cost for s in sels]).astype(float),
+        "backoff": np.concatenate([s.backoff for s in sels]).astype(np.int32),
+        "start_s": np.concatenate([t.start_s for t in targets]).astype(float),
+        "end_s": np.concatenate([t.end_s for t in targets]).astype(float)})
+    f = [len(t) for t in times]
+    frames = np.vstack([s.frames for s in sels]).astype(np.float32)
     insert_arrays(conn, "synth_frames", {
-        "run_id": np.full(f, run_id, np.int32), "take_id": np.full(f, take_id, np.int32),
-        "frame": np.arange(f, dtype=np.int32), "t_s": times.astype(float),
-        **{c: sel.frames[:, j].astype(np.float32) for j, c in enumerate(FAP_COLUMNS)}},
+        "run_id": np.full(sum(f), run_id, np.int32), "take_id": np.repeat(np.array(take_ids, np.int32), f),
+        "frame": np.concatenate([np.arange(k, dtype=np.int32) for k in f]),
+        "t_s": np.concatenate(times).astype(float),
+        **{c: np.ascontiguousarray(frames[:, j]) for j, c in enumerate(FAP_COLUMNS)}},
         select="INSERT INTO synth_frames SELECT run_id, take_id, frame, t_s, "
                + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
                + " FROM {src}")

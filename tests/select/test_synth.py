@@ -46,10 +46,10 @@ def test_alpha_one_is_pure_target_and_zero_pure_join(built_store, demo_corpus):
     # α = 1 picks, at every step, the candidate with the lowest target cost
     with store.connect() as conn:
         sel = build_selector(conn, replace(PAPER, alpha=1.0))
-        (c,), _ = candidates(conn, sel, [a1.targets])
-    steps = sel.lattice(a1.targets, *c)
-    for j, (rows, cost, _) in enumerate(steps):
-        assert a1.selection.rows[j] == rows[np.argmin(cost)]
+        b = sel.stack([a1.targets])
+        q, row, cost, _ = sel.lattice(b, *candidates(conn, sel, b))
+    for j in range(len(a1.targets)):
+        assert a1.selection.rows[j] == row[q == j][np.argmin(cost[q == j])]
     # α = 0 finds a path whose joins are never worse than the pure-target path's
     def joins(res):
         u = res.units

@@ -88,3 +88,19 @@ def test_crossfade_only_at_joins_that_are_not_natural():
     soft = concatenate(times, *args, np.array([False, False]), bank_t, bank, smooth_s=0.1)
     assert hard[49, 0] == 0.0 and hard[50, 0] == 1.0
     assert 0.0 < soft[48, 0] < 0.5 < soft[52, 0] < 1.0
+
+
+def test_lock_step_batch_equals_one_utterance_at_a_time():
+    from avdb.select.viterbi import viterbi_batch
+
+    rng = np.random.default_rng(5)
+    lengths = np.array([4, 1, 6, 3])
+    U, N, K = len(lengths), int(lengths.max()), 5
+    T = rng.random((U, N, K))
+    T[:, :, 4] = np.inf                              # padding slot
+    J = rng.random((N, U, K, K))
+    batch = viterbi_batch(T, lambda j: J[j], lengths)
+    for u, n in enumerate(lengths):
+        one = viterbi([T[u, j, :4] for j in range(n)], [None] + [J[j, u, :4, :4] for j in range(1, n)])
+        assert list(batch[u, :n]) == list(one.choice)
+        assert (batch[u, n:] == -1).all()

@@ -31,6 +31,7 @@ class DemoConfig:
     drift: bool = True
     speaker: str = "demo"
     session: str = "demo"
+    sentence_prefix: str = ""    # sentence codes are <prefix>s001 …; keeps sessions' codes apart
 
 
 def word_pool(rng: np.random.Generator, size: int = 4000) -> list[tuple[str, list[str]]]:
@@ -169,10 +170,10 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig()) -> Path:
     write_take(folder, "neutral", [], np.random.default_rng([cfg.seed, 0]), cfg)
     for kind, prompts, reps in (("s", train, cfg.reps), ("t", test, 1)):
         for i, sentence in enumerate(prompts, 1):
-            code = f"{kind}{i:03d}"
+            code = f"{cfg.sentence_prefix}{kind}{i:03d}"
             text = " ".join(w for w, _ in sentence)
             for r in range(1, reps + 1):
-                name = f"{code}_r{r}"
+                name = f"{cfg.sentence_prefix}{kind}{i:03d}_r{r}"
                 write_take(folder, name, sentence, np.random.default_rng([cfg.seed, i, r, ord(kind)]), cfg)
                 split = "test" if kind == "t" else ("validation" if r == reps and reps > 1 else "train")
                 rows.append(f"{name}\t{code}\t{r}\t{text}\t{split}")
