@@ -79,6 +79,8 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
             msg = f"{verb} session {name!r}: {len(data.takes)} takes, {frames} frames"
             if gaps:
                 msg += f", {gaps} missing marker frames interpolated"
+            for w in data.warnings:
+                msg += f"\nwarning: {w}"
             return ImportResult(str(path), name, verb, msg, len(data.takes), frames)
     except AvdbError as exc:
         with store.begin() as conn:

@@ -20,7 +20,7 @@ from avdb.config import ImportConfig
 from avdb.corpus.audio import Audio, read_wav
 from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
 from avdb.corpus.mocap import Markers, read_markers
-from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
+from avdb.corpus.phones import corpus_phone, is_vowel, phone_class
 from avdb.errors import InputError
 
 MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
@@ -57,12 +57,14 @@ class SessionSpec:
     fapu: dict[str, float] = field(default_factory=dict)    # MNS0/MW0/ENS0/ES0 in `units`
     max_gap: int = 10
     format: str = "session"
+    captured_axes: str = "xyz"   # MPEG-4 axes the capture measures ("yz" for midsagittal EMA)
+    phone_map: str = ""          # a corpus symbol map applied before normalising ("mocha", "xrmb")
 
     def to_json_dict(self) -> dict:
         return {"name": self.name, "speaker": self.speaker, "units": self.units,
                 "axes": list(self.axes), "neutral": self.neutral, "phone_tier": self.phone_tier,
                 "markers": self.markers, "head": list(self.head), "fapu": self.fapu,
-                "max_gap": self.max_gap, "format": self.format}
+                "max_gap": self.max_gap, "format": self.format, "captured_axes": self.captured_axes, "phone_map": self.phone_map}
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,7 @@ class SessionData:
     spec: SessionSpec
     takes: list[TakeData]
     content_hash: str
+    warnings: tuple[str, ...] = ()
 
 
 def parse_axes(value, path) -> tuple[str, str, str]:
@@ -294,11 +297,11 @@ def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig()) -> Sess
     return SessionData(spec, takes, h.hexdigest())
 
 
-def phone_rows(phones: list[Interval]) -> list[tuple[str, str, str, bool, float, float]]:
-    """(label, phone, class, is_vowel, start_s, end_s) per interval."""
+def phone_rows(phones: list[Interval], phone_map: str = "") -> list[tuple[str, str, str, bool, float, float]]:
+    """(label, phone, class, is_vowel, start_s, end_s) per interval; label as in the file."""
     out = []
     for iv in phones:
-        p = normalise_phone(iv.label)
+        p = corpus_phone(iv.label, phone_map)
         out.append((iv.label, p, phone_class(p), is_vowel(p), iv.start_s, iv.end_s))
     return out
 

@@ -86,7 +86,7 @@ def fapu(neutral: dict[str, np.ndarray], overrides: dict[str, float] | None = No
 
 
 def faps(positions: dict[str, np.ndarray], neutral: dict[str, np.ndarray],
-         units: dict[str, float]) -> np.ndarray:
+         units: dict[str, float], *, captured_axes: str = "xyz") -> np.ndarray:
     """The 15 FAPs of the paper's Table 1 per frame.
 
     Parameters
@@ -94,6 +94,7 @@ def faps(positions: dict[str, np.ndarray], neutral: dict[str, np.ndarray],
     positions : FDP id → [shape=(n_frames, 3)] head-corrected, upright positions (MPEG-4 axes, mm).
     neutral : FDP id → [shape=(3,)] neutral position (same frame).
     units : FAPU name → mm per FAPU.
+    captured_axes : the MPEG-4 axes the capture measures; FAPs along the others stay NaN.
 
     Returns
     -------
@@ -104,7 +105,7 @@ def faps(positions: dict[str, np.ndarray], neutral: dict[str, np.ndarray],
     out = np.full((n, len(FAP_IDS)), np.nan, dtype=np.float32)
     for j, fap_id in enumerate(FAP_IDS):
         fdp, unit, axis, sign = FAP_TABLE[fap_id]
-        if fdp in positions and fdp in neutral and unit in units:
+        if fdp in positions and fdp in neutral and unit in units and "xyz"[axis] in captured_axes:
             out[:, j] = sign * (positions[fdp][:, axis] - neutral[fdp][axis]) / units[unit]
     return out
 

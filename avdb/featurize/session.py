@@ -53,13 +53,13 @@ def corrected_markers(data: SessionData) -> list[np.ndarray]:
     return out
 
 
-def silence_mask(take: TakeData) -> np.ndarray:
-    from avdb.corpus.phones import normalise_phone
+def silence_mask(take: TakeData, phone_map: str = "") -> np.ndarray:
+    from avdb.corpus.phones import corpus_phone
 
     t = take.markers.times()
     mask = np.zeros(len(t), bool)
     for iv in take.phones:
-        if normalise_phone(iv.label) == "sil":
+        if corpus_phone(iv.label, phone_map) == "sil":
             mask |= (t >= iv.start_s) & (t < iv.end_s)
     return mask
 
@@ -68,7 +68,7 @@ def neutral_pose(data: SessionData, xyz: list[np.ndarray]) -> tuple[list[np.ndar
     """Neutral marker positions per take (the same array for all but ``silence-per-take``)."""
     mode = data.spec.neutral
     if mode in ("silence", "silence-per-take"):
-        masks = [silence_mask(t) for t in data.takes]
+        masks = [silence_mask(t, data.spec.phone_map) for t in data.takes]
         if mode == "silence-per-take":
             return [np.median(x[m] if m.any() else x[: _n(t)], axis=0)
                     for x, m, t in zip(xyz, masks, data.takes)], "silence median per take"
@@ -88,7 +88,8 @@ def _n(take: TakeData) -> int:
 
 
 def fdp_positions(xyz: np.ndarray, take: TakeData, markers: dict[str, str]) -> dict[str, np.ndarray]:
-    return {fdp: xyz[..., take.markers.index(label), :] for fdp, label in markers.items()}
+    return {fdp: xyz[..., take.markers.index(label), :] for fdp, label in markers.items()
+            if label in take.markers.labels}
 
 
 def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
@@ -107,7 +108,8 @@ def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
     units, fapu_source = fapu(neutral0, spec.fapu, fapu_defaults)
     def one(args) -> TakeFeatures:
         take, x, n = args
-        f = faps(fdp_positions(x, take, spec.markers), fdp_positions(n, take, spec.markers), units)
+        f = faps(fdp_positions(x, take, spec.markers), fdp_positions(n, take, spec.markers), units,
+                 captured_axes=spec.captured_axes)
         mt, mc = mfcc(take.audio.samples, cfg=mfcc_cfg)
         return TakeFeatures(mt, cepstral_mean_subtraction(mc), take.markers.times(), f)
 

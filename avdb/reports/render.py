@@ -125,7 +125,14 @@ def copy_audio(conn, take: dict, out: Path) -> str | None:
     dest = (out / name).resolve()
     if out.resolve() not in dest.parents:
         return None
-    shutil.copyfile(row[0], dest)
+    if Path(row[0]).suffix.lower() == ".mat":           # HPRC keeps its audio inside the .mat
+        from avdb.corpus.adapters.hprc import hprc_audio
+        from avdb.corpus.audio import write_wav
+
+        samples, rate = hprc_audio(row[0])
+        write_wav(dest, samples / max(1e-9, float(np.abs(samples).max())) * 0.9, rate)
+    else:
+        shutil.copyfile(row[0], dest)
     return name
 
 

@@ -90,7 +90,7 @@ def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
                "CASE WHEN isnan(sentence_id) THEN NULL ELSE sentence_id::INTEGER END, "
                "CASE WHEN isnan(repetition) THEN NULL ELSE repetition::INTEGER END, name, split, duration_s, "
                "audio_path, sample_rate, content_hash, gaps_filled FROM {src}")
-    write_labels(conn, take_ids, [phone_rows(t.phones) for t in data.takes], [t.words for t in data.takes])
+    write_labels(conn, take_ids, [phone_rows(t.phones, spec.phone_map) for t in data.takes], [t.words for t in data.takes])
     write_frames(conn, take_ids, feats.takes)
     write_units(conn, take_ids, feats.takes)
     invalidate_stats(conn)

@@ -1,0 +1,62 @@
+"""Shared pieces of the corpus adapters: label symbol maps, label clipping, session assembly."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from avdb.config import ImportConfig
+from avdb.corpus.audio import TARGET_RATE, Audio, resample
+from avdb.corpus.labels import Interval, validate_tier
+from avdb.corpus.mocap import Markers
+from avdb.corpus.session import SessionData, SessionSpec, TakeData, check_name, fill_gaps
+
+def clip_to_motion(path: str, take: str, phones: list[Interval], motion_end_s: float,
+                   warnings: list[str]) -> list[Interval]:
+    """Labels that run past the motion track are clipped (with a warning naming the take)."""
+    if phones[-1].end_s <= motion_end_s + 1e-6:
+        return phones
+    if phones[-1].end_s <= motion_end_s + 0.015:     # within a frame or so: clip quietly
+        return phones[:-1] + [Interval(phones[-1].start_s, motion_end_s, phones[-1].label)]
+    kept = [Interval(iv.start_s, min(iv.end_s, motion_end_s), iv.label) for iv in phones
+            if iv.start_s < motion_end_s - 1e-3]
+    warnings.append(f"{take}: labels end at {phones[-1].end_s:.3f} s but the motion track at "
+                    f"{motion_end_s:.3f} s; {len(phones) - len(kept)} intervals dropped, the last clipped "
+                    f"({Path(path).name})")
+    return kept
+
+
+def make_take(name: str, *, samples: np.ndarray, rate: int, audio_path: str, phones: list[Interval],
+              words: list[Interval], markers: Markers, needed: list[str], max_gap: int, files: list[Path],
+              sentence: str | None = None, repetition: int | None = None, text: str | None = None,
+              cfg: ImportConfig = ImportConfig()) -> TakeData:
+    check_name(name, what="take", path=files[0])
+    validate_tier(str(files[-1]), "phones", phones, tolerance_s=cfg.tolerance_s)
+    mono = np.asarray(samples, dtype=np.float32).reshape(len(samples), -1).mean(axis=1)
+    audio = Audio(resample(mono, rate, TARGET_RATE), TARGET_RATE, int(rate))
+    filled, gaps = fill_gaps(markers, needed, max_gap=max_gap)
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return TakeData(name=name, audio=audio, audio_path=audio_path, phones=phones, words=words, markers=filled,
+                    gaps_filled=gaps, content_hash=h.hexdigest(), sentence=sentence, repetition=repetition,
+                    text=text)
+
+
+def make_session(spec: SessionSpec, takes: list[TakeData], warnings: list[str]) -> SessionData:
+    if not takes:
+        raise ValueError("no takes")
+    h = hashlib.sha256(repr(sorted(spec.to_json_dict().items())).encode())
+    for t in takes:
+        h.update(t.content_hash.encode())
+    return SessionData(spec, takes, h.hexdigest(), tuple(warnings))
+
+
+def files_of(path: Path, suffix: str) -> list[Path]:
+    """A folder's files with ``suffix``, or the one file given."""
+    if path.is_dir():
+        return sorted(p for p in path.iterdir() if p.suffix.lower() == suffix)
+    return [path]
