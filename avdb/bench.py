@@ -36,12 +36,15 @@ def session_config(k: int):
 def _generate(args) -> str:
     from avdb.corpus.demo import generate_corpus
 
+    from avdb.corpus.demo.generate import GENERATOR_VERSION
+
     k, root = args
     folder = Path(root) / f"bench{k:02d}"
     done = folder / ".complete"
-    if not done.exists():
+    stamp = f"{GENERATOR_VERSION} {session_config(k)}"
+    if not done.exists() or done.read_text() != stamp:
         generate_corpus(root, session_config(k))
-        done.write_text("ok")
+        done.write_text(stamp)
     return str(folder)
 
 

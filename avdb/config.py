@@ -54,17 +54,19 @@ class SelectConfig:
     candidates: int = 30
     prefilter: int = 200
     context_weights: tuple[float, float, float] = (1.0, 0.5, 0.25)  # w0, w±1, w±2
-    edge_penalty: float = 1.0    # cost of a missing context neighbour, in units of s_a
-    backoff_penalty: float = 1.0  # added target cost for class / any-unit back-off, units of s_a
+    edge_penalty: float = 1.0    # cost of a missing context neighbour (units of d_med, the median
+    backoff_penalty: float = 1.0  # one-phone acoustic distance); added cost per back-off level
     add_successors: bool = True
     smooth_ms: float = 20.0
     fps: float = 75.0
     brute_force: bool = False    # no pre-filter and no candidate limit (bench only)
     method: str = "paper"
-    class_weight: float = 0.0    # avdb lever: cost of a context phone-class mismatch (units of s_a)
-    duration_weight: float = 0.0  # avdb lever: cost of |log duration ratio| (units of s_a)
-    velocity_join: float = 0.0   # avdb lever: weight of FAP velocity mismatch in the join cost
-    trajectory_smooth: float = 0.0  # avdb lever: min-acceleration smoothing strength (0 = off)
+    # avdb levers (all 0 in "paper"; each one off restores the paper's selection exactly):
+    class_weight: float = 0.0    # cost per neighbour whose phone class (viseme) differs (× d_med)
+    duration_weight: float = 0.0  # cost of |log(unit duration / target duration)| (× d_med)
+    guide_weight: float = 0.0    # distance of the unit's FAPs to the mean trajectory of its phone in
+                                 # this class context (the statistical trajectory target), × d_med
+    trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
 
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:

@@ -74,6 +74,9 @@ class Batch:
     phone: np.ndarray        # [Q] int codes (same vocabulary as the units)
     cls: np.ndarray          # [Q] int codes
     level: np.ndarray        # [Q] back-off the training split forces: 0 phone, 1 class, 2 any
+    prevc: np.ndarray        # [Q] class code of the previous / next target (−1 at edges)
+    nextc: np.ndarray
+    duration: np.ndarray     # [Q] s
 
 
 @dataclass
@@ -103,6 +106,7 @@ class Selector:
             np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
             np.where(nxt >= 0, self.class_code[nxt], -1), unit_hash(u.id))
         self._tiers = None
+        self._guide = None
         self.phones_present = set(self.phone_code.tolist())
         self.classes_present = set(self.class_code.tolist())
 
@@ -112,6 +116,12 @@ class Selector:
         for i, n in enumerate(names):
             out[i] = self.vocab.setdefault(str(n), len(self.vocab))
         return out
+
+    @property
+    def guide(self) -> "TrajectoryGuide":
+        if self._guide is None:
+            self._guide = TrajectoryGuide.fit(self)
+        return self._guide
 
     @property
     def tiers(self):
@@ -128,7 +138,12 @@ class Selector:
         level = np.where(np.isin(phone, list(self.phones_present)), 0,
                          np.where(np.isin(cls, list(self.classes_present)), 1, 2))
         norm = (np.vstack([t.acoustic for t in batch]) / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
-        return Batch(utt, pos, lengths, norm, np.concatenate([t.is_vowel for t in batch]), phone, cls, level)
+        first, last = pos == 0, pos == lengths[utt] - 1
+        prevc = np.where(first, -1, np.roll(cls, 1))
+        nextc = np.where(last, -1, np.roll(cls, -1))
+        dur = np.concatenate([t.end_s - t.start_s for t in batch])
+        return Batch(utt, pos, lengths, norm, np.concatenate([t.is_vowel for t in batch]), phone, cls, level,
+                     prevc, nextc, dur)
 
     def prefilter_targets(self, b: Batch) -> dict[str, np.ndarray]:
         """The integer target table the SQL pre-filter joins on (−1 at utterance edges)."""
@@ -136,10 +151,8 @@ class Selector:
         first, last = b.pos == 0, b.pos == b.lengths[b.utt] - 1
         prev = np.where(first, -1, np.roll(b.phone, 1))
         nxt = np.where(last, -1, np.roll(b.phone, -1))
-        prevc = np.where(first, -1, np.roll(b.cls, 1))
-        nextc = np.where(last, -1, np.roll(b.cls, -1))
-        return {"q": q, "phone": b.phone, "cls": b.cls, "prev": prev, "next": nxt, "prevc": prevc,
-                "nextc": nextc, "level": b.level}
+        return {"q": q, "phone": b.phone, "cls": b.cls, "prev": prev, "next": nxt, "prevc": b.prevc,
+                "nextc": b.nextc, "level": b.level}
 
     def all_candidates(self, b: Batch):
         """Brute force: every unit of the target's phone (or class, or any), no pre-filter."""
@@ -154,10 +167,20 @@ class Selector:
         return np.concatenate(qs), np.concatenate(rows), np.concatenate(levels)
 
     def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
-        cfg = self.cfg
+        """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
+        cfg, d_med = self.cfg, self.scales.d_med
         c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
-                         edge_penalty=cfg.edge_penalty * self.scales.d_med, groups=b.utt)
-        return c + cfg.backoff_penalty * self.scales.d_med * backoff
+                         edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        c = c + cfg.backoff_penalty * d_med * backoff
+        if cfg.class_weight:
+            mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
+            c = c + cfg.class_weight * d_med * mismatch
+        if cfg.duration_weight:
+            dur = self.units.end_s[row] - self.units.start_s[row]
+            c = c + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3) / np.maximum(b.duration[q], 1e-3)))
+        if cfg.guide_weight:
+            c = c + cfg.guide_weight * d_med * self.guide.cost(b, q, row)
+        return c
 
     def lattice(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray):
         """Candidates per target after cost ranking and successors: flat (q, row, cost, backoff)."""
@@ -238,14 +261,21 @@ class Selector:
             out_rows.append(rows)
             nat.append(natural)
             shift = k * UTTERANCE_SPACING_S
-            tstart.append(t.start_s + shift)
-            tend.append(t.end_s + shift)
-            t_all.append(np.asarray(times[k]) + shift)
+            tstart.append(np.asarray(t.start_s, dtype=np.float64) + shift)   # float64: the shifts are
+            tend.append(np.asarray(t.end_s, dtype=np.float64) + shift)       # large, frame steps small
+            t_all.append(np.asarray(times[k], dtype=np.float64) + shift)
             spans.append(len(times[k]))
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
                              u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0)
+        if self.cfg.trajectory_smooth > 0:
+            frames = frames.copy()
+            for k, a in enumerate(np.cumsum([0] + spans[:-1])):
+                seg = frames[a:a + spans[k]]
+                if len(seg) > 4:
+                    dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
+                    frames[a:a + spans[k]] = min_acceleration(seg, self.cfg.trajectory_smooth / 1000.0 / dt)
         result, f0 = [], 0
         for k, t in enumerate(batch):
             n = len(t)
@@ -270,3 +300,70 @@ def _rank_within(q: np.ndarray) -> np.ndarray:
         return q
     starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
     return np.arange(len(q)) - np.repeat(starts, np.diff(np.r_[starts, len(q)]))
+
+
+@dataclass
+class TrajectoryGuide:
+    """The statistical trajectory target: each training unit's FAPs at 3 knots, and their mean
+    per (phone, previous class, next class), backing off to the phone's mean. A candidate's guide
+    cost is its distance to the mean of the target's key, in units of the median such distance."""
+
+    vis: np.ndarray                      # [N, 45]
+    means: dict[tuple[int, int, int], np.ndarray]
+    phone_means: dict[int, np.ndarray]
+    scale: float
+
+    @classmethod
+    def fit(cls, sel: "Selector") -> "TrajectoryGuide":
+        from avdb.select.concatenate import sample_bank
+
+        u = sel.units
+        frac = np.array([0.25, 0.5, 0.75])
+        t = u.start_s[:, None] + (u.end_s - u.start_s)[:, None] * frac[None, :] + sel.offsets[:, None]
+        vis = np.nan_to_num(sample_bank(u.bank_t, u.bank, t.reshape(-1)).reshape(len(u), -1))
+        keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1)
+        means = _group_means(keys, vis)
+        phone_means = {k[0]: v for k, v in _group_means(keys[:, :1], vis).items()}
+        own = np.array([means[tuple(k)] for k in keys.tolist()])
+        scale = float(np.median(np.linalg.norm(vis - own, axis=1))) or 1.0
+        return cls(vis, means, phone_means, scale)
+
+    def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+        keys = np.stack([b.phone, b.prevc, b.nextc], 1)
+        zero = np.zeros(self.vis.shape[1])
+        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys.tolist()])
+        known = np.array([tuple(k) in self.means or k[0] in self.phone_means for k in keys.tolist()])
+        d = np.linalg.norm(self.vis[row] - target[q], axis=1) / self.scale
+        return np.where(known[q], d, 0.0)
+
+
+def _group_means(keys: np.ndarray, x: np.ndarray) -> dict[tuple, np.ndarray]:
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    sums = np.zeros((len(uniq), x.shape[1]))
+    np.add.at(sums, inv, x)
+    counts = np.bincount(inv, minlength=len(uniq))[:, None]
+    return {tuple(int(v) for v in k): s / c for k, s, c in zip(uniq, sums, counts)}
+
+
+def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
+    """Minimum-acceleration smoothing of each column: argmin_x ‖x − y‖² + λ‖D²x‖², λ = τ⁴
+    (τ in frames). [n, d] → [n, d]; NaN columns stay NaN."""
+    from scipy.linalg import solveh_banded
+
+    n = len(y)
+    lam = float(tau_frames) ** 4
+    d2 = np.zeros((3, n))                       # upper banded form of I + λ DᵀD
+    main = np.full(n, 6.0)
+    main[[0, -1]] = 1.0
+    main[[1, -2]] = 5.0
+    off1 = np.full(n - 1, -4.0)
+    off1[[0, -1]] = -2.0
+    d2[2] = 1.0 + lam * main
+    d2[1, 1:] = lam * off1
+    d2[0, 2:] = lam * 1.0
+    out = np.array(y, dtype=float, copy=True)
+    ok = np.isfinite(out).all(axis=0)
+    if ok.any():
+        out[:, ok] = solveh_banded(d2, out[:, ok])
+    return out

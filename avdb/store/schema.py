@@ -34,9 +34,9 @@ sessions = sa.Table(
     sa.Column("name", sa.String, nullable=False, unique=True),
     sa.Column("source_path", sa.String, nullable=False),
     sa.Column("format", sa.String, nullable=False),
-    sa.Column("mocap_rate", sa.Float, nullable=False),
-    sa.Column("fapu_mns", sa.Float), sa.Column("fapu_mw", sa.Float),
-    sa.Column("fapu_ens", sa.Float), sa.Column("fapu_es", sa.Float),
+    sa.Column("mocap_rate", sa.Double, nullable=False),
+    sa.Column("fapu_mns", sa.Double), sa.Column("fapu_mw", sa.Double),
+    sa.Column("fapu_ens", sa.Double), sa.Column("fapu_es", sa.Double),
     sa.Column("fapu_source", sa.String, nullable=False),
     sa.Column("neutral_json", sa.String, nullable=False),   # neutral FDP positions, MPEG-4 axes, mm
     sa.Column("config_json", sa.String, nullable=False),    # session.toml as parsed
@@ -59,7 +59,7 @@ takes = sa.Table(
     sa.Column("repetition", sa.Integer),
     sa.Column("name", sa.String, nullable=False),
     sa.Column("split", sa.String, nullable=False, server_default="none"),
-    sa.Column("duration_s", sa.Float, nullable=False),
+    sa.Column("duration_s", sa.Double, nullable=False),
     sa.Column("audio_path", sa.String, nullable=False),
     sa.Column("sample_rate", sa.Integer, nullable=False),
     sa.Column("content_hash", sa.String, nullable=False),
@@ -74,8 +74,8 @@ phones = sa.Table(
     sa.Column("phone", sa.String, nullable=False),
     sa.Column("phone_class", sa.String, nullable=False),
     sa.Column("is_vowel", sa.Boolean, nullable=False),
-    sa.Column("start_s", sa.Float, nullable=False),
-    sa.Column("end_s", sa.Float, nullable=False),
+    sa.Column("start_s", sa.Double, nullable=False),
+    sa.Column("end_s", sa.Double, nullable=False),
 )
 
 words = sa.Table(
@@ -83,15 +83,15 @@ words = sa.Table(
     sa.Column("take_id", sa.Integer, nullable=False),
     sa.Column("idx", sa.Integer, nullable=False),
     sa.Column("label", sa.String, nullable=False),
-    sa.Column("start_s", sa.Float, nullable=False),
-    sa.Column("end_s", sa.Float, nullable=False),
+    sa.Column("start_s", sa.Double, nullable=False),
+    sa.Column("end_s", sa.Double, nullable=False),
 )
 
 mfcc_frames = sa.Table(
     "mfcc_frames", metadata,
     sa.Column("take_id", sa.Integer, nullable=False),
     sa.Column("frame", sa.Integer, nullable=False),
-    sa.Column("t_s", sa.Float, nullable=False),
+    sa.Column("t_s", sa.Double, nullable=False),
     *[sa.Column(c, sa.REAL, nullable=False) for c in MFCC_COLUMNS],
 )
 
@@ -99,7 +99,7 @@ fap_frames = sa.Table(
     "fap_frames", metadata,
     sa.Column("take_id", sa.Integer, nullable=False),
     sa.Column("frame", sa.Integer, nullable=False),
-    sa.Column("t_s", sa.Float, nullable=False),
+    sa.Column("t_s", sa.Double, nullable=False),
     *[sa.Column(c, sa.REAL) for c in FAP_COLUMNS],
 )
 
@@ -116,8 +116,8 @@ units = sa.Table(
     sa.Column("prev_phone", sa.String), sa.Column("next_phone", sa.String),
     sa.Column("prev2_phone", sa.String), sa.Column("next2_phone", sa.String),
     sa.Column("prev_class", sa.String), sa.Column("next_class", sa.String),
-    sa.Column("start_s", sa.Float, nullable=False),
-    sa.Column("end_s", sa.Float, nullable=False),
+    sa.Column("start_s", sa.Double, nullable=False),
+    sa.Column("end_s", sa.Double, nullable=False),
     sa.Column("acoustic", sa.ARRAY(sa.REAL), nullable=False),
     sa.Column("fap_first", sa.ARRAY(sa.REAL), nullable=False),
     sa.Column("fap_last", sa.ARRAY(sa.REAL), nullable=False),
@@ -139,10 +139,10 @@ synth_units = sa.Table(
     sa.Column("take_id", sa.Integer, nullable=False),
     sa.Column("target_idx", sa.Integer, nullable=False),
     sa.Column("unit_id", sa.Integer, nullable=False),
-    sa.Column("target_cost", sa.Float, nullable=False),
-    sa.Column("join_cost", sa.Float, nullable=False),
+    sa.Column("target_cost", sa.Double, nullable=False),
+    sa.Column("join_cost", sa.Double, nullable=False),
     sa.Column("backoff", sa.Integer, nullable=False, server_default="0"),
-    sa.Column("start_s", sa.Float), sa.Column("end_s", sa.Float),
+    sa.Column("start_s", sa.Double), sa.Column("end_s", sa.Double),
 )
 
 synth_frames = sa.Table(
@@ -150,7 +150,7 @@ synth_frames = sa.Table(
     sa.Column("run_id", sa.Integer, nullable=False),
     sa.Column("take_id", sa.Integer, nullable=False),
     sa.Column("frame", sa.Integer, nullable=False),
-    sa.Column("t_s", sa.Float, nullable=False),
+    sa.Column("t_s", sa.Double, nullable=False),
     *[sa.Column(c, sa.REAL) for c in FAP_COLUMNS],
 )
 
@@ -160,10 +160,10 @@ evaluations = sa.Table(
     sa.Column("split", sa.String, nullable=False),
     sa.Column("method", sa.String, nullable=False),
     sa.Column("fap", sa.String, nullable=False),   # "3" … "60", or "mean"
-    sa.Column("cc", sa.Float),
-    sa.Column("rmse", sa.Float),
+    sa.Column("cc", sa.Double),
+    sa.Column("rmse", sa.Double),
     sa.Column("frames", sa.Integer, nullable=False),
-    sa.Column("cc_take_mean", sa.Float),
+    sa.Column("cc_take_mean", sa.Double),
 )
 
 imports = sa.Table(

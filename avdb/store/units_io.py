@@ -104,5 +104,5 @@ def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
         phone_class=u["phone_class"].astype(object), is_vowel=u["is_vowel"].astype(bool),
         start_s=u["start_s"].astype(float), end_s=u["end_s"].astype(float), acoustic=acoustic,
         fap_first=first, fap_last=last, prev_row=prev_row, next_row=next_row, mfcc_std=mfcc_std,
-        bank_t=f["t_s"].astype(float) + off, bank=bank, take_offset=offset, take_span=span,
+        bank_t=f["t_s"].astype(np.float64) + off, bank=bank, take_offset=offset, take_span=span,
         state=training_state(conn, split))

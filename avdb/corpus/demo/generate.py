@@ -16,6 +16,9 @@ from avdb.corpus.labels import Interval, write_textgrid
 from avdb.corpus.mocap import Markers, write_trc
 
 
+GENERATOR_VERSION = 2   # bump when the generator's output changes (invalidates cached corpora)
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """Size and realism of a demo corpus. Defaults: shaped like the paper's, laptop-sized."""

@@ -89,12 +89,11 @@ def to_capture_axes(xyz: np.ndarray) -> np.ndarray:
 
 
 def occlude(xyz: np.ndarray, rng: np.random.Generator, *, n_gaps: int = 3, max_len: int = 6) -> np.ndarray:
-    """Blank a few short runs of random face markers (NaN = not seen)."""
+    """Blank a few short runs (≤ ``max_len`` frames) of distinct face markers (NaN = not seen)."""
     out = xyz.copy()
-    n, k, _ = xyz.shape
-    for _ in range(n_gaps):
-        m = int(rng.integers(0, len(FACE)))
+    n = xyz.shape[0]
+    for m in rng.choice(len(FACE), size=min(n_gaps, len(FACE)), replace=False):
         length = int(rng.integers(2, max_len + 1))
         start = int(rng.integers(1, max(2, n - length - 1)))
-        out[start:start + length, m, :] = np.nan
+        out[start:start + length, int(m), :] = np.nan
     return out
