@@ -263,6 +263,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
 def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (default: newest)."),
              sweep: Optional[str] = typer.Option(None, "--sweep", help="alpha=0,0.5,1 or candidates=10,30"),
              method: str = typer.Option("avdb", "--method", help="Method for --sweep."),
+             ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
              db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (Eq. 5) and RMSE of a run and the baselines on validation and test.
 
@@ -272,6 +273,17 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
     from avdb.store import open_store
 
     store = open_store(db)
+    if ablation:
+        from avdb.evaluate.sweep import run_ablation
+
+        res = run_ablation(store)
+        if as_json:
+            _echo_json(res)
+        else:
+            typer.echo(f"{'method':<28} validation  test")
+            for name, r in res.items():
+                typer.echo(f"{name:<28} {r['validation']:.3f}       {r['test']:.3f}")
+        return
     if sweep:
         from avdb.evaluate.sweep import parse_sweep, run_sweep
 

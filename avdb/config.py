@@ -66,6 +66,7 @@ class SelectConfig:
     duration_weight: float = 0.0  # cost of |log(unit duration / target duration)| (× d_med)
     guide_weight: float = 0.0    # distance of the unit's FAPs to the mean trajectory of its phone in
                                  # this class context (the statistical trajectory target), × d_med
+    guide_blend: float = 0.0     # share of the statistical trajectory target mixed into the output
     trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
 
     def __post_init__(self):

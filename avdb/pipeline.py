@@ -41,6 +41,12 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
             s = synth_split(store, split, run=method, cfg=cfg)
             say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")
         results[method] = evaluate_run(store, method)
+    from avdb.evaluate.sweep import run_ablation, run_sweep
+
+    ablation = run_ablation(store)
+    run_sweep(store, "alpha", [0.0, 0.25, 0.5, 0.75, 1.0], method="avdb")
+    say("ablation (validation / test CC): " + ", ".join(
+        f"{k} {v['validation']:.3f}/{v['test']:.3f}" for k, v in ablation.items()))
     index = render_report(store, out / "report", run="avdb")
     for method in ("paper", "avdb"):
         say("")
@@ -48,7 +54,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     say("")
     say(f"report: {index}  (open it in a browser; the player is on each take page)")
     say(f"store: {db}   total {time.perf_counter() - t0:.1f} s")
-    return {"report": str(index), "store": str(db),
+    return {"report": str(index), "store": str(db), "ablation": ablation,
             "runs": {m: {sp: v["cc_mean"] for sp, v in r["splits"].items()} for m, r in results.items()},
             "baselines": {b: {sp: v["cc_mean"] for sp, v in d.items()}
                           for b, d in results["avdb"]["baselines"].items()}}

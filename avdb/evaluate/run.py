@@ -126,8 +126,11 @@ def score(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray) -> dict:
             "rmse_mean": fin(nanmean(r))}
 
 
-def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = EvalConfig()) -> dict:
-    """Evaluate run ``run`` (default: the newest) on every split it synthesized; store and return."""
+def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = EvalConfig(),
+                 baselines: bool = True) -> dict:
+    """Evaluate run ``run`` (default: the newest) on every split it synthesized; store and return.
+
+    ``baselines=False`` scores the run alone (sweeps and ablations)."""
     with store.begin() as conn:
         row = runs_io.run_row(conn, run)
         rid = int(row["id"])
@@ -136,15 +139,14 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
         if not per_split:
             raise StoreError(f"run {row['name']!r} has no validation or test frames — "
                              "run `avdb synth --split validation` (and test) first")
-        units = load_units(conn, split="train")
-        base = Baselines(conn, units, cfg)
+        base = Baselines(conn, load_units(conn, split="train"), cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
         for sp, fr in per_split.items():
             s = score(fr.synth, fr.recorded, fr.take)
             result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s}
             save_scores(conn, rid, sp, "run", s, len(fr.take))
-            for name, pred in base.predict(conn, sp, fr).items():
+            for name, pred in (base.predict(conn, sp, fr).items() if base else ()):
                 if name != "train_mean" and name not in cfg.baselines:
                     continue
                 b = score(pred, fr.recorded, fr.take)

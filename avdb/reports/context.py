@@ -47,6 +47,7 @@ class IndexPage:
     splits: list[dict]                  # name, takes, page
     sweeps: dict[str, list[dict]]       # parameter → [{value, validation, test}]
     not_captured: list[str]
+    ablation: list[dict]                # name, validation, test (ablation runs, then the baselines)
 
 
 @dataclass
@@ -108,6 +109,16 @@ def sweeps(summaries: list[dict]) -> dict[str, list[dict]]:
     for v in out.values():
         v.sort(key=lambda p: float(p["value"]))
     return out
+
+
+def ablation_rows(summaries: list[dict], means: dict) -> list[dict]:
+    rows = [{"name": r["name"][len("ablation-"):], "validation": r["validation"], "test": r["test"], "kind": "run"}
+            for r in summaries if r["name"].startswith("ablation-")]
+    if rows:
+        for m in sorted({k.split(":")[0] for k in means} - {"run", "train_mean"}):
+            rows.append({"name": m, "validation": means.get(f"{m}:validation"), "test": means.get(f"{m}:test"),
+                         "kind": "baseline"})
+    return rows
 
 
 def take_frames(conn, run_id: int, take_id: int):

@@ -269,6 +269,10 @@ class Selector:
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
                              u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0)
+        if self.cfg.guide_blend > 0:
+            target = self.guide.trajectory(b, np.concatenate(tstart), np.concatenate(tend), np.concatenate(t_all))
+            w = self.cfg.guide_blend
+            frames = np.where(np.isnan(frames), frames, (1 - w) * frames + w * np.where(np.isnan(frames), 0, target))
         if self.cfg.trajectory_smooth > 0:
             frames = frames.copy()
             for k, a in enumerate(np.cumsum([0] + spans[:-1])):
@@ -328,13 +332,29 @@ class TrajectoryGuide:
         scale = float(np.median(np.linalg.norm(vis - own, axis=1))) or 1.0
         return cls(vis, means, phone_means, scale)
 
-    def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
-        keys = np.stack([b.phone, b.prevc, b.nextc], 1)
+    def targets(self, b: Batch) -> tuple[np.ndarray, np.ndarray]:
+        """[Q, 45] mean knots of each target's key (phone, prev class, next class) and whether known."""
+        keys = np.stack([b.phone, b.prevc, b.nextc], 1).tolist()
         zero = np.zeros(self.vis.shape[1])
-        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys.tolist()])
-        known = np.array([tuple(k) in self.means or k[0] in self.phone_means for k in keys.tolist()])
+        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys])
+        known = np.array([tuple(k) in self.means or k[0] in self.phone_means for k in keys])
+        return target, known
+
+    def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+        target, known = self.targets(b)
         d = np.linalg.norm(self.vis[row] - target[q], axis=1) / self.scale
         return np.where(known[q], d, 0.0)
+
+    def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The statistical trajectory target on ``times``: knots at ¼, ½, ¾ of each target,
+        joined linearly. [n_frames, 15]."""
+        target, _ = self.targets(b)
+        knots = target.reshape(len(target), 3, -1)
+        kt = (start_s[:, None] + (end_s - start_s)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).reshape(-1)
+        vals = knots.reshape(-1, knots.shape[2])
+        i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, len(kt) - 2)
+        w = np.clip((times - kt[i]) / np.maximum(kt[i + 1] - kt[i], 1e-9), 0.0, 1.0)[:, None]
+        return (1 - w) * vals[i] + w * vals[i + 1]
 
 
 def _group_means(keys: np.ndarray, x: np.ndarray) -> dict[tuple, np.ndarray]:

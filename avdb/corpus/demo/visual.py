@@ -20,7 +20,7 @@ def phone_target(p: PhoneSpec, strength: float = 1.0) -> np.ndarray:
     t = np.zeros(len(FAP_IDS))
     jaw = 320.0 * p.jaw * (1.0 - 0.7 * p.close)
     t[COL[3]] = jaw
-    t[COL[15]] = 12.0 * p.jaw - 8.0 * p.round
+    t[COL[15]] = 30.0 * p.jaw - 10.0 * p.round    # a slightly asymmetric opening
     t[COL[14]] = 70.0 * p.jaw - 30.0 * p.labiodental + 20.0 * p.round
     lower = -0.85 * jaw + 150.0 * p.close + 110.0 * p.labiodental
     upper = 70.0 * p.close - 60.0 * p.jaw - 15.0 * p.spread
@@ -57,7 +57,7 @@ def dominance_blend(times: np.ndarray, segments: list[tuple[str, float, float]],
 COL_IS_LIP = [f in (16, 17, 51, 52, 55, 56, 57, 58) for f in FAP_IDS]
 
 
-def corner_drift(n: int, rate: float, rng: np.random.Generator, *, scale: float = 12.0) -> np.ndarray:
+def corner_drift(n: int, rate: float, rng: np.random.Generator, *, scale: float = 8.0) -> np.ndarray:
     """A slow random walk of the mouth corners and jaw shift (FAPU) [shape=(n, 15)]."""
     walk = np.cumsum(rng.normal(0.0, 1.0, size=(n, 3)), axis=0) / np.sqrt(rate)
     k = max(1, int(rate * 0.4))
@@ -69,5 +69,5 @@ def corner_drift(n: int, rate: float, rng: np.random.Generator, *, scale: float 
     out[:, COL[54]] = smooth[:, 0] * 0.6 + smooth[:, 1] * 0.4
     out[:, COL[59]] = smooth[:, 1] * 0.5
     out[:, COL[60]] = smooth[:, 1] * 0.5 + smooth[:, 2] * 0.3
-    out[:, COL[15]] = smooth[:, 2] * 1.2
+    out[:, COL[15]] = smooth[:, 2] * 0.8
     return out
