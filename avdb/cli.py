@@ -212,8 +212,12 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
           alpha: Optional[float] = typer.Option(None, "--alpha", help="Eq. 2 weight of the target cost."),
           candidates: Optional[int] = typer.Option(None, "--candidates", help="Candidates kept per target."),
           tier: str = typer.Option("phones", "--tier", help="Phone tier name in --labels."),
+          text: Optional[str] = typer.Option(None, "--text", help="Without --labels: align this text."),
           db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Animate speech: one recording, or every take of a split (from training units only).
+
+    Without --labels the corpus-trained aligner labels the audio (forced alignment with --text,
+    phone recognition without).
 
     Examples: avdb synth hello.wav --labels hello.TextGrid -o hello.fap
               avdb synth --split test --run paper --method paper
@@ -240,14 +244,20 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
         return
     if audio is None:
         raise AvdbError("give AUDIO.wav with --labels AUDIO.TextGrid, or --split validation|test")
-    if labels is None:
-        raise AvdbError(f"{audio}: --labels TEXTGRID is needed (the phones of this recording)")
     if out is None:
         raise AvdbError("-o OUT.fap|OUT.csv|OUT.json is needed")
     from avdb.select.output import write_stream
     from avdb.select.synth import synth_file
 
-    r = synth_file(store, audio, labels, cfg=cfg, tier=tier)
+    phones = None
+    if labels is None:
+        from avdb.align.service import align_audio
+
+        phones, _, mode = align_audio(store, audio, text=text)
+        if not as_json:
+            typer.echo(f"no --labels: {'forced-aligned the --text' if mode == 'aligned' else 'recognized the phones'} "
+                       f"with the corpus-trained aligner ({len(phones)} phones)")
+    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
     write_stream(out, r, cfg, name=audio.stem)
     msg = {"out": str(out), "frames": len(r.times), "fps": cfg.fps, "targets": len(r.targets),
            "backoff_targets": r.backoff_targets, "resampled_from": r.source_rate if r.source_rate != 16000 else None}
@@ -264,6 +274,8 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
              sweep: Optional[str] = typer.Option(None, "--sweep", help="alpha=0,0.5,1 or candidates=10,30"),
              method: str = typer.Option("avdb", "--method", help="Method for --sweep."),
              ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
+             labels: bool = typer.Option(False, "--labels", help="Score the aligner (needs avdb train-aligner)."),
+             split_: str = typer.Option("test", "--split", help="Split for --labels."),
              db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (Eq. 5) and RMSE of a run and the baselines on validation and test.
 
@@ -273,6 +285,19 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
     from avdb.store import open_store
 
     store = open_store(db)
+    if labels:
+        from avdb.evaluate.labels import evaluate_labels
+
+        res = evaluate_labels(store, split=split_, method=method)
+        if as_json:
+            _echo_json(res)
+        else:
+            typer.echo(f"{res['split']}: {res['takes']} takes, {res['boundaries']} boundaries: "
+                       f"{100 * res['within_20ms']:.1f}% within 20 ms, {100 * res['within_50ms']:.1f}% within 50 ms; "
+                       f"recognition phone error rate {100 * res['phone_error_rate']:.1f}%; "
+                       f"aligner {res['aligner_x_realtime']}x real time")
+            typer.echo("FAP CC from labels: " + ", ".join(f"{k} {v:.3f}" for k, v in res["cc"].items()))
+        return
     if ablation:
         from avdb.evaluate.sweep import run_ablation
 
@@ -304,6 +329,51 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
         _echo_json(res)
     else:
         typer.echo(cc_table(res))
+
+
+@app.command("train-aligner")
+def train_aligner_(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Train the phone aligner/recognizer (3-state HMMs, GMM emissions) on the training split.
+
+    Example: avdb train-aligner
+    """
+    from avdb.align.service import train_aligner
+    from avdb.store import open_store
+
+    res = train_aligner(open_store(db))
+    if as_json:
+        _echo_json(res)
+    else:
+        typer.echo(f"trained aligner {res['name']!r}: {res['phones']} phones from {res['utterances']} "
+                   f"utterances ({res['frames']} frames)")
+
+
+@app.command()
+def align(audio: Path = typer.Argument(..., help="A recording (any rate)."),
+          out: Path = typer.Option(..., "-o", "--out", help="OUT.TextGrid"),
+          text: Optional[str] = typer.Option(None, "--text", help="What is said (forced alignment)."),
+          text_file: Optional[Path] = typer.Option(None, "--text-file", help="File holding the text."),
+          db: Optional[Path] = DbOpt):
+    """Label speech: forced alignment with text, free phone recognition without.
+
+    Example: avdb align hello.wav --text "hello world" -o hello.TextGrid
+    """
+    from avdb.align.service import align_audio
+    from avdb.corpus.audio import read_wav
+    from avdb.corpus.labels import write_textgrid
+    from avdb.store import open_store
+
+    if text is not None and text_file is not None:
+        raise AvdbError("give --text or --text-file, not both")
+    if text_file is not None:
+        try:
+            text = text_file.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise AvdbError(f"{text_file}: cannot read ({exc})") from None
+    phones, words, mode = align_audio(open_store(db), audio, text=text)
+    tiers = {"phones": phones, **({"words": words} if words else {})}
+    write_textgrid(out, tiers, xmax=read_wav(audio).duration_s)
+    typer.echo(f"wrote {out}: {len(phones)} phones ({mode})")
 
 
 @app.command()

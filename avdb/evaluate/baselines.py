@@ -9,11 +9,19 @@ Pure functions on arrays: fit(...) returns a model, predict(...) a [n_frames, 15
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 KNOTS = 10
+
+
+def _nanmean(x: np.ndarray, axis: int) -> np.ndarray:
+    """``np.nanmean`` where a FAP that is never captured is simply NaN (no warning)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(x, axis=axis)
 
 
 def context_features(mfcc_t: np.ndarray, mfcc: np.ndarray, at: np.ndarray, *, context: int,
@@ -38,9 +46,9 @@ def fit_phone_mean(phone: np.ndarray, phone_class: np.ndarray, trajectories: np.
     def means(keys):
         out = {}
         for k in np.unique(keys):
-            out[str(k)] = np.nanmean(trajectories[keys == k], axis=0)
+            out[str(k)] = _nanmean(trajectories[keys == k], axis=0)
         return out
-    return PhoneMean(means(phone), means(phone_class), np.nanmean(trajectories, axis=0))
+    return PhoneMean(means(phone), means(phone_class), _nanmean(trajectories, axis=0))
 
 
 def knot_times(start_s: np.ndarray, end_s: np.ndarray, knots: int = KNOTS) -> np.ndarray:
@@ -81,7 +89,7 @@ def fit_frame_knn(features: np.ndarray, faps: np.ndarray, *, k: int = 5, compone
 def predict_frame_knn(model: FrameKnn, features: np.ndarray) -> np.ndarray:
     _, idx = model.tree.query(((features - model.mean) / model.std) @ model.basis, k=model.k)
     idx = idx.reshape(len(features), -1)
-    return np.nanmean(model.targets[idx], axis=1)
+    return _nanmean(model.targets[idx], axis=1)
 
 
 @dataclass(frozen=True)
@@ -109,4 +117,4 @@ def predict_ridge(model: Ridge, features: np.ndarray) -> np.ndarray:
 
 def predict_train_mean(faps: np.ndarray, n: int) -> np.ndarray:
     """The trivial predictor every baseline must beat: the training mean of each FAP."""
-    return np.repeat(np.nanmean(faps, axis=0)[None, :], n, axis=0)
+    return np.repeat(_nanmean(faps, axis=0)[None, :], n, axis=0)

@@ -32,6 +32,7 @@ class ScoreRow:
     fap: str
     name: str
     values: dict[str, float | None]     # column key ("run:validation", …) → CC
+    captured: bool = True               # False when the corpus has no FDP for this FAP
 
 
 @dataclass
@@ -77,12 +78,15 @@ class TakePage:
 def eval_table(conn, run_id: int) -> tuple[list[tuple[str, str]], list[ScoreRow], dict]:
     d = conn.execute(sa.text("SELECT split, method, fap, cc FROM evaluations WHERE run_id = :r"),
                      {"r": run_id}).all()
-    methods = ["run"] + sorted({m for _, m, _, _ in d if m not in ("run",)}, key=lambda m: (m == "train_mean", m))
+    # train_mean has no variance, so no CC: it is in the store for RMSE only
+    methods = ["run"] + sorted({m for _, m, _, _ in d if m not in ("run", "train_mean")})
     splits = [s for s in ("validation", "test") if any(r[0] == s for r in d)]
     columns = [(f"{m}:{s}", f"{m} {s}") for m in methods for s in splits]
     val = {(s, m, f): c for s, m, f, c in d}
-    table = [ScoreRow(str(f), FAP_NAMES[f], {k: val.get((k.split(":")[1], k.split(":")[0], str(f))) for k, _ in columns})
-             for f in FAP_IDS]
+    table = []
+    for f in FAP_IDS:
+        values = {k: val.get((k.split(":")[1], k.split(":")[0], str(f))) for k, _ in columns}
+        table.append(ScoreRow(str(f), FAP_NAMES[f], values, any(v is not None for v in values.values())))
     means = {k: val.get((k.split(":")[1], k.split(":")[0], "mean")) for k, _ in columns}
     return columns, table, means
 

@@ -68,8 +68,7 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
                                [c for c in columns if c[0].endswith(":" + split)])
             _safe_write(out, f"split-{split}.html", env.get_template("split.html").render(page=sp))
         corpus = ctx.corpus_summary(conn)
-        not_captured = [f"#{f} {FAP_NAMES[f]}" for f, r in zip(FAP_IDS, table)
-                        if all(v is None for v in r.values.values())]
+        not_captured = [f"#{f} {FAP_NAMES[f]}" for f, r in zip(FAP_IDS, table) if not r.captured]
         index = ctx.IndexPage("avdb report", corpus, {"name": row["name"], "created_at": str(row["created_at"])},
                               json.loads(row["config_json"]), summaries, columns, table, means, split_pages,
                               {k: sweep_chart(v) for k, v in ctx.sweeps(summaries).items()}, not_captured,

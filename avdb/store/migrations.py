@@ -9,4 +9,8 @@ from __future__ import annotations
 
 # (version reached, name, SQL statements). Version 1 is the initial schema (created from
 # ``schema.metadata``), so the list of upgrades starts at 2.
-MIGRATIONS: list[tuple[int, str, list[str]]] = []
+MIGRATIONS: list[tuple[int, str, list[str]]] = [
+    (2, "aligner_models", ["CREATE TABLE IF NOT EXISTS aligner_models (name VARCHAR PRIMARY KEY, "
+                           "created_at TIMESTAMP NOT NULL, config_json VARCHAR NOT NULL, "
+                           "summary_json VARCHAR NOT NULL, model BLOB NOT NULL)"]),
+]

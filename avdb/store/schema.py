@@ -10,7 +10,7 @@ import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 metadata = sa.MetaData()
 
@@ -183,4 +183,14 @@ stats_cache = sa.Table(
     sa.Column("key", sa.String, primary_key=True),
     sa.Column("state", sa.String, nullable=False),
     sa.Column("value_json", sa.String, nullable=False),
+)
+
+# Version 2: trained phone aligners (``avdb train-aligner``), the model as an npz blob.
+aligner_models = sa.Table(
+    "aligner_models", metadata,
+    sa.Column("name", sa.String, primary_key=True),
+    sa.Column("created_at", sa.DateTime, nullable=False),
+    sa.Column("config_json", sa.String, nullable=False),
+    sa.Column("summary_json", sa.String, nullable=False),
+    sa.Column("model", sa.LargeBinary, nullable=False),
 )

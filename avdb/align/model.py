@@ -1,0 +1,187 @@
+"""Speaker-dependent phone HMMs: 3 emitting states per phone, diagonal-GMM emissions, a phone
+bigram, and training by Viterbi re-estimation from the corpus's own labels.
+
+Features are MFCC c1…c16 (cepstral-mean subtracted) + Δ + ΔΔ, 10 ms frames, standardised.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avdb.align.decode import Graph, viterbi_graph
+
+LOG_FLOOR = -1e30
+
+
+@dataclass(frozen=True)
+class AlignerConfig:
+    components: int = 4          # Gaussians per state
+    rounds: int = 2              # Viterbi re-estimation rounds after the flat start
+    lm_weight: float = 1.0       # bigram weight in free recognition
+    insertion_penalty: float = -4.0   # log penalty per recognized phone
+    optional_silence: float = -2.0    # log weight of an optional pause between words
+
+
+def features(mfcc: np.ndarray) -> np.ndarray:
+    """[T, 16] CMS MFCC → [T, 48] with Δ and ΔΔ (librosa, 9-frame window, edges repeated)."""
+    import librosa
+
+    m = np.asarray(mfcc, dtype=np.float32).T
+    if m.shape[1] < 3:
+        m = np.repeat(m, 3, axis=1)[:, : max(3, m.shape[1])]
+    width = min(9, m.shape[1] if m.shape[1] % 2 else m.shape[1] - 1)
+    d1 = librosa.feature.delta(m, width=max(3, width), order=1, mode="nearest")
+    d2 = librosa.feature.delta(m, width=max(3, width), order=2, mode="nearest")
+    return np.vstack([m, d1, d2]).T[: len(mfcc)]
+
+
+@dataclass
+class PhoneHMM:
+    phones: list[str]
+    weights: np.ndarray      # [S, M] (S = 3 · phones)
+    means: np.ndarray        # [S, M, D]
+    variances: np.ndarray    # [S, M, D]
+    loop: np.ndarray         # [P, 3] log self-loop probabilities
+    step: np.ndarray         # [P, 3] log forward probabilities
+    bigram: np.ndarray       # [P, P] log P(next | previous)
+    initial: np.ndarray      # [P] log P(first phone)
+    feat_mean: np.ndarray    # [D]
+    feat_std: np.ndarray     # [D]
+    config: dict = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+
+    def index(self, phone: str) -> int:
+        return self.phones.index(phone)
+
+    def emissions(self, feats: np.ndarray) -> np.ndarray:
+        """Log emission scores [T, P, 3] of standardised features for every state."""
+        x = (feats - self.feat_mean) / self.feat_std
+        inv = 1.0 / self.variances                                    # [S, M, D]
+        S, M, D = self.means.shape
+        quad = (x * x) @ inv.reshape(S * M, D).T - 2.0 * x @ (self.means * inv).reshape(S * M, D).T
+        const = (self.means ** 2 * inv).sum(-1) + np.log(2 * np.pi * self.variances).sum(-1)  # [S, M]
+        ll = -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(self.weights, 1e-12))[None]
+        top = ll.max(axis=2, keepdims=True)
+        out = (top[..., 0] + np.log(np.exp(ll - top).sum(axis=2)))
+        return out.reshape(len(x), len(self.phones), 3)
+
+    def to_bytes(self) -> bytes:
+        buf = io.BytesIO()
+        np.savez_compressed(buf, weights=self.weights, means=self.means, variances=self.variances, loop=self.loop,
+                            step=self.step, bigram=self.bigram, initial=self.initial, feat_mean=self.feat_mean,
+                            feat_std=self.feat_std,
+                            meta=np.frombuffer(json.dumps({"phones": self.phones, "config": self.config,
+                                                           "summary": self.summary}).encode(), dtype=np.uint8))
+        return buf.getvalue()
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "PhoneHMM":
+        z = np.load(io.BytesIO(data))
+        meta = json.loads(bytes(z["meta"]).decode())
+        return cls(meta["phones"], z["weights"], z["means"], z["variances"], z["loop"], z["step"], z["bigram"],
+                   z["initial"], z["feat_mean"], z["feat_std"], meta["config"], meta["summary"])
+
+
+def linear_graph(hmm: PhoneHMM, phone_idx: list[int]) -> tuple[Graph, list[int]]:
+    n = len(phone_idx)
+    arcs = np.full((n, n), LOG_FLOOR)
+    arcs[np.arange(n - 1), np.arange(1, n)] = 0.0
+    start = np.full(n, LOG_FLOOR)
+    start[0] = 0.0
+    final = np.full(n, LOG_FLOOR)
+    final[-1] = 0.0
+    return Graph(arcs, start, final, hmm.loop[phone_idx], hmm.step[phone_idx]), phone_idx
+
+
+def node_emissions(emit: np.ndarray, phone_idx: list[int]) -> np.ndarray:
+    return emit[:, phone_idx, :]
+
+
+def flat_states(spans: list[tuple[int, int]], T: int) -> np.ndarray:
+    """State labels (phone position · 3 + k) from phone frame spans split in equal thirds."""
+    lab = np.full(T, -1, dtype=np.int64)
+    for i, (a, b) in enumerate(spans):
+        b = max(b, a + 1)
+        cuts = np.linspace(a, b, 4).round().astype(int)
+        for k in range(3):
+            lab[cuts[k]:max(cuts[k + 1], cuts[k] + 1)] = i * 3 + k
+    return lab
+
+
+def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *,
+              cfg: AlignerConfig = AlignerConfig(), progress=None) -> PhoneHMM:
+    """Train from (features [T, 48], phones, frame spans) of every training utterance."""
+    from sklearn.mixture import GaussianMixture
+
+    phones = sorted({p for _, ps, _ in utts for p in ps})
+    pidx = {p: i for i, p in enumerate(phones)}
+    allx = np.vstack([x for x, _, _ in utts])
+    mean, std = allx.mean(0), allx.std(0) + 1e-6
+    X = [(x - mean) / std for x, _, _ in utts]
+    seqs = [[pidx[p] for p in ps] for _, ps, _ in utts]
+    labels = [flat_states(sp, len(x)) for x, (_, _, sp) in zip(X, utts)]
+    P, D, M = len(phones), allx.shape[1], cfg.components
+    hmm = None
+    for rnd in range(cfg.rounds + 1):
+        frames: list[list[np.ndarray]] = [[] for _ in range(3 * P)]
+        durations = np.zeros((P, 3))
+        counts = np.zeros((P, 3))
+        for x, seq, lab in zip(X, seqs, labels):
+            ok = lab >= 0
+            glob = np.array(seq)[lab[ok] // 3] * 3 + lab[ok] % 3
+            for s in np.unique(glob):
+                frames[s].append(x[ok][glob == s])
+            runs = np.r_[0, np.flatnonzero(np.diff(lab) != 0) + 1]
+            for a, b in zip(runs, np.r_[runs[1:], len(lab)]):
+                if lab[a] >= 0:
+                    p, k = seq[lab[a] // 3], lab[a] % 3
+                    durations[p, k] += b - a
+                    counts[p, k] += 1
+        W = np.full((3 * P, M), 1.0 / M)
+        MU = np.zeros((3 * P, M, D))
+        VAR = np.ones((3 * P, M, D))
+        for s in range(3 * P):
+            data = np.vstack(frames[s]) if frames[s] else np.zeros((0, D))
+            if len(data) < 2:
+                continue
+            k = int(min(M, max(1, len(data) // 10)))
+            g = GaussianMixture(n_components=k, covariance_type="diag", reg_covar=1e-3, max_iter=60,
+                                random_state=0).fit(data)
+            W[s, :k], W[s, k:] = g.weights_, 0.0
+            MU[s, :k], MU[s, k:] = g.means_, g.means_[0]
+            VAR[s, :k], VAR[s, k:] = g.covariances_, 1.0
+        mean_dur = np.where(counts > 0, durations / np.maximum(counts, 1), 3.0)
+        p_stay = np.clip(1.0 - 1.0 / np.maximum(mean_dur, 1.0), 0.05, 0.95)
+        hmm = PhoneHMM(phones, W, MU, VAR, np.log(p_stay), np.log(1 - p_stay), *bigram(seqs, P),
+                       np.zeros(D), np.ones(D))
+        if rnd < cfg.rounds:
+            new_labels = []
+            for x, seq, prev in zip(X, seqs, labels):
+                g, _ = linear_graph(hmm, seq)
+                try:
+                    a = viterbi_graph(node_emissions(hmm.emissions(x), seq), g)
+                    new_labels.append(np.repeat(np.arange(len(a.nodes)), a.end - a.start) * 3 + a.states)
+                except ValueError:      # too few frames for the phones: keep the previous labels
+                    new_labels.append(prev)
+            labels = new_labels
+            if progress:
+                progress(rnd + 1)
+    hmm.feat_mean, hmm.feat_std = mean, std
+    hmm.config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": P}
+    return hmm
+
+
+def bigram(seqs: list[list[int]], P: int) -> tuple[np.ndarray, np.ndarray]:
+    """Add-one smoothed log bigram P(next | prev) [P, P] and log initial [P]."""
+    C = np.ones((P, P))
+    I = np.ones(P)
+    for s in seqs:
+        I[s[0]] += 1
+        for a, b in zip(s[:-1], s[1:]):
+            C[a, b] += 1
+    return np.log(C / C.sum(1, keepdims=True)), np.log(I / I.sum())

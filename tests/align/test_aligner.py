@@ -1,0 +1,81 @@
+"""The corpus-trained aligner: decoder vs brute force, forced alignment, OOV words, CLI round trip."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from avdb.align.decode import NEG, Graph, path_score, viterbi_graph
+from avdb.errors import AvdbError
+
+
+def test_decoder_equals_brute_force_on_a_tiny_hmm():
+    rng = np.random.default_rng(3)
+    N, T = 2, 7
+    g = Graph(arcs=np.log(rng.random((N, N))), start=np.log(rng.random(N)), final=np.log(rng.random(N)),
+              loop=np.log(rng.uniform(0.2, 0.8, (N, 3))), step=np.log(rng.uniform(0.2, 0.8, (N, 3))))
+    emit = np.log(rng.random((T, N, 3)))
+    best = NEG
+    for nodes in itertools.product(range(N), repeat=T):
+        for states in itertools.product(range(3), repeat=T):
+            best = max(best, path_score(emit, g, list(nodes), list(states)))
+    a = viterbi_graph(emit, g)
+    assert a.score == pytest.approx(best)
+    nodes = np.repeat(a.nodes, a.end - a.start)
+    assert path_score(emit, g, list(nodes), list(a.states)) == pytest.approx(best)
+
+
+@pytest.fixture(scope="module")
+def aligner_store(built_store):
+    from avdb.align.service import train_aligner
+
+    store, _ = built_store
+    train_aligner(store)
+    return store
+
+
+def test_forced_alignment_recovers_the_boundaries(aligner_store, demo_corpus):
+    from avdb.align.service import align_audio
+    from avdb.corpus.labels import read_textgrid
+    from avdb.evaluate.labels import boundary_errors
+
+    text = next(ln.split("\t")[3] for ln in (demo_corpus / "takes.tsv").read_text().splitlines()
+                if ln.startswith("s002_r3\t"))
+    phones, words, mode = align_audio(aligner_store, demo_corpus / "s002_r3.wav", text=text)
+    assert mode == "aligned" and [w.label for w in words if w.label] == text.split()
+    true = [(iv.label.lower().rstrip("012"), iv.start_s, iv.end_s)
+            for iv in read_textgrid(demo_corpus / "s002_r3.TextGrid").tier("phones")]
+    err = boundary_errors(phones, true)
+    assert np.isfinite(err).all()
+    assert np.mean(err <= 0.05) >= 0.9
+
+
+def test_out_of_vocabulary_words_are_named(aligner_store, demo_corpus):
+    from avdb.align.service import align_audio
+
+    with pytest.raises(AvdbError, match="not in the corpus or the CMU dictionary: blorptastic, zzxq"):
+        align_audio(aligner_store, demo_corpus / "t001_r1.wav", text="the zzxq blorptastic")
+
+
+def test_align_writes_a_textgrid_the_reader_takes_and_synth_needs_no_labels(aligner_store, demo_corpus, tmp_path):
+    from avdb.corpus.labels import read_textgrid, validate_tier
+
+    db = aligner_store.path
+    aligner_store.close()                 # let the CLI process take the store's lock
+    out = tmp_path / "t.TextGrid"
+    r = subprocess.run([sys.executable, "-m", "avdb.cli", "align", demo_corpus / "t001_r1.wav", "-o", out,
+                        "--db", db], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    tier = read_textgrid(out).tier("phones")
+    validate_tier(str(out), "phones", tier)
+    assert len(tier) > 5
+    fap = tmp_path / "t.fap"
+    r = subprocess.run([sys.executable, "-m", "avdb.cli", "synth", demo_corpus / "t001_r1.wav", "-o", fap,
+                        "--db", db], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "recognized the phones" in r.stdout and fap.exists()
+    aligner_store.close()
