@@ -12,6 +12,7 @@ from avdb.corpus.audio import TARGET_RATE, Audio, resample
 from avdb.corpus.labels import Interval, validate_tier
 from avdb.corpus.mocap import Markers
 from avdb.corpus.session import SessionData, SessionSpec, TakeData, check_name, fill_gaps
+from avdb.errors import InputError
 
 def clip_to_motion(path: str, take: str, phones: list[Interval], motion_end_s: float,
                    warnings: list[str]) -> list[Interval]:
@@ -60,3 +61,38 @@ def files_of(path: Path, suffix: str) -> list[Path]:
     if path.is_dir():
         return sorted(p for p in path.iterdir() if p.suffix.lower() == suffix)
     return [path]
+
+
+def load_lab_corpus(path: Path, cfg: ImportConfig, *, fmt: str, suffix: str, read_motion, needed: list[str],
+                    fdps: dict[str, str], axes: tuple[str, str, str], max_gap: int, sentence_of) -> SessionData:
+    """MOCHA- and XRMB-style corpora: per utterance a motion file with ``.wav`` and ``.lab`` beside
+    it, one speaker per session (the file name's first ``_`` field), midsagittal motion."""
+    import soundfile as sf
+
+    from avdb.corpus.labels import read_lab
+
+    motions = files_of(Path(path), suffix)
+    if not motions:
+        raise InputError(path, f"no {suffix} files", fix=f"pass {fmt} {suffix} files (with .wav and .lab beside them)")
+    speakers = sorted({m.stem.split("_")[0] for m in motions})
+    if len(speakers) > 1:
+        raise InputError(path, f"files of several speakers ({', '.join(speakers)})",
+                         fix="import each speaker's files separately (one session per speaker)")
+    takes, warnings = [], []
+    for motion in motions:
+        wav, lab = motion.with_suffix(".wav"), motion.with_suffix(".lab")
+        for f in (wav, lab):
+            if not f.exists():
+                raise InputError(motion, f"no {f.name} beside it", fix=f"keep .wav, {suffix} and .lab together")
+        markers = read_motion(motion)
+        phones = clip_to_motion(str(lab), motion.stem, read_lab(lab).tier("phones"), markers.duration_s, warnings)
+        try:
+            y, sr = sf.read(str(wav), dtype="float32", always_2d=True)
+        except Exception as exc:
+            raise InputError(wav, f"not a readable audio file ({exc})") from None
+        takes.append(make_take(motion.stem, samples=y, rate=sr, audio_path=str(wav.resolve()), phones=phones,
+                               words=[], markers=markers, needed=needed, max_gap=max_gap,
+                               files=[wav, motion, lab], sentence=sentence_of(motion), repetition=1, cfg=cfg))
+    spec = SessionSpec(folder=Path(path), name=f"{fmt}-{speakers[0]}", speaker=speakers[0], axes=axes,
+                       markers=dict(fdps), format=fmt, captured_axes="yz", max_gap=max_gap, phone_map=fmt)
+    return make_session(spec, takes, warnings)

@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ImportConfig
-from avdb.corpus.adapters.common import clip_to_motion, files_of, make_session, make_take
-from avdb.corpus.labels import Interval, read_lab
+from avdb.corpus.adapters.common import load_lab_corpus
 from avdb.corpus.mocap import Markers
-from avdb.corpus.session import SessionData, SessionSpec
+from avdb.corpus.session import SessionData
 from avdb.errors import InputError
 
 COILS = {"ui": (2, 7), "li": (3, 8), "ul": (4, 9), "ll": (5, 10), "tt": (6, 11), "tb": (12, 17),
@@ -48,34 +47,6 @@ def read_ema(path: Path) -> Markers:
 
 
 def load_mocha(path: Path, cfg: ImportConfig) -> SessionData:
-    import soundfile as sf
-
-    emas = files_of(Path(path), ".ema")
-    if not emas:
-        raise InputError(path, "no .ema files", fix="pass MOCHA .ema files (with .wav and .lab beside them)")
-    speakers = sorted({e.stem.split("_")[0] for e in emas})
-    if len(speakers) > 1:
-        raise InputError(path, f"files of several speakers ({', '.join(speakers)})",
-                         fix="import each speaker's files separately")
-    takes, warnings = [], []
-    for ema in emas:
-        wav, lab = ema.with_suffix(".wav"), ema.with_suffix(".lab")
-        for f in (wav, lab):
-            if not f.exists():
-                raise InputError(ema, f"no {f.name} beside it", fix="keep .wav, .ema and .lab together")
-        markers = read_ema(ema)
-        raw = read_lab(lab).tier("phones")
-        phones = clip_to_motion(str(lab), ema.stem, raw, markers.duration_s, warnings)
-        phones = [Interval(iv.start_s, iv.end_s, iv.label) for iv in phones]
-        try:
-            y, sr = sf.read(str(wav), dtype="float32", always_2d=True)
-        except Exception as exc:
-            raise InputError(wav, f"not a readable audio file ({exc})") from None
-        takes.append(make_take(ema.stem, samples=y, rate=sr, audio_path=str(wav.resolve()), phones=phones,
-                               words=[], markers=markers, needed=["li", "ul", "ll"], max_gap=50,
-                               files=[wav, ema, lab], sentence=f"mocha:{ema.stem.split('_')[-1]}",
-                               repetition=1, cfg=cfg))
-    spec = SessionSpec(folder=Path(path), name=f"mocha-{speakers[0]}", speaker=speakers[0], axes=AXES,
-                       markers=dict(FDPS), format="mocha", captured_axes="yz", max_gap=50,
-                       phone_map="mocha")
-    return make_session(spec, takes, warnings)
+    return load_lab_corpus(path, cfg, fmt="mocha", suffix=".ema", read_motion=read_ema, needed=["li", "ul", "ll"],
+                           fdps=FDPS, axes=AXES, max_gap=50,
+                           sentence_of=lambda f: f"mocha:{f.stem.split('_')[-1]}")

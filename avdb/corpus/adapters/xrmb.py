@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ImportConfig
-from avdb.corpus.adapters.common import clip_to_motion, files_of, make_session, make_take
-from avdb.corpus.labels import read_lab
+from avdb.corpus.adapters.common import load_lab_corpus
 from avdb.corpus.mocap import Markers
-from avdb.corpus.session import SessionData, SessionSpec
+from avdb.corpus.session import SessionData
 from avdb.errors import InputError
 
 PELLETS = ("UL", "LL", "T1", "T2", "T3", "T4", "MI", "MM")
@@ -44,31 +43,6 @@ def read_txy(path: Path) -> Markers:
 
 
 def load_xrmb(path: Path, cfg: ImportConfig) -> SessionData:
-    import soundfile as sf
-
-    txys = files_of(Path(path), ".txy")
-    if not txys:
-        raise InputError(path, "no .txy files", fix="pass XRMB .txy files (with .wav and .lab beside them)")
-    speakers = sorted({t.stem.split("_")[0] for t in txys})
-    if len(speakers) > 1:
-        raise InputError(path, f"files of several speakers ({', '.join(speakers)})",
-                         fix="import each speaker's files separately")
-    takes, warnings = [], []
-    for txy in txys:
-        wav, lab = txy.with_suffix(".wav"), txy.with_suffix(".lab")
-        for f in (wav, lab):
-            if not f.exists():
-                raise InputError(txy, f"no {f.name} beside it", fix="keep .wav, .txy and .lab together")
-        markers = read_txy(txy)
-        phones = clip_to_motion(str(lab), txy.stem, read_lab(lab).tier("phones"), markers.duration_s, warnings)
-        try:
-            y, sr = sf.read(str(wav), dtype="float32", always_2d=True)
-        except Exception as exc:
-            raise InputError(wav, f"not a readable audio file ({exc})") from None
-        takes.append(make_take(txy.stem, samples=y, rate=sr, audio_path=str(wav.resolve()), phones=phones,
-                               words=[], markers=markers, needed=["UL", "LL", "MI"], max_gap=10,
-                               files=[wav, txy, lab], sentence=f"xrmb:{txy.stem.split('_', 1)[-1]}",
-                               repetition=1, cfg=cfg))
-    spec = SessionSpec(folder=Path(path), name=f"xrmb-{speakers[0]}", speaker=speakers[0], axes=AXES,
-                       markers=dict(FDPS), format="xrmb", captured_axes="yz", phone_map="xrmb")
-    return make_session(spec, takes, warnings)
+    return load_lab_corpus(path, cfg, fmt="xrmb", suffix=".txy", read_motion=read_txy, needed=["UL", "LL", "MI"],
+                           fdps=FDPS, axes=AXES, max_gap=10,
+                           sentence_of=lambda f: f"xrmb:{f.stem.split('_', 1)[-1]}")
