@@ -38,15 +38,22 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
     T, N, _ = emit.shape
     if T == 0:
         raise ValueError("emit has no frames")
+    preds, pred_w = _sparse_arcs(g.arcs)              # most graphs are sparse: O(N) entries per frame
     delta = np.full((N, 3), NEG)
     delta[:, 0] = g.start + emit[0, :, 0]
     # back[t, n, k]: −1 stay, −2 from state k−1 of the same node, m ≥ 0 from node m's last state
     back = np.full((T, N, 3), -1, dtype=np.int64)
     for t in range(1, T):
         exit_ = delta[:, 2] + g.step[:, 2]
-        into = exit_[:, None] + g.arcs                      # [N_from, N_to]
-        src = np.argmax(into, axis=0)
-        entry = into[src, np.arange(N)]
+        if preds is None:
+            into = exit_[:, None] + g.arcs                  # [N_from, N_to]
+            src = np.argmax(into, axis=0)
+            entry = into[src, np.arange(N)]
+        else:
+            into = exit_[preds] + pred_w                    # [N_to, max_preds]
+            j = np.argmax(into, axis=1)
+            src = preds[np.arange(N), j]
+            entry = into[np.arange(N), j]
         new = np.empty_like(delta)
         stay0 = delta[:, 0] + g.loop[:, 0]
         new[:, 0] = np.maximum(stay0, entry)
@@ -78,6 +85,23 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
     starts = np.flatnonzero(change)
     ends = np.r_[starts[1:], T]
     return Alignment(node_of[starts], starts, ends, state_of, score)
+
+
+def _sparse_arcs(arcs: np.ndarray, max_preds: int = 4):
+    """Predecessor lists (−inf padded) when every node has at most ``max_preds`` incoming arcs."""
+    live = arcs > NEG / 2
+    counts = live.sum(axis=0)
+    if counts.max(initial=0) > max_preds:
+        return None, None
+    N = arcs.shape[0]
+    k = max(1, int(counts.max(initial=0)))
+    preds = np.zeros((N, k), dtype=np.int64)
+    w = np.full((N, k), NEG)
+    for m in range(N):
+        src = np.flatnonzero(live[:, m])
+        preds[m, : len(src)] = src
+        w[m, : len(src)] = arcs[src, m]
+    return preds, w
 
 
 def path_score(emit: np.ndarray, g: Graph, nodes: list[int], states: list[int]) -> float:

@@ -26,18 +26,20 @@ TIERS: dict[str, tuple[str, ...]] = {
 }
 LEVEL_OF_TIER = {"ppn": 0, "pp": 0, "pn": 0, "pcc": 0, "p": 0, "c": 1, "any": 2}
 
+# Tiers are made disjoint by their conditions, so no unit reaches a target twice; each target
+# keeps its top ``limit`` by (context score, hash rank) with DuckDB's top-N ``max_by``.
+DISJOINT = {"ppn": "", "pp": " AND x.next <> t.next", "pn": " AND x.prev <> t.prev",
+            "pcc": " AND x.prev <> t.prev AND x.next <> t.next",
+            "p": " AND x.prev <> t.prev AND x.next <> t.next AND NOT (x.prevc = t.prevc AND x.nextc = t.nextc)",
+            "c": "", "any": ""}
+SCORE = ("2 * (x.prev = t.prev)::BIGINT + 2 * (x.next = t.next)::BIGINT"
+         " + (x.prevc = t.prevc)::BIGINT + (x.nextc = t.nextc)::BIGINT")
 PREFILTER_SQL = """
 WITH cand AS (
 {unions}
-), pairs AS (SELECT DISTINCT q, "row" FROM cand)
-SELECT p.q, p."row", t.level AS backoff
-FROM pairs p JOIN {targets} t ON t.q = p.q JOIN {units} u ON u."row" = p."row"
-QUALIFY row_number() OVER (
-    PARTITION BY p.q
-    ORDER BY 2 * (u.prev = t.prev)::INT + 2 * (u.next = t.next)::INT
-             + (u.prevc = t.prevc)::INT + (u.nextc = t.nextc)::INT DESC, u.h
-) <= {limit}
-ORDER BY p.q
+)
+SELECT q, unnest(max_by("row", score * 4294967296 - hrank, {limit})) AS "row"
+FROM cand GROUP BY q ORDER BY q
 """
 
 
@@ -54,8 +56,11 @@ class CodedUnits:
     h: np.ndarray
 
     def columns(self) -> dict[str, np.ndarray]:
+        hrank = np.empty(len(self.h), dtype=np.int64)
+        hrank[np.argsort(self.h, kind="stable")] = np.arange(len(self.h))
         return {"row": np.arange(len(self.phone), dtype=np.int64), "phone": self.phone, "cls": self.cls,
-                "prev": self.prev, "next": self.next, "prevc": self.prevc, "nextc": self.nextc, "h": self.h}
+                "prev": self.prev, "next": self.next, "prevc": self.prevc, "nextc": self.nextc, "h": self.h,
+                "hrank": hrank}
 
 
 def unit_hash(ids: np.ndarray) -> np.ndarray:
@@ -82,34 +87,33 @@ def tier_tables(units: CodedUnits, limit: int) -> dict[str, dict[str, np.ndarray
         starts = np.r_[0, np.flatnonzero(np.diff(g)) + 1]
         rank = np.arange(len(g)) - np.repeat(starts, np.diff(np.r_[starts, len(g)]))
         keep = order[rank < limit]
-        out[name] = {"row": keep.astype(np.int64), **{k: cols[k][keep] for k in keys}}
+        out[name] = {"row": keep.astype(np.int64),
+                     **{k: cols[k][keep] for k in ("phone", "cls", "prev", "next", "prevc", "nextc", "hrank")}}
     return out
 
 
-def prefilter(conn: sa.Connection, targets: dict[str, np.ndarray], units: CodedUnits,
-              tiers: dict[str, dict[str, np.ndarray]], *, limit: int) -> dict[str, np.ndarray]:
+def prefilter(conn: sa.Connection, targets: dict[str, np.ndarray], tiers: dict[str, dict[str, np.ndarray]], *,
+              limit: int) -> dict[str, np.ndarray]:
     """Candidates for a batch of targets.
 
     targets : integer columns ``q`` (a target's number in the batch), ``phone``, ``cls``, ``prev``,
     ``next``, ``prevc``, ``nextc`` (−1 at utterance edges) and ``level`` (0 phone, 1 class, 2 any:
     the back-off the training split forces).
-    Returns columns ``q``, ``row`` (unit row) and ``backoff``, ordered by ``q``.
+    Returns columns ``q`` and ``row`` (unit row), ordered by ``q``.
     """
     duck = raw(conn)
-    names = {"targets": "avdb_pf_targets", "units": "avdb_pf_units"}
-    tables = {names["targets"]: targets, names["units"]: units.columns()}
+    tables = {"avdb_pf_targets": targets}
     unions = []
     for tier, keys in TIERS.items():
         name = f"avdb_pf_tier_{tier}"
         tables[name] = tiers[tier]
         on = " AND ".join(f"x.{k} = t.{k}" for k in keys) or "TRUE"
-        unions.append(f'    SELECT t.q, x."row" FROM {names["targets"]} t JOIN {name} x ON {on} '
-                      f"WHERE t.level = {LEVEL_OF_TIER[tier]}")
+        unions.append(f'    SELECT t.q, x."row", {SCORE} AS score, x.hrank FROM avdb_pf_targets t '
+                      f"JOIN {name} x ON {on}{DISJOINT[tier]} WHERE t.level = {LEVEL_OF_TIER[tier]}")
     for name, cols in tables.items():
         duck.register(name, cols)
     try:
-        sql = PREFILTER_SQL.format(unions="\n    UNION ALL\n".join(unions), targets=names["targets"],
-                                   units=names["units"], limit=int(limit))
+        sql = PREFILTER_SQL.format(unions="\n    UNION ALL\n".join(unions), limit=int(limit))
         return fetch_arrays(conn, sql)
     finally:
         for name in tables:

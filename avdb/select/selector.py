@@ -24,6 +24,7 @@ from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
+PARALLEL_PAIRS = 40_000       # (target, candidate) pairs above which target costs use two threads
 
 
 @dataclass(frozen=True)
@@ -167,7 +168,20 @@ class Selector:
         return np.concatenate(qs), np.concatenate(rows), np.concatenate(levels)
 
     def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
-        """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
+        """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers).
+
+        Large batches are split in two halves computed on two threads (numpy releases the GIL)."""
+        if len(q) < PARALLEL_PAIRS:
+            return self._costs(b, q, row, backoff)
+        from concurrent.futures import ThreadPoolExecutor
+
+        h = len(q) // 2
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            first = pool.submit(self._costs, b, q[:h], row[:h], backoff[:h])
+            second = self._costs(b, q[h:], row[h:], backoff[h:])
+            return np.concatenate([first.result(), second])
+
+    def _costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
         cfg, d_med = self.cfg, self.scales.d_med
         c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
                          edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
@@ -312,10 +326,11 @@ class TrajectoryGuide:
     per (phone, previous class, next class), backing off to the phone's mean. A candidate's guide
     cost is its distance to the mean of the target's key, in units of the median such distance."""
 
-    vis: np.ndarray                      # [N, 45]
+    vis: np.ndarray                      # [N, 45] float32
     means: dict[tuple[int, int, int], np.ndarray]
     phone_means: dict[int, np.ndarray]
     scale: float
+    _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def fit(cls, sel: "Selector") -> "TrajectoryGuide":
@@ -330,19 +345,26 @@ class TrajectoryGuide:
         phone_means = {k[0]: v for k, v in _group_means(keys[:, :1], vis).items()}
         own = np.array([means[tuple(k)] for k in keys.tolist()])
         scale = float(np.median(np.linalg.norm(vis - own, axis=1))) or 1.0
-        return cls(vis, means, phone_means, scale)
+        return cls(vis.astype(np.float32), means, phone_means, scale)
 
     def targets(self, b: Batch) -> tuple[np.ndarray, np.ndarray]:
-        """[Q, 45] mean knots of each target's key (phone, prev class, next class) and whether known."""
+        """[Q, 45] mean knots of each target's key (phone, prev class, next class) and whether known
+        (computed once per batch)."""
+        cached = self._cache.get(id(b))
+        if cached is not None and cached[0] is b:
+            return cached[1], cached[2]
         keys = np.stack([b.phone, b.prevc, b.nextc], 1).tolist()
-        zero = np.zeros(self.vis.shape[1])
-        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys])
+        zero = np.zeros(self.vis.shape[1], dtype=np.float32)
+        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys], dtype=np.float32)
         known = np.array([tuple(k) in self.means or k[0] in self.phone_means for k in keys])
+        self._cache.clear()
+        self._cache[id(b)] = (b, target, known)
         return target, known
 
     def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
         target, known = self.targets(b)
-        d = np.linalg.norm(self.vis[row] - target[q], axis=1) / self.scale
+        diff = self.vis[row] - target[q]
+        d = np.sqrt(np.einsum("ij,ij->i", diff, diff)) / self.scale
         return np.where(known[q], d, 0.0)
 
     def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:

@@ -54,8 +54,9 @@ def candidates(conn: sa.Connection, sel: Selector, b: Batch):
     One SQL query for the whole batch; with ``brute_force`` every same-phone unit instead."""
     if sel.cfg.brute_force:
         return sel.all_candidates(b)
-    res = prefilter(conn, sel.prefilter_targets(b), sel.coded, sel.tiers, limit=sel.cfg.prefilter)
-    return res["q"].astype(np.int64), res["row"].astype(np.int64), res["backoff"].astype(np.int64)
+    res = prefilter(conn, sel.prefilter_targets(b), sel.tiers, limit=sel.cfg.prefilter)
+    q = res["q"].astype(np.int64)
+    return q, res["row"].astype(np.int64), b.level[q].astype(np.int64)
 
 
 def select_batch(conn: sa.Connection, sel: Selector, targets: list[Targets], times: list[np.ndarray],

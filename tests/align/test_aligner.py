@@ -13,9 +13,9 @@ from avdb.align.decode import NEG, Graph, path_score, viterbi_graph
 from avdb.errors import AvdbError
 
 
-def test_decoder_equals_brute_force_on_a_tiny_hmm():
-    rng = np.random.default_rng(3)
-    N, T = 2, 7
+@pytest.mark.parametrize("N, T", [(2, 7), (5, 4)])      # sparse and dense arc paths of the decoder
+def test_decoder_equals_brute_force_on_a_tiny_hmm(N, T):
+    rng = np.random.default_rng(N * 10 + T)
     g = Graph(arcs=np.log(rng.random((N, N))), start=np.log(rng.random(N)), final=np.log(rng.random(N)),
               loop=np.log(rng.uniform(0.2, 0.8, (N, 3))), step=np.log(rng.uniform(0.2, 0.8, (N, 3))))
     emit = np.log(rng.random((T, N, 3)))
