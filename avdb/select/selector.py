@@ -19,12 +19,13 @@ import numpy as np
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_rows, target_costs
+from avdb.select.kernels import lockstep_viterbi, row_distances, target_costs_fast
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
-PARALLEL_PAIRS = 40_000       # (target, candidate) pairs above which target costs use two threads
+COMPILED_PAIRS = 20_000       # (target, candidate) pairs above which Eq. 3 runs compiled (numba)
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,8 @@ class Selector:
         u = self.units
         self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
         self.neighbours = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
+        self.neighbour_table = np.stack([self.neighbours[-2], self.neighbours[-1], np.arange(len(u.id)),
+                                         self.neighbours[1], self.neighbours[2]]).astype(np.int64)
         self.offsets = np.array([u.take_offset[int(t)] for t in u.take_id])
         self.lo = np.array([u.take_span[int(t)][0] for t in u.take_id])
         self.hi = np.array([u.take_span[int(t)][1] for t in u.take_id])
@@ -168,23 +171,14 @@ class Selector:
         return np.concatenate(qs), np.concatenate(rows), np.concatenate(levels)
 
     def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
-        """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers).
-
-        Large batches are split in two halves computed on two threads (numpy releases the GIL)."""
-        if len(q) < PARALLEL_PAIRS:
-            return self._costs(b, q, row, backoff)
-        from concurrent.futures import ThreadPoolExecutor
-
-        h = len(q) // 2
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            first = pool.submit(self._costs, b, q[:h], row[:h], backoff[:h])
-            second = self._costs(b, q[h:], row[h:], backoff[h:])
-            return np.concatenate([first.result(), second])
-
-    def _costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
+        """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
-        c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
-                         edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        if len(q) >= COMPILED_PAIRS:          # the compiled twin of target_costs (same numbers)
+            c = target_costs_fast(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table,
+                                  weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        else:
+            c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
+                             edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
         c = c + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
             mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
@@ -256,7 +250,10 @@ class Selector:
             d[self.units.next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
             return w_join * d
 
-        choice = viterbi_batch(T, join_at, b.lengths)
+        if cfg.brute_force:                       # huge lattices: numpy, one step at a time
+            choice = viterbi_batch(T, join_at, b.lengths)
+        else:                                      # the same search, compiled, joins computed in place
+            choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
         return self._render(batch, b, R, T, B, choice, times)
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
@@ -308,8 +305,21 @@ class Selector:
 
 
 def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
-    """Indices sorting by target, then cost, then unit row (deterministic)."""
-    return np.lexsort((row, cost, q))
+    """Indices sorting by target, then cost, then unit row (deterministic).
+
+    One float key (target + cost scaled into [0, 1)): a single sort, several times faster than a
+    three-key lexsort on a few hundred thousand pairs; exact ties take the lexsort."""
+    if not len(q):
+        return np.zeros(0, dtype=np.int64)
+    span = float(cost.max() - cost.min()) or 1.0
+    key = q + 0.999 * (cost - cost.min()) / span
+    order = np.argsort(key, kind="stable")
+    # exact cost ties (rare) fall back to unit-row order, so the result never depends on input order
+    k = key[order]
+    tie = np.flatnonzero(k[1:] == k[:-1])
+    if len(tie):
+        return np.lexsort((row, cost, q))
+    return order
 
 
 def _rank_within(q: np.ndarray) -> np.ndarray:
@@ -363,8 +373,7 @@ class TrajectoryGuide:
 
     def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
         target, known = self.targets(b)
-        diff = self.vis[row] - target[q]
-        d = np.sqrt(np.einsum("ij,ij->i", diff, diff)) / self.scale
+        d = row_distances(self.vis, row, target, q) / self.scale
         return np.where(known[q], d, 0.0)
 
     def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:

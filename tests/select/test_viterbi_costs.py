@@ -104,3 +104,43 @@ def test_lock_step_batch_equals_one_utterance_at_a_time():
         one = viterbi([T[u, j, :4] for j in range(n)], [None] + [J[j, u, :4, :4] for j in range(1, n)])
         assert list(batch[u, :n]) == list(one.choice)
         assert (batch[u, n:] == -1).all()
+
+
+def test_compiled_kernels_match_their_numpy_references():
+    from avdb.select.kernels import lockstep_viterbi, row_distances, target_costs_fast
+    from avdb.select.viterbi import viterbi_batch
+
+    rng = np.random.default_rng(8)
+    n_units, d = 40, 15
+    last, first = rng.normal(size=(n_units, d)), rng.normal(size=(n_units, d))
+    next_row = np.r_[np.arange(1, n_units), -1]
+    lengths = np.array([5, 2, 4])
+    U, N, K = 3, 5, 6
+    R = rng.integers(0, n_units, size=(U, N, K))
+    R[:, :, 5] = -1
+    T = rng.random((U, N, K))
+    T[R < 0] = np.inf
+
+    def join_at(j):
+        prev, cur = np.maximum(R[:, j - 1], 0), np.maximum(R[:, j], 0)
+        dd = np.linalg.norm(last[prev][:, :, None, :] - first[cur][:, None, :, :], axis=-1) * 0.7
+        dd[next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
+        return dd
+
+    ref = viterbi_batch(T, join_at, lengths)
+    got = lockstep_viterbi(R, T, last, first, next_row, 0.7, lengths)
+    for u, n in enumerate(lengths):
+        assert list(got[u, :n]) == list(ref[u, :n])
+    a, b = rng.normal(size=(30, 4)).astype(np.float32), rng.normal(size=(10, 4)).astype(np.float32)
+    rows, idx = rng.integers(0, 30, 50), rng.integers(0, 10, 50)
+    np.testing.assert_allclose(row_distances(a, rows, b, idx), np.linalg.norm(a[rows] - b[idx], axis=1), rtol=1e-5)
+    prev_row = np.r_[-1, np.arange(n_units - 1)]
+    nb = {m: neighbour_rows(prev_row, next_row, m) for m in (-2, -1, 1, 2)}
+    table = np.stack([nb[-2], nb[-1], np.arange(n_units), nb[1], nb[2]])
+    ua = rng.normal(size=(n_units, 48)).astype(np.float32)
+    ta = rng.normal(size=(12, 48)).astype(np.float32)
+    tv, groups = rng.random(12) > 0.5, np.repeat([0, 1], 6)
+    ct, cr = rng.integers(0, 12, 200), rng.integers(0, n_units, 200)
+    want = target_costs(ta, tv, ct, cr, ua, nb, edge_penalty=2.0, groups=groups)
+    have = target_costs_fast(ta, tv, ct, cr, ua, table, weights=(1.0, 0.5, 0.25), edge_penalty=2.0, groups=groups)
+    np.testing.assert_allclose(have, want, rtol=1e-5)

@@ -1,0 +1,125 @@
+"""Compiled kernels for the hot loops of selection (numba, which librosa already brings).
+
+Each kernel computes exactly what its numpy reference in :mod:`avdb.select.costs` computes (the
+tests check they agree); they only avoid materialising the gathered rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _build():
+    import numba
+
+    @numba.njit(parallel=True, fastmath=False, cache=True)
+    def target_costs_kernel(tgt, vowel, groups, cand_t, cand_r, units, nb, weights, edge):  # pragma: no cover
+        n_t, dim = tgt.shape
+        out = np.zeros(cand_t.shape[0])
+        for i in numba.prange(cand_t.shape[0]):
+            q, r = cand_t[i], cand_r[i]
+            total = 0.0
+            for mi in range(5):
+                m = mi - 2
+                w = weights[abs(m)]
+                if w == 0.0 or (abs(m) == 2 and not vowel[q]):
+                    continue
+                tj = q + m
+                u = nb[mi, r]
+                if tj < 0 or tj >= n_t or u < 0 or groups[tj] != groups[q]:
+                    total += w * edge
+                    continue
+                acc = 0.0
+                for k in range(dim):
+                    d = tgt[tj, k] - units[u, k]
+                    acc += d * d
+                total += w * np.sqrt(acc)
+            out[i] = total
+        return out
+
+    @numba.njit(parallel=True, cache=True)
+    def row_distance_kernel(a, rows, b, idx):  # pragma: no cover
+        out = np.empty(rows.shape[0])
+        for i in numba.prange(rows.shape[0]):
+            acc = 0.0
+            for k in range(a.shape[1]):
+                d = a[rows[i], k] - b[idx[i], k]
+                acc += d * d
+            out[i] = np.sqrt(acc)
+        return out
+
+    @numba.njit(cache=True)
+    def lockstep_viterbi_kernel(R, T, last, first, next_row, w_join, lengths):  # pragma: no cover
+        U, N, K = T.shape
+        D = last.shape[1]
+        choice = np.full((U, N), -1, np.int64)
+        for u in range(U):
+            L = lengths[u]
+            best = T[u, 0].copy()
+            back = np.zeros((L, K), np.int64)
+            for j in range(1, L):
+                new = np.full(K, np.inf)
+                for c in range(K):
+                    rc = R[u, j, c]
+                    if rc < 0:
+                        continue
+                    bi, bv = 0, np.inf
+                    for p in range(K):
+                        rp = R[u, j - 1, p]
+                        if rp < 0 or best[p] == np.inf:
+                            continue
+                        if next_row[rp] == rc:
+                            jc = 0.0
+                        else:
+                            acc = 0.0
+                            for k in range(D):
+                                d = last[rp, k] - first[rc, k]
+                                acc += d * d
+                            jc = w_join * np.sqrt(acc)
+                        v = best[p] + jc
+                        if v < bv:
+                            bv, bi = v, p
+                    new[c] = bv + T[u, j, c]
+                    back[j, c] = bi
+                best = new
+            c = int(np.argmin(best))
+            choice[u, L - 1] = c
+            for j in range(L - 1, 0, -1):
+                c = back[j, c]
+                choice[u, j - 1] = c
+        return choice
+
+    return target_costs_kernel, row_distance_kernel, lockstep_viterbi_kernel
+
+
+_KERNELS = None
+
+
+def _kernels():
+    global _KERNELS
+    if _KERNELS is None:
+        _KERNELS = _build()
+    return _KERNELS
+
+
+def row_distances(a: np.ndarray, rows: np.ndarray, b: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """‖a[rows[i]] − b[idx[i]]‖ for every i, compiled (float32 inputs)."""
+    return _kernels()[1](np.ascontiguousarray(a, dtype=np.float32), np.asarray(rows, dtype=np.int64),
+                         np.ascontiguousarray(b, dtype=np.float32), np.asarray(idx, dtype=np.int64))
+
+
+def lockstep_viterbi(R, T, last, first, next_row, w_join: float, lengths) -> np.ndarray:
+    """The Viterbi of :func:`avdb.select.viterbi.viterbi_batch` with the Eq. 4 join computed in
+    place (0 for natural successors): R [U, N, K] candidate rows (−1 padding), T target costs."""
+    return _kernels()[2](np.asarray(R, dtype=np.int64), np.ascontiguousarray(T, dtype=np.float64),
+                         np.ascontiguousarray(last, dtype=np.float64), np.ascontiguousarray(first, dtype=np.float64),
+                         np.asarray(next_row, dtype=np.int64), float(w_join), np.asarray(lengths, dtype=np.int64))
+
+
+def target_costs_fast(target_acoustic, target_vowel, cand_target, cand_row, unit_acoustic, neighbour_table,
+                      *, weights, edge_penalty, groups) -> np.ndarray:
+    """Eq. 3 for every pair, compiled. ``neighbour_table`` : [5, N] rows m = −2…2 away (−1: none)."""
+    return _kernels()[0](np.ascontiguousarray(target_acoustic, dtype=np.float32), np.asarray(target_vowel, dtype=np.bool_),
+                   np.asarray(groups, dtype=np.int64), np.asarray(cand_target, dtype=np.int64),
+                   np.asarray(cand_row, dtype=np.int64), unit_acoustic, neighbour_table,
+                   np.asarray(weights, dtype=np.float64), float(edge_penalty))
