@@ -34,23 +34,25 @@ class SessionFeatures:
     neutral_source: str
 
 
-def corrected_markers(data: SessionData) -> list[np.ndarray]:
+def corrected_markers(data: SessionData, pool=None) -> list[np.ndarray]:
     """Per take [shape=(n_frames, n_markers, 3)]: MPEG-4 axes, head motion removed.
 
     The reference head pose is the head markers' first frame of the session's first take.
-    """
+    ``pool`` (an executor) spreads the takes over threads (the SVDs release the GIL)."""
     spec = data.spec
-    out = []
     reference = None
-    for take in data.takes:
+    if spec.head:
+        first = data.takes[0]
+        idx0 = [first.markers.index(h) for h in spec.head]
+        reference = apply_axes(first.markers.xyz[:1], spec.axes)[0, idx0, :]
+
+    def one(take) -> np.ndarray:
         xyz = apply_axes(take.markers.xyz, spec.axes)
-        if spec.head:
-            idx = [take.markers.index(h) for h in spec.head]
-            if reference is None:
-                reference = xyz[0, idx, :].copy()
-            xyz = remove_head_motion(xyz, idx, reference)
-        out.append(xyz)
-    return out
+        if reference is not None:
+            xyz = remove_head_motion(xyz, [take.markers.index(h) for h in spec.head], reference)
+        return xyz
+
+    return list(pool.map(one, data.takes)) if pool is not None else [one(t) for t in data.takes]
 
 
 def silence_mask(take: TakeData, phone_map: str = "") -> np.ndarray:
@@ -96,7 +98,8 @@ def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
                       fapu_defaults: dict[str, float] | None = None) -> SessionFeatures:
     """Features of every take of ``data`` (DESIGN.md §4)."""
     spec = data.spec
-    xyz = corrected_markers(data)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        xyz = corrected_markers(data, pool)
     neutrals, neutral_source = neutral_pose(data, xyz)
     first = fdp_positions(neutrals[0], data.takes[0], spec.markers)
     if "3.5" in first and "3.6" in first:
