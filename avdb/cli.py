@@ -253,7 +253,12 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
     if labels is None:
         from avdb.align.service import align_audio
 
-        phones, _, mode = align_audio(store, audio, text=text)
+        from avdb.errors import StoreError
+
+        try:
+            phones, _, mode = align_audio(store, audio, text=text)
+        except StoreError as exc:
+            raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
         if not as_json:
             typer.echo(f"no --labels: {'forced-aligned the --text' if mode == 'aligned' else 'recognized the phones'} "
                        f"with the corpus-trained aligner ({len(phones)} phones)")

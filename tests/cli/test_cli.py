@@ -76,7 +76,7 @@ def test_full_cli_workflow(tmp_path, demo_corpus):
     from avdb.formats.fap import read_fap
     assert read_fap(tmp_path / "new.fap").values.shape[1] == 68
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--db", db)
-    assert r.returncode == 1 and "--labels" in r.stderr
+    assert r.returncode == 1 and "--labels" in r.stderr and "avdb train-aligner" in r.stderr
     r = avdb("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid", "-o",
              tmp_path / "x.mp4", "--db", db)
     assert r.returncode == 1 and ".fap, .csv or .json" in r.stderr
