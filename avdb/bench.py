@@ -23,7 +23,7 @@ from typing import Callable
 
 SESSION_HOURS = 0.25
 SESSION_SENTENCES, SESSION_REPS, SESSION_TESTS = 40, 5, 6
-BRUTE_TAKES = 2
+BRUTE_TAKES = 1
 
 
 def session_config(k: int):
@@ -90,6 +90,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     t0 = time.perf_counter()
     r = synth_split(store, "test", run="bench", cfg=cfg)
     synth_s = time.perf_counter() - t0
+    rss = peak_rss_mb()            # import + warm synth; brute force (a bench-only mode) comes after
     brute = replace(cfg, brute_force=True)
     with store.connect() as conn:
         items = split_targets(conn, "test")[:BRUTE_TAKES]
@@ -105,7 +106,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
             "synth_x_realtime": round(r.speech_s / synth_s, 1),
             "brute_force_x_realtime": round(brute_speech / brute_s, 1),
             "prefilter_speedup": round((r.speech_s / synth_s) / (brute_speech / brute_s), 1),
-            "peak_rss_mb": round(peak_rss_mb(), 1)}
+            "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(peak_rss_mb(), 1)}
 
 
 def cli_help_seconds(repeat: int = 3) -> float:

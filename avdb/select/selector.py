@@ -21,7 +21,6 @@ from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_rows, target_costs
 from avdb.select.kernels import lockstep_viterbi, row_distances, target_costs_fast
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
-from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
@@ -241,19 +240,9 @@ class Selector:
         T[b.utt[q], b.pos[q], slot] = cfg.alpha * cost / s.s_a
         B[b.utt[q], b.pos[q], slot] = backoff
         w_join = (1.0 - cfg.alpha) / s.s_v
-
-        def join_at(j: int) -> np.ndarray:
-            prev, cur = np.maximum(R[:, j - 1], 0), np.maximum(R[:, j], 0)
-            d2 = (self.last_sq[prev][:, :, None] + self.first_sq[cur][:, None, :]
-                  - 2.0 * np.matmul(self.last[prev], np.swapaxes(self.first[cur], 1, 2)))
-            d = np.sqrt(np.maximum(d2, 0.0))
-            d[self.units.next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
-            return w_join * d
-
-        if cfg.brute_force:                       # huge lattices: numpy, one step at a time
-            choice = viterbi_batch(T, join_at, b.lengths)
-        else:                                      # the same search, compiled, joins computed in place
-            choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
+        # avdb.select.viterbi.viterbi_batch's search, compiled, with the Eq. 4 joins computed in place
+        # (O(K) memory even for brute-force lattices of thousands of candidates per step)
+        choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
         return self._render(batch, b, R, T, B, choice, times)
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:

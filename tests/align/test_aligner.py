@@ -79,3 +79,32 @@ def test_align_writes_a_textgrid_the_reader_takes_and_synth_needs_no_labels(alig
     assert r.returncode == 0, r.stderr
     assert "recognized the phones" in r.stdout and fap.exists()
     aligner_store.close()
+
+
+@pytest.mark.skipif(not __import__("tests.conftest", fromlist=["REAL"]).REAL.exists(),
+                    reason="../shared/data/real is not present")
+def test_real_speech_end_to_end_with_a_tiny_corpus(tmp_path):
+    """HPRC + MOCHA + XRMB samples (three utterances) train an aligner that aligns real speech."""
+    from avdb.align.service import align_audio, train_aligner
+    from avdb.corpus.adapters.hprc import hprc_audio, read_hprc
+    from avdb.corpus.audio import write_wav
+    from avdb.corpus.importer import import_path
+    from avdb.evaluate.labels import boundary_errors
+    from avdb.store import init_store
+    from tests.conftest import REAL
+
+    store = init_store(tmp_path / "real.duckdb")
+    for fmt in ("hprc", "mocha", "xrmb"):
+        import_path(store, REAL / fmt)
+    with store.begin() as conn:
+        conn.exec_driver_sql("UPDATE takes SET split = 'train'")
+    train_aligner(store)
+    mat = REAL / "hprc" / "M01_B01_S01_R01_N.mat"
+    y, sr = hprc_audio(mat)
+    write_wav(tmp_path / "m01.wav", y / np.abs(y).max() * 0.9, sr)
+    phones, _, mode = align_audio(store, tmp_path / "m01.wav", text="The birch canoe slid on the smooth planks.")
+    audio = read_hprc(mat)["AUDIO"]
+    true = [(str(p.LABEL).lower().rstrip("012").replace("sp", "sil"), float(p.OFFS[0]), float(p.OFFS[1]))
+            for p in audio.PHONES]
+    err = boundary_errors(phones, true)
+    assert mode == "aligned" and np.isfinite(err).all() and np.mean(err <= 0.05) >= 0.8
