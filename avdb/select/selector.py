@@ -337,14 +337,18 @@ class TrajectoryGuide:
 
         u = sel.units
         frac = np.array([0.25, 0.5, 0.75])
-        t = u.start_s[:, None] + (u.end_s - u.start_s)[:, None] * frac[None, :] + sel.offsets[:, None]
-        vis = np.nan_to_num(sample_bank(u.bank_t, u.bank, t.reshape(-1)).reshape(len(u), -1))
+        vis = np.empty((len(u), 3 * u.bank.shape[1]), dtype=np.float32)
+        for a in range(0, len(u), 50_000):           # in chunks: bounded memory for many-hour corpora
+            sl = slice(a, a + 50_000)
+            t = u.start_s[sl, None] + (u.end_s[sl] - u.start_s[sl])[:, None] * frac[None, :] + sel.offsets[sl, None]
+            vis[sl] = np.nan_to_num(sample_bank(u.bank_t, u.bank, t.reshape(-1)).reshape(len(t), -1))
         keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1)
-        means = _group_means(keys, vis)
-        phone_means = {k[0]: v for k, v in _group_means(keys[:, :1], vis).items()}
-        own = np.array([means[tuple(k)] for k in keys.tolist()])
-        scale = float(np.median(np.linalg.norm(vis - own, axis=1))) or 1.0
-        return cls(vis.astype(np.float32), means, phone_means, scale)
+        uniq, inv, mean_rows = _group_means(keys, vis)
+        means = {tuple(int(v) for v in k): m for k, m in zip(uniq, mean_rows)}
+        pu, _, pm = _group_means(keys[:, :1], vis)
+        phone_means = {int(k[0]): m for k, m in zip(pu, pm)}
+        scale = float(np.median(np.linalg.norm(vis - mean_rows[inv], axis=1))) or 1.0
+        return cls(vis, means, phone_means, scale)
 
     def targets(self, b: Batch) -> tuple[np.ndarray, np.ndarray]:
         """[Q, 45] mean knots of each target's key (phone, prev class, next class) and whether known
@@ -377,13 +381,14 @@ class TrajectoryGuide:
         return (1 - w) * vals[i] + w * vals[i + 1]
 
 
-def _group_means(keys: np.ndarray, x: np.ndarray) -> dict[tuple, np.ndarray]:
+def _group_means(keys: np.ndarray, x: np.ndarray):
+    """(unique keys, group of each row, [n_groups, d] float32 means)."""
     uniq, inv = np.unique(keys, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
     sums = np.zeros((len(uniq), x.shape[1]))
     np.add.at(sums, inv, x)
     counts = np.bincount(inv, minlength=len(uniq))[:, None]
-    return {tuple(int(v) for v in k): s / c for k, s, c in zip(uniq, sums, counts)}
+    return uniq, inv, (sums / counts).astype(np.float32)
 
 
 def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:

@@ -50,8 +50,15 @@ class Store:
         self.engine.dispose()
 
 
+DEFAULT_MEMORY_LIMIT = "512MB"
+
+
 def _engine(path: Path) -> sa.Engine:
-    engine = sa.create_engine(f"duckdb:///{path}", poolclass=sa.pool.SingletonThreadPool)
+    """One DuckDB file. Its buffer pool is capped (``$AVDB_DUCKDB_MEMORY``, default 512MB) so that a
+    many-hour store does not keep its whole file cached in the process (the bench's RSS target)."""
+    limit = os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT)
+    engine = sa.create_engine(f"duckdb:///{path}", poolclass=sa.pool.SingletonThreadPool,
+                              connect_args={"config": {"memory_limit": limit}})
     try:
         with engine.connect() as conn:
             conn.exec_driver_sql("SELECT 1")
@@ -165,19 +172,25 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
 
 
 def fetch_arrays(conn: sa.Connection, sql: str, params: list | tuple = ()) -> dict[str, np.ndarray]:
-    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns)."""
+    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns).
+
+    NULLs are filled in place, so a column is never held twice (memory matters at 8 hours)."""
     res = raw(conn).execute(sql, list(params)).fetchnumpy()
-    out = {}
-    for k, v in res.items():
+    for k in list(res):
+        v = res[k]
         if isinstance(v, np.ma.MaskedArray):
-            if v.dtype.kind == "f":
-                v = v.filled(np.nan)
-            elif v.mask is np.ma.nomask or not v.mask.any():
-                v = v.data
+            mask = np.ma.getmaskarray(v) if v.mask is not np.ma.nomask else None
+            data = v.data
+            if mask is None or not mask.any():
+                v = data
+            elif data.dtype.kind == "f":
+                data = np.array(data, copy=not data.flags.writeable)
+                data[mask] = np.nan
+                v = data
             else:
                 v = v.astype(float).filled(np.nan)
-        out[k] = np.asarray(v)
-    return out
+        res[k] = np.asarray(v)
+    return res
 
 
 def next_id(conn: sa.Connection, table: sa.Table) -> int:

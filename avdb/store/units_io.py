@@ -97,8 +97,9 @@ def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
             k = int(ft[a])
             off[a:b] = offset[k]
             span[k] = (float(f["t_s"][a]), float(f["t_s"][b - 1]))
-    bank = np.column_stack([f[c] for c in FAP_COLUMNS]).astype(np.float32) if len(ft) else \
-        np.zeros((0, 15), np.float32)
+    bank = np.empty((len(ft), len(FAP_COLUMNS)), dtype=np.float32)
+    for j, c in enumerate(FAP_COLUMNS):         # column by column, freeing each as it is copied
+        bank[:, j] = f.pop(c)
     return UnitTable(
         id=u["id"].astype(np.int64), take_id=take, idx=idx, phone=u["phone"].astype(object),
         phone_class=u["phone_class"].astype(object), is_vowel=u["is_vowel"].astype(bool),
