@@ -300,7 +300,8 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
             typer.echo(f"{res['split']}: {res['takes']} takes, {res['boundaries']} boundaries: "
                        f"{100 * res['within_20ms']:.1f}% within 20 ms, {100 * res['within_50ms']:.1f}% within 50 ms; "
                        f"recognition phone error rate {100 * res['phone_error_rate']:.1f}%; "
-                       f"aligner {res['aligner_x_realtime']}x real time")
+                       f"forced alignment {res['aligner_x_realtime']}x, recognition "
+                       f"{res['recognizer_x_realtime']}x real time")
             typer.echo("FAP CC from labels: " + ", ".join(f"{k} {v:.3f}" for k, v in res["cc"].items()))
         return
     if ablation:

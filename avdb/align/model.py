@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,17 +58,20 @@ class PhoneHMM:
     def index(self, phone: str) -> int:
         return self.phones.index(phone)
 
-    def emissions(self, feats: np.ndarray) -> np.ndarray:
-        """Log emission scores [T, P, 3] of standardised features for every state."""
-        x = (feats - self.feat_mean) / self.feat_std
-        inv = 1.0 / self.variances                                    # [S, M, D]
-        S, M, D = self.means.shape
-        quad = (x * x) @ inv.reshape(S * M, D).T - 2.0 * x @ (self.means * inv).reshape(S * M, D).T
-        const = (self.means ** 2 * inv).sum(-1) + np.log(2 * np.pi * self.variances).sum(-1)  # [S, M]
-        ll = -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(self.weights, 1e-12))[None]
+    def emissions(self, feats: np.ndarray, phones: list[int] | None = None) -> np.ndarray:
+        """Log emission scores [T, P, 3] of every state (or of ``phones`` only: [T, len(phones), 3])."""
+        x = ((feats - self.feat_mean) / self.feat_std).astype(np.float32)
+        sel = np.arange(len(self.phones)) if phones is None else np.asarray(phones)
+        states = (sel[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+        mu, var, w = self.means[states], self.variances[states], self.weights[states]
+        inv = (1.0 / var).astype(np.float32)                          # [S, M, D]
+        S, M, D = mu.shape
+        quad = (x * x) @ inv.reshape(S * M, D).T - 2.0 * x @ (mu * inv).reshape(S * M, D).T
+        const = (mu ** 2 * inv).sum(-1) + np.log(2 * np.pi * var).sum(-1)                  # [S, M]
+        ll = -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(w, 1e-12))[None]
         top = ll.max(axis=2, keepdims=True)
-        out = (top[..., 0] + np.log(np.exp(ll - top).sum(axis=2)))
-        return out.reshape(len(x), len(self.phones), 3)
+        out = top[..., 0] + np.log(np.exp(ll - top).sum(axis=2))
+        return out.reshape(len(x), len(sel), 3).astype(np.float64)
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
@@ -149,8 +153,10 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
             if len(data) < 2:
                 continue
             k = int(min(M, max(1, len(data) // 10)))
-            g = GaussianMixture(n_components=k, covariance_type="diag", reg_covar=1e-3, max_iter=60,
-                                random_state=0).fit(data)
+            with warnings.catch_warnings():     # a state that converges slowly is still usable
+                warnings.simplefilter("ignore")
+                g = GaussianMixture(n_components=k, covariance_type="diag", reg_covar=1e-3, max_iter=60,
+                                    random_state=0).fit(data)
             W[s, :k], W[s, k:] = g.weights_, 0.0
             MU[s, :k], MU[s, k:] = g.means_, g.means_[0]
             VAR[s, :k], VAR[s, k:] = g.covariances_, 1.0

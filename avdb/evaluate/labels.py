@@ -56,13 +56,16 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
     mat = np.column_stack([mf[c] for c in MFCC_COLUMNS])
     errors, sub, ref = [], 0, 0
     labels = {"true": [], "aligned": [], "recognized": []}
-    t0, speech = time.perf_counter(), 0.0
+    speech, t_align, t_recog = 0.0, 0.0, 0.0
     ids = [int(k) for k in info["id"]]
     for k, dur, text in zip(ids, info["duration_s"], info["text"]):
         x = feats[k]
         speech += float(dur)
+        t0 = time.perf_counter()
         al, _, _ = align_features(hmm, x, float(dur), text=str(text), corpus_prons=prons)
+        t1 = time.perf_counter()
         rc, _, _ = align_features(hmm, x, float(dur), text=None, corpus_prons=prons)
+        t_align, t_recog = t_align + t1 - t0, t_recog + time.perf_counter() - t1
         errors.append(boundary_errors(al, true[k]))
         t_seq = [p for p, _, _ in true[k] if p != "sil"]
         sub += edit_distance(t_seq, [iv.label for iv in rc if iv.label != "sil"])
@@ -70,12 +73,13 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         labels["true"].append([(p, a, b) for p, a, b in true[k]])
         labels["aligned"].append([(iv.label, iv.start_s, iv.end_s) for iv in al])
         labels["recognized"].append([(iv.label, iv.start_s, iv.end_s) for iv in rc])
-    align_s = time.perf_counter() - t0
     e = np.concatenate(errors) if errors else np.zeros(0)
     out = {"split": split, "takes": len(ids), "boundaries": int(len(e)),
            "within_20ms": round(float(np.mean(e <= 0.02)) if len(e) else float("nan"), 4),
            "within_50ms": round(float(np.mean(e <= 0.05)) if len(e) else float("nan"), 4),
-           "phone_error_rate": round(sub / max(ref, 1), 4), "aligner_x_realtime": round(speech / align_s, 1),
+           "phone_error_rate": round(sub / max(ref, 1), 4),
+           "aligner_x_realtime": round(speech / max(t_align, 1e-9), 1),
+           "recognizer_x_realtime": round(speech / max(t_recog, 1e-9), 1),
            "cc": {}}
     recorded = np.column_stack([rec[c] for c in FAP_COLUMNS])
     with store.connect() as conn:

@@ -8,7 +8,6 @@ from the store, and every write is checked to stay inside the output folder.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -134,8 +133,3 @@ def copy_audio(conn, take: dict, out: Path) -> str | None:
     else:
         shutil.copyfile(row[0], dest)
     return name
-
-
-def page_dict(page) -> dict:
-    """A page context as JSON-able data (for tests and tooling)."""
-    return dataclasses.asdict(page)

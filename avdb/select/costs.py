@@ -1,4 +1,4 @@
-"""Target cost (paper Eq. 3), join cost (Eq. 4) and the normalised total (Eq. 2).
+"""Target cost (paper Eq. 3) and join cost (Eq. 4); Eq. 2's weighting is applied by the selector.
 
 All functions take arrays and return arrays; no I/O. Acoustic distances are Euclidean on
 std-normalised MFCC thirds (48 values); join distances Euclidean on FAPs (FAPU), NaN FAPs skipped.
@@ -75,8 +75,3 @@ def join_costs(last: np.ndarray, first: np.ndarray, natural: np.ndarray) -> np.n
     d = np.sqrt(np.maximum(d2, 0.0))
     d[natural] = 0.0
     return d
-
-
-def total_cost(target: np.ndarray, join: np.ndarray, *, alpha: float, s_a: float, s_v: float):
-    """Eq. 2 with the normalisation of DESIGN §5: α·C^a/s_a and (1−α)·C^v/s_v."""
-    return alpha * target / s_a, (1.0 - alpha) * join / s_v

@@ -2,3 +2,5 @@
 that load corpus data as numpy arrays for the layers above."""
 
 from avdb.store.db import Store, fetch_arrays, init_store, insert_arrays, open_store  # noqa: F401
+
+__all__ = ["Store", "fetch_arrays", "init_store", "insert_arrays", "open_store"]

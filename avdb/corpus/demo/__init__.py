@@ -14,3 +14,5 @@ It is also the project's fixture factory: tests call :func:`generate_corpus` wit
 """
 
 from avdb.corpus.demo.generate import DemoConfig, generate_corpus  # noqa: F401
+
+__all__ = ["DemoConfig", "generate_corpus"]
