@@ -19,8 +19,9 @@ import numpy as np
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_rows, target_costs
-from avdb.select.kernels import lockstep_viterbi, row_distances, target_costs_fast
+from avdb.select.kernels import lockstep_viterbi, target_costs_fast
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
+from avdb.select.trajectory import TrajectoryGuide, min_acceleration
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
@@ -121,7 +122,7 @@ class Selector:
         return out
 
     @property
-    def guide(self) -> "TrajectoryGuide":
+    def guide(self) -> TrajectoryGuide:
         if self._guide is None:
             self._guide = TrajectoryGuide.fit(self)
         return self._guide
@@ -317,98 +318,3 @@ def _rank_within(q: np.ndarray) -> np.ndarray:
         return q
     starts = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
     return np.arange(len(q)) - np.repeat(starts, np.diff(np.r_[starts, len(q)]))
-
-
-@dataclass
-class TrajectoryGuide:
-    """The statistical trajectory target: each training unit's FAPs at 3 knots, and their mean
-    per (phone, previous class, next class), backing off to the phone's mean. A candidate's guide
-    cost is its distance to the mean of the target's key, in units of the median such distance."""
-
-    vis: np.ndarray                      # [N, 45] float32
-    means: dict[tuple[int, int, int], np.ndarray]
-    phone_means: dict[int, np.ndarray]
-    scale: float
-    _cache: dict = field(default_factory=dict, repr=False)
-
-    @classmethod
-    def fit(cls, sel: "Selector") -> "TrajectoryGuide":
-        from avdb.select.concatenate import sample_bank
-
-        u = sel.units
-        frac = np.array([0.25, 0.5, 0.75])
-        vis = np.empty((len(u), 3 * u.bank.shape[1]), dtype=np.float32)
-        for a in range(0, len(u), 50_000):           # in chunks: bounded memory for many-hour corpora
-            sl = slice(a, a + 50_000)
-            t = u.start_s[sl, None] + (u.end_s[sl] - u.start_s[sl])[:, None] * frac[None, :] + sel.offsets[sl, None]
-            vis[sl] = np.nan_to_num(sample_bank(u.bank_t, u.bank, t.reshape(-1)).reshape(len(t), -1))
-        keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1)
-        uniq, inv, mean_rows = _group_means(keys, vis)
-        means = {tuple(int(v) for v in k): m for k, m in zip(uniq, mean_rows)}
-        pu, _, pm = _group_means(keys[:, :1], vis)
-        phone_means = {int(k[0]): m for k, m in zip(pu, pm)}
-        scale = float(np.median(np.linalg.norm(vis - mean_rows[inv], axis=1))) or 1.0
-        return cls(vis, means, phone_means, scale)
-
-    def targets(self, b: Batch) -> tuple[np.ndarray, np.ndarray]:
-        """[Q, 45] mean knots of each target's key (phone, prev class, next class) and whether known
-        (computed once per batch)."""
-        cached = self._cache.get(id(b))
-        if cached is not None and cached[0] is b:
-            return cached[1], cached[2]
-        keys = np.stack([b.phone, b.prevc, b.nextc], 1).tolist()
-        zero = np.zeros(self.vis.shape[1], dtype=np.float32)
-        target = np.array([self.means.get(tuple(k), self.phone_means.get(k[0], zero)) for k in keys], dtype=np.float32)
-        known = np.array([tuple(k) in self.means or k[0] in self.phone_means for k in keys])
-        self._cache.clear()
-        self._cache[id(b)] = (b, target, known)
-        return target, known
-
-    def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
-        target, known = self.targets(b)
-        d = row_distances(self.vis, row, target, q) / self.scale
-        return np.where(known[q], d, 0.0)
-
-    def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """The statistical trajectory target on ``times``: knots at ¼, ½, ¾ of each target,
-        joined linearly. [n_frames, 15]."""
-        target, _ = self.targets(b)
-        knots = target.reshape(len(target), 3, -1)
-        kt = (start_s[:, None] + (end_s - start_s)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).reshape(-1)
-        vals = knots.reshape(-1, knots.shape[2])
-        i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, len(kt) - 2)
-        w = np.clip((times - kt[i]) / np.maximum(kt[i + 1] - kt[i], 1e-9), 0.0, 1.0)[:, None]
-        return (1 - w) * vals[i] + w * vals[i + 1]
-
-
-def _group_means(keys: np.ndarray, x: np.ndarray):
-    """(unique keys, group of each row, [n_groups, d] float32 means)."""
-    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    sums = np.zeros((len(uniq), x.shape[1]))
-    np.add.at(sums, inv, x)
-    counts = np.bincount(inv, minlength=len(uniq))[:, None]
-    return uniq, inv, (sums / counts).astype(np.float32)
-
-
-def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
-    """Minimum-acceleration smoothing of each column: argmin_x ‖x − y‖² + λ‖D²x‖², λ = τ⁴
-    (τ in frames). [n, d] → [n, d]; NaN columns stay NaN."""
-    from scipy.linalg import solveh_banded
-
-    n = len(y)
-    lam = float(tau_frames) ** 4
-    d2 = np.zeros((3, n))                       # upper banded form of I + λ DᵀD
-    main = np.full(n, 6.0)
-    main[[0, -1]] = 1.0
-    main[[1, -2]] = 5.0
-    off1 = np.full(n - 1, -4.0)
-    off1[[0, -1]] = -2.0
-    d2[2] = 1.0 + lam * main
-    d2[1, 1:] = lam * off1
-    d2[0, 2:] = lam * 1.0
-    out = np.array(y, dtype=float, copy=True)
-    ok = np.isfinite(out).all(axis=0)
-    if ok.any():
-        out[:, ok] = solveh_banded(d2, out[:, ok])
-    return out
