@@ -27,6 +27,13 @@ class InputError(AvdbError):
             msg += f" — {fix}"
         super().__init__(msg)
 
+    def __reduce__(self):   # picklable (errors raised in worker processes reach the importer intact)
+        return _input_error, (self.path, self.problem, self.where, self.fix)
+
+
+def _input_error(path, problem, where, fix) -> "InputError":
+    return InputError(path, problem, where=where, fix=fix)
+
 
 class StoreError(AvdbError):
     """The store cannot be opened or does not hold what the command needs."""
