@@ -13,30 +13,20 @@ import sqlalchemy as sa
 
 from avdb.align.decode import Graph, viterbi_graph
 from avdb.align.model import LOG_FLOOR, AlignerConfig, PhoneHMM, features, train_hmm
-from avdb.config import MFCC_COLUMNS, MfccConfig
+from avdb.config import MfccConfig
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import normalise_phone
 from avdb.errors import AvdbError, StoreError
 from avdb.store import schema as s
 from avdb.store.db import Store, fetch_arrays
+from avdb.store.frames_io import mfcc_by_take, phones_by_take
 
 HOP_S = MfccConfig().hop_s
 
 
 def take_features(conn, where: str, params=()) -> dict[int, np.ndarray]:
-    d = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id "
-                     f"WHERE {where} ORDER BY m.take_id, m.frame", params)
-    mat = np.column_stack([d[c] for c in MFCC_COLUMNS])
-    return {int(k): features(mat[d["take_id"] == k]) for k in np.unique(d["take_id"])}
-
-
-def take_phones(conn, where: str, params=()) -> dict[int, list[tuple[str, float, float]]]:
-    d = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.start_s, p.end_s FROM phones p JOIN takes t "
-                     f"ON t.id = p.take_id WHERE {where} ORDER BY p.take_id, p.idx", params)
-    out: dict[int, list] = {}
-    for k, p, a, b in zip(d["take_id"], d["phone"], d["start_s"], d["end_s"]):
-        out.setdefault(int(k), []).append((str(p), float(a), float(b)))
-    return out
+    """take id → aligner features [T, 48] (MFCC + Δ + ΔΔ) of the takes matching ``where``."""
+    return {k: features(mat) for k, (_, mat) in mfcc_by_take(conn, where, params).items()}
 
 
 def frame_span(a: float, b: float, T: int) -> tuple[int, int]:
@@ -47,7 +37,7 @@ def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = A
     """``avdb train-aligner``: HMMs from the training split's own labels, stored in the store."""
     with store.connect() as conn:
         feats = take_features(conn, "t.split = 'train'")
-        labels = take_phones(conn, "t.split = 'train'")
+        labels = phones_by_take(conn, "t.split = 'train'")
     if not feats:
         raise StoreError("no training takes — run `avdb split` first")
     utts = []
@@ -74,7 +64,7 @@ def load_aligner(conn, name: str = "default") -> PhoneHMM:
 def pronunciations(conn) -> dict[str, list[str]]:
     """Word → phones from the corpus's own word and phone tiers (most frequent pronunciation)."""
     words = fetch_arrays(conn, "SELECT take_id, label, start_s, end_s FROM words WHERE label <> '' ORDER BY take_id, idx")
-    ph = take_phones(conn, "TRUE")
+    ph = phones_by_take(conn, "TRUE")
     seen: dict[str, Counter] = {}
     for k, w, a, b in zip(words["take_id"], words["label"], words["start_s"], words["end_s"]):
         seq = tuple(p for p, pa, pb in ph.get(int(k), []) if pa >= a - 1e-4 and pb <= b + 1e-4 and p != "sil")

@@ -11,13 +11,14 @@ import time
 
 import numpy as np
 
-from avdb.align.service import align_features, load_aligner, pronunciations, take_features, take_phones
+from avdb.align.service import align_features, load_aligner, pronunciations, take_features
 from avdb.config import FAP_COLUMNS
 from avdb.corpus.labels import Interval
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.select.methods import method_config
 from avdb.select.synth import make_targets, select_batch, selector_for
 from avdb.store.db import Store, fetch_arrays
+from avdb.store.frames_io import mfcc_by_take, phones_by_take
 
 
 def edit_distance(a: list[str], b: list[str]) -> int:
@@ -43,17 +44,13 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
     with store.connect() as conn:
         hmm = load_aligner(conn)
         feats = take_features(conn, "t.split = ?", (split,))
-        true = take_phones(conn, "t.split = ?", (split,))
+        true = phones_by_take(conn, "t.split = ?", (split,))
         info = fetch_arrays(conn, "SELECT t.id, t.duration_s, se.text FROM takes t LEFT JOIN sentences se "
                             "ON se.id = t.sentence_id WHERE t.split = ? ORDER BY t.id", (split,))
         prons = pronunciations(conn)
-        mf = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id WHERE t.split = ? "
-                          "ORDER BY m.take_id, m.frame", (split,))
+        mf = mfcc_by_take(conn, "t.split = ?", (split,))
         rec = fetch_arrays(conn, f"SELECT f.take_id, f.t_s, {', '.join(FAP_COLUMNS)} FROM fap_frames f JOIN takes t "
                            "ON t.id = f.take_id WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))
-    from avdb.config import MFCC_COLUMNS
-
-    mat = np.column_stack([mf[c] for c in MFCC_COLUMNS])
     errors, sub, ref = [], 0, 0
     labels = {"true": [], "aligned": [], "recognized": []}
     speech, t_align, t_recog = 0.0, 0.0, 0.0
@@ -87,9 +84,9 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         for kind, per_take in labels.items():
             targets, times = [], []
             for k, ph in zip(ids, per_take):
-                m = mf["take_id"] == k
+                mt, mc = mf[k]
                 targets.append(make_targets([p for p, _, _ in ph], [a for _, a, _ in ph], [b for _, _, b in ph],
-                                            mf["t_s"][m], mat[m]))
+                                            mt, mc))
                 times.append(rec["t_s"][rec["take_id"] == k])
             res = select_batch(conn, sel, targets, times)
             synth = np.vstack([r.frames for r in res])

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 import sqlalchemy as sa
 
-from avdb.config import FAP_COLUMNS, FAP_IDS, MFCC_COLUMNS, EvalConfig
+from avdb.config import FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays, insert_arrays
+from avdb.store.frames_io import mfcc_by_take
 from avdb.store.units_io import UnitTable, load_units
 
 SPLITS = ("validation", "test")
@@ -45,17 +46,6 @@ def split_frames(conn, run_id: int, split: str) -> SplitFrames | None:
     return SplitFrames(d["take_id"].astype(np.int64), d["t_s"],
                        np.column_stack([d[f"r_{c}"] for c in FAP_COLUMNS]),
                        np.column_stack([d[f"s_{c}"] for c in FAP_COLUMNS]))
-
-
-def mfcc_of(conn, where: str, params=()) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    d = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id "
-                     f"WHERE {where} ORDER BY m.take_id, m.frame", params)
-    mat = np.column_stack([d[c] for c in MFCC_COLUMNS])
-    out = {}
-    for k in np.unique(d["take_id"]):
-        m = d["take_id"] == k
-        out[int(k)] = (d["t_s"][m], mat[m])
-    return out
 
 
 def frame_features(mfcc: dict, take: np.ndarray, t_s: np.ndarray, context: int) -> np.ndarray:
@@ -88,7 +78,7 @@ class Baselines:
         glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
         traj = sample_bank(units.bank_t, units.bank, glob.reshape(-1)).reshape(len(units), bl.KNOTS, -1)
         self.phone_mean = bl.fit_phone_mean(units.phone.astype(str), units.phone_class.astype(str), traj)
-        self.train_mfcc = mfcc_of(conn, "t.split = 'train'")
+        self.train_mfcc = mfcc_by_take(conn, "t.split = 'train'")
         take, t_s = bank_frames(units)
         self.train_faps = units.bank.astype(float)
         rng = np.random.default_rng(0)
@@ -99,7 +89,7 @@ class Baselines:
         self.ridge = bl.fit_ridge(fr, self.train_faps, lam=cfg.ridge_lambda)
 
     def predict(self, conn, split: str, frames: SplitFrames) -> dict[str, np.ndarray]:
-        mfcc = mfcc_of(conn, "t.split = ?", (split,))
+        mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
         ph = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.phone_class, p.start_s, p.end_s FROM phones p "
                           "JOIN takes t ON t.id = p.take_id WHERE t.split = ? ORDER BY p.take_id, p.idx", (split,))
         out = {"phone_mean": np.zeros_like(frames.recorded)}

@@ -23,6 +23,7 @@ from avdb.select.scales import cost_scales
 from avdb.select.selector import Batch, Scales, Selection, Selector, Targets
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays
+from avdb.store.frames_io import mfcc_by_take, phones_by_take
 from avdb.store.units_io import load_units
 
 
@@ -94,20 +95,15 @@ def split_targets(conn, split: str) -> list[tuple[int, str, Targets, np.ndarray]
     takes = fetch_arrays(conn, "SELECT id, name FROM takes WHERE split = ? ORDER BY id", (split,))
     if not len(takes["id"]):
         raise StoreError(f"no takes in split {split!r} — run `avdb split` first")
-    ids = ",".join(str(int(i)) for i in takes["id"])
-    ph = fetch_arrays(conn, f"SELECT take_id, phone, start_s, end_s FROM phones WHERE take_id IN ({ids}) ORDER BY take_id, idx")
-    mf = fetch_arrays(conn, f"SELECT * FROM mfcc_frames WHERE take_id IN ({ids}) ORDER BY take_id, frame")
-    fr = fetch_arrays(conn, f"SELECT take_id, t_s FROM fap_frames WHERE take_id IN ({ids}) ORDER BY take_id, frame")
-    from avdb.config import MFCC_COLUMNS
-
-    mat = np.column_stack([mf[c] for c in MFCC_COLUMNS])
+    phones = phones_by_take(conn, "t.split = ?", (split,))
+    mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
+    fr = fetch_arrays(conn, "SELECT f.take_id, f.t_s FROM fap_frames f JOIN takes t ON t.id = f.take_id "
+                      "WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))
     out = []
-    for tid, name in zip(takes["id"], takes["name"]):
-        p = ph["take_id"] == tid
-        m = mf["take_id"] == tid
-        f = fr["take_id"] == tid
-        t = make_targets(list(ph["phone"][p]), ph["start_s"][p], ph["end_s"][p], mf["t_s"][m], mat[m])
-        out.append((int(tid), str(name), t, fr["t_s"][f]))
+    for tid, name in zip(takes["id"].astype(int), takes["name"]):
+        ph, (mt, mc) = phones[tid], mfcc[tid]
+        t = make_targets([p for p, _, _ in ph], [a for _, a, _ in ph], [b for _, _, b in ph], mt, mc)
+        out.append((int(tid), str(name), t, fr["t_s"][fr["take_id"] == tid]))
     return out
 
 

@@ -1,0 +1,34 @@
+"""Per-take reads of MFCC frames and phone labels (one bulk query each, split by take in numpy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import MFCC_COLUMNS
+from avdb.store.db import fetch_arrays
+
+
+def _split_by_take(take_id: np.ndarray) -> list[tuple[int, slice]]:
+    """(take, rows) runs of a take-ordered column."""
+    if not len(take_id):
+        return []
+    starts = np.r_[0, np.flatnonzero(np.diff(take_id)) + 1]
+    ends = np.r_[starts[1:], len(take_id)]
+    return [(int(take_id[a]), slice(a, b)) for a, b in zip(starts, ends)]
+
+
+def mfcc_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """take id → (frame times [n] s, CMS MFCCs [n, 16]) for the takes ``t`` matching ``where``."""
+    d = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id "
+                     f"WHERE {where} ORDER BY m.take_id, m.frame", params)
+    mat = np.column_stack([d[c] for c in MFCC_COLUMNS])
+    return {k: (d["t_s"][sl], mat[sl]) for k, sl in _split_by_take(d["take_id"])}
+
+
+def phones_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, list[tuple[str, float, float]]]:
+    """take id → [(normalised phone, start_s, end_s), …] in order, for the takes matching ``where``."""
+    d = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.start_s, p.end_s FROM phones p JOIN takes t "
+                     f"ON t.id = p.take_id WHERE {where} ORDER BY p.take_id, p.idx", params)
+    return {k: list(zip(map(str, d["phone"][sl]), map(float, d["start_s"][sl]), map(float, d["end_s"][sl])))
+            for k, sl in _split_by_take(d["take_id"])}
