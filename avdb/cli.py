@@ -37,15 +37,6 @@ def _echo_json(obj) -> None:
     typer.echo(json.dumps(obj, indent=2, sort_keys=False))
 
 
-def _progress(total: int, label: str, quiet: bool):
-    """A bar on a terminal; nothing with --json or without a TTY."""
-    if quiet or not sys.stderr.isatty() or total <= 1:
-        return None
-    bar = typer.progressbar(length=total, label=label, file=sys.stderr)
-    bar.__enter__()
-    return bar
-
-
 @app.command()
 def init(db: Optional[Path] = DbOpt):
     """Create an empty store (idempotent).
@@ -75,21 +66,27 @@ def import_(paths: List[Path] = typer.Argument(..., help="Session folders (or co
         raise AvdbError(f"--format {fmt!r}: use one of auto, {', '.join(FORMATS)}")
     store = init_store(db)
     results, failed = [], None
-    bar = _progress(len(paths), "importing", as_json)
+    show = not as_json and sys.stderr.isatty()
     for p in paths:
+        bar = None
+
+        def progress(done: int, total: int, _p=p) -> None:   # a bar per session, on a terminal only
+            nonlocal bar
+            if bar is None:
+                bar = typer.progressbar(length=total, label=f"reading {_p.name}", file=sys.stderr)
+                bar.__enter__()
+            bar.update(1)
+
         try:
-            r = import_path(store, p, fmt=fmt, replace=replace)
+            r = import_path(store, p, fmt=fmt, replace=replace, progress=progress if show else None)
         except AvdbError as exc:
             failed = exc
             break
+        finally:
+            if bar is not None:
+                bar.__exit__(None, None, None)
         results.append(r)
-        if bar:
-            bar.update(1)
-        elif not as_json:
-            typer.echo(r.message)
-    if bar:
-        bar.__exit__(None, None, None)
-        for r in results:
+        if not as_json:
             typer.echo(r.message)
     if as_json:
         _echo_json([r.__dict__ for r in results])

@@ -31,7 +31,7 @@ class ImportResult:
     frames: int = 0
 
 
-def load_any(path: Path, fmt: str, cfg: ImportConfig):
+def load_any(path: Path, fmt: str, cfg: ImportConfig, progress=None):
     """Parse and validate ``path`` in ``fmt`` (auto | session | hprc | mocha | xrmb)."""
     from avdb.corpus import adapters
     from avdb.corpus.session import load_session
@@ -39,12 +39,13 @@ def load_any(path: Path, fmt: str, cfg: ImportConfig):
     if fmt == "auto":
         fmt = adapters.detect_format(path)
     if fmt == "session":
-        return load_session(path, cfg), {}
+        return load_session(path, cfg, progress=progress), {}
     return adapters.load(path, fmt, cfg)
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
                 cfg: ImportConfig = ImportConfig(), mfcc_cfg: MfccConfig = MfccConfig(),
+                progress: Callable[[int, int], None] | None = None,
                 _after_partial_write: Callable[[], None] | None = None) -> ImportResult:
     """Import one session folder (or adapter input) into ``store``; never leaves a half import."""
     from avdb.featurize.session import featurize_session
@@ -52,7 +53,7 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
     path = Path(path)
     content_hash = None
     try:
-        data, fapu_defaults = load_any(path, fmt, cfg)
+        data, fapu_defaults = load_any(path, fmt, cfg, progress)
         content_hash = data.content_hash
         name = data.spec.name
         with store.connect() as conn:

@@ -10,9 +10,9 @@ from __future__ import annotations
 import hashlib
 import re
 import tomllib
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -275,16 +275,22 @@ def check_rates(takes: list[TakeData], what: str = "mocap") -> None:
                                  fix="resample it to the session's rate, or import it as its own session")
 
 
-def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig()) -> SessionData:
-    """Read and validate a whole session folder; raises :class:`InputError` on the first problem."""
+def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig(), *,
+                 progress: Callable[[int, int], None] | None = None) -> SessionData:
+    """Read and validate a whole session folder; raises :class:`InputError` on the first problem.
+
+    ``progress(done, total)`` is called after each take (for a progress bar)."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "not a folder", fix="pass a session folder")
     spec = read_spec(folder, cfg)
     listed = read_takes_tsv(folder)
     names = find_takes(folder, listed)
-    with ThreadPoolExecutor(max_workers=2) as pool:   # file parsing and resampling release the GIL
-        takes = list(pool.map(lambda n: load_take(spec, n, listed.get(n, {}), cfg), names))
+    takes = []
+    for name in names:   # (threads do not help here: TextGrid/TRC parsing holds the GIL)
+        takes.append(load_take(spec, name, listed.get(name, {}), cfg))
+        if progress:
+            progress(len(takes), len(names))
     check_rates(takes)
     if spec.neutral not in ("silence", "silence-per-take") and spec.neutral not in {t.name for t in takes}:
         raise InputError(folder / "session.toml", f"neutral take {spec.neutral!r} is not in the session",
