@@ -86,7 +86,8 @@ def eval_table(conn, run_id: int) -> tuple[list[tuple[str, str]], list[ScoreRow]
     table = []
     for f in FAP_IDS:
         values = {k: val.get((k.split(":")[1], k.split(":")[0], str(f))) for k, _ in columns}
-        table.append(ScoreRow(str(f), FAP_NAMES[f], values, any(v is not None for v in values.values())))
+        captured = any(v is not None for v in values.values()) or not columns   # not evaluated yet ≠ not captured
+        table.append(ScoreRow(str(f), FAP_NAMES[f], values, captured))
     means = {k: val.get((k.split(":")[1], k.split(":")[0], "mean")) for k, _ in columns}
     return columns, table, means
 

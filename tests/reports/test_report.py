@@ -129,3 +129,14 @@ def test_pages_load_without_errors_and_play_moves_the_lips(report, tmp_path):
     shot = tmp_path / "player.png"
     run_chromium(take.as_uri(), f"--screenshot={shot}", "--window-size=1100,900", tmp=tmp_path / "shot")
     assert shot.exists() and shot.stat().st_size > 10_000
+
+
+def test_a_run_not_yet_evaluated_says_so(built_store, tmp_path):
+    from avdb.select.methods import method_config
+    from avdb.select.synth import synth_split
+
+    store, _ = built_store
+    synth_split(store, "test", run="not-evaluated", cfg=method_config("paper"))
+    render_report(store, tmp_path, run="not-evaluated")
+    html = (tmp_path / "index.html").read_text(encoding="utf-8")
+    assert "has not been evaluated yet" in html and "not captured" not in html
