@@ -202,11 +202,10 @@ def fill_words(words: list[Interval], duration_s: float) -> list[Interval]:
 def align_audio(store: Store, audio: str | Path, *, text: str | None = None, name: str = "default"):
     """Labels for a new recording: (phones, words, mode)."""
     from avdb.corpus.audio import read_wav
-    from avdb.featurize.mfcc import cepstral_mean_subtraction, mfcc
+    from avdb.featurize.mfcc import take_mfcc
 
     wav = read_wav(audio)
-    _, c = mfcc(wav.samples)
-    feats = features(cepstral_mean_subtraction(c))
+    feats = features(take_mfcc(wav.samples)[1])
     with store.connect() as conn:
         hmm = load_aligner(conn, name)
         prons = pronunciations(conn) if text is not None else {}

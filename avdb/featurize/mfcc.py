@@ -49,3 +49,10 @@ def _mel_basis(sr: int, n_fft: int, n_mels: int, fmin: float, fmax: float) -> np
 def cepstral_mean_subtraction(coeffs: np.ndarray) -> np.ndarray:
     """Per-take cepstral mean subtraction. [shape=(n_frames, n_mfcc)] → same shape."""
     return (coeffs - coeffs.mean(axis=0, keepdims=True)).astype(np.float32)
+
+
+def take_mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mfcc` then per-take :func:`cepstral_mean_subtraction`: the features every take and
+    every new recording get. Returns (t_s [n_frames], coeffs [n_frames, n_mfcc])."""
+    t_s, coeffs = mfcc(samples, cfg=cfg)
+    return t_s, cepstral_mean_subtraction(coeffs)

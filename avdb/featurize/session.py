@@ -12,7 +12,7 @@ from avdb.config import MfccConfig
 from avdb.corpus.session import SessionData, TakeData
 from avdb.featurize.fap import apply_axes, faps, fapu, upright_rotation
 from avdb.featurize.head_motion import remove_head_motion
-from avdb.featurize.mfcc import cepstral_mean_subtraction, mfcc
+from avdb.featurize.mfcc import take_mfcc
 
 NEUTRAL_TAKE_S = 0.5
 
@@ -113,8 +113,8 @@ def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
         take, x, n = args
         f = faps(fdp_positions(x, take, spec.markers), fdp_positions(n, take, spec.markers), units,
                  captured_axes=spec.captured_axes)
-        mt, mc = mfcc(take.audio.samples, cfg=mfcc_cfg)
-        return TakeFeatures(mt, cepstral_mean_subtraction(mc), take.markers.times(), f)
+        mt, mc = take_mfcc(take.audio.samples, cfg=mfcc_cfg)
+        return TakeFeatures(mt, mc, take.markers.times(), f)
 
     with ThreadPoolExecutor(max_workers=2) as pool:   # FFTs release the GIL
         takes = list(pool.map(one, zip(data.takes, xyz, neutrals)))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import sqlalchemy as sa
 
-from avdb.config import ImportConfig, MfccConfig, SelectConfig, to_dict
+from avdb.config import ImportConfig, SelectConfig, to_dict
 from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
 from avdb.errors import AvdbError, InputError, StoreError
 from avdb.featurize.units import acoustic_vectors
@@ -189,17 +189,14 @@ def read_input_labels(labels: str | Path, duration_s: float, *, tier: str = "pho
     from avdb.corpus.labels import read_textgrid, validate_tier
 
     lf = read_textgrid(labels)
-    name = tier if tier in lf.tiers or tier.lower() in {k.lower() for k in lf.tiers} else None
-    if name is None:
-        # fall back to the only / first interval tier when there is no "phones" tier
-        if len(lf.tiers) == 1:
-            name = next(iter(lf.tiers))
-    phones = lf.tier(name or tier)
-    validate_tier(str(labels), name or tier, phones, tolerance_s=cfg.tolerance_s)
+    # a file with a single interval tier needs no tier name; otherwise the tier is looked up by name
+    name = next(iter(lf.tiers)) if len(lf.tiers) == 1 and lf.tier(tier, required=False) is None else tier
+    phones = lf.tier(name)
+    validate_tier(str(labels), name, phones, tolerance_s=cfg.tolerance_s)
     if phones[0].start_s > cfg.label_overrun_s or phones[-1].end_s < duration_s - cfg.label_overrun_s \
             or phones[-1].end_s > duration_s + cfg.label_overrun_s:
         raise InputError(labels, f"phones cover {phones[0].start_s:.3f}–{phones[-1].end_s:.3f} s but the "
-                         f"audio lasts {duration_s:.3f} s", where=f"tier {name or tier!r}",
+                         f"audio lasts {duration_s:.3f} s", where=f"tier {name!r}",
                          fix="label the whole recording (silences as 'sil') with this audio")
     return phones
 
@@ -208,15 +205,14 @@ def synth_file(store: Store, audio: str | Path, labels: str | Path, *, cfg: Sele
                tier: str = "phones", phones=None) -> FileResult:
     """Animate one new recording (any sample rate: it is resampled to 16 kHz)."""
     from avdb.corpus.audio import read_wav
-    from avdb.featurize.mfcc import cepstral_mean_subtraction, mfcc
+    from avdb.featurize.mfcc import take_mfcc
 
     wav = read_wav(audio)
     if phones is None:
         phones = read_input_labels(labels, wav.duration_s, tier=tier)
     names = [normalise_phone(iv.label) for iv in phones]
-    mt, mc = mfcc(wav.samples, cfg=MfccConfig())
-    targets = make_targets(names, [iv.start_s for iv in phones], [iv.end_s for iv in phones], mt,
-                           cepstral_mean_subtraction(mc))
+    mt, mc = take_mfcc(wav.samples)
+    targets = make_targets(names, [iv.start_s for iv in phones], [iv.end_s for iv in phones], mt, mc)
     n = int(np.floor(wav.duration_s * cfg.fps)) + 1
     times = np.arange(n) / cfg.fps
     with store.begin() as conn:

@@ -9,7 +9,7 @@ from avdb.config import MFCC_COLUMNS
 from avdb.store.db import fetch_arrays
 
 
-def _split_by_take(take_id: np.ndarray) -> list[tuple[int, slice]]:
+def split_by_take(take_id: np.ndarray) -> list[tuple[int, slice]]:
     """(take, rows) runs of a take-ordered column."""
     if not len(take_id):
         return []
@@ -23,7 +23,7 @@ def mfcc_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, tuple[
     d = fetch_arrays(conn, "SELECT m.* FROM mfcc_frames m JOIN takes t ON t.id = m.take_id "
                      f"WHERE {where} ORDER BY m.take_id, m.frame", params)
     mat = np.column_stack([d[c] for c in MFCC_COLUMNS])
-    return {k: (d["t_s"][sl], mat[sl]) for k, sl in _split_by_take(d["take_id"])}
+    return {k: (d["t_s"][sl], mat[sl]) for k, sl in split_by_take(d["take_id"])}
 
 
 def phones_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, list[tuple[str, float, float]]]:
@@ -31,4 +31,4 @@ def phones_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, list
     d = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.start_s, p.end_s FROM phones p JOIN takes t "
                      f"ON t.id = p.take_id WHERE {where} ORDER BY p.take_id, p.idx", params)
     return {k: list(zip(map(str, d["phone"][sl]), map(float, d["start_s"][sl]), map(float, d["end_s"][sl])))
-            for k, sl in _split_by_take(d["take_id"])}
+            for k, sl in split_by_take(d["take_id"])}

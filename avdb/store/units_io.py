@@ -15,6 +15,7 @@ import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 from avdb.store.db import fetch_arrays
+from avdb.store.frames_io import split_by_take
 
 TAKE_SPACING_S = 10_000.0   # takes sit this far apart on the FAP bank's global time axis
 
@@ -90,13 +91,9 @@ def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
     ft = f["take_id"].astype(np.int64)
     off = np.zeros(len(ft))
     span = {}
-    if len(ft):
-        starts = np.r_[0, np.flatnonzero(np.diff(ft)) + 1]
-        ends = np.r_[starts[1:], len(ft)]
-        for a, b in zip(starts, ends):
-            k = int(ft[a])
-            off[a:b] = offset[k]
-            span[k] = (float(f["t_s"][a]), float(f["t_s"][b - 1]))
+    for k, sl in split_by_take(ft):
+        off[sl] = offset[k]
+        span[k] = (float(f["t_s"][sl.start]), float(f["t_s"][sl.stop - 1]))
     bank = np.empty((len(ft), len(FAP_COLUMNS)), dtype=np.float32)
     for j, c in enumerate(FAP_COLUMNS):         # column by column, freeing each as it is copied
         bank[:, j] = f.pop(c)
