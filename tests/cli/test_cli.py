@@ -95,13 +95,15 @@ def test_featurize_is_idempotent(tmp_path, session_copy):
         import duckdb
         c = duckdb.connect(str(db), read_only=True)
         try:
-            return c.execute("SELECT sum(fap3), count(*), sum(c1) FROM fap_frames JOIN mfcc_frames USING (take_id, frame)").fetchall()
+            return c.execute("SELECT sum(fap3), count(*), sum(c1) FROM fap_frames JOIN mfcc_frames USING (take_id, frame)").fetchone()
         finally:
             c.close()
     before = dump()
     r = avdb("featurize", "--db", db)
     assert r.returncode == 0 and "featurized session 'copy'" in r.stdout
-    assert dump() == pytest.approx(before)
+    after = dump()
+    assert after[1] == before[1] > 0
+    assert after[0] == pytest.approx(before[0]) and after[2] == pytest.approx(before[2])
 
 
 def test_env_var_names_the_store(tmp_path):
