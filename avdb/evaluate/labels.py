@@ -16,7 +16,7 @@ from avdb.config import FAP_COLUMNS
 from avdb.corpus.labels import Interval
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.select.methods import method_config
-from avdb.select.synth import make_targets, select_batch, selector_for
+from avdb.select.synth import Synthesizer, make_targets
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import mfcc_by_take, phones_by_take
 
@@ -79,17 +79,16 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
            "recognizer_x_realtime": round(speech / max(t_recog, 1e-9), 1),
            "cc": {}}
     recorded = np.column_stack([rec[c] for c in FAP_COLUMNS])
-    with store.connect() as conn:
-        sel = selector_for(conn, store, cfg)
-        for kind, per_take in labels.items():
-            targets, times = [], []
-            for k, ph in zip(ids, per_take):
-                mt, mc = mf[k]
-                targets.append(make_targets([p for p, _, _ in ph], [a for _, a, _ in ph], [b for _, _, b in ph],
-                                            mt, mc))
-                times.append(rec["t_s"][rec["take_id"] == k])
-            res = select_batch(conn, sel, targets, times)
-            synth = np.vstack([r.frames for r in res])
-            order = np.concatenate([np.flatnonzero(rec["take_id"] == k) for k in ids])
-            out["cc"][kind] = round(nanmean(cc(synth, recorded[order])), 4)
+    synthesizer = Synthesizer(store, cfg, speaker="all")
+    for kind, per_take in labels.items():
+        targets, times = [], []
+        for k, ph in zip(ids, per_take):
+            mt, mc = mf[k]
+            targets.append(make_targets([p for p, _, _ in ph], [a for _, a, _ in ph], [b for _, _, b in ph],
+                                        mt, mc))
+            times.append(rec["t_s"][rec["take_id"] == k])
+        res = synthesizer.select(targets, times)
+        synth = np.vstack([r.frames for r in res])
+        order = np.concatenate([np.flatnonzero(rec["take_id"] == k) for k in ids])
+        out["cc"][kind] = round(nanmean(cc(synth, recorded[order])), 4)
     return out

@@ -102,8 +102,15 @@ def _kernels():
     return _KERNELS
 
 
+SMALL = 20_000   # below this many rows, numpy: numba's first call in a process costs 0.3–0.4 s
+
+
 def row_distances(a: np.ndarray, rows: np.ndarray, b: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """‖a[rows[i]] − b[idx[i]]‖ for every i, compiled (float32 inputs)."""
+    """‖a[rows[i]] − b[idx[i]]‖ for every i (float32 inputs, float64 sums); compiled from ``SMALL``
+    rows on (the size alone picks the path, so equal inputs always give equal numbers)."""
+    if len(rows) < SMALL:
+        d = (np.asarray(a, np.float32)[rows] - np.asarray(b, np.float32)[idx]).astype(np.float64)
+        return np.sqrt(np.einsum("ij,ij->i", d, d))
     return _kernels()[1](np.ascontiguousarray(a, dtype=np.float32), np.asarray(rows, dtype=np.int64),
                          np.ascontiguousarray(b, dtype=np.float32), np.asarray(idx, dtype=np.int64))
 

@@ -16,9 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import sqlalchemy as sa
-
-from avdb.store.db import fetch_arrays, raw
 
 TIERS: dict[str, tuple[str, ...]] = {
     "ppn": ("phone", "prev", "next"), "pp": ("phone", "prev"), "pn": ("phone", "next"),
@@ -92,29 +89,29 @@ def tier_tables(units: CodedUnits, limit: int) -> dict[str, dict[str, np.ndarray
     return out
 
 
-def prefilter(conn: sa.Connection, targets: dict[str, np.ndarray], tiers: dict[str, dict[str, np.ndarray]], *,
-              limit: int) -> dict[str, np.ndarray]:
-    """Candidates for a batch of targets.
+def register_tiers(duck, tiers: dict[str, dict[str, np.ndarray]]) -> None:
+    """Register the tier tables with a DuckDB connection once (zero copy); see :func:`prefilter`."""
+    for tier in TIERS:
+        duck.register(f"avdb_pf_tier_{tier}", tiers[tier])
+
+
+def prefilter(duck, targets: dict[str, np.ndarray], *, limit: int) -> dict[str, np.ndarray]:
+    """Candidates for a batch of targets, on a DuckDB connection holding :func:`register_tiers`.
 
     targets : integer columns ``q`` (a target's number in the batch), ``phone``, ``cls``, ``prev``,
     ``next``, ``prevc``, ``nextc`` (−1 at utterance edges) and ``level`` (0 phone, 1 class, 2 any:
     the back-off the training split forces).
     Returns columns ``q`` and ``row`` (unit row), ordered by ``q``.
     """
-    duck = raw(conn)
-    tables = {"avdb_pf_targets": targets}
     unions = []
     for tier, keys in TIERS.items():
-        name = f"avdb_pf_tier_{tier}"
-        tables[name] = tiers[tier]
         on = " AND ".join(f"x.{k} = t.{k}" for k in keys) or "TRUE"
         unions.append(f'    SELECT t.q, x."row", {SCORE} AS score, x.hrank FROM avdb_pf_targets t '
-                      f"JOIN {name} x ON {on}{DISJOINT[tier]} WHERE t.level = {LEVEL_OF_TIER[tier]}")
-    for name, cols in tables.items():
-        duck.register(name, cols)
+                      f"JOIN avdb_pf_tier_{tier} x ON {on}{DISJOINT[tier]} WHERE t.level = {LEVEL_OF_TIER[tier]}")
+    duck.register("avdb_pf_targets", targets)
     try:
         sql = PREFILTER_SQL.format(unions="\n    UNION ALL\n".join(unions), limit=int(limit))
-        return fetch_arrays(conn, sql)
+        res = duck.execute(sql).fetchnumpy()
+        return {k: np.asarray(v) for k, v in res.items()}
     finally:
-        for name in tables:
-            duck.unregister(name)
+        duck.unregister("avdb_pf_targets")

@@ -22,10 +22,18 @@ from avdb.select.costs import neighbour_rows, target_costs
 from avdb.select.kernels import lockstep_viterbi, target_costs_fast
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import TrajectoryGuide, min_acceleration
+from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
-COMPILED_PAIRS = 20_000       # (target, candidate) pairs above which Eq. 3 runs compiled (numba)
+UNIT_ARRAYS = ("id", "take_id", "idx", "is_vowel", "start_s", "end_s", "fap_first", "fap_last",
+               "prev_row", "next_row", "mfcc_std", "bank_t", "bank")
+# (target, candidate) pairs above which Eq. 3, the guide distances and the lock-step Viterbi run
+# compiled (numba). Below it the numpy twins run: numba's first call in a process costs 0.3–0.4 s
+# (loading its cached kernels), more than a whole utterance's numpy search — a cold one-file
+# ``avdb synth`` never loads numba. The switch depends on the batch only, so a batch gives the
+# same numbers in one process, in local workers or on Dask.
+COMPILED_PAIRS = 20_000
 
 
 @dataclass(frozen=True)
@@ -81,8 +89,26 @@ class Batch:
     duration: np.ndarray     # [Q] s
 
 
+@dataclass(frozen=True)
+class Candidates:
+    """Flat (target, candidate) pairs of a stacked batch, ordered by target ``q``."""
+
+    q: np.ndarray          # [C] target of each pair (position in the :class:`Batch`)
+    row: np.ndarray        # [C] training unit row
+    backoff: np.ndarray    # [C] 0 phone match, 1 class, 2 any unit
+    cost: np.ndarray | None = None   # [C] target cost (after :meth:`Selector.lattice`)
+
+    def take(self, keep: np.ndarray) -> "Candidates":
+        return Candidates(self.q[keep], self.row[keep], self.backoff[keep],
+                          None if self.cost is None else self.cost[keep])
+
+
 @dataclass
 class Selector:
+    """Everything selection needs that does not depend on the input: the training units, their
+    cost scales, integer codes, the pre-filter's tier tables and the trajectory guide. Build it
+    once (:meth:`avdb.select.synth.Synthesizer`), or load it from its :meth:`to_arrays`."""
+
     units: UnitTable
     scales: Scales
     cfg: SelectConfig
@@ -91,28 +117,39 @@ class Selector:
     def __post_init__(self):
         u = self.units
         self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
-        self.neighbours = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
-        self.neighbour_table = np.stack([self.neighbours[-2], self.neighbours[-1], np.arange(len(u.id)),
-                                         self.neighbours[1], self.neighbours[2]]).astype(np.int64)
-        self.offsets = np.array([u.take_offset[int(t)] for t in u.take_id])
-        self.lo = np.array([u.take_span[int(t)][0] for t in u.take_id])
-        self.hi = np.array([u.take_span[int(t)][1] for t in u.take_id])
-        self.first = np.nan_to_num(u.fap_first.astype(np.float64))
-        self.last = np.nan_to_num(u.fap_last.astype(np.float64))
-        self.first_sq = (self.first ** 2).sum(1)
-        self.last_sq = (self.last ** 2).sum(1)
         self.vocab = {}
         self.phone_code = self.code(u.phone)
         self.class_code = self.code(u.phone_class)
-        prev, nxt = self.neighbours[-1], self.neighbours[1]
+        self._derive()
+        self._tiers = None
+        self._guide = None
+        self._finish()
+
+    def _derive(self) -> None:
+        """Neighbour rows, take offsets and the integer-coded context (from units and codes)."""
+        u = self.units
+        nb = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
+        self.neighbour_table = np.stack([nb[-2], nb[-1], np.arange(len(u.id)), nb[1], nb[2]]).astype(np.int64)
+        takes = np.array(sorted(u.take_offset), dtype=np.int64)
+        at = np.searchsorted(takes, u.take_id)
+        self.offsets = np.array([u.take_offset[int(t)] for t in takes], dtype=np.float64)[at]
+        self.lo = np.array([u.take_span[int(t)][0] for t in takes], dtype=np.float64)[at]
+        self.hi = np.array([u.take_span[int(t)][1] for t in takes], dtype=np.float64)[at]
+        prev, nxt = nb[-1], nb[1]
         self.coded = CodedUnits(
             self.phone_code, self.class_code, np.where(prev >= 0, self.phone_code[prev], -1),
             np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
             np.where(nxt >= 0, self.class_code[nxt], -1), unit_hash(u.id))
-        self._tiers = None
-        self._guide = None
-        self.phones_present = set(self.phone_code.tolist())
-        self.classes_present = set(self.class_code.tolist())
+
+    def _finish(self) -> None:
+        """Cheap derived arrays (recomputed rather than stored)."""
+        u = self.units
+        self.neighbours = {m: self.neighbour_table[m + 2] for m in (-2, -1, 1, 2)}
+        self.first = np.nan_to_num(u.fap_first.astype(np.float64))
+        self.last = np.nan_to_num(u.fap_last.astype(np.float64))
+        self.phones_present = np.unique(self.phone_code)
+        self.classes_present = np.unique(self.class_code)
+        self._duck = None
 
     def code(self, names) -> np.ndarray:
         """Integer codes of phone / class names (one vocabulary, grown as needed)."""
@@ -133,14 +170,100 @@ class Selector:
             self._tiers = tier_tables(self.coded, self.cfg.prefilter)
         return self._tiers
 
+    # -- persistence: plain arrays (an ``.npz``, no pickle) ------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The arrays this selector cannot cheaply recompute (units, codes, tier rows, guide), for
+        :meth:`from_arrays`; the rest is derived again there."""
+        u, g = self.units, self.guide
+        out = {f"u_{k}": getattr(u, k) for k in UNIT_ARRAYS}
+        out["u_phone"] = u.phone.astype(str)
+        out["u_phone_class"] = u.phone_class.astype(str)
+        takes = np.array(sorted(u.take_offset), dtype=np.int64)
+        out["take_ids"] = takes
+        out["take_offset"] = np.array([u.take_offset[int(t)] for t in takes], dtype=np.float64)
+        out["take_span"] = np.array([u.take_span[int(t)] for t in takes], dtype=np.float64).reshape(-1, 2)
+        out["scales"] = np.array([self.scales.s_a, self.scales.s_v, self.scales.d_med])
+        out["vocab"] = np.array(list(self.vocab), dtype=str)
+        out["norm"] = self.norm
+        out["phone_code"], out["class_code"] = self.phone_code, self.class_code
+        for tier, cols in self.tiers.items():
+            out[f"tier_{tier}"] = cols["row"].astype(np.int32)
+        keys = np.array(list(g.means), dtype=np.int64).reshape(-1, 3)
+        out.update(guide_vis=g.vis, guide_keys=keys,
+                   guide_means=np.array([g.means[tuple(k)] for k in keys.tolist()], dtype=np.float32).reshape(
+                       len(keys), -1),
+                   guide_phones=np.array(list(g.phone_means), dtype=np.int64),
+                   guide_phone_means=np.array(list(g.phone_means.values()), dtype=np.float32).reshape(
+                       len(g.phone_means), -1), guide_scale=np.array(g.scale))
+        return out
+
+    @classmethod
+    def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> "Selector":
+        """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
+        from avdb.select.prefilter import TIERS
+
+        self = cls.__new__(cls)
+        takes = a["take_ids"].tolist()
+        std = a["u_mfcc_std"]
+        units = UnitTable(**{k: a[f"u_{k}"] for k in UNIT_ARRAYS}, acoustic=a["norm"] * np.tile(std, 3),
+                          phone=a["u_phone"].astype(object), phone_class=a["u_phone_class"].astype(object),
+                          take_offset=dict(zip(takes, a["take_offset"].tolist())),
+                          take_span={t: (float(lo), float(hi)) for t, (lo, hi) in zip(takes, a["take_span"])},
+                          state=state)
+        self.units, self.cfg = units, cfg
+        self.scales = Scales(*(float(x) for x in a["scales"]))
+        self.vocab = {str(k): i for i, k in enumerate(a["vocab"])}
+        self.norm, self.phone_code, self.class_code = a["norm"], a["phone_code"], a["class_code"]
+        self._derive()
+        cols = self.coded.columns()
+        self._tiers = {t: {"row": a[f"tier_{t}"].astype(np.int64),
+                           **{k: cols[k][a[f"tier_{t}"]] for k in ("phone", "cls", "prev", "next", "prevc", "nextc",
+                                                                   "hrank")}}
+                       for t in TIERS}
+        self._guide = TrajectoryGuide(a["guide_vis"],
+                                      {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
+                                      dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),
+                                      float(a["guide_scale"]))
+        self._finish()
+        return self
+
+    def __getstate__(self):            # pickled to workers: the in-memory DuckDB stays behind
+        d = dict(self.__dict__)
+        d["_duck"] = None
+        return d
+
+    # -- stage 1: candidates ----------------------------------------------------------------
+    @property
+    def duck(self):
+        """An in-memory DuckDB holding the tier tables (registered once): the pre-filter runs here,
+        so selection needs no store connection (workers get the arrays only)."""
+        if self._duck is None:
+            import duckdb
+
+            from avdb.select.prefilter import register_tiers
+
+            self._duck = duckdb.connect(":memory:")
+            register_tiers(self._duck, self.tiers)
+        return self._duck
+
+    def candidates(self, b: Batch) -> Candidates:
+        """Pre-filtered candidates of a stacked batch, ordered by q: one SQL query for the whole
+        batch; with ``brute_force`` every same-phone unit instead."""
+        from avdb.select.prefilter import prefilter
+
+        if self.cfg.brute_force:
+            return self.all_candidates(b)
+        res = prefilter(self.duck, self.prefilter_targets(b), limit=self.cfg.prefilter)
+        q = res["q"].astype(np.int64)
+        return Candidates(q, res["row"].astype(np.int64), b.level[q].astype(np.int64))
+
     def stack(self, batch: list[Targets]) -> Batch:
         lengths = np.array([len(t) for t in batch], dtype=np.int64)
         utt = np.repeat(np.arange(len(batch)), lengths)
         pos = np.concatenate([np.arange(n) for n in lengths])
         phone = self.code(np.concatenate([t.phone for t in batch]))
         cls = self.code(np.concatenate([t.phone_class for t in batch]))
-        level = np.where(np.isin(phone, list(self.phones_present)), 0,
-                         np.where(np.isin(cls, list(self.classes_present)), 1, 2))
+        level = np.where(np.isin(phone, self.phones_present), 0, np.where(np.isin(cls, self.classes_present), 1, 2))
         norm = (np.vstack([t.acoustic for t in batch]) / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
         first, last = pos == 0, pos == lengths[utt] - 1
         prevc = np.where(first, -1, np.roll(cls, 1))
@@ -158,7 +281,7 @@ class Selector:
         return {"q": q, "phone": b.phone, "cls": b.cls, "prev": prev, "next": nxt, "prevc": b.prevc,
                 "nextc": b.nextc, "level": b.level}
 
-    def all_candidates(self, b: Batch):
+    def all_candidates(self, b: Batch) -> Candidates:
         """Brute force: every unit of the target's phone (or class, or any), no pre-filter."""
         qs, rows, levels = [], [], []
         for q in range(len(b.utt)):
@@ -168,43 +291,47 @@ class Selector:
             qs.append(np.full(len(r), q))
             rows.append(r)
             levels.append(np.full(len(r), b.level[q]))
-        return np.concatenate(qs), np.concatenate(rows), np.concatenate(levels)
+        return Candidates(np.concatenate(qs), np.concatenate(rows), np.concatenate(levels))
 
-    def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
+    # -- stage 2: target costs ----------------------------------------------------------------
+    def costs(self, b: Batch, c: Candidates, *, compiled: bool) -> np.ndarray:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
-        if len(q) >= COMPILED_PAIRS:          # the compiled twin of target_costs (same numbers)
-            c = target_costs_fast(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table,
-                                  weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        q, row, backoff = c.q, c.row, c.backoff
+        if compiled:          # the compiled twin of target_costs (same numbers to rounding)
+            cost = target_costs_fast(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table,
+                                     weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med,
+                                     groups=b.utt)
         else:
-            c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
-                             edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
-        c = c + cfg.backoff_penalty * d_med * backoff
+            cost = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
+                                edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        cost = cost + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
             mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
-            c = c + cfg.class_weight * d_med * mismatch
+            cost = cost + cfg.class_weight * d_med * mismatch
         if cfg.duration_weight:
             dur = self.units.end_s[row] - self.units.start_s[row]
-            c = c + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3) / np.maximum(b.duration[q], 1e-3)))
+            cost = cost + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3)
+                                                                      / np.maximum(b.duration[q], 1e-3)))
         if cfg.guide_weight:
-            c = c + cfg.guide_weight * d_med * self.guide.cost(b, q, row)
+            cost = cost + cfg.guide_weight * d_med * self.guide.cost(b, q, row)
+        return cost
+
+    def lattice(self, b: Batch, c: Candidates) -> Candidates:
+        """Candidates per target after cost ranking and successors, with their target costs."""
+        compiled = len(c.q) >= COMPILED_PAIRS
+        cost = self.costs(b, c, compiled=compiled)
+        order = _order(c.q, cost, c.row)
+        c = Candidates(c.q[order], c.row[order], c.backoff[order], cost[order])
+        if not self.cfg.brute_force:
+            c = c.take(_rank_within(c.q) < self.cfg.candidates)
+            if self.cfg.add_successors:
+                c = self._with_successors(b, c, compiled=compiled)
         return c
 
-    def lattice(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray):
-        """Candidates per target after cost ranking and successors: flat (q, row, cost, backoff)."""
-        cost = self.costs(b, q, row, backoff)
-        order = _order(q, cost, row)
-        q, row, cost, backoff = q[order], row[order], cost[order], backoff[order]
-        if not self.cfg.brute_force:
-            keep = _rank_within(q) < self.cfg.candidates
-            q, row, cost, backoff = q[keep], row[keep], cost[keep], backoff[keep]
-            if self.cfg.add_successors:
-                q, row, cost, backoff = self._with_successors(b, q, row, cost, backoff)
-        return q, row, cost, backoff
-
-    def _with_successors(self, b: Batch, q, row, cost, backoff):
+    def _with_successors(self, b: Batch, c: Candidates, *, compiled: bool) -> Candidates:
         u_next = self.units.next_row
-        sq, srow = q + 1, u_next[row]
+        sq, srow = c.q + 1, u_next[c.row]
         ok = (srow >= 0) & (sq < len(b.utt))
         sq, srow = sq[ok], srow[ok]
         ok = b.utt[sq] == b.utt[sq - 1]
@@ -215,36 +342,50 @@ class Selector:
         sq, srow = sq[same], srow[same]
         n = len(self.phone_code) + 1
         key = np.unique(sq * n + srow)
-        key = key[~np.isin(key, q * n + row)]
+        key = key[~np.isin(key, c.q * n + c.row)]
         if not len(key):
-            return q, row, cost, backoff
-        sq, srow = key // n, key % n
-        sb = np.zeros(len(sq), dtype=np.int64)
-        sc = self.costs(b, sq, srow, sb)
-        q, row, cost, backoff = (np.r_[a, x] for a, x in ((q, sq), (row, srow), (cost, sc), (backoff, sb)))
+            return c
+        s = Candidates(key // n, key % n, np.zeros(len(key), dtype=np.int64))
+        sc = self.costs(b, s, compiled=compiled)
+        q, row, cost, backoff = (np.r_[x, y] for x, y in ((c.q, s.q), (c.row, s.row), (c.cost, sc),
+                                                            (c.backoff, s.backoff)))
         order = _order(q, cost, row)
-        return q[order], row[order], cost[order], backoff[order]
+        return Candidates(q[order], row[order], backoff[order], cost[order])
 
-    def select(self, batch: list[Targets], q: np.ndarray, row: np.ndarray, backoff: np.ndarray,
-               times: list[np.ndarray], stacked: Batch | None = None) -> list[Selection]:
+    # -- stages 4–6: joins, Viterbi, concatenation ---------------------------------------------
+    def select(self, batch: list[Targets], c: Candidates, times: list[np.ndarray],
+               stacked: Batch | None = None) -> list[Selection]:
         """Choose units for every utterance of ``batch`` and render each on its ``times``."""
         b = stacked or self.stack(batch)
         cfg, s = self.cfg, self.scales
-        q, row, cost, backoff = self.lattice(b, q, row, backoff)
+        compiled = len(c.q) >= COMPILED_PAIRS
+        c = self.lattice(b, c)
         U, N = len(batch), int(b.lengths.max())
-        slot = _rank_within(q)
+        slot = _rank_within(c.q)
         K = int(slot.max()) + 1
         R = np.full((U, N, K), -1, dtype=np.int64)
         T = np.full((U, N, K), np.inf)
         B = np.zeros((U, N, K), dtype=np.int64)
-        R[b.utt[q], b.pos[q], slot] = row
-        T[b.utt[q], b.pos[q], slot] = cfg.alpha * cost / s.s_a
-        B[b.utt[q], b.pos[q], slot] = backoff
+        R[b.utt[c.q], b.pos[c.q], slot] = c.row
+        T[b.utt[c.q], b.pos[c.q], slot] = cfg.alpha * c.cost / s.s_a
+        B[b.utt[c.q], b.pos[c.q], slot] = c.backoff
         w_join = (1.0 - cfg.alpha) / s.s_v
-        # avdb.select.viterbi.viterbi_batch's search, compiled, with the Eq. 4 joins computed in place
-        # (O(K) memory even for brute-force lattices of thousands of candidates per step)
-        choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
+        if compiled:
+            # avdb.select.viterbi.viterbi_batch's search, compiled, with the Eq. 4 joins computed in
+            # place (O(K) memory even for brute-force lattices of thousands of candidates per step)
+            choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
+        else:
+            choice = viterbi_batch(T, lambda j: self._joins(R, j, w_join), b.lengths)
         return self._render(batch, b, R, T, B, choice, times)
+
+    def _joins(self, R: np.ndarray, j: int, w_join: float) -> np.ndarray:
+        """[U, K, K] weighted Eq. 4 joins into step j (0 for natural successors, +inf padding)."""
+        rp, rc = R[:, j - 1], R[:, j]
+        d = self.last[rp][:, :, None, :] - self.first[rc][:, None, :, :]
+        out = w_join * np.sqrt((d * d).sum(-1))
+        out[self.units.next_row[rp][:, :, None] == rc[:, None, :]] = 0.0
+        out[(rp < 0)[:, :, None] | (rc < 0)[:, None, :]] = np.inf
+        return out
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
         """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""

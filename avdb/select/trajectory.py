@@ -92,11 +92,12 @@ def _group_means(keys: np.ndarray, x: np.ndarray):
     return uniq, inv, (sums / counts).astype(np.float32)
 
 
+DENSE_MAX = 600   # frames (8 s at 75 fps): up to here min_acceleration solves densely (numpy only)
+
+
 def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
     """Minimum-acceleration smoothing of each column: argmin_x ‖x − y‖² + λ‖D²x‖², λ = τ⁴
     (τ in frames). [n, d] → [n, d]; NaN columns stay NaN."""
-    from scipy.linalg import solveh_banded
-
     n = len(y)
     lam = float(tau_frames) ** 4
     d2 = np.zeros((3, n))                       # upper banded form of I + λ DᵀD
@@ -110,6 +111,17 @@ def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
     d2[0, 2:] = lam * 1.0
     out = np.array(y, dtype=float, copy=True)
     ok = np.isfinite(out).all(axis=0)
-    if ok.any():
+    if ok.any() and n <= DENSE_MAX:
+        # a short utterance: numpy's dense solve of the same system (scipy.linalg's import costs a
+        # cold one-file ``avdb synth`` 0.2–0.4 s); the path depends on n alone
+        a = np.diag(d2[2]) + np.diag(d2[1, 1:], 1) + np.diag(d2[1, 1:], -1) + np.diag(d2[0, 2:], 2) \
+            + np.diag(d2[0, 2:], -2)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1, user_api="blas"):   # BLAS threads cost a small solve 0.3 s under load
+            out[:, ok] = np.linalg.solve(a, out[:, ok])
+    elif ok.any():
+        from scipy.linalg import solveh_banded
+
         out[:, ok] = solveh_banded(d2, out[:, ok])
     return out

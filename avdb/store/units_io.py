@@ -60,15 +60,50 @@ def training_state(conn: sa.Connection, split: str = "train") -> str:
     return hashlib.sha1(repr(tuple(row)).encode()).hexdigest()[:16]
 
 
-def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
-    """All units of ``split`` takes with their FAP frames (bulk numpy scans)."""
-    where = "FROM units u JOIN takes t ON t.id = u.take_id WHERE t.split = ?"
+def _scope(split: str, speaker: str | None) -> tuple[str, tuple]:
+    """SQL condition on takes ``t`` for a split, optionally one speaker's takes only."""
+    if speaker is None:
+        return "t.split = ?", (split,)
+    return ("t.split = ? AND t.session_id IN (SELECT s.id FROM sessions s JOIN speakers sp "
+            "ON sp.id = s.speaker_id WHERE sp.name = ?)", (split, speaker))
+
+
+def content_fingerprint(conn: sa.Connection, *, split: str = "train", speaker: str | None = None) -> str:
+    """A fingerprint of the *contents* of a split's training data — every unit (phones, times,
+    acoustic vectors, edge FAPs) and every FAP frame of its takes — by DuckDB ``hash`` aggregates
+    (≈ 40 ms at 1 h). MFCC frames need no hash of their own: the units' acoustic vectors are their
+    means over each third of every phone, and the phones tile each take. Equal data give equal
+    fingerprints; a changed value, split or take changes it."""
+    cond, params = _scope(split, speaker)
+    faps = ", ".join(f"f.{c}" for c in FAP_COLUMNS)
+    row = conn.exec_driver_sql(
+        "SELECT (SELECT count(*) || ':' || coalesce(bit_xor(hash(u.id, u.take_id, u.idx, u.phone, u.phone_class, "
+        "u.is_vowel, u.start_s, u.end_s, u.acoustic, u.fap_first, u.fap_last)), 0) "
+        f"FROM units u JOIN takes t ON t.id = u.take_id WHERE {cond}), "
+        f"(SELECT count(*) || ':' || coalesce(bit_xor(hash(f.take_id, f.frame, f.t_s, {faps})), 0) "
+        f"FROM fap_frames f JOIN takes t ON t.id = f.take_id WHERE {cond})", params * 2).first()
+    return hashlib.sha1(repr((split, speaker, tuple(row))).encode()).hexdigest()[:20]
+
+
+def unit_speakers(conn: sa.Connection, *, split: str = "train") -> dict[str, int]:
+    """Speaker name → number of ``split`` units."""
+    return {str(n): int(k) for n, k in conn.exec_driver_sql(
+        "SELECT sp.name, count(*) FROM units u JOIN takes t ON t.id = u.take_id JOIN sessions s "
+        "ON s.id = t.session_id JOIN speakers sp ON sp.id = s.speaker_id WHERE t.split = ? "
+        "GROUP BY sp.name ORDER BY sp.name", (split,))}
+
+
+def load_units(conn: sa.Connection, *, split: str = "train", speaker: str | None = None,
+               state: str | None = None) -> UnitTable:
+    """All units of ``split`` takes (of one ``speaker``, or all) with their FAP frames (bulk numpy scans)."""
+    cond, params = _scope(split, speaker)
+    where = f"FROM units u JOIN takes t ON t.id = u.take_id WHERE {cond}"
     u = fetch_arrays(conn, "SELECT u.id, u.take_id, u.idx, u.phone, u.phone_class, u.is_vowel, "
-                     f"u.start_s, u.end_s {where} ORDER BY u.id", (split,))
+                     f"u.start_s, u.end_s {where} ORDER BY u.id", params)
     n = len(u["id"])
 
     def matrix(col: str, width: int) -> np.ndarray:
-        flat = fetch_arrays(conn, f"SELECT unnest(u.{col}) AS v {where} ORDER BY u.id", (split,))["v"]
+        flat = fetch_arrays(conn, f"SELECT unnest(u.{col}) AS v {where} ORDER BY u.id", params)["v"]
         return np.asarray(flat, dtype=np.float32).reshape(n, width)
 
     acoustic, first, last = matrix("acoustic", 48), matrix("fap_first", 15), matrix("fap_last", 15)
@@ -79,13 +114,13 @@ def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
     prev_row = np.where(same_prev, rows - 1, -1)
     next_row = np.where(same_next, rows + 1, -1)
     std = fetch_arrays(conn, "SELECT " + ", ".join(f"stddev_pop(m.{c}) AS {c}" for c in MFCC_COLUMNS)
-                       + " FROM mfcc_frames m JOIN takes t ON t.id = m.take_id WHERE t.split = ?", (split,))
+                       + f" FROM mfcc_frames m JOIN takes t ON t.id = m.take_id WHERE {cond}", params)
     mfcc_std = np.array([float(np.nan_to_num(std[c][0], nan=1.0)) if len(std[c]) else 1.0
                          for c in MFCC_COLUMNS], dtype=np.float32)
     mfcc_std[~(mfcc_std > 1e-6)] = 1.0
     f = fetch_arrays(conn, "SELECT f.take_id, f.t_s, " + ", ".join(f"f.{c}" for c in FAP_COLUMNS)
-                     + " FROM fap_frames f JOIN takes t ON t.id = f.take_id WHERE t.split = ? "
-                     "ORDER BY f.take_id, f.frame", (split,))
+                     + f" FROM fap_frames f JOIN takes t ON t.id = f.take_id WHERE {cond} "
+                     "ORDER BY f.take_id, f.frame", params)
     takes = np.unique(f["take_id"])
     offset = {int(k): float(i * TAKE_SPACING_S) for i, k in enumerate(takes)}
     ft = f["take_id"].astype(np.int64)
@@ -103,4 +138,4 @@ def load_units(conn: sa.Connection, *, split: str = "train") -> UnitTable:
         start_s=u["start_s"].astype(float), end_s=u["end_s"].astype(float), acoustic=acoustic,
         fap_first=first, fap_last=last, prev_row=prev_row, next_row=next_row, mfcc_std=mfcc_std,
         bank_t=f["t_s"].astype(np.float64) + off, bank=bank, take_offset=offset, take_span=span,
-        state=training_state(conn, split))
+        state=state or content_fingerprint(conn, split=split, speaker=speaker))

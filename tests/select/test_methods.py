@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
 from avdb.config import replace
-from avdb.select import synth as synth_mod
+from avdb.store.cache_io import cache_dir
 from avdb.select.costs import join_costs, target_costs
 from avdb.select.methods import AVDB, LEVERS, PAPER, ablations
-from avdb.select.synth import build_selector, candidates, synth_file
+from avdb.select.synth import build_selector, synth_file
 from avdb.select.viterbi import viterbi
 
 
@@ -24,7 +26,8 @@ def test_paper_is_viterbi_on_equations_2_to_4(built_store, take):
     with store.connect() as conn:
         sel = build_selector(conn, PAPER)
         b = sel.stack([r.targets])
-        q, row, cost, bo = sel.lattice(b, *candidates(conn, sel, b))
+        c = sel.lattice(b, sel.candidates(b))
+        q, row, cost, bo = c.q, c.row, c.cost, c.backoff
     s, a = sel.scales, PAPER.alpha
     # Eq. 3 (+ back-off penalty, 0 here) recomputed independently for every lattice candidate
     eq3 = target_costs(b.norm, b.is_vowel, q, row, sel.norm, sel.neighbours, weights=PAPER.context_weights,
@@ -57,7 +60,7 @@ def test_every_lever_off_restores_paper_exactly(built_store, take):
 def test_improved_choices_are_deterministic(built_store, take):
     store, _ = built_store
     first = synth_file(store, *take, cfg=AVDB)
-    synth_mod._SELECTORS.clear()                      # a cold selector must choose the same
+    shutil.rmtree(cache_dir(store.path), ignore_errors=True)   # a selector built anew must choose the same
     second = synth_file(store, *take, cfg=AVDB)
     assert (first.selection.rows == second.selection.rows).all()
     np.testing.assert_array_equal(first.selection.frames, second.selection.frames)

@@ -9,7 +9,7 @@ from avdb.config import FAP_COLUMNS, replace
 from avdb.errors import InputError, StoreError
 from avdb.evaluate.metrics import cc
 from avdb.select.methods import method_config
-from avdb.select.synth import build_selector, candidates, synth_file, synth_split
+from avdb.select.synth import build_selector, synth_file, synth_split
 
 PAPER = method_config("paper")
 
@@ -47,7 +47,8 @@ def test_alpha_one_is_pure_target_and_zero_pure_join(built_store, demo_corpus):
     with store.connect() as conn:
         sel = build_selector(conn, replace(PAPER, alpha=1.0))
         b = sel.stack([a1.targets])
-        q, row, cost, _ = sel.lattice(b, *candidates(conn, sel, b))
+        c = sel.lattice(b, sel.candidates(b))
+        q, row, cost = c.q, c.row, c.cost
     for j in range(len(a1.targets)):
         assert a1.selection.rows[j] == row[q == j][np.argmin(cost[q == j])]
     # α = 0 finds a path whose joins are never worse than the pure-target path's
