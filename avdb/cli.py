@@ -210,13 +210,19 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
           candidates: Optional[int] = typer.Option(None, "--candidates", help="Candidates kept per target."),
           tier: str = typer.Option("phones", "--tier", help="Phone tier name in --labels."),
           text: Optional[str] = typer.Option(None, "--text", help="Without --labels: align this text."),
+          fmt: Optional[str] = typer.Option(None, "--format", help="Batch: output suffixes, e.g. fap,csv (default fap)."),
+          workers: int = typer.Option(1, "--workers", help="Batch: local worker processes."),
+          dask: Optional[str] = typer.Option(None, "--dask", help="Batch: Dask scheduler tcp://HOST:PORT, or 'local'."),
+          speaker: Optional[str] = typer.Option(None, "--speaker", help="Units of NAME only, or 'all' (default: "
+                                                "a take's own speaker for --split, everyone for files)."),
           db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
-    """Animate speech: one recording, or every take of a split (from training units only).
+    """Animate speech: one recording, a folder or TSV manifest of them, or every take of a split.
 
     Without --labels the corpus-trained aligner labels the audio (forced alignment with --text,
     phone recognition without).
 
     Examples: avdb synth hello.wav --labels hello.TextGrid -o hello.fap
+              avdb synth recordings/ -o animations/ --format fap,csv --workers 2
               avdb synth --split test --run paper --method paper
     """
     from avdb.store import open_store
@@ -228,7 +234,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
         from avdb.select.synth import synth_split
 
-        r = synth_split(store, split_, run=run, cfg=cfg)
+        r = synth_split(store, split_, run=run, cfg=cfg, speaker=speaker)
         msg = {"run": r.run, "split": split_, "takes": r.takes, "speech_s": round(r.speech_s, 2),
                "seconds": round(r.seconds, 3), "x_realtime": round(r.speech_s / max(r.seconds, 1e-9), 1),
                "backoff_targets": r.backoff_targets}
@@ -241,6 +247,14 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
         return
     if audio is None:
         raise AvdbError("give AUDIO.wav with --labels AUDIO.TextGrid, or --split validation|test")
+    if audio.is_dir() or audio.suffix.lower() == ".tsv" or fmt or workers > 1 or dask:
+        if out is None:
+            raise AvdbError("-o OUT_FOLDER is needed")
+        _synth_batch(store, audio, out, cfg, fmt=fmt, tier=tier, speaker=speaker, workers=workers, dask=dask,
+                     as_json=as_json)
+        return
+    if not audio.exists():
+        raise AvdbError(f"{audio}: no such file")
     if out is None:
         raise AvdbError("-o OUT.fap|OUT.csv|OUT.json is needed")
     from avdb.select.output import write_stream
@@ -259,7 +273,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
         if not as_json:
             typer.echo(f"no --labels: {'forced-aligned the --text' if mode == 'aligned' else 'recognized the phones'} "
                        f"with the corpus-trained aligner ({len(phones)} phones)")
-    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
+    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker)
     write_stream(out, r, cfg, name=audio.stem)
     msg = {"out": str(out), "frames": len(r.times), "fps": cfg.fps, "targets": len(r.targets),
            "backoff_targets": r.backoff_targets, "resampled_from": r.source_rate if r.source_rate != 16000 else None}
@@ -268,7 +282,44 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
     else:
         note = f" (audio resampled from {r.source_rate} Hz)" if msg["resampled_from"] else ""
         typer.echo(f"wrote {out}: {len(r.times)} frames at {cfg.fps:g} fps for {len(r.targets)} phones; "
-                   f"{r.backoff_targets} phones the corpus lacks synthesized by back-off{note}")
+                   f"{r.backoff_targets} phones the corpus lacks synthesized by back-off{note}; units of "
+                   + ", ".join(f"{k} ({v})" for k, v in r.unit_speakers.items()))
+
+
+def _synth_batch(store, audio, out, cfg, *, fmt, tier, speaker, workers, dask, as_json):
+    from avdb.select.batch import synth_batch
+
+    bar = None
+
+    def progress(done: int, total: int) -> None:     # a bar on a terminal only
+        nonlocal bar
+        if bar is None:
+            bar = typer.progressbar(length=total, label="synthesizing", file=sys.stderr)
+            bar.__enter__()
+        bar.update(done - bar.pos)
+
+    show = not as_json and sys.stderr.isatty()
+    try:
+        r = synth_batch(store, audio, out, cfg=cfg, formats=fmt, tier=tier, speaker=speaker, workers=workers,
+                        dask=dask, progress=progress if show else None)
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    ok = len(r.items) - len(r.failed)
+    msg = {"out": str(out), "inputs": len(r.items), "written": ok, "failed": {f.name: f.error for f in r.failed},
+           "speech_s": round(r.speech_s, 2), "seconds": round(r.seconds, 3),
+           "x_realtime": round(r.speech_s / max(r.seconds, 1e-9), 1), "engine": r.engine,
+           "unit_speakers": r.unit_speakers}
+    if as_json:
+        _echo_json(msg)
+    else:
+        typer.echo(f"synthesized {ok} of {len(r.items)} inputs ({r.speech_s:.1f} s of speech) into {out} in "
+                   f"{r.seconds:.2f} s ({msg['x_realtime']}x real time, {r.engine}); units of "
+                   + ", ".join(f"{k} ({v})" for k, v in r.unit_speakers.items()))
+        for f in r.failed:
+            typer.echo(f"failed: {f.error}", err=True)
+    if r.failed:
+        raise AvdbError(f"{len(r.failed)} of {len(r.items)} inputs failed (listed above); the others were written")
 
 
 @app.command()

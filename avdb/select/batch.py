@@ -1,0 +1,352 @@
+"""Batch synthesis (DESIGN.md §11): ``avdb synth INPUT -o OUT`` for a WAV, a folder or a TSV manifest.
+
+One :class:`~avdb.select.synth.Synthesizer` (one selector) serves every input. Inputs go in order
+in chunks of :data:`CHUNK`; each chunk is one task: read and label its recordings, then one
+pre-filter query and one lock-step search over all of them, then write their outputs. The tasks
+run in this process, in ``workers`` local processes, or on a Dask cluster (``dask``); the chunks
+are the same either way, so the FAP values are identical bit for bit. A failing input is reported
+by name and the others still finish.
+
+Labels of a folder input: ``<stem>.TextGrid`` beside the WAV, else ``<stem>.txt`` (a transcript,
+forced alignment), else phone recognition (both need ``avdb train-aligner``).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from avdb.config import SelectConfig
+from avdb.errors import AvdbError, InputError, StoreError
+from avdb.select.synth import CHUNK, FileResult, Synthesizer, read_input_labels, select_batch
+
+MANIFEST_COLUMNS = ("audio", "labels", "text", "out")
+DEFAULT_FORMATS = ("fap",)
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """One input recording and where its labels come from."""
+
+    name: str                   # output stem (the WAV's stem unless the manifest names ``out``)
+    audio: Path
+    labels: Path | None = None  # a phone TextGrid
+    text: str | None = None     # a transcript (forced alignment); neither → recognition
+    out: Path | None = None     # explicit output path (manifest ``out``), else OUT/<name>.<suffix>
+
+
+@dataclass(frozen=True)
+class ItemResult:
+    name: str
+    outputs: tuple[str, ...] = ()
+    speech_s: float = 0.0
+    frames: int = 0
+    labels: str = ""            # "labels" | "aligned" | "recognized"
+    backoff_targets: int = 0
+    error: str | None = None
+    fap: np.ndarray | None = field(default=None, repr=False)   # [n_frames, 15] with keep_frames
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    items: list[ItemResult]
+    seconds: float
+    engine: str                 # "in-process" | "N local workers" | "dask <address>"
+    unit_speakers: dict[str, int]
+
+    @property
+    def failed(self) -> list[ItemResult]:
+        return [r for r in self.items if r.error]
+
+    @property
+    def speech_s(self) -> float:
+        return float(sum(r.speech_s for r in self.items))
+
+
+# -- gathering inputs ------------------------------------------------------------------------------
+def gather_inputs(paths: list[Path] | Path) -> list[BatchItem]:
+    """The recordings of WAV files, folders of WAVs and TSV manifests, in order (names unique)."""
+    items: list[BatchItem] = []
+    for p in [paths] if isinstance(paths, (str, Path)) else paths:
+        p = Path(p)
+        if p.is_dir():
+            wavs = sorted(x for x in p.iterdir() if x.suffix.lower() == ".wav")
+            if not wavs:
+                raise InputError(p, "the folder holds no .wav files", fix="give a folder of WAV recordings")
+            items.extend(_beside(w) for w in wavs)
+        elif p.suffix.lower() in (".tsv", ".txt") and p.exists():
+            items.extend(read_manifest(p))
+        elif p.exists():
+            items.append(_beside(p))
+        else:
+            raise InputError(p, "does not exist", fix="check the path")
+    seen: dict[str, BatchItem] = {}
+    for it in items:
+        key = str(it.out) if it.out else it.name
+        if key in seen:
+            raise InputError(it.audio, f"gives the same output name {key!r} as {seen[key].audio}",
+                             fix="rename one, or set the manifest's out column")
+        seen[key] = it
+    return items
+
+
+def _beside(wav: Path) -> BatchItem:
+    tg, txt = wav.with_suffix(".TextGrid"), wav.with_suffix(".txt")
+    if tg.exists():
+        return BatchItem(wav.stem, wav, labels=tg)
+    if txt.exists():
+        return BatchItem(wav.stem, wav, text=txt.read_text(encoding="utf-8").strip())
+    return BatchItem(wav.stem, wav)
+
+
+def read_manifest(path: Path) -> list[BatchItem]:
+    """A TSV with a header: ``audio`` (required), ``labels``, ``text``, ``out``; paths relative to
+    the manifest's folder (``out`` relative to the output folder)."""
+    try:
+        with open(path, encoding="utf-8", newline="") as f:
+            rows = list(csv.reader(f, delimiter="\t"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"cannot read the manifest ({exc})") from None
+    if not rows or "audio" not in [h.strip() for h in rows[0]]:
+        raise InputError(path, "the first line must be a header with an 'audio' column",
+                         where="line 1", fix=f"columns: {', '.join(MANIFEST_COLUMNS)} (tab-separated)")
+    head = [h.strip() for h in rows[0]]
+    unknown = [h for h in head if h not in MANIFEST_COLUMNS]
+    if unknown:
+        raise InputError(path, f"unknown column(s) {', '.join(unknown)}", where="line 1",
+                         fix=f"use {', '.join(MANIFEST_COLUMNS)}")
+    base, out = path.parent, []
+    for n, row in enumerate(rows[1:], start=2):
+        if not any(c.strip() for c in row):
+            continue
+        if len(row) > len(head):
+            raise InputError(path, f"{len(row)} fields, the header has {len(head)}", where=f"line {n}")
+        d = {h: (row[i].strip() if i < len(row) else "") for i, h in enumerate(head)}
+        if not d["audio"]:
+            raise InputError(path, "the audio field is empty", where=f"line {n}")
+        audio = base / d["audio"]
+        o = Path(d["out"]) if d.get("out") else None
+        out.append(BatchItem(o.stem if o else audio.stem, audio, labels=base / d["labels"] if d.get("labels") else None,
+                             text=d.get("text") or None, out=o))
+    return out
+
+
+# -- one task: a chunk of inputs -------------------------------------------------------------------
+@dataclass
+class Context:
+    """What every task needs, shipped once to each worker: the selector and the settings."""
+
+    selector: object
+    basis: object
+    cfg: SelectConfig
+    out: Path
+    formats: tuple[str, ...]
+    tier: str = "phones"
+    aligner: object = None          # PhoneHMM, when some input needs alignment or recognition
+    prons: dict | None = None       # corpus pronunciations, when some input has a transcript
+    aligner_error: str | None = None
+    keep_frames: bool = False
+    take_speaker: dict = field(default_factory=dict)
+
+
+def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
+    """Label, select (one lock-step batch) and write the outputs of ``items``."""
+    from avdb.corpus.audio import read_wav
+    from avdb.select.output import write_stream
+
+    prepared, results = [], {}
+    for it in items:
+        try:
+            wav = read_wav(it.audio)
+            phones, mode = _labels(ctx, it, wav)
+            targets, times = _prepare(ctx, wav, phones, it)
+            prepared.append((it, wav, mode, targets, times))
+        except AvdbError as exc:
+            results[it.name] = ItemResult(it.name, error=str(exc))
+        except Exception as exc:  # noqa: BLE001 — one unreadable input must not stop the batch
+            results[it.name] = ItemResult(it.name, error=f"{it.audio}: {type(exc).__name__}: {exc}")
+    used: dict[str, int] = {}
+    if prepared:
+        sel = ctx.selector
+        sels = select_batch(sel, [p[3] for p in prepared], [p[4] for p in prepared], chunk=CHUNK)
+        for (it, wav, mode, targets, times), s in zip(prepared, sels):
+            r = FileResult(times, s, targets, int((s.backoff > 0).sum()), wav.source_rate, sel.units, {})
+            try:
+                outs = []
+                for path in _outputs(ctx, it):
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    write_stream(path, r, ctx.cfg, name=it.name)
+                    outs.append(str(path))
+            except (AvdbError, OSError) as exc:
+                results[it.name] = ItemResult(it.name, error=f"{it.name}: cannot write ({exc})")
+                continue
+            results[it.name] = ItemResult(it.name, tuple(outs), wav.duration_s, len(times), mode,
+                                          r.backoff_targets, fap=s.frames if ctx.keep_frames else None)
+            for t in sel.units.take_id[s.rows].tolist():
+                name = ctx.take_speaker.get(int(t), "?")
+                used[name] = used.get(name, 0) + 1
+    return [results[it.name] for it in items], used
+
+
+def _labels(ctx: Context, it: BatchItem, wav):
+    if it.labels is not None:
+        return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels"
+    if ctx.aligner is None:
+        raise StoreError(f"{it.audio}: no labels (no {it.audio.stem}.TextGrid beside it) and "
+                         f"{ctx.aligner_error or 'no aligner'} — add labels, or run `avdb train-aligner`")
+    from avdb.align.model import features
+    from avdb.align.service import align_features
+    from avdb.featurize.mfcc import take_mfcc
+
+    feats = features(take_mfcc(wav.samples, basis=ctx.basis)[1])
+    phones, _, mode = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {})
+    return phones, mode
+
+
+def _prepare(ctx: Context, wav, phones, it: BatchItem):
+    from avdb.corpus.phones import normalise_phone
+    from avdb.featurize.mfcc import take_mfcc
+    from avdb.select.synth import check_phones, make_targets
+
+    names = [normalise_phone(iv.label) for iv in phones]
+    check_phones(names, ctx.selector, labels=it.labels or it.audio, tier=ctx.tier)
+    mt, mc = take_mfcc(wav.samples, basis=ctx.basis)
+    targets = make_targets(names, [iv.start_s for iv in phones], [iv.end_s for iv in phones], mt, mc)
+    n = int(np.floor(wav.duration_s * ctx.cfg.fps)) + 1
+    return targets, np.arange(n) / ctx.cfg.fps
+
+
+def _outputs(ctx: Context, it: BatchItem) -> list[Path]:
+    if it.out is not None:
+        o = it.out if it.out.is_absolute() else ctx.out / it.out
+        return [o] if o.suffix else [o.with_name(f"{o.name}.{s}") for s in ctx.formats]
+    return [ctx.out / f"{it.name}.{s}" for s in ctx.formats]
+
+
+# -- running the tasks ------------------------------------------------------------------------------
+_WORKER_CTX: dict = {}
+
+
+def _init_worker(ctx: Context) -> None:
+    _WORKER_CTX["ctx"] = ctx
+
+
+def _run_in_worker(items: list[BatchItem]):
+    return run_chunk(_WORKER_CTX["ctx"], items)
+
+
+def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
+    """``"fap,csv"`` → ("fap", "csv"); suffixes without dots, lower case, each once."""
+    if formats is None:
+        return DEFAULT_FORMATS
+    parts = formats.split(",") if isinstance(formats, str) else list(formats)
+    out = tuple(dict.fromkeys(p.strip().lstrip(".").lower() for p in parts if p.strip()))
+    if not out:
+        raise AvdbError("--format: give at least one output suffix, e.g. fap,csv")
+    return out
+
+
+def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectConfig(),
+                formats=None, tier: str = "phones", speaker: str | None = None, workers: int = 1,
+                dask: str | None = None, chunk: int = CHUNK, keep_frames: bool = False,
+                progress: Callable[[int, int], None] | None = None) -> BatchResult:
+    """Synthesize every input recording into ``out`` (a folder): ``out/<stem>.<suffix>`` per format.
+
+    inputs : a WAV, a folder of WAVs, a TSV manifest, or a list of them (see :func:`gather_inputs`).
+    workers : local processes (1 = this process). dask : a scheduler address, or ``"local"`` for a
+    Dask ``LocalCluster`` of ``workers`` processes. progress(done, total) is called as inputs finish.
+    keep_frames : also return each input's FAP frames (tests, bench)."""
+    t0 = time.perf_counter()
+    items = inputs if isinstance(inputs, list) and inputs and isinstance(inputs[0], BatchItem) \
+        else gather_inputs(inputs)
+    fmts = parse_formats(formats)
+    out = Path(out)
+    if out.suffix and not out.is_dir():
+        raise AvdbError(f"-o {out}: with several inputs -o is a folder (outputs are <stem>.<suffix>; "
+                        "choose suffixes with --format)")
+    synth = Synthesizer(store, cfg, speaker=speaker)
+    sel = synth.selector(synth.scope())
+    ctx = Context(sel, synth.basis, cfg, out, fmts, tier=tier, keep_frames=keep_frames,
+                  take_speaker=synth.take_speaker)
+    if any(it.labels is None for it in items):
+        _attach_aligner(store, ctx, need_prons=any(it.text for it in items if it.labels is None))
+    chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
+    done, results, used = 0, [], {}
+
+    def collect(part):
+        nonlocal done
+        rs, u = part
+        results.extend(rs)
+        for k, v in u.items():
+            used[k] = used.get(k, 0) + v
+        done += len(rs)
+        if progress:
+            progress(done, len(items))
+
+    if dask:
+        engine = _run_dask(dask, ctx, chunks, workers, collect)
+    elif workers > 1:
+        engine = _run_local(ctx, chunks, workers, collect)
+    else:
+        engine = "in-process"
+        for c in chunks:
+            collect(run_chunk(ctx, c))
+    order = {it.name: k for k, it in enumerate(items)}
+    results.sort(key=lambda r: order[r.name])
+    return BatchResult(results, time.perf_counter() - t0, engine, dict(sorted(used.items())))
+
+
+def _attach_aligner(store, ctx: Context, *, need_prons: bool) -> None:
+    from avdb.align.service import load_aligner, pronunciations
+
+    try:
+        with store.connect() as conn:
+            ctx.aligner = load_aligner(conn)
+            ctx.prons = pronunciations(conn) if need_prons else {}
+    except StoreError as exc:
+        ctx.aligner_error = str(exc).split(" — ")[0]
+
+
+def _run_local(ctx: Context, chunks, workers: int, collect) -> str:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn: fresh interpreters (no inherited DuckDB or BLAS threads); the context is sent once each
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                             initializer=_init_worker, initargs=(ctx,)) as pool:
+        for f in as_completed([pool.submit(_run_in_worker, c) for c in chunks]):
+            collect(f.result())
+    return f"{workers} local workers"
+
+
+def _run_dask(address: str, ctx: Context, chunks, workers: int, collect) -> str:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise AvdbError("--dask needs Dask: pip install 'avdb[dask]'") from None
+    cluster = None
+    try:
+        if address == "local":
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(address, timeout="10s")
+    except OSError as exc:
+        raise AvdbError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
+    try:
+        shared = client.scatter(ctx, broadcast=True)          # the selector's arrays go once per worker
+        futures = [client.submit(run_chunk, shared, c, pure=False) for c in chunks]
+        for f in as_completed(futures):
+            collect(f.result())
+        n = len(client.scheduler_info().get("workers", {}))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return f"dask {address} ({n} workers)"
