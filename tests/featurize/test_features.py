@@ -192,3 +192,19 @@ def test_face_markers_place_fdps_by_fap_times_fapu():
     labels = [lab for lab, _ in FACE.values()] + list(HEAD)
     chin = m[0, labels.index("CHIN")]
     assert chin[1] == pytest.approx(-62.0 - 100 * 30 / 1024)
+
+
+def test_mfcc_equals_librosa_feature_mfcc():
+    """The numpy MFCC with librosa's bases is librosa.feature.mfcc (float32 rounding of the DCT)."""
+    import librosa
+
+    from avdb.config import MfccConfig
+
+    cfg = MfccConfig()
+    rng = np.random.default_rng(3)
+    y = (rng.normal(size=16000 * 2) * np.hanning(32000)).astype(np.float32)
+    _, c = mfcc(y, cfg=cfg)
+    ref = librosa.feature.mfcc(y=y, sr=cfg.sample_rate, n_mfcc=cfg.n_mfcc + 1, n_fft=512, hop_length=160,
+                               win_length=432, n_mels=cfg.n_mels, fmin=cfg.fmin, fmax=cfg.fmax)[1:].T
+    assert c.shape == ref.shape
+    np.testing.assert_allclose(c, ref, rtol=1e-4, atol=1e-3 * np.abs(ref).max() * 1e-2)

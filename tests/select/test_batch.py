@@ -1,0 +1,100 @@
+"""Batch synthesis: folders and manifests, failures by name, local workers and Dask give the same values."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from avdb.errors import InputError
+from avdb.formats.fap import read_fap
+from avdb.select.batch import gather_inputs, synth_batch
+from avdb.select.methods import AVDB, PAPER
+from avdb.select.synth import synth_file
+
+
+@pytest.fixture
+def inputs(tmp_path, demo_corpus):
+    """A folder: three labelled test recordings, one without labels, one that is not audio."""
+    d = tmp_path / "in"
+    d.mkdir()
+    for t in ("t001_r1", "t002_r1", "s001_r3"):
+        shutil.copy(demo_corpus / f"{t}.wav", d)
+        shutil.copy(demo_corpus / f"{t}.TextGrid", d)
+    shutil.copy(demo_corpus / "s002_r3.wav", d / "unlabelled.wav")
+    (d / "broken.wav").write_bytes(b"RIFF not really")
+    return d
+
+
+def test_a_folder_is_synthesized_and_bad_inputs_are_named(built_store, inputs, tmp_path):
+    store, _ = built_store
+    r = synth_batch(store, inputs, tmp_path / "out", cfg=PAPER, formats="fap,csv", keep_frames=True)
+    assert [i.name for i in r.items] == ["broken", "s001_r3", "t001_r1", "t002_r1", "unlabelled"]
+    failed = {f.name: f.error for f in r.failed}
+    assert set(failed) == {"broken", "unlabelled"}
+    assert "broken.wav" in failed["broken"] and "not a readable audio file" in failed["broken"]
+    assert "unlabelled.wav" in failed["unlabelled"] and "train-aligner" in failed["unlabelled"]
+    for it in r.items:
+        if it.error:
+            assert not list((tmp_path / "out").glob(f"{it.name}.*"))
+            continue
+        assert sorted(p.rsplit(".", 1)[1] for p in it.outputs) == ["csv", "fap"]
+        fap = read_fap(tmp_path / "out" / f"{it.name}.fap")
+        assert len(fap.frames) == it.frames == len(it.fap)
+    # each output is what synthesizing that file alone gives (to float rounding)
+    alone = synth_file(store, inputs / "t001_r1.wav", inputs / "t001_r1.TextGrid", cfg=PAPER)
+    got = next(i for i in r.items if i.name == "t001_r1")
+    np.testing.assert_allclose(got.fap, alone.selection.frames, rtol=1e-6, atol=1e-6)
+
+
+def test_a_manifest_names_labels_and_outputs(built_store, demo_corpus, tmp_path):
+    store, _ = built_store
+    m = tmp_path / "list.tsv"
+    m.write_text("audio\tlabels\tout\n"
+                 f"{demo_corpus / 't001_r1.wav'}\t{demo_corpus / 't001_r1.TextGrid'}\tfirst\n"
+                 f"{demo_corpus / 't002_r1.wav'}\t{demo_corpus / 't002_r1.TextGrid'}\tsub/second.json\n",
+                 encoding="utf-8")
+    r = synth_batch(store, m, tmp_path / "out", cfg=PAPER, formats=["fap", ".csv"])
+    assert not r.failed
+    assert (tmp_path / "out" / "first.fap").exists() and (tmp_path / "out" / "first.csv").exists()
+    assert (tmp_path / "out" / "sub" / "second.json").exists()
+
+
+def test_bad_manifests_say_where(tmp_path):
+    m = tmp_path / "bad.tsv"
+    m.write_text("audio\tvoice\nx.wav\tbob\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"bad.tsv \(line 1\): unknown column\(s\) voice"):
+        gather_inputs(m)
+    m.write_text("audio\tlabels\n\tx.TextGrid\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"bad.tsv \(line 2\): the audio field is empty"):
+        gather_inputs(m)
+    with pytest.raises(InputError, match="does not exist"):
+        gather_inputs(tmp_path / "nothere")
+
+
+def _labelled(inputs):
+    return [p for p in sorted(inputs.glob("*.wav")) if p.with_suffix(".TextGrid").exists()]
+
+
+def test_local_workers_give_the_same_values_bit_for_bit(built_store, inputs, tmp_path):
+    store, _ = built_store
+    files = _labelled(inputs)
+    one = synth_batch(store, files, tmp_path / "a", cfg=AVDB, keep_frames=True, chunk=2)
+    two = synth_batch(store, files, tmp_path / "b", cfg=AVDB, keep_frames=True, chunk=2, workers=2)
+    assert two.engine == "2 local workers" and not two.failed
+    for a, b in zip(one.items, two.items):
+        assert a.name == b.name
+        np.testing.assert_array_equal(a.fap, b.fap)
+    assert (tmp_path / "a" / "t001_r1.fap").read_bytes() == (tmp_path / "b" / "t001_r1.fap").read_bytes()
+
+
+def test_a_dask_local_cluster_gives_the_same_values_bit_for_bit(built_store, inputs, tmp_path):
+    pytest.importorskip("distributed", reason="Dask is an optional extra: pip install 'avdb[dask]'")
+    store, _ = built_store
+    files = _labelled(inputs)
+    one = synth_batch(store, files, tmp_path / "a", cfg=AVDB, keep_frames=True, chunk=2)
+    dsk = synth_batch(store, files, tmp_path / "d", cfg=AVDB, keep_frames=True, chunk=2, dask="local", workers=2)
+    assert dsk.engine.startswith("dask local (2 workers") and not dsk.failed
+    for a, b in zip(one.items, dsk.items):
+        np.testing.assert_array_equal(a.fap, b.fap)
