@@ -7,14 +7,19 @@ Stages:
     import   — import + featurize every session of the size into a new store, timed
     synth    — the test takes, warm, in process (pre-filter SQL, selection, store writes), timed
     brute    — the same with pre-filter and candidate limit off, on a few test takes
-  cli      — cold start of ``avdb --help``
-Targets: import ≥ 300× real time; synth ≥ 1000× real time at 1 h, growing ≤ 2× from 1 h to 8 h;
-peak RSS ≤ 1.5 GB at 8 h; ``avdb --help`` ≤ 0.5 s.
+    cold     — ``avdb synth one.wav --labels one.TextGrid -o one.fap`` in fresh processes (median of 3)
+    batch    — one ``avdb synth MANIFEST -o OUT`` over ≤ 1 h of the size's recordings, with their
+               TextGrids, then with their transcripts (forced alignment by an aligner trained once)
+  cli      — cold start of ``avdb --help``; cold ``avdb info`` and ``avdb split`` on the largest store
+Targets (DESIGN §9): import ≥ 300× real time; synth ≥ 1000× real time at 1 h, growing ≤ 2× from
+1 h to 8 h; peak RSS ≤ 1.5 GB at 8 h; ``avdb --help`` ≤ 0.5 s; cold one-file synth ≤ 1.0 s at 1 h;
+cold info / split ≤ 0.5 s; batch of 1 h ≤ 15 s with labels, ≤ 60 s with transcripts.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -63,19 +68,22 @@ def peak_rss_mb() -> float:
 
 
 def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
-    """One size, in this process: import, synth warm, brute force, peak RSS."""
+    """One size, in this process: import, synth warm, brute force, peak RSS; then, with the store
+    closed, cold one-file synth and batch synthesis as the user runs them (fresh processes)."""
     from avdb.config import replace
     from avdb.corpus.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import select_batch, selector_for, split_targets, synth_split
+    from avdb.select.synth import Synthesizer, select_batch, split_items
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
 
     warm = init_store(work / "warmup.duckdb")
     import_path(warm, sessions[0], replace=True)
+    warm.close()
     db = work / f"bench-{hours:g}h.duckdb"
     for p in (db, Path(str(db) + ".wal")):
         p.unlink(missing_ok=True)
+    shutil.rmtree(Path(str(db) + ".cache"), ignore_errors=True)
     store = init_store(db)
     t0 = time.perf_counter()
     for s in sessions:
@@ -86,27 +94,115 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
         speech_total = float(conn.exec_driver_sql("SELECT sum(duration_s) FROM takes").scalar())
         n_takes = int(conn.exec_driver_sql("SELECT count(*) FROM takes").scalar())
     cfg = method_config("avdb")
-    synth_split(store, "test", run="bench", cfg=cfg)             # warm-up: selector built, cached
+    synth = Synthesizer(store, cfg)
     t0 = time.perf_counter()
-    r = synth_split(store, "test", run="bench", cfg=cfg)
+    synth.split("test", run="bench")             # warm-up: selector built (and cached beside the store)
+    build_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = synth.split("test", run="bench")
     synth_s = time.perf_counter() - t0
     rss = peak_rss_mb()            # import + warm synth; brute force (a bench-only mode) comes after
-    brute = replace(cfg, brute_force=True)
+    brute = Synthesizer(store, replace(cfg, brute_force=True), persist=False)
     with store.connect() as conn:
-        items = split_targets(conn, "test")[:BRUTE_TAKES]
-        sel = selector_for(conn, store, brute)
-        t0 = time.perf_counter()
-        select_batch(conn, sel, [t for _, _, t, _ in items], [tm for _, _, _, tm in items])
-        brute_s = time.perf_counter() - t0
-    brute_speech = float(sum(t.end_s[-1] - t.start_s[0] for _, _, t, _ in items))
+        items = split_items(conn, "test")[:BRUTE_TAKES]
+    sel = brute.selector()
+    t0 = time.perf_counter()
+    select_batch(sel, [it.targets for it in items], [it.times for it in items])
+    brute_s = time.perf_counter() - t0
+    brute_speech = float(sum(it.targets.end_s[-1] - it.targets.start_s[0] for it in items))
+    rss_brute = peak_rss_mb()
+    one = _one_test_take(store)
+    _copy_aligner(work, store, sessions[0])
+    store.close()
+    del synth, brute, sel
+    batch_in = sessions[:max(1, round(1.0 / SESSION_HOURS))]              # at most 1 h of input audio
+    batch = _batch_run(db, batch_in, work / "batch-out", text=False)
+    aligned = _batch_run(db, batch_in, work / "batch-out-aligned", text=True)
     return {"hours": round(speech_total / 3600.0, 3), "takes": n_takes, "import_s": round(import_s, 2),
             "import_x_realtime": round(speech_total / import_s, 1),
+            "selector_build_s": round(build_s - synth_s, 2),
             "synth_speech_s": round(r.speech_s, 1), "synth_s": round(synth_s, 4),
             "synth_s_per_speech_s": round(synth_s / r.speech_s, 6),
             "synth_x_realtime": round(r.speech_s / synth_s, 1),
             "brute_force_x_realtime": round(brute_speech / brute_s, 1),
             "prefilter_speedup": round((r.speech_s / synth_s) / (brute_speech / brute_s), 1),
-            "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(peak_rss_mb(), 1)}
+            "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(rss_brute, 1),
+            "cold_synth_s": cold_synth_seconds(db, *one, work),
+            "batch_speech_s": batch["speech_s"], "batch_s": batch["seconds"],
+            "batch_x_realtime": batch["x_realtime"],
+            "batch_aligned_s": aligned["seconds"], "batch_aligned_x_realtime": aligned["x_realtime"]}
+
+
+def _one_test_take(store) -> tuple[str, str]:
+    """(WAV, TextGrid) of the test take closest to 4 s (the new user's 3.8 s recording)."""
+    with store.connect() as conn:
+        path = conn.exec_driver_sql("SELECT audio_path FROM takes WHERE split = 'test' "
+                                    "ORDER BY abs(duration_s - 4.0), id LIMIT 1").scalar()
+    return str(path), str(Path(path).with_suffix(".TextGrid"))
+
+
+def _copy_aligner(work: Path, store, session: str) -> None:
+    """An aligner for the transcript batch: trained once on the first session, copied in."""
+    from avdb.align.service import train_aligner
+    from avdb.corpus.importer import import_path
+    from avdb.store import init_store
+    from avdb.store import schema as s
+    from avdb.store.corpus_ops import paper_split
+
+    path = work / "aligner.duckdb"
+    al = init_store(path)
+    with al.connect() as conn:
+        row = conn.execute(s.aligner_models.select()).mappings().first()
+    if row is None:
+        import_path(al, session, replace=True)
+        with al.begin() as conn:
+            paper_split(conn)
+        train_aligner(al)
+        with al.connect() as conn:
+            row = conn.execute(s.aligner_models.select()).mappings().first()
+    al.close()
+    with store.begin() as conn:
+        conn.execute(s.aligner_models.delete())
+        conn.execute(s.aligner_models.insert().values(**dict(row)))
+
+
+def cold_synth_seconds(db: Path, wav: str, textgrid: str, work: Path, repeat: int = 3) -> float:
+    """Wall time of ``avdb synth one.wav --labels one.TextGrid -o one.fap`` in a fresh process, from
+    start to exit (median of ``repeat``; the selector cache exists, as after any earlier command)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "avdb.cli", "synth", wav, "--labels", textgrid, "-o",
+                        str(work / "one.fap"), "--db", str(db)], capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    return round(sorted(times)[len(times) // 2], 3)
+
+
+def _batch_run(db: Path, sessions: list[str], out: Path, *, text: bool) -> dict:
+    """One ``avdb synth MANIFEST -o OUT`` process over the sessions' recordings: with their
+    TextGrids, or (``text``) with their takes.tsv transcripts (forced alignment first)."""
+    import csv
+
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = out / "manifest.tsv"
+    rows = [("audio", "text") if text else ("audio", "labels")]
+    for sess in sessions:
+        with open(Path(sess) / "takes.tsv", encoding="utf-8", newline="") as f:
+            said = {r["take"]: r["text"] for r in csv.DictReader(f, delimiter="\t")}
+        for wav in sorted(Path(sess).resolve().glob("*.wav")):
+            if text and not said.get(wav.stem):
+                continue
+            rows.append((str(wav), said[wav.stem]) if text else (str(wav), str(wav.with_suffix(".TextGrid"))))
+    manifest.write_text("\n".join("\t".join(r) for r in rows) + "\n", encoding="utf-8")
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "avdb.cli", "synth", str(manifest), "-o", str(out), "--db", str(db),
+                        "--json"], capture_output=True, text=True)
+    seconds = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"batch synthesis failed:\n{r.stderr[-2000:]}")
+    res = json.loads(r.stdout)
+    return {"speech_s": res["speech_s"], "seconds": round(seconds, 2),
+            "x_realtime": round(res["speech_s"] / seconds, 1)}
 
 
 def cli_help_seconds(repeat: int = 3) -> float:
@@ -116,6 +212,16 @@ def cli_help_seconds(repeat: int = 3) -> float:
         subprocess.run([sys.executable, "-m", "avdb.cli", "--help"], capture_output=True, check=True)
         best = min(best, time.perf_counter() - t0)
     return round(best, 3)
+
+
+def cold_command_seconds(args: list[str], repeat: int = 3) -> float:
+    """Median wall time of ``avdb ARGS`` in a fresh process."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "avdb.cli", *args], capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    return round(sorted(times)[len(times) // 2], 3)
 
 
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:
@@ -134,14 +240,20 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
             raise RuntimeError(f"bench size {h} h failed:\n{r.stderr[-3000:]}")
         size = json.loads(r.stdout.strip().splitlines()[-1])
         say(f"{size['hours']:.2f} h: import {size['import_x_realtime']}x, synth {size['synth_x_realtime']}x, "
-            f"brute force {size['brute_force_x_realtime']}x, peak RSS {size['peak_rss_mb']} MB")
+            f"brute force {size['brute_force_x_realtime']}x, peak RSS {size['peak_rss_mb']} MB, cold synth "
+            f"{size['cold_synth_s']} s, batch {size['batch_x_realtime']}x, aligned batch "
+            f"{size['batch_aligned_x_realtime']}x")
         sizes.append(size)
-    return {"cli_help_s": cli_help_seconds(), "sizes": sizes, "machine": machine(),
+    last = out / f"bench-{hours[-1]:g}h.duckdb"
+    return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
+            "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
             "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
 
 
 TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
-           "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5"}
+           "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
+           "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
+           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5"}
 
 
 def machine() -> str:
@@ -153,11 +265,13 @@ def machine() -> str:
 
 def format_table(res: dict) -> str:
     cols = ["hours", "takes", "import_s", "import_x_realtime", "synth_s_per_speech_s", "synth_x_realtime",
-            "brute_force_x_realtime", "prefilter_speedup", "peak_rss_mb"]
+            "brute_force_x_realtime", "prefilter_speedup", "peak_rss_mb", "cold_synth_s", "batch_x_realtime",
+            "batch_aligned_x_realtime"]
     lines = [f"avdb bench — {res['machine']}, {res['date']}", "  ".join(f"{c:>12}" for c in cols)]
     for s in res["sizes"]:
         lines.append("  ".join(f"{s[c]:>12}" for c in cols))
-    lines.append(f"avdb --help: {res['cli_help_s']} s")
+    lines.append(f"avdb --help: {res['cli_help_s']} s; cold avdb info {res.get('cold_info_s')} s, "
+                 f"split {res.get('cold_split_s')} s (on the largest store)")
     return "\n".join(lines)
 
 

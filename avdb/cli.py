@@ -250,6 +250,9 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
     if audio.is_dir() or audio.suffix.lower() == ".tsv" or fmt or workers > 1 or dask:
         if out is None:
             raise AvdbError("-o OUT_FOLDER is needed")
+        if labels is not None or text is not None:
+            raise AvdbError("--labels/--text are for one recording; in a batch each WAV takes <stem>.TextGrid or "
+                            "<stem>.txt beside it, or the manifest's labels/text columns")
         _synth_batch(store, audio, out, cfg, fmt=fmt, tier=tier, speaker=speaker, workers=workers, dask=dask,
                      as_json=as_json)
         return

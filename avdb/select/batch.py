@@ -162,6 +162,9 @@ def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], d
     prepared, results = [], {}
     for it in items:
         try:
+            if not it.audio.is_file():
+                raise InputError(it.audio, "no such file", fix="check the path (manifest paths are relative "
+                                 "to the manifest's folder)")
             wav = read_wav(it.audio)
             phones, mode = _labels(ctx, it, wav)
             targets, times = _prepare(ctx, wav, phones, it)
