@@ -91,6 +91,28 @@ class EvalConfig:
     ridge_lambda: float = 10.0
 
 
+@dataclass(frozen=True)
+class ExportConfig:
+    """Animation exports (DESIGN.md §10): frame rates, mouth-cue timing, video size."""
+
+    fps: float = 75.0             # every stream output, unless --fps
+    arkit_fps: float = 60.0       # the Live Link CSV's own default
+    video_fps: float = 30.0       # .mp4 (players and editors expect a video rate)
+    timecode_fps: float = 60.0    # Live Link Face timecode frames (FF) per second
+    video_size: tuple[int, int] = (960, 480)   # width, height in pixels (front + profile)
+    anticipation_s: float = 0.04  # mouth cues start this much before their phone (Rhubarb-style)
+    tween_s: float = 0.04         # in-between cue length (C between A/B and D, E between C/D and F)
+    min_cue_s: float = 0.03       # shorter cues merge into a neighbour
+    long_l_s: float = 0.09        # an L at least this long is shape H
+    open_d: float = 0.55          # JawOpen over a vowel at or above which C becomes D
+    open_c: float = 0.15          # … below which an open vowel is only B
+
+    def __post_init__(self):
+        for k in ("fps", "arkit_fps", "video_fps", "timecode_fps"):
+            if getattr(self, k) <= 0:
+                raise ConfigError(f"{k}={getattr(self, k)} must be positive")
+
+
 T = TypeVar("T")
 
 

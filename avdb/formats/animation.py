@@ -1,0 +1,137 @@
+"""One synthesized (or recorded) take as every export format needs it, and the one function that
+writes it in the format its file name asks for (DESIGN.md §10).
+
+Suffixes: ``.fap`` ``.csv`` ``.json`` (the FAP stream), ``.arkit.csv`` (Live Link Face layout),
+``.rhubarb.json`` ``.rhubarb.tsv`` (mouth cues), ``.visemes.json`` (15 Oculus visemes), ``.glb``
+(face mesh with one morph target per FAP and a weights animation) and ``.mp4`` (the face drawn
+frame by frame with the audio).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from avdb.config import FAP_IDS, ExportConfig
+from avdb.errors import AvdbError
+
+SUFFIXES: tuple[str, ...] = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json", ".fap", ".csv",
+                             ".json", ".glb", ".mp4")
+
+
+@dataclass(frozen=True)
+class Animation:
+    """A FAP stream with what the exports need beside it.
+
+    times : [n] s; faps : [n, 15] FAPU (NaN where not captured); phones : (phone, start_s, end_s);
+    duration_s : the audio's length; audio_path : the take's sound (None: silent);
+    calibration : ``{"fap3": [p1, p99], …}`` of the store (ARKit mapping; see retarget.arkit);
+    fapu : the speaker's FAPU (mm) for drawing, None for the template face.
+    """
+
+    name: str
+    times: np.ndarray
+    faps: np.ndarray
+    phones: list[tuple[str, float, float]]
+    duration_s: float
+    audio_path: str | None = None
+    calibration: dict | None = None
+    fapu: dict | None = None
+    units: list[dict] = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+    fps: float | None = None
+
+    def __post_init__(self):
+        if self.faps.ndim != 2 or self.faps.shape[1] != len(FAP_IDS) or len(self.times) != len(self.faps):
+            raise ValueError(f"faps must be [n, {len(FAP_IDS)}] with one time per frame")
+
+
+def frame_times(duration_s: float, fps: float) -> np.ndarray:
+    """``k / fps`` for every frame that starts before the end, plus a last key at ``duration_s``
+    itself, so an animation on this grid lasts exactly as long as its audio."""
+    n = int(np.ceil(duration_s * fps - 1e-9))
+    t = np.arange(n + 1, dtype=float) / fps
+    t[-1] = duration_s
+    return t
+
+
+def resample(anim: Animation, fps: float) -> Animation:
+    """The stream linearly interpolated onto :func:`frame_times` (a FAP stays NaN where it was)."""
+    t = frame_times(anim.duration_s, fps)
+    out = np.full((len(t), anim.faps.shape[1]), np.nan)
+    for j in range(anim.faps.shape[1]):
+        ok = np.isfinite(anim.faps[:, j])
+        if ok.sum() >= 2:
+            out[:, j] = np.interp(t, anim.times[ok], anim.faps[ok, j])
+        elif ok.any():
+            out[:, j] = anim.faps[ok, j][0]
+    return replace(anim, times=t, faps=out, fps=float(fps))
+
+
+def format_of(path: str | Path) -> str:
+    """The export suffix of a file name (longest match), or an error listing the choices."""
+    name = Path(path).name.lower()
+    for s in SUFFIXES:
+        if name.endswith(s) and len(name) > len(s):
+            return s
+    raise AvdbError(f"-o {path}: the file name must end in one of {', '.join(SUFFIXES)}")
+
+
+def default_fps(suffix: str, cfg: ExportConfig = ExportConfig()) -> float:
+    return {".arkit.csv": cfg.arkit_fps, ".mp4": cfg.video_fps}.get(suffix, cfg.fps)
+
+
+def write_animation(path: str | Path, anim: Animation, *, fps: float | None = None,
+                    cfg: ExportConfig = ExportConfig()) -> dict:
+    """Write ``anim`` in the format ``path``'s suffix names, resampled to ``fps`` (default: the
+    format's, see :class:`avdb.config.ExportConfig`). Returns ``{"out", "format", "fps", "frames"}``."""
+    suffix = format_of(path)
+    if fps is not None and fps <= 0:
+        raise AvdbError(f"--fps {fps:g}: must be positive")
+    rate = float(fps or default_fps(suffix, cfg))
+    a = resample(anim, rate)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    frames = len(a.times)
+    if suffix in (".fap", ".csv", ".json"):
+        from avdb.formats.stream import write_stream
+
+        write_stream(path, a.times, a.faps, fps=rate, name=a.name, units=a.units, meta=a.meta)
+    elif suffix == ".arkit.csv":
+        from avdb.formats.arkit_csv import write_arkit_csv
+
+        write_arkit_csv(path, a, cfg=cfg)
+    elif suffix in (".rhubarb.json", ".rhubarb.tsv"):
+        from avdb.formats.rhubarb import write_rhubarb
+
+        frames = write_rhubarb(path, a, cfg=cfg)
+    elif suffix == ".visemes.json":
+        from avdb.formats.visemes import write_visemes
+
+        write_visemes(path, a, cfg=cfg)
+    elif suffix == ".glb":
+        from avdb.formats.glb import write_glb
+
+        write_glb(path, a)
+    else:
+        from avdb.render.video import write_mp4
+
+        frames = write_mp4(path, a, fps=rate, cfg=cfg)
+    return {"out": str(path), "format": suffix, "fps": rate, "frames": frames}
+
+
+def mouth_channels(anim: Animation) -> dict[str, np.ndarray]:
+    """Per-frame 0…1 channels the mouth-shape exports read: JawOpen, lips apart
+    (JawOpen − MouthClose), protrusion (MouthFunnel + MouthPucker) and corner stretch."""
+    from avdb.retarget.arkit import ARKIT_NAMES, arkit_weights
+
+    if anim.calibration is None:
+        raise AvdbError(f"{anim.name}: no ARKit calibration (it comes from the store's training frames)")
+    W = arkit_weights(anim.faps, anim.calibration)
+
+    def ch(name):
+        return W[:, ARKIT_NAMES.index(name)]
+    return {"arkit": W, "jaw_open": ch("JawOpen"), "lips_apart": ch("JawOpen") - ch("MouthClose"),
+            "protrusion": ch("MouthFunnel") + ch("MouthPucker"),
+            "stretch": 0.5 * (ch("MouthStretchLeft") + ch("MouthStretchRight"))}

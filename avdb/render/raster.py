@@ -1,0 +1,86 @@
+"""A minimal anti-aliased raster back end on numpy images (polygon fill and strokes).
+
+The canvas is drawn at ``ss`` × the output size and box-filtered down, which anti-aliases the
+edges. Work is confined to each shape's bounding box, so a frame of the face costs a few ms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+_BACKGROUND: dict = {}
+
+
+def _u8(color) -> np.ndarray:
+    return np.clip(np.round(np.asarray(color, float) * 255), 0, 255).astype(np.uint8)
+
+
+class Canvas:
+    """An RGB image [h·ss, w·ss, 3] (uint8; colours given in 0…1); coordinates are output pixels."""
+
+    def __init__(self, width: int, height: int, *, background=(1.0, 1.0, 1.0), ss: int = 2):
+        self.w, self.h, self.ss = width, height, ss
+        key = (width, height, ss, tuple(background))
+        if _BACKGROUND.get("key") != key:
+            _BACKGROUND["key"], _BACKGROUND["img"] = key, np.full((height * ss, width * ss, 3), _u8(background), np.uint8)
+        self.img = _BACKGROUND["img"].copy()
+
+    def _box(self, pts: np.ndarray, pad: float):
+        s = self.ss
+        x0 = max(int(np.floor((pts[:, 0].min() - pad) * s)), 0)
+        x1 = min(int(np.ceil((pts[:, 0].max() + pad) * s)) + 1, self.img.shape[1])
+        y0 = max(int(np.floor((pts[:, 1].min() - pad) * s)), 0)
+        y1 = min(int(np.ceil((pts[:, 1].max() + pad) * s)) + 1, self.img.shape[0])
+        if x1 <= x0 or y1 <= y0:
+            return None
+        ys, xs = np.mgrid[y0:y1, x0:x1]
+        return (slice(y0, y1), slice(x0, x1)), (xs + 0.5) / s, (ys + 0.5) / s
+
+    def fill(self, pts: np.ndarray, color) -> None:
+        """Fill a closed polygon [n, 2] (even-odd rule)."""
+        pts = np.asarray(pts, float)
+        if len(pts) < 3 or not np.isfinite(pts).all():
+            return
+        box = self._box(pts, 0.0)
+        if box is None:
+            return
+        sl, px, py = box
+        inside = np.zeros(px.shape, bool)
+        a, b = pts, np.roll(pts, -1, axis=0)
+        for (xa, ya), (xb, yb) in zip(a, b):
+            if ya == yb:
+                continue
+            cross = (ya > py) != (yb > py)
+            xi = xa + (py - ya) * (xb - xa) / (yb - ya)
+            inside ^= cross & (px < xi)
+        self.img[sl][inside] = _u8(color)
+
+    def stroke(self, pts: np.ndarray, color, *, width: float = 2.0, closed: bool = False) -> None:
+        """Draw a polyline [n, 2] of ``width`` pixels with round joins."""
+        pts = np.asarray(pts, float)
+        if len(pts) < 2 or not np.isfinite(pts).all():
+            return
+        if closed:
+            pts = np.vstack([pts, pts[:1]])
+        r = width / 2
+        for a, b in zip(pts[:-1], pts[1:]):      # each segment in its own small box
+            box = self._box(np.array([a, b]), r + 1)
+            if box is None:
+                continue
+            sl, px, py = box
+            (xa, ya), (xb, yb) = a, b
+            dx, dy = xb - xa, yb - ya
+            L2 = dx * dx + dy * dy or 1e-12
+            t = np.clip(((px - xa) * dx + (py - ya) * dy) / L2, 0, 1)
+            hit = (px - xa - t * dx) ** 2 + (py - ya - t * dy) ** 2 <= r * r
+            self.img[sl][hit] = _u8(color)
+
+    def rgb(self) -> np.ndarray:
+        """[h, w, 3] uint8, box-filtered from the supersampled canvas."""
+        s = self.ss
+        acc = np.full((self.h, self.w, 3), s * s // 2, np.uint16)
+        for dy in range(s):
+            for dx in range(s):
+                acc += self.img[dy::s, dx::s]
+        return (acc // (s * s)).astype(np.uint8)
