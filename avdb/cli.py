@@ -26,6 +26,9 @@ DB_HELP = "Store file (default ./avdb.duckdb, or $AVDB_DB)."
 DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", help=DB_HELP)
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of a table.")
 STATE = {"debug": False}
+OUT_HELP = ("OUT.fap | .csv | .json (FAPs), .arkit.csv (Live Link Face), .rhubarb.json | .rhubarb.tsv "
+            "(mouth cues), .visemes.json (Oculus), .glb (glTF face), .mp4 (video with audio)")
+FPS_HELP = "Frames per second of the output (default 75; .arkit.csv 60, .mp4 30)."
 
 
 @app.callback()
@@ -202,7 +205,8 @@ def _select_cfg(method: str, alpha, candidates, smooth_ms=None):
 @app.command()
 def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (any rate)."),
           labels: Optional[Path] = typer.Option(None, "--labels", help="Its phone TextGrid."),
-          out: Optional[Path] = typer.Option(None, "-o", "--out", help="OUT.fap | OUT.csv | OUT.json"),
+          out: Optional[Path] = typer.Option(None, "-o", "--out", help=OUT_HELP),
+          fps: Optional[float] = typer.Option(None, "--fps", help=FPS_HELP),
           split_: Optional[str] = typer.Option(None, "--split", help="validation | test: every take."),
           run: Optional[str] = typer.Option(None, "--run", help="Run name (default: the method)."),
           method: str = typer.Option("avdb", "--method", help="avdb (improved) | paper (Eq. 2-4 only)."),
@@ -242,9 +246,12 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
     if audio is None:
         raise AvdbError("give AUDIO.wav with --labels AUDIO.TextGrid, or --split validation|test")
     if out is None:
-        raise AvdbError("-o OUT.fap|OUT.csv|OUT.json is needed")
+        raise AvdbError("-o OUT is needed (" + OUT_HELP + ")")
+    from avdb.formats.animation import format_of
     from avdb.select.output import write_stream
     from avdb.select.synth import synth_file
+
+    format_of(out)                      # a wrong suffix fails before any work is done
 
     phones = None
     if labels is None:
@@ -260,14 +267,15 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
             typer.echo(f"no --labels: {'forced-aligned the --text' if mode == 'aligned' else 'recognized the phones'} "
                        f"with the corpus-trained aligner ({len(phones)} phones)")
     r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
-    write_stream(out, r, cfg, name=audio.stem)
-    msg = {"out": str(out), "frames": len(r.times), "fps": cfg.fps, "targets": len(r.targets),
+    w = write_stream(out, r, cfg, name=audio.stem, audio=audio, store=store, fps=fps)
+    msg = {"out": str(out), "format": w["format"], "frames": w["frames"], "fps": w["fps"], "targets": len(r.targets),
            "backoff_targets": r.backoff_targets, "resampled_from": r.source_rate if r.source_rate != 16000 else None}
     if as_json:
         _echo_json(msg)
     else:
         note = f" (audio resampled from {r.source_rate} Hz)" if msg["resampled_from"] else ""
-        typer.echo(f"wrote {out}: {len(r.times)} frames at {cfg.fps:g} fps for {len(r.targets)} phones; "
+        typer.echo(f"wrote {out}: {w['frames']} {'cues' if 'rhubarb' in w['format'] else 'frames'} at "
+                   f"{w['fps']:g} fps for {len(r.targets)} phones; "
                    f"{r.backoff_targets} phones the corpus lacks synthesized by back-off{note}")
 
 
@@ -392,6 +400,30 @@ def report(out: Path = typer.Option(..., "-o", "--out", help="Output folder."),
 
     index = render_report(open_store(db), out, run=run)
     typer.echo(f"report written: {index}")
+
+
+@app.command()
+def export(run: str = typer.Option(..., "--run", help="Stored run name (see avdb evaluate / report)."),
+           take: Optional[str] = typer.Option(None, "--take", help="Only this take (default: every take)."),
+           out: Path = typer.Option(..., "-o", "--out", help=OUT_HELP),
+           fps: Optional[float] = typer.Option(None, "--fps", help=FPS_HELP),
+           db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Write a stored run's takes as FAPs, ARKit weights, mouth cues, visemes, glTF or video.
+
+    Without --take every take goes beside OUT as <stem>_<take><suffix>.
+
+    Example: avdb export --run paper --take s001_r3 -o s001_r3.arkit.csv
+    """
+    from avdb.exports import export_run
+    from avdb.store import open_store
+
+    res = export_run(open_store(db), run, out, take=take, fps=fps)
+    if as_json:
+        _echo_json(res)
+        return
+    for r in res:
+        typer.echo(f"wrote {r['out']}: take {r['take']}, {r['frames']} "
+                   f"{'cues' if 'rhubarb' in r['format'] else 'frames'} at {r['fps']:g} fps")
 
 
 @app.command()

@@ -20,6 +20,9 @@ from avdb.errors import AvdbError
 SUFFIXES: tuple[str, ...] = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json", ".fap", ".csv",
                              ".json", ".glb", ".mp4")
 
+STREAM_SUFFIXES = (".fap", ".csv", ".json")
+CALIBRATED_SUFFIXES = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json")
+
 
 @dataclass(frozen=True)
 class Animation:
@@ -91,10 +94,13 @@ def write_animation(path: str | Path, anim: Animation, *, fps: float | None = No
     if fps is not None and fps <= 0:
         raise AvdbError(f"--fps {fps:g}: must be positive")
     rate = float(fps or default_fps(suffix, cfg))
-    a = resample(anim, rate)
+    if suffix in STREAM_SUFFIXES and fps is None and anim.fps:
+        a, rate = anim, float(anim.fps)       # the FAP stream as synthesized, frame for frame
+    else:
+        a = resample(anim, rate)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     frames = len(a.times)
-    if suffix in (".fap", ".csv", ".json"):
+    if suffix in STREAM_SUFFIXES:
         from avdb.formats.stream import write_stream
 
         write_stream(path, a.times, a.faps, fps=rate, name=a.name, units=a.units, meta=a.meta)

@@ -156,8 +156,8 @@ def corpus_summary(conn) -> dict:
 
 
 def take_list(conn, run_id: int, split: str) -> list[dict]:
-    d = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, se.text FROM takes t LEFT JOIN sentences se "
+    d = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, coalesce(se.text, '') AS text FROM takes t LEFT JOIN sentences se "
                      "ON se.id = t.sentence_id WHERE t.split = ? AND t.id IN (SELECT DISTINCT take_id FROM "
                      "synth_frames WHERE run_id = ?) ORDER BY t.name", (split, run_id))
-    return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": None if t is None else str(t),
+    return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": t if isinstance(t, str) and t else None,
              "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]

@@ -81,6 +81,10 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
     rec, syn = ctx.take_frames(conn, run_id, take["id"])
     R = np.column_stack([rec[c] for c in FAP_COLUMNS])
     S = np.column_stack([syn[c] for c in FAP_COLUMNS]) if len(syn["t_s"]) else np.full_like(R, np.nan)
+    # a FAP the take's capture lacks has nothing to compare with: no synthesized curve, no player motion
+    captured = np.isfinite(R).any(axis=0)
+    S = np.where(captured[None, :], S, np.nan)
+    syn = {**syn, **{c: S[:, j] for j, c in enumerate(FAP_COLUMNS)}}
     plots = []
     per_fap = cc(S, R) if len(S) == len(R) else np.full(15, np.nan)
     for j, f in enumerate(FAP_IDS):
@@ -110,7 +114,10 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
                      "w": round(100 * float(units["end_s"][i] - units["start_s"][i]) / dur, 3),
                      "hue": (sources.index(str(units["source"][i])) * 47) % 360})
     audio = copy_audio(conn, take, out)
-    player = {**ctx.session_player(conn, take["id"]), "recorded": ctx.stream_json(rec),
+    from avdb.render.face import is_midsagittal, player_geometry
+
+    player = {**ctx.session_player(conn, take["id"]), "geometry": player_geometry(),
+              "midsagittal": bool(len(R)) and is_midsagittal(R), "recorded": ctx.stream_json(rec),
               "synth": ctx.stream_json(syn), "cc_mean": nanmean(per_fap) if np.isfinite(per_fap).any() else None}
     return ctx.TakePage(f"{take['name']} — {run_name}", take["name"], split, run_name, take["text"], audio,
                         plots, rows, rows, player)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from avdb.config import SelectConfig, to_dict
-from avdb.formats.stream import write_stream as _write
 
 
 def chosen_units(result) -> list[dict]:
@@ -17,6 +18,30 @@ def chosen_units(result) -> list[dict]:
             for j, r in enumerate(sel.rows)]
 
 
-def write_stream(path, result, cfg: SelectConfig, *, name: str) -> None:
-    _write(path, result.times, result.selection.frames, fps=cfg.fps, name=name,
-           units=chosen_units(result), meta={"config": to_dict(cfg), "backoff_targets": result.backoff_targets})
+def write_stream(path, result, cfg: SelectConfig, *, name: str, audio: str | Path | None = None,
+                 store=None, fps: float | None = None) -> dict:
+    """Write a synthesized recording by the suffix of ``path`` (see :mod:`avdb.formats.animation`);
+    ``audio`` is the input recording (its length is the animation's), ``store`` calibrates ARKit."""
+    import soundfile as sf
+
+    from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
+
+    suffix = format_of(path)
+    t = result.targets
+    duration = float(t.end_s[-1]) if len(t.end_s) else float(result.times[-1])
+    if audio is not None:
+        try:
+            duration = float(sf.info(str(audio)).duration)
+        except Exception:   # the synthesizer read it already; fall back on the labels' end
+            pass
+    calibration = None
+    if store is not None and suffix in CALIBRATED_SUFFIXES:
+        from avdb.retarget.calibration import arkit_calibration
+
+        calibration = arkit_calibration(store)
+    anim = Animation(name, result.times, result.selection.frames.astype(float),
+                     [(str(p), float(a), float(b)) for p, a, b in zip(t.phone, t.start_s, t.end_s)], duration,
+                     audio_path=str(audio) if audio is not None else None, calibration=calibration,
+                     units=chosen_units(result), fps=cfg.fps,
+                     meta={"config": to_dict(cfg), "backoff_targets": result.backoff_targets})
+    return write_animation(path, anim, fps=fps)

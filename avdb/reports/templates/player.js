@@ -1,48 +1,80 @@
-// avdb lip/jaw player: a 2-D front view moved by FAP streams x FAPU, in sync with the take's audio.
-// Plain JavaScript, no network. Screen x = MPEG-4 x (the face's left is the viewer's right), y up.
+// avdb lip/jaw player: front view (outer and inner lips, jaw) and profile (lips and jaw, so that
+// protrusion shows), moved by FAP streams x FAPU, in sync with the take's audio. A midsagittal
+// capture (no lateral FDPs) is drawn in profile only. Plain JavaScript, no network.
 (function () {
   "use strict";
   var errors = document.getElementById("errors");
   window.addEventListener("error", function (e) { errors.hidden = false; errors.textContent += e.message + "\n"; });
   var data = JSON.parse(document.getElementById("player-data").textContent);
-  var DEFAULT = { "2.1": [0, -62, -6], "8.1": [0, -25, 2], "8.2": [0, -36, 1], "8.3": [25, -31, -9],
-    "8.4": [-25, -31, -9], "8.5": [12, -26.5, 0.5], "8.6": [-12, -26.5, 0.5], "8.7": [12, -35, -0.5],
-    "8.8": [-12, -35, -0.5] };
-  var OUTER = ["8.4", "8.6", "8.1", "8.5", "8.3", "8.7", "8.2", "8.8"];
-  var fapu = { MNS: data.fapu.MNS || 30 / 1024, MW: data.fapu.MW || 50 / 1024 };
-  function neutral(fdp) { return data.neutral[fdp] || DEFAULT[fdp]; }
-  var centre = neutral("8.1"), origin = [0, (neutral("8.1")[1] + neutral("2.1")[1]) / 2];
+  // The face geometry is avdb.render.face's (the video's and the .glb's), sent as JSON: FAPs x FAPU
+  // move the FDPs, controls follow the FDPs (matrix A), drawn points follow the controls (W).
+  var G = data.geometry, mid = !!data.midsagittal;
+  var fapu = { MNS: data.fapu.MNS || G.template_fapu.MNS, MW: data.fapu.MW || G.template_fapu.MW };
+  var sy = data.fapu.MNS ? data.fapu.MNS * 1024 / G.MNS0 : 1, sx = data.fapu.MW ? data.fapu.MW * 1024 / G.MW0 : sy;
+  var scale = [sx, sy, sy];
   function frameAt(stream, t) {
     var ts = stream.t, n = ts.length;
     if (!n) return null;
     var lo = 0, hi = n - 1;
     if (t <= ts[0]) return stream.faps[0];
     if (t >= ts[n - 1]) return stream.faps[n - 1];
-    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (ts[mid] <= t) lo = mid; else hi = mid; }
+    while (hi - lo > 1) { var mid2 = (lo + hi) >> 1; if (ts[mid2] <= t) lo = mid2; else hi = mid2; }
     var w = (t - ts[lo]) / (ts[hi] - ts[lo]), a = stream.faps[lo], b = stream.faps[hi], out = [];
     for (var j = 0; j < a.length; j++) out.push(a[j] === null || b[j] === null ? null : a[j] + w * (b[j] - a[j]));
     return out;
   }
-  function positions(faps) {
-    var pos = {}, fdp;
-    for (fdp in DEFAULT) pos[fdp] = neutral(fdp).slice();
-    if (!faps) return pos;
-    data.fap_ids.forEach(function (id, j) {
-      var row = data.table[String(id)], v = faps[j];
-      if (v === null || !pos[row[0]]) return;
-      pos[row[0]][row[2]] += row[3] * v * fapu[row[1]];
+  function controls(faps) {
+    var fd = G.fdps.map(function () { return [0, 0, 0]; });
+    if (faps) data.fap_ids.forEach(function (id, j) {
+      var row = data.table[String(id)], v = faps[j], k = G.fdps.indexOf(row[0]);
+      if (v === null || k < 0) return;
+      fd[k][row[2]] += row[3] * v * fapu[row[1]];
     });
-    return pos;
+    return G.A.map(function (a) {
+      var d = [0, 0, 0];
+      for (var f = 0; f < a.length; f++) if (a[f]) for (var ax = 0; ax < 3; ax++) d[ax] += a[f] * fd[f][ax];
+      return d;
+    });
   }
-  function pt(p) { return (p[0] - origin[0]).toFixed(2) + "," + (-(p[1] - origin[1])).toFixed(2); }
+  function posed(outline, D) {
+    return outline.v0.map(function (p, i) {
+      var q = [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]], w = outline.W[i];
+      for (var c = 0; c < w.length; c++) if (w[c]) for (var ax = 0; ax < 3; ax++) q[ax] += w[c] * D[c][ax];
+      return q;
+    });
+  }
+  // screen coordinates: front (x, -y) with the face's left on the viewer's right; profile (z, -y)
+  function path(pts, ax, closed) {
+    return "M" + pts.map(function (p) { return p[ax].toFixed(2) + "," + (-p[1]).toFixed(2); }).join(" L") + (closed ? " Z" : "");
+  }
+  function fit(svg, outlines, ax) {
+    if (!svg || !svg.setAttribute) return;
+    var zero = controls(null), xs = [], ys = [];
+    outlines.forEach(function (o) { posed(o, zero).forEach(function (p) { xs.push(p[ax]); ys.push(-p[1]); }); });
+    var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs), y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
+    var size = 1.2 * Math.max(x1 - x0, y1 - y0), cx = (x0 + x1) / 2, cy = (y0 + y1) / 2 + 0.05 * size;
+    svg.setAttribute("viewBox", [cx - size / 2, cy - size / 2, size, size].map(function (v) { return v.toFixed(1); }).join(" "));
+  }
+  var front = {}, profile = {};
+  G.front.forEach(function (o) { front[o.name] = o; });
+  G.profile.forEach(function (o) { profile[o.name] = o; });
+  ["recorded", "synth"].forEach(function (which) {
+    fit(document.getElementById("front-" + which), G.front, 0);
+    fit(document.getElementById("profile-" + which), G.profile, 2);
+  });
+  function set(id, d) { var el = document.getElementById(id); if (el) el.setAttribute("d", d); }
   function draw(which, faps) {
-    var pos = positions(faps);
-    var d = "M" + OUTER.map(function (f) { return pt(pos[f]); }).join(" L") + " Z";
-    document.getElementById("lip-" + which).setAttribute("d", d);
-    var c = pos["2.1"], l = pos["8.3"], r = pos["8.4"];
-    var jl = [l[0] + 14, l[1] - 4], jr = [r[0] - 14, r[1] - 4];
-    document.getElementById("jaw-" + which).setAttribute("d",
-      "M" + pt(jr) + " Q" + pt([jr[0] + 4, c[1]]) + " " + pt(c) + " Q" + pt([jl[0] - 4, c[1]]) + " " + pt(jl));
+    var D = controls(faps);
+    if (!mid) {
+      set("lip-" + which, path(posed(front.outer_lips, D), 0, true));
+      set("inner-" + which, path(posed(front.inner_lips, D), 0, true));
+      set("jaw-" + which, path(posed(front.jaw, D), 0, false));
+      set("nose-" + which, path(posed(front.nose, D), 0, false));
+    }
+    var up = posed(profile.upper, D), low = posed(profile.lower, D);
+    set("upper-" + which, path(up, 2, false));
+    set("lower-" + which, path(low, 2, false));
+    set("gap-" + which, path(up.slice(-3).concat(low.slice(0, 3)), 2, true));
   }
   var audio = document.getElementById("audio"), play = document.getElementById("play");
   var scrub = document.getElementById("scrub"), clock = document.getElementById("clock");
@@ -95,15 +127,20 @@
     if (audio) { try { audio.currentTime = t; } catch (e) { /* ignore */ } }
   });
   window.avdbPlayer = { show: show, duration: duration, state: function () {
-    return { t: t, playing: playing, lip: document.getElementById("lip-synth").getAttribute("d") }; } };
+    return { t: t, playing: playing, profile: document.getElementById("lower-synth").getAttribute("d"),
+      lip: mid ? null : document.getElementById("lip-synth").getAttribute("d") }; } };
   show(0);
   if (location.hash === "#autotest") {
-    var first = document.getElementById("lip-recorded").getAttribute("d");
+    var watched = mid ? "lower-recorded" : "lip-recorded";
+    var first = document.getElementById(watched).getAttribute("d");
+    var firstProfile = document.getElementById("lower-recorded").getAttribute("d");
     play.click();
     setTimeout(function () {
       var out = document.createElement("pre");
       out.id = "autotest";
-      out.textContent = JSON.stringify({ first: first, later: document.getElementById("lip-recorded").getAttribute("d"),
+      out.textContent = JSON.stringify({ first: first, later: document.getElementById(watched).getAttribute("d"),
+        firstProfile: firstProfile, laterProfile: document.getElementById("lower-recorded").getAttribute("d"),
+        midsagittal: mid, inner: mid ? null : document.getElementById("inner-recorded").getAttribute("d"),
         t: t, playing: playing, errors: errors.textContent });
       document.body.appendChild(out);
     }, 700);

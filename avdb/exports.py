@@ -1,0 +1,93 @@
+"""``avdb export``: a stored run's takes in any export format (DESIGN.md §10).
+
+Each take of the run becomes an :class:`avdb.formats.animation.Animation` (its synthesized
+frames, its phones, its audio and duration, the session's FAPU and the store's ARKit
+calibration) and is written by the one suffix router, :func:`avdb.formats.animation.write_animation`.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import sqlalchemy as sa
+
+from avdb.config import FAP_COLUMNS, ExportConfig
+from avdb.errors import AvdbError, StoreError
+from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
+from avdb.store import runs_io
+from avdb.store.db import Store, fetch_arrays
+from avdb.store.frames_io import phones_by_take
+
+
+def safe_name(name: str) -> str:
+    """A take name as a file-name part ([A-Za-z0-9_.-], never a path)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-.") or "take"
+
+
+def run_animations(store: Store, run: str, *, take: str | None = None, calibrate: bool = True) -> list[Animation]:
+    """The run's takes (or the one named ``take``) as animations, in take-name order."""
+    calibration = None
+    if calibrate:
+        from avdb.retarget.calibration import arkit_calibration
+
+        calibration = arkit_calibration(store)
+    with store.connect() as conn:
+        rid = int(runs_io.run_row(conn, run)["id"])
+        takes = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, t.audio_path, s.fapu_mns, s.fapu_mw "
+                             "FROM takes t JOIN sessions s ON s.id = t.session_id WHERE t.id IN "
+                             "(SELECT DISTINCT take_id FROM synth_frames WHERE run_id = ?) ORDER BY t.name", (rid,))
+        names = [str(n) for n in takes["name"]]
+        if take is not None:
+            if take not in names:
+                raise StoreError(f"run {run!r} has no take {take!r}; it has: {', '.join(names[:12]) or 'none'}"
+                                 + (" …" if len(names) > 12 else ""))
+            keep = [names.index(take)]
+        else:
+            keep = list(range(len(names)))
+        if not keep:
+            raise StoreError(f"run {run!r} holds no synthesized takes")
+        ids = [int(takes["id"][i]) for i in keep]
+        frames = runs_io.frames_of(conn, "synth_frames", f"run_id = ? AND take_id IN ({', '.join('?' * len(ids))})",
+                                   (rid, *ids))
+        phones = phones_by_take(conn, f"t.id IN ({', '.join('?' * len(ids))})", ids)
+        fps_row = conn.execute(sa.text("SELECT config_json FROM synth_runs WHERE id = :r"), {"r": rid}).first()
+    import json
+
+    run_fps = json.loads(fps_row[0]).get("fps") if fps_row else None
+    out = []
+    for i, tid in zip(keep, ids):
+        m = frames["take_id"] == tid
+        faps = np.column_stack([frames[c][m] for c in FAP_COLUMNS]).astype(float)
+        t = frames["t_s"][m].astype(float)
+        dt = float(np.median(np.diff(t))) if len(t) > 2 else None
+        mns, mw = takes["fapu_mns"][i], takes["fapu_mw"][i]
+        fapu = {k: float(v) for k, v in (("MNS", mns), ("MW", mw)) if v is not None and np.isfinite(v)}
+        out.append(Animation(names[i], t, faps, phones.get(tid, []), float(takes["duration_s"][i]),
+                             audio_path=str(takes["audio_path"][i]), calibration=calibration, fapu=fapu or None,
+                             fps=(1.0 / dt) if dt else run_fps, meta={"run": run, "take": names[i]}))
+    return out
+
+
+def export_run(store: Store, run: str, out: str | Path, *, take: str | None = None, fps: float | None = None,
+               cfg: ExportConfig = ExportConfig()) -> list[dict]:
+    """Write run ``run``'s takes to ``out`` in the format its suffix names.
+
+    With ``take``, ``out`` is that take's file. Without it, every take of the run is written
+    beside ``out`` as ``<stem>_<take><suffix>``. Returns one ``{"take", "out", "format", "fps",
+    "frames"}`` per file."""
+    suffix = format_of(out)
+    if fps is not None and fps <= 0:
+        raise AvdbError(f"--fps {fps:g}: must be positive")
+    anims = run_animations(store, run, take=take, calibrate=suffix in CALIBRATED_SUFFIXES)
+    out = Path(out)
+    results = []
+    for a in anims:
+        if take is not None:
+            path = out
+        else:
+            stem = out.name[: -len(suffix)]
+            path = out.with_name(f"{stem}_{safe_name(a.name)}{suffix}")
+        results.append({"take": a.name, **write_animation(path, a, fps=fps, cfg=cfg)})
+    return results
