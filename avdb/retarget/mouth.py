@@ -6,7 +6,9 @@ Rhubarb shapes: ``A`` closed (P B M), ``B`` slightly open, teeth together (most 
 W), ``G`` F/V, ``H`` long L, ``X`` rest. The phone gives the shape; the FAPs decide how open a
 vowel is (mean JawOpen over the phone: C or D, or only B) and whether a rounded vowel is really
 puckered (mean lip protrusion: F or E). Then, as Rhubarb does, cues start ``anticipation_s``
-before their phone, and in-betweens are inserted: ``C`` between A/B and D, ``E`` between C/D and F.
+before their phone (except after a closure: the lips stay shut until the release, so ``A``
+ends where its phone does), and in-betweens are inserted: ``C`` between A/B and D, ``E`` between
+C/D and F (after an ``A`` the in-between follows the release).
 Times are whole centiseconds (Rhubarb's unit); the cues tile 0 … duration (truncated to 0.01 s).
 """
 
@@ -89,13 +91,16 @@ def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, tim
     cs = lambda s: int(round(s * 100))  # noqa: E731
     shapes = [(phone_shape(p, a, b, times=times, jaw_open=jaw_open, protrusion=protrusion, cfg=cfg),
                a, b) for p, a, b in phones if b > a]
+    if end_cs <= 0:
+        return [(0, 0, "X")]          # Rhubarb's own answer for an empty recording: one zero-length X
     cues: list[list] = [[0, end_cs, "X"]] if not shapes else []
     if shapes:
         bounds = [cs(a) for _, a, _ in shapes] + [cs(shapes[-1][2])]
         # anticipation: a cue that leads into speech (not into rest) starts early
         ant, min_cs = cs(cfg.anticipation_s), max(1, cs(cfg.min_cue_s))
         for i in range(1, len(shapes)):
-            if shapes[i][0] != "X":
+            # into rest the mouth waits for the sound to end; a closure (A) holds until its release
+            if shapes[i][0] != "X" and shapes[i - 1][0] != "A":
                 bounds[i] = max(bounds[i - 1] + min_cs, bounds[i] - ant)
         bounds[0] = 0
         bounds[-1] = end_cs
@@ -104,22 +109,6 @@ def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, tim
         if cues[-1][1] < end_cs:
             cues.append([cues[-1][1], end_cs, "X"])
         cues = _merge(cues)
-        # in-betweens on the boundary, taken from both sides (at most a third of each)
-        half = max(1, cs(cfg.tween_s) // 2)
-        out = [cues[0]]
-        for c in cues[1:]:
-            prev = out[-1]
-            t = _tween(prev[2], c[2])
-            if t:
-                left = min(half, (prev[1] - prev[0]) // 3)
-                right = min(half, (c[1] - c[0]) // 3)
-                if left + right >= 1:
-                    b = prev[1]
-                    prev[1] = b - left
-                    out.append([b - left, b + right, t])
-                    c = [b + right, c[1], c[2]]
-            out.append(c)
-        cues = _merge(out)
         # cues shorter than min_cue_s join their longer neighbour
         changed = True
         while changed and len(cues) > 1:
@@ -136,6 +125,22 @@ def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, tim
                     cues = _merge(cues)
                     changed = True
                     break
+        # in-betweens on the boundary, taken from both sides (at most half of each)
+        half = max(1, cs(cfg.tween_s) // 2)      # the in-betweens come last: no merging removes them
+        out = [cues[0]]
+        for c in cues[1:]:
+            prev = out[-1]
+            t = _tween(prev[2], c[2])
+            if t:
+                left = 0 if prev[2] == "A" else min(half, (prev[1] - prev[0]) // 2)
+                right = min(2 * half if prev[2] == "A" else half, (c[1] - c[0]) // 2)
+                if left + right >= 1:
+                    b = prev[1]
+                    prev[1] = b - left
+                    out.append([b - left, b + right, t])
+                    c = [b + right, c[1], c[2]]
+            out.append(c)
+        cues = _merge(out)
     return [(int(a), int(b), s) for a, b, s in cues]
 
 

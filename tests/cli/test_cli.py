@@ -78,8 +78,8 @@ def test_full_cli_workflow(tmp_path, demo_corpus):
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--db", db)
     assert r.returncode == 1 and "--labels" in r.stderr and "avdb train-aligner" in r.stderr
     r = avdb("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid", "-o",
-             tmp_path / "x.mp4", "--db", db)
-    assert r.returncode == 1 and ".fap, .csv or .json" in r.stderr
+             tmp_path / "x.txt", "--db", db)
+    assert r.returncode == 1 and "must end in one of" in r.stderr and ".arkit.csv" in r.stderr
     r = avdb("remove", "demo", "--db", db)
     assert r.returncode == 1 and "--yes" in r.stderr
     r = avdb("remove", "demo", "--yes", "--db", db)
