@@ -129,7 +129,8 @@
   window.avdbPlayer = { show: show, duration: duration, state: function () {
     return { t: t, playing: playing, profile: document.getElementById("lower-synth").getAttribute("d"),
       lip: mid ? null : document.getElementById("lip-synth").getAttribute("d") }; } };
-  show(0);
+  var at = /^#t=([0-9.]+)$/.exec(location.hash);       // a link to a moment: take.html#t=1.25
+  show(at ? Number(at[1]) : 0);
   if (location.hash === "#autotest") {
     var watched = mid ? "lower-recorded" : "lip-recorded";
     var first = document.getElementById(watched).getAttribute("d");
