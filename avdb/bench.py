@@ -65,7 +65,7 @@ def peak_rss_mb() -> float:
 def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     """One size, in this process: import, synth warm, brute force, peak RSS."""
     from avdb.config import replace
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import select_batch, selector_for, split_targets, synth_split
     from avdb.store import init_store

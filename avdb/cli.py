@@ -59,7 +59,7 @@ def import_(paths: List[Path] = typer.Argument(..., help="Session folders (or co
     Example: avdb import sessions/alice_01 sessions/alice_02
     """
     from avdb.corpus.adapters import FORMATS
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     if fmt not in ("auto",) + FORMATS:
@@ -182,7 +182,7 @@ def featurize(take: List[str] = typer.Option([], "--take", help="Only these take
 
     Example: avdb featurize
     """
-    from avdb.corpus.importer import refresh_features
+    from avdb.importer import refresh_features
     from avdb.store import open_store
 
     for line in refresh_features(open_store(db), takes=take or None):

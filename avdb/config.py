@@ -17,6 +17,8 @@ FAP_IDS: tuple[int, ...] = (3, 14, 15, 16, 17, 51, 52, 53, 54, 55, 56, 57, 58, 5
 FAP_COLUMNS: tuple[str, ...] = tuple(f"fap{i}" for i in FAP_IDS)
 N_MFCC = 16
 MFCC_COLUMNS: tuple[str, ...] = tuple(f"c{i}" for i in range(1, N_MFCC + 1))
+SPLITS: tuple[str, ...] = ("train", "validation", "test", "none")   # takes.split
+EVAL_SPLITS: tuple[str, ...] = ("validation", "test")               # scored by ``avdb evaluate``
 
 
 @dataclass(frozen=True)

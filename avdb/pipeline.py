@@ -12,7 +12,7 @@ from typing import Callable
 def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_sentences: int = 9, seed: int = 0,
              say: Callable[[str], None] | None = print) -> dict:
     from avdb.corpus.demo import DemoConfig, generate_corpus
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.evaluate.run import evaluate_run
     from avdb.evaluate.tables import cc_table
     from avdb.reports.render import render_report

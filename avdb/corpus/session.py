@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from avdb.config import ImportConfig
+from avdb.config import SPLITS, ImportConfig
 from avdb.corpus.audio import Audio, read_wav
 from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
 from avdb.corpus.mocap import Markers, read_markers
@@ -27,7 +27,6 @@ MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
 AXIS_NAMES = ("x", "y", "z")
 SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier",
                 "markers", "head", "fapu", "max_gap", "format"}
-SPLITS = ("train", "validation", "test", "none")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
 
 
@@ -55,10 +54,11 @@ class SessionSpec:
     markers: dict[str, str] = field(default_factory=dict)   # FDP id → marker label
     head: tuple[str, ...] = ()
     fapu: dict[str, float] = field(default_factory=dict)    # MNS0/MW0/ENS0/ES0 in `units`
-    max_gap: int = 10
+    max_gap: int = ImportConfig.max_gap
     format: str = "session"
     captured_axes: str = "xyz"   # MPEG-4 axes the capture measures ("yz" for midsagittal EMA)
     phone_map: str = ""          # a corpus symbol map applied before normalising ("mocha", "xrmb")
+    files: tuple[str, ...] = ()  # adapters: the corpus files of this session (absolute paths)
 
     def to_json_dict(self) -> dict:
         return {"name": self.name, "speaker": self.speaker, "units": self.units,

@@ -11,9 +11,8 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
-import sqlalchemy as sa
 
-from avdb.config import FAP_COLUMNS, FAP_IDS, EvalConfig
+from avdb.config import EVAL_SPLITS, FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
@@ -22,7 +21,6 @@ from avdb.store.db import Store, fetch_arrays, insert_arrays
 from avdb.store.frames_io import mfcc_by_take
 from avdb.store.units_io import UnitTable, load_units
 
-SPLITS = ("validation", "test")
 
 
 @dataclass(frozen=True)
@@ -124,14 +122,14 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
     with store.begin() as conn:
         row = runs_io.run_row(conn, run)
         rid = int(row["id"])
-        per_split = {sp: split_frames(conn, rid, sp) for sp in SPLITS}
+        per_split = {sp: split_frames(conn, rid, sp) for sp in EVAL_SPLITS}
         per_split = {k: v for k, v in per_split.items() if v is not None}
         if not per_split:
             raise StoreError(f"run {row['name']!r} has no validation or test frames — "
                              "run `avdb synth --split validation` (and test) first")
         base = Baselines(conn, load_units(conn, split="train"), cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
-        conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
+        runs_io.clear_evaluations(conn, rid)
         for sp, fr in per_split.items():
             s = score(fr.synth, fr.recorded, fr.take)
             result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s}

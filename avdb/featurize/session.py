@@ -13,6 +13,7 @@ from avdb.corpus.session import SessionData, TakeData
 from avdb.featurize.fap import apply_axes, faps, fapu, upright_rotation
 from avdb.featurize.head_motion import remove_head_motion
 from avdb.featurize.mfcc import take_mfcc
+from avdb.featurize.units import unit_vectors
 
 NEUTRAL_TAKE_S = 0.5
 
@@ -23,6 +24,7 @@ class TakeFeatures:
     mfcc: np.ndarray        # [shape=(n_mfcc_frames, 16)] cepstral-mean subtracted
     fap_t: np.ndarray       # [shape=(n_mocap_frames,)] s
     fap: np.ndarray         # [shape=(n_mocap_frames, 15)] FAPU, NaN = not captured
+    units: np.ndarray       # [shape=(n_phones, 78)] per phone interval: a(u) (48) | first FAPs | last FAPs
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,10 @@ def featurize_session(data: SessionData, *, mfcc_cfg: MfccConfig = MfccConfig(),
         f = faps(fdp_positions(x, take, spec.markers), fdp_positions(n, take, spec.markers), units,
                  captured_axes=spec.captured_axes)
         mt, mc = take_mfcc(take.audio.samples, cfg=mfcc_cfg)
-        return TakeFeatures(mt, mc, take.markers.times(), f)
+        ft = take.markers.times()
+        start = np.array([iv.start_s for iv in take.phones], float)
+        end = np.array([iv.end_s for iv in take.phones], float)
+        return TakeFeatures(mt, mc, ft, f, unit_vectors(mt, mc, ft, f, start, end))
 
     with ThreadPoolExecutor(max_workers=2) as pool:   # FFTs release the GIL
         takes = list(pool.map(one, zip(data.takes, xyz, neutrals)))

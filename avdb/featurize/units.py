@@ -60,3 +60,13 @@ def _interp_nan(t, x, at):
         if not np.isnan(x[:, j]).all():
             out[:, j] = np.interp(at, t, x[:, j])
     return out
+
+
+def unit_vectors(mfcc_t: np.ndarray, mfcc: np.ndarray, fap_t: np.ndarray, fap: np.ndarray,
+                 start_s: np.ndarray, end_s: np.ndarray) -> np.ndarray:
+    """Everything a unit carries for the costs: a(u) | first-frame FAPs | last-frame FAPs.
+
+    Returns [shape=(n, 48 + 15 + 15)] float32, one row per interval (Eq. 3 and Eq. 4 inputs)."""
+    a = acoustic_vectors(mfcc_t, mfcc, start_s, end_s)
+    f0, f1 = edge_faps(fap_t, fap, start_s, end_s)
+    return np.hstack([a, f0, f1]).astype(np.float32)

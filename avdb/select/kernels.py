@@ -1,7 +1,9 @@
 """Compiled kernels for the hot loops of selection (numba, which librosa already brings).
 
-Each kernel computes exactly what its numpy reference in :mod:`avdb.select.costs` computes (the
-tests check they agree); they only avoid materialising the gathered rows.
+Private fast paths: call them through :func:`avdb.select.costs.target_costs` and
+:func:`avdb.select.viterbi.viterbi`. Each computes exactly what its numpy oracle in
+``tests/select/oracles.py`` computes (the tests check they agree); they only avoid materialising
+the gathered rows. Compiled code is cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -108,15 +110,14 @@ def row_distances(a: np.ndarray, rows: np.ndarray, b: np.ndarray, idx: np.ndarra
                          np.ascontiguousarray(b, dtype=np.float32), np.asarray(idx, dtype=np.int64))
 
 
-def lockstep_viterbi(R, T, last, first, next_row, w_join: float, lengths) -> np.ndarray:
-    """The Viterbi of :func:`avdb.select.viterbi.viterbi_batch` with the Eq. 4 join computed in
-    place (0 for natural successors): R [U, N, K] candidate rows (−1 padding), T target costs."""
+def viterbi(R, T, last, first, next_row, w_join: float, lengths) -> np.ndarray:
+    """Lock-step Viterbi with the Eq. 4 join computed in place (see ``avdb.select.viterbi``)."""
     return _kernels()[2](np.asarray(R, dtype=np.int64), np.ascontiguousarray(T, dtype=np.float64),
                          np.ascontiguousarray(last, dtype=np.float64), np.ascontiguousarray(first, dtype=np.float64),
                          np.asarray(next_row, dtype=np.int64), float(w_join), np.asarray(lengths, dtype=np.int64))
 
 
-def target_costs_fast(target_acoustic, target_vowel, cand_target, cand_row, unit_acoustic, neighbour_table,
+def target_costs(target_acoustic, target_vowel, cand_target, cand_row, unit_acoustic, neighbour_table,
                       *, weights, edge_penalty, groups) -> np.ndarray:
     """Eq. 3 for every pair, compiled. ``neighbour_table`` : [5, N] rows m = −2…2 away (−1: none)."""
     return _kernels()[0](np.ascontiguousarray(target_acoustic, dtype=np.float32), np.asarray(target_vowel, dtype=np.bool_),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from avdb.config import SelectConfig
-from avdb.select.costs import neighbour_rows, target_costs
+from avdb.select.costs import neighbour_table, target_costs
 from avdb.store.units_io import UnitTable
 
 
@@ -33,9 +33,9 @@ def cost_scales(units: UnitTable, cfg: SelectConfig = SelectConfig(), *, n_pairs
     a, b = a[ok], b[ok]
     d_med = float(np.median(np.linalg.norm(norm[a] - norm[b], axis=1))) if len(a) else 1.0
     d_med = d_med if d_med > 0 else 1.0
-    nb = {m: neighbour_rows(units.prev_row, units.next_row, m) for m in (-2, -1, 1, 2)}
+    nb = neighbour_table(units.prev_row, units.next_row)
     # Pseudo-targets: unit a in its own context plays the target; b is the candidate.
-    ctx = np.stack([np.where(nb[m][a] >= 0, nb[m][a], a) if m else a for m in (-2, -1, 0, 1, 2)], 1)
+    ctx = np.stack([np.where(nb[m + 2][a] >= 0, nb[m + 2][a], a) if m else a for m in (-2, -1, 0, 1, 2)], 1)
     t_ac = norm[ctx.reshape(-1)]
     cand_t = np.arange(len(a)) * 5 + 2
     tc = target_costs(t_ac, np.repeat(units.is_vowel[a], 5), cand_t, b, norm, nb,

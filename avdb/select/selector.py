@@ -18,14 +18,13 @@ import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
-from avdb.select.costs import neighbour_rows, target_costs
-from avdb.select.kernels import lockstep_viterbi, target_costs_fast
+from avdb.select.costs import neighbour_table, target_costs
+from avdb.select.viterbi import viterbi
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import TrajectoryGuide, min_acceleration
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
-COMPILED_PAIRS = 20_000       # (target, candidate) pairs above which Eq. 3 runs compiled (numba)
 
 
 @dataclass(frozen=True)
@@ -91,9 +90,7 @@ class Selector:
     def __post_init__(self):
         u = self.units
         self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
-        self.neighbours = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
-        self.neighbour_table = np.stack([self.neighbours[-2], self.neighbours[-1], np.arange(len(u.id)),
-                                         self.neighbours[1], self.neighbours[2]]).astype(np.int64)
+        self.neighbour_table = neighbour_table(u.prev_row, u.next_row)   # [5, N] rows m = −2…2 away
         self.offsets = np.array([u.take_offset[int(t)] for t in u.take_id])
         self.lo = np.array([u.take_span[int(t)][0] for t in u.take_id])
         self.hi = np.array([u.take_span[int(t)][1] for t in u.take_id])
@@ -104,7 +101,7 @@ class Selector:
         self.vocab = {}
         self.phone_code = self.code(u.phone)
         self.class_code = self.code(u.phone_class)
-        prev, nxt = self.neighbours[-1], self.neighbours[1]
+        prev, nxt = self.neighbour_table[1], self.neighbour_table[3]
         self.coded = CodedUnits(
             self.phone_code, self.class_code, np.where(prev >= 0, self.phone_code[prev], -1),
             np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
@@ -173,12 +170,8 @@ class Selector:
     def costs(self, b: Batch, q: np.ndarray, row: np.ndarray, backoff: np.ndarray) -> np.ndarray:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
-        if len(q) >= COMPILED_PAIRS:          # the compiled twin of target_costs (same numbers)
-            c = target_costs_fast(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table,
-                                  weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
-        else:
-            c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
-                             edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        c = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table, weights=cfg.context_weights,
+                         edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
         c = c + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
             mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
@@ -241,9 +234,7 @@ class Selector:
         T[b.utt[q], b.pos[q], slot] = cfg.alpha * cost / s.s_a
         B[b.utt[q], b.pos[q], slot] = backoff
         w_join = (1.0 - cfg.alpha) / s.s_v
-        # avdb.select.viterbi.viterbi_batch's search, compiled, with the Eq. 4 joins computed in place
-        # (O(K) memory even for brute-force lattices of thousands of candidates per step)
-        choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
+        choice = viterbi(R, T, self.last, self.first, self.units.next_row, w_join=w_join, lengths=b.lengths)
         return self._render(batch, b, R, T, B, choice, times)
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:

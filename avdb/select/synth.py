@@ -154,17 +154,7 @@ def selector_for(conn: sa.Connection, store: Store, cfg: SelectConfig) -> Select
 
 def _run_for(conn, run: str, split: str, cfg: SelectConfig) -> int:
     """Reuse run ``run`` when it has the same config (adding this split), else start it anew."""
-    row = conn.execute(sa.text("SELECT id, config_json FROM synth_runs WHERE name = :n"), {"n": run}).first()
-    cfg_json = json.dumps(to_dict(cfg), sort_keys=True)
-    if row and row[1] == cfg_json:
-        rid = int(row[0])
-        conn.execute(sa.text("DELETE FROM synth_units WHERE run_id = :r AND take_id IN "
-                             "(SELECT id FROM takes WHERE split = :s)"), {"r": rid, "s": split})
-        conn.execute(sa.text("DELETE FROM synth_frames WHERE run_id = :r AND take_id IN "
-                             "(SELECT id FROM takes WHERE split = :s)"), {"r": rid, "s": split})
-        conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
-        return rid
-    return runs_io.create_run(conn, run, split, cfg_json)
+    return runs_io.reuse_or_create_run(conn, run, split, json.dumps(to_dict(cfg), sort_keys=True))
 
 
 def _merge_log(conn, run_id: int, split: str, entry: dict) -> dict:

@@ -7,7 +7,7 @@ transaction: :func:`write_session` inside one ``store.begin()`` block is all-or-
 from __future__ import annotations
 
 import datetime as _dt
-import json
+from dataclasses import dataclass
 
 import numpy as np
 import sqlalchemy as sa
@@ -56,45 +56,101 @@ def invalidate_stats(conn: sa.Connection) -> None:
     conn.execute(s.stats_cache.delete())
 
 
-def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
-    """Insert one featurized session (``corpus.SessionData`` + ``featurize.SessionFeatures``)."""
-    from avdb.corpus.session import phone_rows
+@dataclass(frozen=True)
+class TakeRecord:
+    """One take as the store writes it: plain values and arrays (built by ``avdb.importer``)."""
 
-    spec = data.spec
-    speaker_id = get_or_create(conn, s.speakers, "name", spec.speaker)
+    name: str
+    sentence: str | None
+    text: str | None
+    repetition: int | None
+    split: str
+    duration_s: float              # s
+    audio_path: str
+    sample_rate: int               # Hz of the source file
+    content_hash: str
+    gaps_filled: int
+    phones: list[tuple]            # (label, phone, class, is_vowel, start_s, end_s)
+    words: list[tuple]             # (label, start_s, end_s)
+    mfcc_t: np.ndarray             # [shape=(n,)] s
+    mfcc: np.ndarray               # [shape=(n, 16)]
+    fap_t: np.ndarray              # [shape=(m,)] s
+    fap: np.ndarray                # [shape=(m, 15)] FAPU, NaN = not captured (stored as NULL)
+    units: np.ndarray              # [shape=(len(phones), 78)] a(u) | first FAPs | last FAPs
+
+
+@dataclass(frozen=True)
+class SessionRecord:
+    """One session as the store writes it."""
+
+    speaker: str
+    name: str
+    source_path: str
+    format: str
+    mocap_rate: float              # Hz
+    fapu: dict[str, float]         # MNS, MW, ENS, ES: mm per FAPU
+    fapu_source: str
+    neutral_json: str
+    config_json: str
+    content_hash: str
+    takes: list[TakeRecord]
+
+
+def write_session(conn: sa.Connection, rec: SessionRecord) -> int:
+    """Insert one session and all its takes, labels, frames and units (caller holds the transaction)."""
+    speaker_id = get_or_create(conn, s.speakers, "name", rec.speaker)
     session_id = next_id(conn, s.sessions)
     conn.execute(s.sessions.insert().values(
-        id=session_id, speaker_id=speaker_id, name=spec.name, source_path=source_path,
-        format=spec.format, mocap_rate=float(data.takes[0].markers.rate),
-        fapu_mns=feats.fapu.get("MNS"), fapu_mw=feats.fapu.get("MW"), fapu_ens=feats.fapu.get("ENS"),
-        fapu_es=feats.fapu.get("ES"), fapu_source=feats.fapu_source,
-        neutral_json=json.dumps({"fdp": feats.neutral, "source": feats.neutral_source}),
-        config_json=json.dumps(spec.to_json_dict()), imported_at=_dt.datetime.now().replace(microsecond=0),
-        content_hash=data.content_hash))
+        id=session_id, speaker_id=speaker_id, name=rec.name, source_path=rec.source_path,
+        format=rec.format, mocap_rate=float(rec.mocap_rate), **_fapu_values(rec.fapu, rec.fapu_source),
+        neutral_json=rec.neutral_json, config_json=rec.config_json,
+        imported_at=_dt.datetime.now().replace(microsecond=0), content_hash=rec.content_hash))
+    takes = rec.takes
     first = next_id(conn, s.takes)
-    take_ids = list(range(first, first + len(data.takes)))
-    sentence_ids = sentence_ids_for(conn, [(t.sentence, t.text) for t in data.takes])
+    take_ids = list(range(first, first + len(takes)))
+    sentence_ids = sentence_ids_for(conn, [(t.sentence, t.text) for t in takes])
     insert_arrays(conn, "takes", {
         "id": np.array(take_ids, np.int64), "session_id": np.full(len(take_ids), session_id, np.int64),
         "sentence_id": np.array([np.nan if i is None else i for i in sentence_ids], float),
-        "repetition": np.array([np.nan if t.repetition is None else t.repetition for t in data.takes], float),
-        "name": np.array([t.name for t in data.takes], object),
-        "split": np.array([t.split for t in data.takes], object),
-        "duration_s": np.array([t.audio.duration_s for t in data.takes]),
-        "audio_path": np.array([t.audio_path for t in data.takes], object),
-        "sample_rate": np.array([t.audio.source_rate for t in data.takes], np.int64),
-        "content_hash": np.array([t.content_hash for t in data.takes], object),
-        "gaps_filled": np.array([t.gaps_filled for t in data.takes], np.int64)},
+        "repetition": np.array([np.nan if t.repetition is None else t.repetition for t in takes], float),
+        "name": np.array([t.name for t in takes], object),
+        "split": np.array([t.split for t in takes], object),
+        "duration_s": np.array([t.duration_s for t in takes]),
+        "audio_path": np.array([t.audio_path for t in takes], object),
+        "sample_rate": np.array([t.sample_rate for t in takes], np.int64),
+        "content_hash": np.array([t.content_hash for t in takes], object),
+        "gaps_filled": np.array([t.gaps_filled for t in takes], np.int64)},
         select="INSERT INTO takes (id, session_id, sentence_id, repetition, name, split, duration_s, "
                "audio_path, sample_rate, content_hash, gaps_filled) SELECT id, session_id, "
                "CASE WHEN isnan(sentence_id) THEN NULL ELSE sentence_id::INTEGER END, "
                "CASE WHEN isnan(repetition) THEN NULL ELSE repetition::INTEGER END, name, split, duration_s, "
                "audio_path, sample_rate, content_hash, gaps_filled FROM {src}")
-    write_labels(conn, take_ids, [phone_rows(t.phones, spec.phone_map) for t in data.takes], [t.words for t in data.takes])
-    write_frames(conn, take_ids, feats.takes)
-    write_units(conn, take_ids, feats.takes)
+    write_labels(conn, take_ids, [t.phones for t in takes], [t.words for t in takes])
+    write_frames(conn, take_ids, takes)
+    write_units(conn, take_ids, [t.units for t in takes])
     invalidate_stats(conn)
     return session_id
+
+
+def replace_features(conn: sa.Connection, session_id: int, takes: list[TakeRecord],
+                     fapu: dict[str, float], fapu_source: str) -> int:
+    """``avdb featurize``: swap the frames and units of a stored session's takes (by name)."""
+    ids = dict(conn.execute(sa.select(s.takes.c.name, s.takes.c.id)
+                            .where(s.takes.c.session_id == session_id)).all())
+    take_ids = [ids[t.name] for t in takes]
+    for table in (s.mfcc_frames, s.fap_frames, s.units):
+        conn.execute(table.delete().where(table.c.take_id.in_(take_ids)))
+    write_frames(conn, take_ids, takes)
+    write_units(conn, take_ids, [t.units for t in takes])
+    conn.execute(s.sessions.update().where(s.sessions.c.id == session_id)
+                 .values(**_fapu_values(fapu, fapu_source)))
+    invalidate_stats(conn)
+    return len(take_ids)
+
+
+def _fapu_values(fapu: dict[str, float], source: str) -> dict:
+    return {"fapu_mns": fapu.get("MNS"), "fapu_mw": fapu.get("MW"), "fapu_ens": fapu.get("ENS"),
+            "fapu_es": fapu.get("ES"), "fapu_source": source}
 
 
 def sentence_ids_for(conn, pairs: list[tuple[str | None, str | None]]) -> list[int | None]:
@@ -131,9 +187,9 @@ def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> No
     if len(wid):
         insert_arrays(conn, "words", {
             "take_id": wid, "idx": np.concatenate([np.arange(len(w), dtype=np.int32) for w in words_per_take]),
-            "label": np.array(cat(words_per_take, lambda w: w.label), object),
-            "start_s": np.array(cat(words_per_take, lambda w: w.start_s), float),
-            "end_s": np.array(cat(words_per_take, lambda w: w.end_s), float)})
+            "label": np.array(cat(words_per_take, lambda w: w[0]), object),
+            "start_s": np.array(cat(words_per_take, lambda w: w[1]), float),
+            "end_s": np.array(cat(words_per_take, lambda w: w[2]), float)})
 
 
 def _frames_of(take_ids, feats, t_attr: str, x_attr: str, columns) -> dict[str, np.ndarray]:
@@ -157,21 +213,17 @@ def write_frames(conn, take_ids: list[int], feats) -> None:
                          + " FROM {src}")
 
 
-def write_units(conn, take_ids: list[int], take_feats) -> None:
-    """Units of ``take_ids``: one per phone, neighbours by SQL window functions, vectors in bulk."""
-    from avdb.featurize.units import acoustic_vectors, edge_faps
-
+def write_units(conn, take_ids: list[int], vectors: list[np.ndarray]) -> None:
+    """Units of ``take_ids`` (one per phone, in phone order; ``vectors`` from ``featurize``),
+    neighbours and classes by SQL window functions, vectors in bulk."""
     if not take_ids:
         return
-    ph = fetch_arrays(conn, "SELECT take_id, idx, start_s, end_s FROM phones WHERE take_id IN ("
+    ph = fetch_arrays(conn, "SELECT take_id, idx FROM phones WHERE take_id IN ("
                       + ",".join(map(str, take_ids)) + ") ORDER BY take_id, idx")
-    pieces = []
-    for tid, tf in zip(take_ids, take_feats):
-        m = ph["take_id"] == tid
-        a = acoustic_vectors(tf.mfcc_t, tf.mfcc, ph["start_s"][m], ph["end_s"][m])
-        f0, f1 = edge_faps(tf.fap_t, tf.fap, ph["start_s"][m], ph["end_s"][m])
-        pieces.append(np.hstack([a, f0, f1]))
-    vec = np.vstack(pieces)
+    order = np.argsort(np.array(take_ids), kind="stable")
+    vec = np.vstack([vectors[k] for k in order])
+    if len(vec) != len(ph["take_id"]):
+        raise ValueError(f"{len(vec)} unit vectors for {len(ph['take_id'])} phones")
     cols = {"take_id": ph["take_id"], "idx": ph["idx"]}
     cols.update({f"v{j}": vec[:, j] for j in range(vec.shape[1])})
     lst = lambda lo, hi: "[" + ", ".join(f"v.v{j}" for j in range(lo, hi)) + "]"  # noqa: E731

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import sqlalchemy as sa
 
+from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
 from avdb.store import schema as s
 from avdb.store.corpus_io import delete_session, invalidate_stats
-
-SPLITS = ("train", "validation", "test", "none")
 
 
 def corpus_info(conn) -> dict:
@@ -35,10 +34,12 @@ def corpus_info(conn) -> dict:
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
     """The paper's scheme (DESIGN.md §6): per sentence recorded R ≥ 2 times, repetitions
-    1…R−1 train and R validation; sentences already marked test stay test; ``test_sentences``
-    moves that many more whole sentences to test (fewest repetitions first, then the last codes).
-    Sentences recorded once go to train unless chosen as test; takes without a sentence keep
-    their split."""
+    1…R−1 train and R validation.
+
+    ``test_sentences`` is the number of whole sentences held out as test *in all*: sentences
+    already marked test (in ``takes.tsv`` or by ``--set``) count towards it and stay test, and
+    the rest are chosen fewest repetitions first, then the last codes. Sentences recorded once
+    go to train unless chosen as test; takes without a sentence keep their split."""
     rows = conn.execute(sa.text(
         "SELECT t.id, t.sentence_id, t.repetition, t.split, se.code FROM takes t "
         "JOIN sentences se ON se.id = t.sentence_id ORDER BY se.code, t.repetition, t.id")).all()
@@ -46,12 +47,14 @@ def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
     for r in rows:
         by_sentence.setdefault(r.sentence_id, []).append(r)
     test = {sid for sid, rs in by_sentence.items() if any(r.split == "test" for r in rs)}
-    if test_sentences:
+    more = (test_sentences or 0) - len(test)
+    if more > 0:
         order = sorted((sid for sid in by_sentence if sid not in test),
                        key=lambda sid: (len(by_sentence[sid]), [-ord(c) for c in by_sentence[sid][0].code]))
-        if test_sentences > len(order):
-            raise AvdbError(f"--test-sentences {test_sentences}: only {len(order)} sentences can be held out")
-        test |= set(order[:test_sentences])
+        if more > len(order):
+            raise AvdbError(f"--test-sentences {test_sentences}: the store has only {len(by_sentence)} sentences "
+                            f"(and every other one must keep training takes)")
+        test |= set(order[:more])
     new: dict[int, str] = {}
     for sid, rs in by_sentence.items():
         if sid in test:
@@ -86,9 +89,21 @@ def set_split(conn, take: str, split: str) -> None:
     invalidate_stats(conn)
 
 
+def sessions_of_takes(conn, takes: list[str] | None = None) -> list[dict]:
+    """Session rows, all of them or those holding any of the named ``takes``."""
+    q = sa.select(s.sessions).order_by(s.sessions.c.id)
+    if takes:
+        q = q.where(s.sessions.c.id.in_(sa.select(s.takes.c.session_id).where(s.takes.c.name.in_(takes))))
+    return [dict(r) for r in conn.execute(q).mappings()]
+
+
 def remove_session(conn, name: str) -> int:
     row = conn.execute(sa.select(s.sessions.c.id).where(s.sessions.c.name == name)).first()
     if row is None:
         names = [r[0] for r in conn.execute(sa.select(s.sessions.c.name))]
         raise StoreError(f"no session {name!r}; there are: {', '.join(names) or 'none'}")
-    return delete_session(conn, int(row[0]))
+    n = delete_session(conn, int(row[0]))
+    conn.exec_driver_sql("DELETE FROM speakers WHERE id NOT IN (SELECT speaker_id FROM sessions)")
+    conn.exec_driver_sql("DELETE FROM sentences WHERE id NOT IN "
+                         "(SELECT sentence_id FROM takes WHERE sentence_id IS NOT NULL)")
+    return n

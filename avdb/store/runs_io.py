@@ -37,6 +37,25 @@ def create_run(conn, name: str, split: str | None, config_json: str, *, replace:
     return rid
 
 
+def reuse_or_create_run(conn, name: str, split: str, config_json: str) -> int:
+    """Run ``name`` for ``split``: the same run when its config is the same (this split's takes and
+    every evaluation cleared, other splits kept), else a new run in its place."""
+    row = conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json)
+                       .where(s.synth_runs.c.name == name)).first()
+    if row is None or row[1] != config_json:
+        return create_run(conn, name, split, config_json)
+    rid = int(row[0])
+    for t in (s.synth_units, s.synth_frames):
+        conn.execute(sa.text(f"DELETE FROM {t.name} WHERE run_id = :r AND take_id IN "
+                             "(SELECT id FROM takes WHERE split = :s)"), {"r": rid, "s": split})
+    clear_evaluations(conn, rid)
+    return rid
+
+
+def clear_evaluations(conn, run_id: int) -> None:
+    conn.execute(s.evaluations.delete().where(s.evaluations.c.run_id == run_id))
+
+
 def delete_run(conn, run_id: int) -> None:
     for t in (s.synth_units, s.synth_frames, s.evaluations):
         conn.execute(t.delete().where(t.c.run_id == run_id))

@@ -19,7 +19,7 @@ ALL_FAPS = {3, 14, 15, 16, 17, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60}
 
 @pytest.fixture(scope="module")
 def real_store(tmp_path_factory):
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     store = init_store(tmp_path_factory.mktemp("real") / "real.duckdb")

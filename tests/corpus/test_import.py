@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from avdb.corpus.importer import import_path
+from avdb.importer import import_path
 from avdb.corpus.mocap import read_trc, write_c3d, write_csv, write_trc
 from avdb.errors import InputError
 from avdb.store import open_store
@@ -55,15 +55,21 @@ def test_changed_content_needs_replace(store, session_copy):
     assert r.status == "replaced" and counts(store)["takes"] == 2
 
 
-def test_crash_in_the_middle_leaves_no_trace(store, session_copy, demo_corpus):
+def test_crash_in_the_middle_leaves_no_trace(store, session_copy, demo_corpus, monkeypatch):
+    import avdb.importer
+
     import_path(store, demo_corpus)
     before = counts(store)
+    real_log = avdb.importer.log_import
 
-    def boom():
-        raise RuntimeError("simulated crash after part of the writes")
+    def boom(conn, path, content_hash, status, message):   # inside the write transaction, after every table
+        if status == "imported":
+            raise RuntimeError("simulated crash after part of the writes")
+        real_log(conn, path, content_hash, status, message)
 
+    monkeypatch.setattr(avdb.importer, "log_import", boom)
     with pytest.raises(RuntimeError):
-        import_path(store, session_copy(), _after_partial_write=boom)
+        import_path(store, session_copy())
     assert counts(store) == before
     with store.connect() as conn:
         last = conn.exec_driver_sql('SELECT status, message FROM imports ORDER BY id DESC LIMIT 1').first()

@@ -67,7 +67,7 @@ def test_pages_and_table(report):
 
 def test_labels_are_text_not_markup(tmp_path, session_copy):
     """A TextGrid label that is HTML shows as text on every page."""
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
     from avdb.evaluate.run import evaluate_run

@@ -7,10 +7,9 @@ import pytest
 
 from avdb.config import replace
 from avdb.select import synth as synth_mod
-from avdb.select.costs import join_costs, target_costs
 from avdb.select.methods import AVDB, LEVERS, PAPER, ablations
 from avdb.select.synth import build_selector, candidates, synth_file
-from avdb.select.viterbi import viterbi
+from tests.select.oracles import join_costs, target_costs_reference, viterbi_reference
 
 
 @pytest.fixture
@@ -27,8 +26,9 @@ def test_paper_is_viterbi_on_equations_2_to_4(built_store, take):
         q, row, cost, bo = sel.lattice(b, *candidates(conn, sel, b))
     s, a = sel.scales, PAPER.alpha
     # Eq. 3 (+ back-off penalty, 0 here) recomputed independently for every lattice candidate
-    eq3 = target_costs(b.norm, b.is_vowel, q, row, sel.norm, sel.neighbours, weights=PAPER.context_weights,
-                       edge_penalty=PAPER.edge_penalty * s.d_med, groups=b.utt)
+    nb = {m: sel.neighbour_table[m + 2] for m in (-2, -1, 1, 2)}
+    eq3 = target_costs_reference(b.norm, b.is_vowel, q, row, sel.norm, nb, weights=PAPER.context_weights,
+                                 edge_penalty=PAPER.edge_penalty * s.d_med, groups=b.utt)
     np.testing.assert_allclose(cost, eq3 + PAPER.backoff_penalty * s.d_med * bo, rtol=1e-6)
     steps = [np.flatnonzero(q == j) for j in range(len(r.targets))]
     tgt = [a * cost[i] / s.s_a for i in steps]
@@ -36,7 +36,7 @@ def test_paper_is_viterbi_on_equations_2_to_4(built_store, take):
     jn = [None] + [(1 - a) * join_costs(u.fap_last[row[steps[j - 1]]], u.fap_first[row[steps[j]]],
                                         u.next_row[row[steps[j - 1]]][:, None] == row[steps[j]][None, :]) / s.s_v
                    for j in range(1, len(steps))]
-    best = viterbi(tgt, jn)
+    best = viterbi_reference(tgt, jn)
     chosen = np.array([row[steps[j]][c] for j, c in enumerate(best.choice)])
     assert (chosen == r.selection.rows).all()
     assert r.selection.total == pytest.approx(best.total, rel=1e-6)

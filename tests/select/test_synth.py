@@ -108,7 +108,7 @@ def test_unseen_phones_back_off_and_are_counted(built_store, demo_corpus, tmp_pa
 
 
 def test_store_without_training_units_is_a_clear_error(tmp_path, session_copy):
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     store = init_store(tmp_path / "none.duckdb")

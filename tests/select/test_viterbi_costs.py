@@ -8,27 +8,74 @@ import numpy as np
 import pytest
 
 from avdb.select.concatenate import concatenate, warp_times
-from avdb.select.costs import join_costs, neighbour_rows, target_costs
+from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.viterbi import viterbi
+from tests.select.oracles import (join_costs, target_costs_reference, viterbi_batch_reference,
+                                  viterbi_reference)
+
+
+def _lattice(rng, lengths, k=5, n_units=12, d=3):
+    """Random lock-step lattice: rows (−1 padding), target costs, unit edge FAPs, successors."""
+    U, N = len(lengths), int(max(lengths))
+    rows = rng.integers(0, n_units, size=(U, N, k))
+    rows[:, :, k - 1] = -1                                    # a padding slot on every step
+    target = rng.random((U, N, k))
+    target[rows < 0] = np.inf
+    last, first = rng.normal(size=(n_units, d)), rng.normal(size=(n_units, d))
+    next_row = np.r_[np.arange(1, n_units), -1]               # one take: unit r+1 follows unit r
+    return rows, target, last, first, next_row
+
+
+def _path_cost(rows, target, last, first, next_row, w_join, u, path):
+    total = sum(target[u, j, c] for j, c in enumerate(path))
+    for j in range(1, len(path)):
+        rp, rc = rows[u, j - 1, path[j - 1]], rows[u, j, path[j]]
+        total += 0.0 if next_row[rp] == rc else w_join * np.linalg.norm(last[rp] - first[rc])
+    return total
 
 
 @pytest.mark.parametrize("seed", range(12))
 def test_viterbi_equals_exhaustive_search(seed):
     rng = np.random.default_rng(seed)
-    sizes = rng.integers(1, 5, size=rng.integers(1, 6))
-    target = [rng.random(k) for k in sizes]
-    join = [None] + [rng.random((sizes[j - 1], sizes[j])) for j in range(1, len(sizes))]
-    best = min(itertools.product(*[range(k) for k in sizes]),
-               key=lambda p: sum(target[j][c] for j, c in enumerate(p))
-               + sum(join[j][p[j - 1], p[j]] for j in range(1, len(p))))
-    path = viterbi(target, join)
-    assert tuple(path.choice) == best
-    assert path.total == pytest.approx(path.target.sum() + path.join.sum())
+    lengths = rng.integers(1, 5, size=rng.integers(1, 4))
+    lat = _lattice(rng, lengths, k=4, n_units=6)          # small: many natural joins get chosen
+    choice = viterbi(*lat, w_join=0.7, lengths=lengths)
+    for u, n in enumerate(lengths):
+        best = min(itertools.product(range(3), repeat=int(n)), key=lambda p: _path_cost(*lat, 0.7, u, p))
+        assert tuple(choice[u, :n]) == best
+        assert (choice[u, n:] == -1).all()
 
 
 def test_viterbi_validates_shapes():
-    with pytest.raises(ValueError, match=r"join\[1\].shape=\(2, 2\) must be \(2, 3\)"):
-        viterbi([np.zeros(2), np.zeros(3)], [None, np.zeros((2, 2))])
+    rows, target, last, first, next_row = _lattice(np.random.default_rng(0), [3, 2])
+    with pytest.raises(ValueError, match="must be the same"):
+        viterbi(rows, target[:, :2], last, first, next_row, w_join=1.0, lengths=[3, 2])
+    with pytest.raises(ValueError, match="lengths must be"):
+        viterbi(rows, target, last, first, next_row, w_join=1.0, lengths=[4, 2])
+
+
+def test_lock_step_batch_equals_one_utterance_at_a_time():
+    rng = np.random.default_rng(5)
+    lengths = np.array([4, 1, 6, 3])
+    rows, target, last, first, next_row = _lattice(rng, lengths, k=6, n_units=30)
+    batch = viterbi(rows, target, last, first, next_row, w_join=0.5, lengths=lengths)
+    for u, n in enumerate(lengths):
+        one = viterbi(rows[u:u + 1, :n], target[u:u + 1, :n], last, first, next_row, w_join=0.5, lengths=[n])
+        assert list(batch[u, :n]) == list(one[0])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_numpy_oracle_equals_exhaustive_search(seed):
+    rng = np.random.default_rng(seed)
+    sizes = rng.integers(1, 5, size=rng.integers(1, 6))
+    tc = [rng.random(k) for k in sizes]
+    join = [None] + [rng.random((sizes[j - 1], sizes[j])) for j in range(1, len(sizes))]
+    best = min(itertools.product(*[range(k) for k in sizes]),
+               key=lambda p: sum(tc[j][c] for j, c in enumerate(p))
+               + sum(join[j][p[j - 1], p[j]] for j in range(1, len(p))))
+    path = viterbi_reference(tc, join)
+    assert tuple(path.choice) == best
+    assert path.total == pytest.approx(path.target.sum() + path.join.sum())
 
 
 def test_join_cost_is_zero_for_natural_successors():
@@ -50,7 +97,7 @@ def test_target_cost_uses_context_in_the_candidates_own_take():
     # units 0,1,2 are one take (prev/next rows), unit 3 is alone
     prev_row = np.array([-1, 0, 1, -1])
     next_row = np.array([1, 2, -1, -1])
-    nb = {m: neighbour_rows(prev_row, next_row, m) for m in (-2, -1, 1, 2)}
+    nb = neighbour_table(prev_row, next_row)
     acoustic = np.array([[0.0], [1.0], [2.0], [1.0]])
     targets = np.array([[0.0], [1.0], [2.0]])
     # consonant target 1 (context ±1): unit 1 matches target and both neighbours exactly;
@@ -90,25 +137,8 @@ def test_crossfade_only_at_joins_that_are_not_natural():
     assert 0.0 < soft[48, 0] < 0.5 < soft[52, 0] < 1.0
 
 
-def test_lock_step_batch_equals_one_utterance_at_a_time():
-    from avdb.select.viterbi import viterbi_batch
-
-    rng = np.random.default_rng(5)
-    lengths = np.array([4, 1, 6, 3])
-    U, N, K = len(lengths), int(lengths.max()), 5
-    T = rng.random((U, N, K))
-    T[:, :, 4] = np.inf                              # padding slot
-    J = rng.random((N, U, K, K))
-    batch = viterbi_batch(T, lambda j: J[j], lengths)
-    for u, n in enumerate(lengths):
-        one = viterbi([T[u, j, :4] for j in range(n)], [None] + [J[j, u, :4, :4] for j in range(1, n)])
-        assert list(batch[u, :n]) == list(one.choice)
-        assert (batch[u, n:] == -1).all()
-
-
-def test_compiled_kernels_match_their_numpy_references():
-    from avdb.select.kernels import lockstep_viterbi, row_distances, target_costs_fast
-    from avdb.select.viterbi import viterbi_batch
+def test_compiled_kernels_match_their_numpy_oracles():
+    from avdb.select.kernels import row_distances
 
     rng = np.random.default_rng(8)
     n_units, d = 40, 15
@@ -127,20 +157,20 @@ def test_compiled_kernels_match_their_numpy_references():
         dd[next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
         return dd
 
-    ref = viterbi_batch(T, join_at, lengths)
-    got = lockstep_viterbi(R, T, last, first, next_row, 0.7, lengths)
+    ref = viterbi_batch_reference(T, join_at, lengths)
+    got = viterbi(R, T, last, first, next_row, w_join=0.7, lengths=lengths)
     for u, n in enumerate(lengths):
         assert list(got[u, :n]) == list(ref[u, :n])
     a, b = rng.normal(size=(30, 4)).astype(np.float32), rng.normal(size=(10, 4)).astype(np.float32)
     rows, idx = rng.integers(0, 30, 50), rng.integers(0, 10, 50)
     np.testing.assert_allclose(row_distances(a, rows, b, idx), np.linalg.norm(a[rows] - b[idx], axis=1), rtol=1e-5)
     prev_row = np.r_[-1, np.arange(n_units - 1)]
-    nb = {m: neighbour_rows(prev_row, next_row, m) for m in (-2, -1, 1, 2)}
-    table = np.stack([nb[-2], nb[-1], np.arange(n_units), nb[1], nb[2]])
+    table = neighbour_table(prev_row, next_row)
+    nb = {m: table[m + 2] for m in (-2, -1, 1, 2)}
     ua = rng.normal(size=(n_units, 48)).astype(np.float32)
     ta = rng.normal(size=(12, 48)).astype(np.float32)
     tv, groups = rng.random(12) > 0.5, np.repeat([0, 1], 6)
     ct, cr = rng.integers(0, 12, 200), rng.integers(0, n_units, 200)
-    want = target_costs(ta, tv, ct, cr, ua, nb, edge_penalty=2.0, groups=groups)
-    have = target_costs_fast(ta, tv, ct, cr, ua, table, weights=(1.0, 0.5, 0.25), edge_penalty=2.0, groups=groups)
+    want = target_costs_reference(ta, tv, ct, cr, ua, nb, edge_penalty=2.0, groups=groups)
+    have = target_costs(ta, tv, ct, cr, ua, table, weights=(1.0, 0.5, 0.25), edge_penalty=2.0, groups=groups)
     np.testing.assert_allclose(have, want, rtol=1e-5)

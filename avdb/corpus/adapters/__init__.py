@@ -36,7 +36,31 @@ def detect_format(path: Path) -> str:
                      fix="pass --format session|hprc|mocha|xrmb")
 
 
-def load(path: Path, fmt: str, cfg: ImportConfig):
+SUFFIXES = {"hprc": ".mat", "mocha": ".ema", "xrmb": ".txy"}
+
+
+def speaker_of(path: Path) -> str:
+    """The speaker of a corpus file: its name's first ``_`` field (``M01_B01_…``, ``fsew0_001``)."""
+    return path.stem.split("_")[0]
+
+
+def group_by_speaker(paths: list[Path], fmt: str) -> list[list[Path]]:
+    """The corpus files under ``paths`` (files or folders), one list per speaker in first-seen
+    order: each list is one session, however the files were given on the command line."""
+    groups: dict[str, list[Path]] = {}
+    for path in paths:
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() == SUFFIXES[fmt]) if path.is_dir() else [path]
+        if not files:
+            raise InputError(path, f"no {SUFFIXES[fmt]} files", fix=f"pass {fmt} {SUFFIXES[fmt]} files or their folder")
+        for f in files:
+            group = groups.setdefault(speaker_of(f), [])
+            if f not in group:
+                group.append(f)
+    return list(groups.values())
+
+
+def load(files: list[Path], fmt: str, cfg: ImportConfig):
+    """One speaker's ``files`` of corpus ``fmt`` as a session, and the default FAPU (mm)."""
     if fmt == "hprc":
         from avdb.corpus.adapters.hprc import load_hprc as loader
     elif fmt == "mocha":
@@ -44,5 +68,5 @@ def load(path: Path, fmt: str, cfg: ImportConfig):
     elif fmt == "xrmb":
         from avdb.corpus.adapters.xrmb import load_xrmb as loader
     else:
-        raise InputError(path, f"unknown format {fmt!r}", fix=f"use one of {', '.join(FORMATS)}")
-    return loader(path, cfg), DEFAULT_FAPU_MM
+        raise InputError(files[0], f"unknown format {fmt!r}", fix=f"use one of {', '.join(FORMATS)}")
+    return loader(files, cfg), DEFAULT_FAPU_MM

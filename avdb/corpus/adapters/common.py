@@ -56,14 +56,16 @@ def make_session(spec: SessionSpec, takes: list[TakeData], warnings: list[str]) 
     return SessionData(spec, takes, h.hexdigest(), tuple(warnings))
 
 
-def files_of(path: Path, suffix: str) -> list[Path]:
-    """A folder's files with ``suffix``, or the one file given."""
-    if path.is_dir():
-        return sorted(p for p in path.iterdir() if p.suffix.lower() == suffix)
-    return [path]
+def one_speaker(files: list[Path]) -> str:
+    """The one speaker of ``files`` (callers group by speaker first: ``adapters.group_by_speaker``)."""
+    speakers = sorted({f.stem.split("_")[0] for f in files})
+    if len(speakers) != 1:
+        raise InputError(files[0] if files else "?", f"expected the files of one speaker, got {', '.join(speakers) or 'none'}",
+                         fix="import through `avdb import`, which makes one session per speaker")
+    return speakers[0]
 
 
-def load_lab_corpus(path: Path, cfg: ImportConfig, *, fmt: str, suffix: str, read_motion, needed: list[str],
+def load_lab_corpus(motions: list[Path], cfg: ImportConfig, *, fmt: str, suffix: str, read_motion, needed: list[str],
                     fdps: dict[str, str], axes: tuple[str, str, str], max_gap: int, sentence_of) -> SessionData:
     """MOCHA- and XRMB-style corpora: per utterance a motion file with ``.wav`` and ``.lab`` beside
     it, one speaker per session (the file name's first ``_`` field), midsagittal motion."""
@@ -71,13 +73,7 @@ def load_lab_corpus(path: Path, cfg: ImportConfig, *, fmt: str, suffix: str, rea
 
     from avdb.corpus.labels import read_lab
 
-    motions = files_of(Path(path), suffix)
-    if not motions:
-        raise InputError(path, f"no {suffix} files", fix=f"pass {fmt} {suffix} files (with .wav and .lab beside them)")
-    speakers = sorted({m.stem.split("_")[0] for m in motions})
-    if len(speakers) > 1:
-        raise InputError(path, f"files of several speakers ({', '.join(speakers)})",
-                         fix="import each speaker's files separately (one session per speaker)")
+    speaker = one_speaker(motions)
     takes, warnings = [], []
     for motion in motions:
         wav, lab = motion.with_suffix(".wav"), motion.with_suffix(".lab")
@@ -93,6 +89,7 @@ def load_lab_corpus(path: Path, cfg: ImportConfig, *, fmt: str, suffix: str, rea
         takes.append(make_take(motion.stem, samples=y, rate=sr, audio_path=str(wav.resolve()), phones=phones,
                                words=[], markers=markers, needed=needed, max_gap=max_gap,
                                files=[wav, motion, lab], sentence=sentence_of(motion), repetition=1, cfg=cfg))
-    spec = SessionSpec(folder=Path(path), name=f"{fmt}-{speakers[0]}", speaker=speakers[0], axes=axes,
-                       markers=dict(fdps), format=fmt, captured_axes="yz", max_gap=max_gap, phone_map=fmt)
+    spec = SessionSpec(folder=motions[0].parent, name=f"{fmt}-{speaker}", speaker=speaker, axes=axes,
+                       markers=dict(fdps), format=fmt, captured_axes="yz", max_gap=max_gap, phone_map=fmt,
+                       files=tuple(str(m.resolve()) for m in motions))
     return make_session(spec, takes, warnings)

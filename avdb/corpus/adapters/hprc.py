@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ImportConfig
-from avdb.corpus.adapters.common import files_of, make_session, make_take
+from avdb.corpus.adapters.common import make_session, make_take, one_speaker
 from avdb.corpus.labels import Interval
 from avdb.corpus.mocap import Markers
 from avdb.corpus.session import SessionData, SessionSpec
@@ -54,14 +54,9 @@ def _intervals(struct, path, what: str) -> list[Interval]:
     return out
 
 
-def load_hprc(path: Path, cfg: ImportConfig) -> SessionData:
-    files = files_of(Path(path), ".mat")
-    if not files:
-        raise InputError(path, "no .mat files", fix="pass HPRC .mat files or their folder")
-    speakers = sorted({f.name.split("_")[0] for f in files})
-    if len(speakers) > 1:
-        raise InputError(path, f"files of several speakers ({', '.join(speakers)})",
-                         fix="import each speaker's files separately (one session per speaker)")
+def load_hprc(files: list[Path], cfg: ImportConfig) -> SessionData:
+    """One speaker's ``.mat`` files as one session."""
+    speaker = one_speaker(files)
     takes, warnings, reps = [], [], {}
     labels_seen: set[str] = set()
     for f in files:
@@ -82,11 +77,12 @@ def load_hprc(path: Path, cfg: ImportConfig) -> SessionData:
             f.stem, samples=np.asarray(audio.SIGNAL, float), rate=int(audio.SRATE), audio_path=str(f.resolve()),
             phones=_intervals(audio.PHONES, f, "PHONES"),
             words=_intervals(audio.WORDS, f, "WORDS") if hasattr(audio, "WORDS") else [],
-            markers=markers, needed=list(sensors), max_gap=10, files=[f], sentence=code,
+            markers=markers, needed=list(sensors), max_gap=cfg.max_gap, files=[f], sentence=code,
             repetition=int(m.group(1)) if m else reps[code], text=sentence or None, cfg=cfg))
     fdp_map = {fdp: s for s in SENSOR_FDPS if s in labels_seen for fdp in SENSOR_FDPS[s]}
-    spec = SessionSpec(folder=Path(path), name=f"hprc-{speakers[0]}", speaker=speakers[0], axes=AXES,
-                       markers=fdp_map, format="hprc", captured_axes="xyz")
+    spec = SessionSpec(folder=files[0].parent, name=f"hprc-{speaker}", speaker=speaker, axes=AXES,
+                       markers=fdp_map, format="hprc", captured_axes="xyz", max_gap=cfg.max_gap,
+                       files=tuple(str(f.resolve()) for f in files))
     return make_session(spec, takes, warnings)
 
 

@@ -46,7 +46,7 @@ def read_ema(path: Path) -> Markers:
     return Markers(tuple(COILS), rate, xyz, str(path))
 
 
-def load_mocha(path: Path, cfg: ImportConfig) -> SessionData:
-    return load_lab_corpus(path, cfg, fmt="mocha", suffix=".ema", read_motion=read_ema, needed=["li", "ul", "ll"],
-                           fdps=FDPS, axes=AXES, max_gap=50,
+def load_mocha(files: list[Path], cfg: ImportConfig) -> SessionData:
+    return load_lab_corpus(files, cfg, fmt="mocha", suffix=".ema", read_motion=read_ema, needed=["li", "ul", "ll"],
+                           fdps=FDPS, axes=AXES, max_gap=5 * cfg.max_gap,   # 500 Hz: the same 0.1 s as at 100 Hz
                            sentence_of=lambda f: f"mocha:{f.stem.split('_')[-1]}")

@@ -42,7 +42,7 @@ def read_txy(path: Path) -> Markers:
     return Markers(PELLETS, rate, xyz, str(path))
 
 
-def load_xrmb(path: Path, cfg: ImportConfig) -> SessionData:
-    return load_lab_corpus(path, cfg, fmt="xrmb", suffix=".txy", read_motion=read_txy, needed=["UL", "LL", "MI"],
-                           fdps=FDPS, axes=AXES, max_gap=10,
+def load_xrmb(files: list[Path], cfg: ImportConfig) -> SessionData:
+    return load_lab_corpus(files, cfg, fmt="xrmb", suffix=".txy", read_motion=read_txy, needed=["UL", "LL", "MI"],
+                           fdps=FDPS, axes=AXES, max_gap=cfg.max_gap,
                            sentence_of=lambda f: f"xrmb:{f.stem.split('_', 1)[-1]}")

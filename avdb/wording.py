@@ -1,0 +1,15 @@
+"""Small helpers for the words avdb prints (one place, so every message agrees)."""
+
+from __future__ import annotations
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``plural(1, "take")`` → ``"1 take"``; ``plural(3, "take")`` → ``"3 takes"``."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"
+
+
+def listing(items, *, most: int = 8) -> str:
+    """``a, b, c`` — at most ``most`` items, then ``… (+N more)``."""
+    items = list(items)
+    shown = ", ".join(map(str, items[:most]))
+    return shown + (f", … (+{len(items) - most} more)" if len(items) > most else "")
