@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from avdb.errors import AvdbError
+
 SESSION_HOURS = 0.25
 SESSION_SENTENCES, SESSION_REPS, SESSION_TESTS = 40, 5, 6
 BRUTE_TAKES = 1
@@ -113,9 +115,22 @@ def cli_help_seconds(repeat: int = 3) -> float:
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "avdb.cli", "--help"], capture_output=True, check=True)
+        subprocess.run([sys.executable, "-m", "avdb", "--help"], capture_output=True, check=True)
         best = min(best, time.perf_counter() - t0)
     return round(best, 3)
+
+
+def parse_sizes(sizes: str | None, *, full: bool = False) -> list[float]:
+    """``--sizes 0.25,1`` → hours; default 0.25, 1, 4 (+ 8 with ``--full``)."""
+    if not sizes:
+        return [0.25, 1.0, 4.0] + ([8.0] if full else [])
+    try:
+        hours = [float(x) for x in sizes.split(",")]
+    except ValueError:
+        raise AvdbError(f"--sizes {sizes!r}: give hours separated by commas, e.g. 0.25,1") from None
+    if not all(0 < h <= 100 for h in hours):
+        raise AvdbError(f"--sizes {sizes!r}: each size must be more than 0 and at most 100 hours")
+    return hours
 
 
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Iterator
 
 import json
 
 from avdb.config import ImportConfig, MfccConfig
+from avdb.corpus.adapters import FORMATS
 from avdb.errors import AvdbError, InputError
+from avdb.progress import Progress, report
 from avdb.wording import plural
 from avdb.store.corpus_io import (SessionRecord, TakeRecord, delete_session, log_import, replace_features,
                                   session_row, write_session)
@@ -80,17 +82,16 @@ def load_job(job: ImportJob, cfg: ImportConfig, progress=None):
 
 
 def import_paths(store: Store, paths: list[Path], *, fmt: str = "auto", replace: bool = False,
-                 cfg: ImportConfig = ImportConfig(), progress_for=None) -> Iterator[ImportResult]:
-    """``avdb import PATH…``: every session the paths hold, one transaction each, in order.
-
-    ``progress_for(job)`` may return a ``progress(done, total)`` callback for that session."""
+                 cfg: ImportConfig = ImportConfig(), progress: Progress | None = None) -> Iterator[ImportResult]:
+    """``avdb import PATH…``: every session the paths hold, one transaction each, in order."""
+    if fmt not in ("auto",) + FORMATS:
+        raise AvdbError(f"--format {fmt!r}: use one of auto, {', '.join(FORMATS)}")
     for job in plan_imports(paths, fmt):
-        yield import_job(store, job, replace=replace, cfg=cfg,
-                         progress=progress_for(job) if progress_for else None)
+        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress)
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
-                cfg: ImportConfig = ImportConfig(), progress: Callable[[int, int], None] | None = None) -> ImportResult:
+                cfg: ImportConfig = ImportConfig(), progress: Progress | None = None) -> ImportResult:
     """Import one session folder (or one speaker's corpus files) into ``store``."""
     jobs = plan_imports([Path(path)], fmt)
     if len(jobs) != 1:
@@ -100,15 +101,17 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
 
 
 def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: ImportConfig = ImportConfig(),
-               mfcc_cfg: MfccConfig = MfccConfig(),
-               progress: Callable[[int, int], None] | None = None) -> ImportResult:
-    """Import one session; never leaves a half import (the attempt is logged either way)."""
+               mfcc_cfg: MfccConfig = MfccConfig(), progress: Progress | None = None) -> ImportResult:
+    """Import one session; never leaves a half import (the attempt is logged either way).
+
+    ``progress`` sees the stages ``reading NAME`` (per take), ``featurizing NAME`` and ``writing NAME``."""
     from avdb.featurize.session import featurize_session
 
     path = job.path
+    label = path.name or str(path)
     content_hash = None
     try:
-        data, fapu_defaults = load_job(job, cfg, progress)
+        data, fapu_defaults = load_job(job, cfg, lambda d, t: report(progress, f"reading {label}", d, t))
         content_hash = data.content_hash
         name = data.spec.name
         with store.connect() as conn:
@@ -120,7 +123,9 @@ def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: Impo
             raise InputError(path, f"session {name!r} is already in the store with different content",
                              fix="pass --replace to swap it for this version")
         else:
+            report(progress, f"featurizing {label}", 0, 0)
             feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=fapu_defaults)
+            report(progress, f"writing {label}", 0, 0)
             n_fap = sum(len(t.fap_t) for t in feats.takes)
             n_mfcc = sum(len(t.mfcc_t) for t in feats.takes)
             with store.begin() as conn:

@@ -8,9 +8,20 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from avdb.errors import AvdbError
+from avdb.progress import Progress
+
+
+def _after_bar(say: Callable[[str], None], bar) -> Callable[[str], None]:
+    def said(message: str) -> None:
+        getattr(bar, "close", lambda: None)()
+        say(message)
+    return said
+
 
 def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_sentences: int = 9, seed: int = 0,
-             say: Callable[[str], None] | None = print) -> dict:
+             say: Callable[[str], None] | None = print, progress: Progress | None = None) -> dict:
+    """Run every step; ``say`` gets one line per step, ``progress`` the long steps' progress."""
     from avdb.corpus.demo import DemoConfig, generate_corpus
     from avdb.importer import import_path
     from avdb.evaluate.run import evaluate_run
@@ -21,15 +32,20 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
 
+    if sentences < 1 or reps < 2:
+        raise AvdbError("--sentences must be >= 1 and --reps >= 2 (one repetition is kept for validation)")
+    if progress is not None and say is not None:     # a finished bar line before each message
+        say = _after_bar(say, progress)
     say = say or (lambda _m: None)
     out = Path(out)
     t0 = time.perf_counter()
     folder = generate_corpus(out / "corpus", DemoConfig(sentences=sentences, reps=reps,
-                                                         test_sentences=test_sentences, seed=seed))
+                                                         test_sentences=test_sentences, seed=seed),
+                             progress=progress)
     say(f"generated the demo talker's corpus in {folder} ({time.perf_counter() - t0:.1f} s)")
     db = out / "avdb.duckdb"
     store = init_store(db)
-    r = import_path(store, folder, replace=True)
+    r = import_path(store, folder, replace=True, progress=progress)
     say(r.message)
     with store.begin() as conn:
         counts = paper_split(conn)

@@ -210,3 +210,21 @@ def align_audio(store: Store, audio: str | Path, *, text: str | None = None, nam
         hmm = load_aligner(conn, name)
         prons = pronunciations(conn) if text is not None else {}
     return align_features(hmm, feats, wav.duration_s, text=text, corpus_prons=prons)
+
+
+def align_to_textgrid(store: Store, audio: str | Path, out: str | Path, *, text: str | None = None,
+                      text_file: str | Path | None = None, name: str = "default") -> dict:
+    """``avdb align``: label ``audio`` and write the phones (and words) as a TextGrid."""
+    from avdb.corpus.audio import read_wav
+    from avdb.corpus.labels import write_textgrid
+
+    if text is not None and text_file is not None:
+        raise AvdbError("give --text or --text-file, not both")
+    if text_file is not None:
+        try:
+            text = Path(text_file).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise AvdbError(f"{text_file}: cannot read the text ({exc})") from None
+    phones, words, mode = align_audio(store, audio, text=text, name=name)
+    write_textgrid(out, {"phones": phones, **({"words": words} if words else {})}, xmax=read_wav(audio).duration_s)
+    return {"out": str(out), "phones": len(phones), "words": len(words), "mode": mode}

@@ -30,7 +30,9 @@ def ablations() -> dict[str, SelectConfig]:
     return out
 
 
-def method_config(name: str) -> SelectConfig:
+def method_config(name: str, **overrides) -> SelectConfig:
+    """The named method's configuration, with the given fields changed (``None`` = keep)."""
     if name not in METHODS:
         raise ConfigError(f"--method {name!r}: use one of {', '.join(METHODS)}")
-    return METHODS[name]
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return replace(METHODS[name], **changes) if changes else METHODS[name]

@@ -72,6 +72,23 @@ def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
     return split_counts(conn)
 
 
+def assign_splits(conn, *, scheme: str = "paper", test_sentences: int | None = None,
+                  assignments: list[str] = ()) -> dict[str, int]:
+    """``avdb split``: ``TAKE=SPLIT`` assignments when given, else the ``scheme``; the counts after."""
+    if scheme != "paper":
+        raise AvdbError(f"--scheme {scheme!r}: the only scheme is 'paper' (use --set for manual splits)")
+    if test_sentences is not None and test_sentences < 0:
+        raise AvdbError(f"--test-sentences {test_sentences}: give 0 or more")
+    if not assignments:
+        return paper_split(conn, test_sentences=test_sentences)
+    for item in assignments:
+        take, sep, sp = item.partition("=")
+        if not sep:
+            raise AvdbError(f"--set {item!r}: write TAKE=SPLIT")
+        set_split(conn, take, sp)
+    return split_counts(conn)
+
+
 def split_counts(conn) -> dict[str, int]:
     out = {sp: 0 for sp in SPLITS}
     for split, n in conn.exec_driver_sql("SELECT split, count(*) FROM takes GROUP BY split"):

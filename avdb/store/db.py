@@ -18,14 +18,8 @@ import sqlalchemy as sa
 
 from avdb.errors import StoreBusy, StoreError
 from avdb.store import schema
+from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
 from avdb.store.migrations import MIGRATIONS
-
-DEFAULT_DB = "avdb.duckdb"
-
-
-def db_path(path: str | os.PathLike | None) -> Path:
-    """The store path: ``path``, else ``$AVDB_DB``, else ``./avdb.duckdb``."""
-    return Path(path or os.environ.get("AVDB_DB") or DEFAULT_DB)
 
 
 class Store:
@@ -48,6 +42,12 @@ class Store:
 
     def close(self) -> None:
         self.engine.dispose()
+
+    def __enter__(self) -> "Store":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 DEFAULT_MEMORY_LIMIT = "512MB"

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import itertools
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from avdb.align.decode import NEG, Graph, path_score, viterbi_graph
 from avdb.errors import AvdbError
+from tests.cli_runner import run_avdb
 
 
 @pytest.mark.parametrize("N, T", [(2, 7), (5, 4)])      # sparse and dense arc paths of the decoder
@@ -67,15 +66,13 @@ def test_align_writes_a_textgrid_the_reader_takes_and_synth_needs_no_labels(alig
     db = aligner_store.path
     aligner_store.close()                 # let the CLI process take the store's lock
     out = tmp_path / "t.TextGrid"
-    r = subprocess.run([sys.executable, "-m", "avdb.cli", "align", demo_corpus / "t001_r1.wav", "-o", out,
-                        "--db", db], capture_output=True, text=True, timeout=300)
+    r = run_avdb("align", demo_corpus / "t001_r1.wav", "-o", out, "--db", db)
     assert r.returncode == 0, r.stderr
     tier = read_textgrid(out).tier("phones")
     validate_tier(str(out), "phones", tier)
     assert len(tier) > 5
     fap = tmp_path / "t.fap"
-    r = subprocess.run([sys.executable, "-m", "avdb.cli", "synth", demo_corpus / "t001_r1.wav", "-o", fap,
-                        "--db", db], capture_output=True, text=True, timeout=300)
+    r = run_avdb("synth", demo_corpus / "t001_r1.wav", "-o", fap, "--db", db)
     assert r.returncode == 0, r.stderr
     assert "recognized the phones" in r.stdout and fap.exists()
     aligner_store.close()

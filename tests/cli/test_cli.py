@@ -1,4 +1,5 @@
-"""The command line as a user runs it: real processes, real files, exit codes and messages."""
+"""The command line as a user runs it: real files, exit codes and messages (in-process through
+``avdb.cli.main``; one smoke test starts a real process)."""
 
 from __future__ import annotations
 
@@ -9,27 +10,40 @@ import sys
 import pytest
 
 from avdb.cli import app
+from tests.cli_runner import run_avdb as avdb
 
 
-def avdb(*args, env=None, cwd=None, input=None):
-    return subprocess.run([sys.executable, "-m", "avdb.cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=300, cwd=cwd, input=input, env=env)
+def test_a_real_process_starts_and_reports_a_wrong_option_in_one_line():
+    r = subprocess.run([sys.executable, "-m", "avdb", "info", "--no-such-option"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 1
+    assert r.stderr.count("\n") == 1 and "No such option" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_every_command_has_help_with_an_example():
+def test_every_command_has_help_with_an_example_and_a_whole_summary():
     import typer.main
 
     group = typer.main.get_command(app)
+    top = avdb("--help").stdout
     for name, cmd in group.commands.items():
         assert cmd.help and "Example" in cmd.help, name
         r = avdb(name, "--help")
         assert r.returncode == 0 and "Example" in r.stdout, name
+        assert "<" not in r.stdout.split("Options:")[-1], (name, "type names in angle brackets")
+        summary = next(line for line in top.splitlines() if line.strip().startswith(name + " "))
+        assert not summary.rstrip().endswith(("...", "(Eq.")), summary
 
 
-def test_wrong_option_is_one_line_and_exit_1():
-    r = avdb("info", "--no-such-option")
-    assert r.returncode == 1
-    assert r.stderr.count("\n") == 1 and "No such option" in r.stderr and "Traceback" not in r.stderr
+def test_help_shows_the_defaults_of_numeric_options():
+    out = avdb("synth", "--help").stdout
+    assert "[default: 0.5]" in out and "[default: 30]" in out
+
+
+def test_version():
+    from importlib.metadata import version
+
+    r = avdb("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"avdb {version('avdb')}"
 
 
 def test_missing_store_is_one_clear_line(tmp_path):

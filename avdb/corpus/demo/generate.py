@@ -160,8 +160,10 @@ def session_toml(cfg: DemoConfig) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig()) -> Path:
-    """Write a demo session folder under ``out``; returns its path. Deterministic per seed."""
+def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress=None) -> Path:
+    """Write a demo session folder under ``out``; returns its path. Deterministic per seed.
+
+    ``progress(stage, done, total)`` is told after every take written."""
     rng = np.random.default_rng(cfg.seed)
     folder = Path(out) / cfg.session
     folder.mkdir(parents=True, exist_ok=True)
@@ -171,6 +173,7 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig()) -> Path:
     test = choose_prompts(cfg.test_sentences, pool, rng, greedy=False)
     rows = ["take\tsentence\trepetition\ttext\tsplit", "neutral\t\t\t\tnone"]
     write_take(folder, "neutral", [], np.random.default_rng([cfg.seed, 0]), cfg)
+    total, done = 1 + len(train) * cfg.reps + len(test), 1
     for kind, prompts, reps in (("s", train, cfg.reps), ("t", test, 1)):
         for i, sentence in enumerate(prompts, 1):
             code = f"{cfg.sentence_prefix}{kind}{i:03d}"
@@ -180,6 +183,9 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig()) -> Path:
                 write_take(folder, name, sentence, np.random.default_rng([cfg.seed, i, r, ord(kind)]), cfg)
                 split = "test" if kind == "t" else ("validation" if r == reps and reps > 1 else "train")
                 rows.append(f"{name}\t{code}\t{r}\t{text}\t{split}")
+                done += 1
+                if progress is not None:
+                    progress("generating the demo talker", done, total)
     (folder / "session.toml").write_text(session_toml(cfg), encoding="utf-8")
     (folder / "takes.tsv").write_text("\n".join(rows) + "\n", encoding="utf-8")
     return folder

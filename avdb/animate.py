@@ -1,0 +1,65 @@
+"""``avdb synth AUDIO``: one new recording to a written animation file.
+
+The orchestration of label → select → write for a single file: labels from ``--labels``, or,
+without them, from the corpus-trained aligner (forced alignment with ``--text``, phone
+recognition without). Like ``importer.py`` it sits above the layers it joins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from avdb.config import SelectConfig
+from avdb.errors import AvdbError, StoreError
+from avdb.store.db import Store
+from avdb.wording import plural
+
+
+@dataclass(frozen=True)
+class Animated:
+    out: Path
+    frames: int
+    fps: float
+    targets: int
+    backoff_targets: int
+    source_rate: int
+    labelled_by: str          # "labels" | "aligned" | "recognized"
+
+    def to_json(self) -> dict:
+        return {"out": str(self.out), "frames": self.frames, "fps": self.fps, "targets": self.targets,
+                "backoff_targets": self.backoff_targets, "labelled_by": self.labelled_by,
+                "resampled_from": self.source_rate if self.source_rate != 16000 else None}
+
+    def to_text(self) -> str:
+        lines = []
+        if self.labelled_by != "labels":
+            how = "forced-aligned the --text" if self.labelled_by == "aligned" else "recognized the phones"
+            lines.append(f"no --labels: {how} with the corpus-trained aligner ({plural(self.targets, 'phone')})")
+        note = f" (audio resampled from {self.source_rate} Hz)" if self.source_rate != 16000 else ""
+        lines.append(f"wrote {self.out}: {plural(self.frames, 'frame')} at {self.fps:g} fps for "
+                     f"{plural(self.targets, 'phone')}; {plural(self.backoff_targets, 'phone')} the corpus lacks "
+                     f"synthesized by back-off{note}")
+        return "\n".join(lines)
+
+
+def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = None, text: str | None = None,
+                 tier: str = "phones", cfg: SelectConfig = SelectConfig()) -> Animated:
+    """Synthesize ``audio`` and write ``out`` (its suffix picks the format)."""
+    from avdb.select.output import write_stream
+    from avdb.select.synth import synth_file
+
+    phones, labelled_by = None, "labels"
+    if labels is None:
+        from avdb.align.service import align_audio
+
+        try:
+            phones, _, labelled_by = align_audio(store, audio, text=text)
+        except StoreError as exc:
+            raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
+    elif text is not None:
+        raise AvdbError("give --labels or --text, not both")
+    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
+    write_stream(out, r, cfg, name=Path(audio).stem)
+    return Animated(Path(out), len(r.times), cfg.fps, len(r.targets), r.backoff_targets, r.source_rate,
+                    "labels" if labels is not None else labelled_by)

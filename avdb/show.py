@@ -1,0 +1,75 @@
+"""How each command's result reads on a terminal (the text beside ``--json``).
+
+Pure functions from the dicts and result objects the library returns to lines of text; the CLI
+prints what they return. Keeping them here keeps ``cli.py`` to parsing and calling.
+"""
+
+from __future__ import annotations
+
+from avdb.wording import plural
+
+
+def info(d: dict, store_path) -> str:
+    t = d["takes"]
+    lines = [f"store {store_path}",
+             f"{plural(d['speakers'], 'speaker')}, {plural(d['sessions'], 'session')}, "
+             f"{plural(d['sentences'], 'sentence')}",
+             f"takes {t['total']} (train {t['train']}, validation {t['validation']}, test {t['test']}, "
+             f"none {t['none']}), {d['hours']:.3f} hours",
+             f"{plural(d['phones'], 'phone')}, {d['mfcc_frames']} MFCC frames, {d['fap_frames']} FAP frames"]
+    for s in d["session_list"]:
+        lines.append(f"  session {s['name']} (speaker {s['speaker']}, {s['format']}, {plural(s['takes'], 'take')}, "
+                     f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']})")
+    if d["phone_inventory"]:
+        lines.append("phone inventory: " + " ".join(f"{p}:{n}" for p, n in d["phone_inventory"].items()))
+    return "\n".join(lines)
+
+
+def split_counts(counts: dict) -> str:
+    return "takes: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+
+
+def synth_split(r, split: str) -> str:
+    return (f"run {r.run!r}: synthesized {plural(r.takes, split + ' take')} ({r.speech_s:.1f} s of speech) in "
+            f"{r.seconds:.2f} s ({r.speech_s / max(r.seconds, 1e-9):.1f}x real time); "
+            f"{plural(r.backoff_targets, 'target')} used back-off")
+
+
+def synth_split_json(r, split: str) -> dict:
+    return {"run": r.run, "split": split, "takes": r.takes, "speech_s": round(r.speech_s, 2),
+            "seconds": round(r.seconds, 3), "x_realtime": round(r.speech_s / max(r.seconds, 1e-9), 1),
+            "backoff_targets": r.backoff_targets}
+
+
+def ablation(res: dict) -> str:
+    lines = [f"{'method':<28} validation  test"]
+    lines += [f"{name:<28} {_cc(r.get('validation'))}       {_cc(r.get('test'))}" for name, r in res.items()]
+    return "\n".join(lines)
+
+
+def sweep(res: dict) -> str:
+    lines = [f"{res['key']:>10}  validation  test"]
+    lines += [f"{row['value']:>10}  {_cc(row.get('validation'))}       {_cc(row.get('test'))}" for row in res["points"]]
+    return "\n".join(lines)
+
+
+def labels(res: dict) -> str:
+    return (f"{res['split']}: {plural(res['takes'], 'take')}, {plural(res['boundaries'], 'boundary', 'boundaries')}: "
+            f"{100 * res['within_20ms']:.1f}% within 20 ms, {100 * res['within_50ms']:.1f}% within 50 ms; "
+            f"recognition phone error rate {100 * res['phone_error_rate']:.1f}%; "
+            f"forced alignment {res['aligner_x_realtime']}x, recognition {res['recognizer_x_realtime']}x real time\n"
+            "FAP CC from labels: " + ", ".join(f"{k} {v:.3f}" for k, v in res["cc"].items()))
+
+
+def sql_rows(columns: list[str], rows: list[tuple]) -> str:
+    """An aligned text table of a query result."""
+    cells = [[("NULL" if v is None else str(v)) for v in r] for r in rows]
+    widths = [max([len(c)] + [len(r[j]) for r in cells]) for j, c in enumerate(columns)]
+    line = lambda vals: "  ".join(v.ljust(w) for v, w in zip(vals, widths)).rstrip()  # noqa: E731
+    out = [line(columns), line(["-" * w for w in widths])] + [line(r) for r in cells]
+    out.append(f"({plural(len(rows), 'row')})")
+    return "\n".join(out)
+
+
+def _cc(v) -> str:
+    return "  -  " if v is None else f"{v:.3f}"
