@@ -13,7 +13,7 @@ from pathlib import Path
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError, StoreError
 from avdb.store.db import Store
-from avdb.wording import plural
+from avdb.wording import listing, plural
 
 
 @dataclass(frozen=True)
@@ -25,10 +25,12 @@ class Animated:
     backoff_targets: int
     source_rate: int
     labelled_by: str          # "labels" | "aligned" | "recognized"
+    backoff_phones: tuple[str, ...] = ()   # the input's phones the corpus lacks (each once)
 
     def to_json(self) -> dict:
         return {"out": str(self.out), "frames": self.frames, "fps": self.fps, "targets": self.targets,
-                "backoff_targets": self.backoff_targets, "labelled_by": self.labelled_by,
+                "backoff_targets": self.backoff_targets, "backoff_phones": list(self.backoff_phones),
+                "labelled_by": self.labelled_by,
                 "resampled_from": self.source_rate if self.source_rate != 16000 else None}
 
     def to_text(self) -> str:
@@ -37,9 +39,10 @@ class Animated:
             how = "forced-aligned the --text" if self.labelled_by == "aligned" else "recognized the phones"
             lines.append(f"no --labels: {how} with the corpus-trained aligner ({plural(self.targets, 'phone')})")
         note = f" (audio resampled from {self.source_rate} Hz)" if self.source_rate != 16000 else ""
+        lacks = f" ({listing(self.backoff_phones)})" if self.backoff_phones else ""
         lines.append(f"wrote {self.out}: {plural(self.frames, 'frame')} at {self.fps:g} fps for "
-                     f"{plural(self.targets, 'phone')}; {plural(self.backoff_targets, 'phone')} the corpus lacks "
-                     f"synthesized by back-off{note}")
+                     f"{plural(self.targets, 'phone')}; {plural(self.backoff_targets, 'phone')} the corpus lacks"
+                     f"{lacks} synthesized by back-off{note}")
         return "\n".join(lines)
 
 
@@ -59,7 +62,12 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
     elif text is not None:
         raise AvdbError("give --labels or --text, not both")
+    from avdb.store.corpus_ops import take_names
+
     r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
-    write_stream(out, r, cfg, name=Path(audio).stem)
+    with store.connect() as conn:
+        names = take_names(conn, r.units.take_id[r.selection.rows])
+    write_stream(out, r, cfg, name=Path(audio).stem, take_names=names)
+    lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
     return Animated(Path(out), len(r.times), cfg.fps, len(r.targets), r.backoff_targets, r.source_rate,
-                    "labels" if labels is not None else labelled_by)
+                    "labels" if labels is not None else labelled_by, lacking)

@@ -46,10 +46,10 @@ def _safe_write(out: Path, name: str, text: str) -> Path:
 def render_report(store: Store, out: str | Path, *, run: str | None = None) -> Path:
     """Write the report for run ``run`` (default: newest) into ``out``; returns index.html."""
     out = Path(out)
-    (out / "audio").mkdir(parents=True, exist_ok=True)
     env = environment()
     with store.connect() as conn:
-        row = runs_io.run_row(conn, run)
+        row = runs_io.run_row(conn, run)          # no run: nothing is written, not even a folder
+        (out / "audio").mkdir(parents=True, exist_ok=True)
         rid = int(row["id"])
         columns, table, means = ctx.eval_table(conn, rid)
         summaries = ctx.run_summaries(conn)

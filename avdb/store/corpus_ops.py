@@ -114,6 +114,15 @@ def sessions_of_takes(conn, takes: list[str] | None = None) -> list[dict]:
     return [dict(r) for r in conn.execute(q).mappings()]
 
 
+def take_names(conn, take_ids) -> dict[int, str]:
+    """take id → take name, for the given ids."""
+    ids = sorted({int(t) for t in take_ids})
+    if not ids:
+        return {}
+    return {int(i): str(n) for i, n in conn.execute(sa.select(s.takes.c.id, s.takes.c.name)
+                                                   .where(s.takes.c.id.in_(ids)))}
+
+
 def remove_session(conn, name: str) -> int:
     row = conn.execute(sa.select(s.sessions.c.id).where(s.sessions.c.name == name)).first()
     if row is None:
