@@ -287,6 +287,8 @@ def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig(), *,
     listed = read_takes_tsv(folder)
     names = find_takes(folder, listed)
     takes = []
+    if progress:
+        progress(0, len(names))
     for name in names:   # (threads do not help here: TextGrid/TRC parsing holds the GIL)
         takes.append(load_take(spec, name, listed.get(name, {}), cfg))
         if progress:

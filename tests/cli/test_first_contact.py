@@ -90,7 +90,7 @@ def test_terminal_bar_draws_stages_and_import_reports_them(tmp_path, session_cop
     bar.close()
     stages = list(dict.fromkeys(s for s, _, _ in seen))
     assert stages == ["reading copy", "featurizing copy", "writing copy"]
-    assert ("reading copy", 3, 3) in seen
+    assert ("reading copy", 0, 3) in seen and ("reading copy", 3, 3) in seen
     assert "[" + "#" * TerminalBar.WIDTH + "] 3/3" in stream.getvalue()
     assert stream.getvalue().count("\n") == 3               # one finished line per stage
 
