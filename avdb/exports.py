@@ -91,3 +91,9 @@ def export_run(store: Store, run: str, out: str | Path, *, take: str | None = No
             path = out.with_name(f"{stem}_{safe_name(a.name)}{suffix}")
         results.append({"take": a.name, **write_animation(path, a, fps=fps, cfg=cfg)})
     return results
+
+
+def export_text(results: list[dict]) -> str:
+    """One line per written file."""
+    return "\n".join(f"wrote {r['out']}: take {r['take']}, {r['frames']} "
+                     f"{'cues' if 'rhubarb' in r['format'] else 'frames'} at {r['fps']:g} fps" for r in results)

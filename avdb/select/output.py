@@ -7,19 +7,20 @@ from pathlib import Path
 from avdb.config import SelectConfig, to_dict
 
 
-def chosen_units(result) -> list[dict]:
+def chosen_units(result, take_names: dict[int, str] | None = None) -> list[dict]:
     """The chosen units of a :class:`avdb.select.synth.FileResult` with source and costs."""
     u, sel, t = result.units, result.selection, result.targets
+    names = take_names or {}
     return [{"target_idx": j, "phone": str(t.phone[j]), "start_s": round(float(t.start_s[j]), 4),
              "end_s": round(float(t.end_s[j]), 4), "unit_id": int(sel.unit_id[j]),
-             "source_take_id": int(u.take_id[r]), "source_start_s": round(float(u.start_s[r]), 4),
+             "source_take": names.get(int(u.take_id[r])), "source_take_id": int(u.take_id[r]), "source_start_s": round(float(u.start_s[r]), 4),
              "source_end_s": round(float(u.end_s[r]), 4), "target_cost": round(float(sel.target_cost[j]), 4),
              "join_cost": round(float(sel.join_cost[j]), 4), "backoff": int(sel.backoff[j])}
             for j, r in enumerate(sel.rows)]
 
 
-def write_stream(path, result, cfg: SelectConfig, *, name: str, audio: str | Path | None = None,
-                 store=None, fps: float | None = None) -> dict:
+def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict[int, str] | None = None,
+                 audio: str | Path | None = None, store=None, fps: float | None = None) -> dict:
     """Write a synthesized recording by the suffix of ``path`` (see :mod:`avdb.formats.animation`);
     ``audio`` is the input recording (its length is the animation's), ``store`` calibrates ARKit."""
     import soundfile as sf
@@ -42,6 +43,6 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, audio: str | Pat
     anim = Animation(name, result.times, result.selection.frames.astype(float),
                      [(str(p), float(a), float(b)) for p, a, b in zip(t.phone, t.start_s, t.end_s)], duration,
                      audio_path=str(audio) if audio is not None else None, calibration=calibration,
-                     units=chosen_units(result), fps=cfg.fps,
+                     units=chosen_units(result, take_names), fps=cfg.fps,
                      meta={"config": to_dict(cfg), "backoff_targets": result.backoff_targets})
     return write_animation(path, anim, fps=fps)

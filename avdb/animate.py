@@ -1,0 +1,81 @@
+"""``avdb synth AUDIO``: one new recording to a written animation file.
+
+The orchestration of label → select → write for a single file: labels from ``--labels``, or,
+without them, from the corpus-trained aligner (forced alignment with ``--text``, phone
+recognition without). Like ``importer.py`` it sits above the layers it joins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from avdb.config import SelectConfig
+from avdb.errors import AvdbError, StoreError
+from avdb.store.db import Store
+from avdb.wording import listing, plural
+
+
+@dataclass(frozen=True)
+class Animated:
+    out: Path
+    frames: int
+    fps: float
+    targets: int
+    backoff_targets: int
+    source_rate: int
+    labelled_by: str          # "labels" | "aligned" | "recognized"
+    backoff_phones: tuple[str, ...] = ()   # the input's phones the corpus lacks (each once)
+    format: str = ".fap"      # the export suffix written (see avdb.formats.animation)
+
+    def to_json(self) -> dict:
+        return {"out": str(self.out), "format": self.format, "frames": self.frames, "fps": self.fps,
+                "targets": self.targets,
+                "backoff_targets": self.backoff_targets, "backoff_phones": list(self.backoff_phones),
+                "labelled_by": self.labelled_by,
+                "resampled_from": self.source_rate if self.source_rate != 16000 else None}
+
+    def to_text(self) -> str:
+        lines = []
+        if self.labelled_by != "labels":
+            how = "forced-aligned the --text" if self.labelled_by == "aligned" else "recognized the phones"
+            lines.append(f"no --labels: {how} with the corpus-trained aligner ({plural(self.targets, 'phone')})")
+        note = f" (audio resampled from {self.source_rate} Hz)" if self.source_rate != 16000 else ""
+        lacks = f" ({listing(self.backoff_phones)})" if self.backoff_phones else ""
+        unit = "cue" if "rhubarb" in self.format else "frame"
+        lines.append(f"wrote {self.out}: {plural(self.frames, unit)} at {self.fps:g} fps for "
+                     f"{plural(self.targets, 'phone')}; {plural(self.backoff_targets, 'phone')} the corpus lacks"
+                     f"{lacks} synthesized by back-off{note}")
+        return "\n".join(lines)
+
+
+def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = None, text: str | None = None,
+                 tier: str = "phones", cfg: SelectConfig = SelectConfig(), fps: float | None = None) -> Animated:
+    """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate)."""
+    from avdb.formats.animation import format_of
+    from avdb.select.output import write_stream
+    from avdb.select.synth import synth_file
+
+    format_of(out)                      # a wrong suffix fails before any work is done
+    if fps is not None and fps <= 0:
+        raise AvdbError(f"--fps {fps:g}: must be positive")
+
+    phones, labelled_by = None, "labels"
+    if labels is None:
+        from avdb.align.service import align_audio
+
+        try:
+            phones, _, labelled_by = align_audio(store, audio, text=text)
+        except StoreError as exc:
+            raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
+    elif text is not None:
+        raise AvdbError("give --labels or --text, not both")
+    from avdb.store.corpus_ops import take_names
+
+    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones)
+    with store.connect() as conn:
+        names = take_names(conn, r.units.take_id[r.selection.rows])
+    w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps)
+    lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
+    return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,
+                    "labels" if labels is not None else labelled_by, lacking, w["format"])
