@@ -162,7 +162,7 @@ def test_export_every_take_and_clear_errors(built_store, tmp_path):
 
 
 def avdb(*args):
-    return subprocess.run([sys.executable, "-m", "avdb.cli", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "avdb", *map(str, args)], capture_output=True, text=True,
                           timeout=300)
 
 

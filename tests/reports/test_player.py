@@ -56,7 +56,7 @@ def demo_report(built_store, tmp_path_factory):
 def mocha_report(tmp_path_factory, demo_corpus):
     if not MOCHA.is_dir():
         pytest.skip("../shared/data/real/mocha is not present")
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
     from avdb.store import init_store
