@@ -226,8 +226,14 @@ def face_mesh(*, cols: int = 23, rows_upper: int = 8, rows_lower: int = 12) -> M
         X = np.broadcast_to(x, Y.shape)
         V = np.stack([X, Y, _depth(X, Y)], -1).reshape(-1, 3)
         W = _skin_weights(V, names, sigma)
-        if not flip:   # the jaw's pull fades out above the lips; the upper patch does not follow it
-            W[:, CONTROL_NAMES.index("jaw")] = 0.0
+        # beyond the corners the cut must stay closed: there only the corners move the seam, and the
+        # lips' and jaw's pull grows with the distance from it (over 10 mm)
+        outside = np.clip((np.abs(V[:, 0]) - 22.0) / 6.0, 0.0, 1.0)
+        away = np.clip(np.abs(V[:, 1] - _mouth_line(V[:, 0])) / 10.0, 0.0, 1.0)
+        fade = 1.0 - outside * (1.0 - away)
+        for c in names:
+            if not c.startswith("corner"):
+                W[:, CONTROL_NAMES.index(c)] *= fade
         verts.append(V)
         weights.append(W)
         for r in range(rows):
