@@ -78,9 +78,12 @@ def render_frames(faps: np.ndarray, *, fapu: dict | None = None, size: tuple[int
 
 
 def load_audio(path: str | None) -> tuple[np.ndarray, int] | None:
-    """Mono float samples and rate of a take's audio (``.wav`` or HPRC's ``.mat``); None if absent."""
-    if not path or not Path(path).exists():
+    """Mono float samples and rate of a take's audio (``.wav`` or HPRC's ``.mat``); None without one."""
+    if not path:
         return None
+    if not Path(path).exists():
+        raise InputError(path, "the take's audio file is missing; the video needs its sound",
+                         fix="put the file back where it was imported from (or re-import the session)")
     if Path(path).suffix.lower() == ".mat":
         from avdb.corpus.adapters.hprc import hprc_audio
 

@@ -188,3 +188,15 @@ def test_cli_synth_suffix_picks_the_format_and_export(built_store, demo_corpus, 
     assert r.returncode == 1 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
     r = avdb("export", "--run", "paper", "--take", "zzz", "-o", tmp_path / "e.csv", "--db", store.path)
     assert r.returncode == 1 and "no take 'zzz'" in r.stderr
+
+
+def test_mp4_of_a_take_whose_audio_is_gone_says_so(take, tmp_path):
+    from dataclasses import replace
+
+    from avdb.errors import InputError
+    from avdb.formats.animation import write_animation
+
+    gone = replace(take, audio_path=str(tmp_path / "moved.wav"))
+    with pytest.raises(InputError, match=r"moved\.wav: the take's audio file is missing"):
+        write_animation(tmp_path / "t.mp4", gone)
+    assert not (tmp_path / "t.mp4").exists()

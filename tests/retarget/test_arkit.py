@@ -150,3 +150,12 @@ def test_mapping_table_names_every_driven_channel():
     for name in DRIVEN:
         base = re.sub(r"(Left|Right)$", "", name)
         assert base in table, name
+
+
+def test_a_store_without_training_frames_says_what_to_do(store):
+    from avdb.errors import StoreError
+
+    with pytest.raises(StoreError, match="no training frames.*avdb split"):
+        arkit_calibration(store)
+    with store.connect() as conn:
+        assert conn.exec_driver_sql("SELECT count(*) FROM stats_cache").first()[0] == 0
