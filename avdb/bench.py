@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from avdb.errors import AvdbError
+
 SESSION_HOURS = 0.25
 SESSION_SENTENCES, SESSION_REPS, SESSION_TESTS = 40, 5, 6
 BRUTE_TAKES = 1
@@ -71,7 +73,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     """One size, in this process: import, synth warm, brute force, peak RSS; then, with the store
     closed, cold one-file synth and batch synthesis as the user runs them (fresh processes)."""
     from avdb.config import replace
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import Synthesizer, select_batch, split_items
     from avdb.store import init_store
@@ -144,7 +146,7 @@ def _one_test_take(store) -> tuple[str, str]:
 def _copy_aligner(work: Path, store, session: str) -> None:
     """An aligner for the transcript batch: trained once on the first session, copied in."""
     from avdb.align.service import train_aligner
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
     from avdb.store import schema as s
     from avdb.store.corpus_ops import paper_split
@@ -172,7 +174,7 @@ def cold_synth_seconds(db: Path, wav: str, textgrid: str, work: Path, repeat: in
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "avdb.cli", "synth", wav, "--labels", textgrid, "-o",
+        subprocess.run([sys.executable, "-m", "avdb", "synth", wav, "--labels", textgrid, "-o",
                         str(work / "one.fap"), "--db", str(db)], capture_output=True, check=True)
         times.append(time.perf_counter() - t0)
     return round(sorted(times)[len(times) // 2], 3)
@@ -195,7 +197,7 @@ def _batch_run(db: Path, sessions: list[str], out: Path, *, text: bool) -> dict:
             rows.append((str(wav), said[wav.stem]) if text else (str(wav), str(wav.with_suffix(".TextGrid"))))
     manifest.write_text("\n".join("\t".join(r) for r in rows) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "avdb.cli", "synth", str(manifest), "-o", str(out), "--db", str(db),
+    r = subprocess.run([sys.executable, "-m", "avdb", "synth", str(manifest), "-o", str(out), "--db", str(db),
                         "--json"], capture_output=True, text=True)
     seconds = time.perf_counter() - t0
     if r.returncode != 0:
@@ -209,7 +211,7 @@ def cli_help_seconds(repeat: int = 3) -> float:
     best = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "avdb.cli", "--help"], capture_output=True, check=True)
+        subprocess.run([sys.executable, "-m", "avdb", "--help"], capture_output=True, check=True)
         best = min(best, time.perf_counter() - t0)
     return round(best, 3)
 
@@ -219,9 +221,22 @@ def cold_command_seconds(args: list[str], repeat: int = 3) -> float:
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "avdb.cli", *args], capture_output=True, check=True)
+        subprocess.run([sys.executable, "-m", "avdb", *args], capture_output=True, check=True)
         times.append(time.perf_counter() - t0)
     return round(sorted(times)[len(times) // 2], 3)
+
+
+def parse_sizes(sizes: str | None, *, full: bool = False) -> list[float]:
+    """``--sizes 0.25,1`` → hours; default 0.25, 1, 4 (+ 8 with ``--full``)."""
+    if not sizes:
+        return [0.25, 1.0, 4.0] + ([8.0] if full else [])
+    try:
+        hours = [float(x) for x in sizes.split(",")]
+    except ValueError:
+        raise AvdbError(f"--sizes {sizes!r}: give hours separated by commas, e.g. 0.25,1") from None
+    if not all(0 < h <= 100 for h in hours):
+        raise AvdbError(f"--sizes {sizes!r}: each size must be more than 0 and at most 100 hours")
+    return hours
 
 
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:

@@ -67,6 +67,27 @@ class BatchResult:
     def speech_s(self) -> float:
         return float(sum(r.speech_s for r in self.items))
 
+    def to_json(self) -> dict:
+        return {"inputs": len(self.items), "written": len(self.items) - len(self.failed),
+                "failed": {f.name: f.error for f in self.failed}, "speech_s": round(self.speech_s, 2),
+                "seconds": round(self.seconds, 3), "x_realtime": round(self.speech_s / max(self.seconds, 1e-9), 1),
+                "engine": self.engine, "unit_speakers": self.unit_speakers}
+
+    def to_text(self) -> str:
+        from avdb.wording import listing, plural
+
+        ok = len(self.items) - len(self.failed)
+        lines = [f"synthesized {ok} of {plural(len(self.items), 'input')} ({self.speech_s:.1f} s of speech) in "
+                 f"{self.seconds:.2f} s ({self.speech_s / max(self.seconds, 1e-9):.1f}x real time, {self.engine}); "
+                 f"units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()]) or 'no speaker'}"]
+        lines += [f"failed: {f.error}" for f in self.failed]
+        return "\n".join(lines)
+
+    def raise_for_failures(self) -> None:
+        if self.failed:
+            raise AvdbError(f"{len(self.failed)} of {len(self.items)} inputs failed (listed above: "
+                            f"{', '.join(f.name for f in self.failed[:5])}); the others were written")
+
 
 # -- gathering inputs ------------------------------------------------------------------------------
 def gather_inputs(paths: list[Path] | Path) -> list[BatchItem]:
@@ -152,6 +173,8 @@ class Context:
     aligner_error: str | None = None
     keep_frames: bool = False
     take_speaker: dict = field(default_factory=dict)
+    take_names: dict = field(default_factory=dict)
+    calibration: object = None      # ARKit calibration, when a calibrated format is asked for
 
 
 def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
@@ -183,7 +206,8 @@ def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], d
                 outs = []
                 for path in _outputs(ctx, it):
                     path.parent.mkdir(parents=True, exist_ok=True)
-                    write_stream(path, r, ctx.cfg, name=it.name)
+                    write_stream(path, r, ctx.cfg, name=it.name, take_names=ctx.take_names, audio=it.audio,
+                                 calibration=ctx.calibration)
                     outs.append(str(path))
             except (AvdbError, OSError) as exc:
                 results[it.name] = ItemResult(it.name, error=f"{it.name}: cannot write ({exc})")
@@ -244,20 +268,25 @@ def _run_in_worker(items: list[BatchItem]):
 
 
 def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
-    """``"fap,csv"`` → ("fap", "csv"); suffixes without dots, lower case, each once."""
+    """``"fap,csv"`` → ("fap", "csv"); suffixes without the leading dot, lower case, each once; each
+    checked against the writers of :mod:`avdb.formats.animation` before any work is done."""
+    from avdb.formats.animation import format_of
+
     if formats is None:
         return DEFAULT_FORMATS
     parts = formats.split(",") if isinstance(formats, str) else list(formats)
     out = tuple(dict.fromkeys(p.strip().lstrip(".").lower() for p in parts if p.strip()))
     if not out:
         raise AvdbError("--format: give at least one output suffix, e.g. fap,csv")
+    for suffix in out:
+        format_of(f"x.{suffix}")
     return out
 
 
 def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectConfig(),
                 formats=None, tier: str = "phones", speaker: str | None = None, workers: int = 1,
                 dask: str | None = None, chunk: int = CHUNK, keep_frames: bool = False,
-                progress: Callable[[int, int], None] | None = None) -> BatchResult:
+                progress: Callable[[str, int, int], None] | None = None) -> BatchResult:
     """Synthesize every input recording into ``out`` (a folder): ``out/<stem>.<suffix>`` per format.
 
     inputs : a WAV, a folder of WAVs, a TSV manifest, or a list of them (see :func:`gather_inputs`).
@@ -274,8 +303,18 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
                         "choose suffixes with --format)")
     synth = Synthesizer(store, cfg, speaker=speaker)
     sel = synth.selector(synth.scope())
+    from avdb.formats.animation import CALIBRATED_SUFFIXES
+    from avdb.store.corpus_ops import take_names
+
+    with store.connect() as conn:
+        names = take_names(conn, sel.units.take_id)
+    calibration = None
+    if any(f".{f}" in CALIBRATED_SUFFIXES for f in fmts):
+        from avdb.retarget.calibration import arkit_calibration
+
+        calibration = arkit_calibration(store)
     ctx = Context(sel, synth.basis, cfg, out, fmts, tier=tier, keep_frames=keep_frames,
-                  take_speaker=synth.take_speaker)
+                  take_speaker=synth.take_speaker, take_names=names, calibration=calibration)
     if any(it.labels is None for it in items):
         _attach_aligner(store, ctx, need_prons=any(it.text for it in items if it.labels is None))
     chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
@@ -289,7 +328,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
             used[k] = used.get(k, 0) + v
         done += len(rs)
         if progress:
-            progress(done, len(items))
+            progress("synthesizing", done, len(items))
 
     if dask:
         engine = _run_dask(dask, ctx, chunks, workers, collect)

@@ -18,22 +18,15 @@ import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
-from avdb.select.costs import neighbour_rows, target_costs
-from avdb.select.kernels import lockstep_viterbi, target_costs_fast
+from avdb.select.costs import neighbour_table, target_costs
+from avdb.select.viterbi import viterbi
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import TrajectoryGuide, min_acceleration
-from avdb.select.viterbi import viterbi_batch
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
 UNIT_ARRAYS = ("id", "take_id", "idx", "is_vowel", "start_s", "end_s", "fap_first", "fap_last",
                "prev_row", "next_row", "mfcc_std", "bank_t", "bank")
-# (target, candidate) pairs above which Eq. 3, the guide distances and the lock-step Viterbi run
-# compiled (numba). Below it the numpy twins run: numba's first call in a process costs 0.3–0.4 s
-# (loading its cached kernels), more than a whole utterance's numpy search — a cold one-file
-# ``avdb synth`` never loads numba. The switch depends on the batch only, so a batch gives the
-# same numbers in one process, in local workers or on Dask.
-COMPILED_PAIRS = 20_000
 
 
 @dataclass(frozen=True)
@@ -128,14 +121,13 @@ class Selector:
     def _derive(self) -> None:
         """Neighbour rows, take offsets and the integer-coded context (from units and codes)."""
         u = self.units
-        nb = {m: neighbour_rows(u.prev_row, u.next_row, m) for m in (-2, -1, 1, 2)}
-        self.neighbour_table = np.stack([nb[-2], nb[-1], np.arange(len(u.id)), nb[1], nb[2]]).astype(np.int64)
+        self.neighbour_table = neighbour_table(u.prev_row, u.next_row)   # [5, N] rows m = −2…2 away
         takes = np.array(sorted(u.take_offset), dtype=np.int64)
         at = np.searchsorted(takes, u.take_id)
         self.offsets = np.array([u.take_offset[int(t)] for t in takes], dtype=np.float64)[at]
         self.lo = np.array([u.take_span[int(t)][0] for t in takes], dtype=np.float64)[at]
         self.hi = np.array([u.take_span[int(t)][1] for t in takes], dtype=np.float64)[at]
-        prev, nxt = nb[-1], nb[1]
+        prev, nxt = self.neighbour_table[1], self.neighbour_table[3]
         self.coded = CodedUnits(
             self.phone_code, self.class_code, np.where(prev >= 0, self.phone_code[prev], -1),
             np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
@@ -144,7 +136,6 @@ class Selector:
     def _finish(self) -> None:
         """Cheap derived arrays (recomputed rather than stored)."""
         u = self.units
-        self.neighbours = {m: self.neighbour_table[m + 2] for m in (-2, -1, 1, 2)}
         self.first = np.nan_to_num(u.fap_first.astype(np.float64))
         self.last = np.nan_to_num(u.fap_last.astype(np.float64))
         self.phones_present = np.unique(self.phone_code)
@@ -294,17 +285,12 @@ class Selector:
         return Candidates(np.concatenate(qs), np.concatenate(rows), np.concatenate(levels))
 
     # -- stage 2: target costs ----------------------------------------------------------------
-    def costs(self, b: Batch, c: Candidates, *, compiled: bool) -> np.ndarray:
+    def costs(self, b: Batch, c: Candidates) -> np.ndarray:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
         q, row, backoff = c.q, c.row, c.backoff
-        if compiled:          # the compiled twin of target_costs (same numbers to rounding)
-            cost = target_costs_fast(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table,
-                                     weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med,
-                                     groups=b.utt)
-        else:
-            cost = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbours, weights=cfg.context_weights,
-                                edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        cost = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table, weights=cfg.context_weights,
+                            edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
         cost = cost + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
             mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
@@ -319,17 +305,16 @@ class Selector:
 
     def lattice(self, b: Batch, c: Candidates) -> Candidates:
         """Candidates per target after cost ranking and successors, with their target costs."""
-        compiled = len(c.q) >= COMPILED_PAIRS
-        cost = self.costs(b, c, compiled=compiled)
+        cost = self.costs(b, c)
         order = _order(c.q, cost, c.row)
         c = Candidates(c.q[order], c.row[order], c.backoff[order], cost[order])
         if not self.cfg.brute_force:
             c = c.take(_rank_within(c.q) < self.cfg.candidates)
             if self.cfg.add_successors:
-                c = self._with_successors(b, c, compiled=compiled)
+                c = self._with_successors(b, c)
         return c
 
-    def _with_successors(self, b: Batch, c: Candidates, *, compiled: bool) -> Candidates:
+    def _with_successors(self, b: Batch, c: Candidates) -> Candidates:
         u_next = self.units.next_row
         sq, srow = c.q + 1, u_next[c.row]
         ok = (srow >= 0) & (sq < len(b.utt))
@@ -346,7 +331,7 @@ class Selector:
         if not len(key):
             return c
         s = Candidates(key // n, key % n, np.zeros(len(key), dtype=np.int64))
-        sc = self.costs(b, s, compiled=compiled)
+        sc = self.costs(b, s)
         q, row, cost, backoff = (np.r_[x, y] for x, y in ((c.q, s.q), (c.row, s.row), (c.cost, sc),
                                                             (c.backoff, s.backoff)))
         order = _order(q, cost, row)
@@ -358,7 +343,6 @@ class Selector:
         """Choose units for every utterance of ``batch`` and render each on its ``times``."""
         b = stacked or self.stack(batch)
         cfg, s = self.cfg, self.scales
-        compiled = len(c.q) >= COMPILED_PAIRS
         c = self.lattice(b, c)
         U, N = len(batch), int(b.lengths.max())
         slot = _rank_within(c.q)
@@ -370,22 +354,8 @@ class Selector:
         T[b.utt[c.q], b.pos[c.q], slot] = cfg.alpha * c.cost / s.s_a
         B[b.utt[c.q], b.pos[c.q], slot] = c.backoff
         w_join = (1.0 - cfg.alpha) / s.s_v
-        if compiled:
-            # avdb.select.viterbi.viterbi_batch's search, compiled, with the Eq. 4 joins computed in
-            # place (O(K) memory even for brute-force lattices of thousands of candidates per step)
-            choice = lockstep_viterbi(R, T, self.last, self.first, self.units.next_row, w_join, b.lengths)
-        else:
-            choice = viterbi_batch(T, lambda j: self._joins(R, j, w_join), b.lengths)
+        choice = viterbi(R, T, self.last, self.first, self.units.next_row, w_join=w_join, lengths=b.lengths)
         return self._render(batch, b, R, T, B, choice, times)
-
-    def _joins(self, R: np.ndarray, j: int, w_join: float) -> np.ndarray:
-        """[U, K, K] weighted Eq. 4 joins into step j (0 for natural successors, +inf padding)."""
-        rp, rc = R[:, j - 1], R[:, j]
-        d = self.last[rp][:, :, None, :] - self.first[rc][:, None, :, :]
-        out = w_join * np.sqrt((d * d).sum(-1))
-        out[self.units.next_row[rp][:, :, None] == rc[:, None, :]] = 0.0
-        out[(rp < 0)[:, :, None] | (rc < 0)[:, None, :]] = np.inf
-        return out
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
         """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture
 def own_store(tmp_path, session_copy):
     """A small store of its own (tests here change its contents)."""
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     folder = session_copy(takes=TAKES)
@@ -101,7 +101,7 @@ def test_a_damaged_cache_file_is_rebuilt(own_store):
 
 
 def test_split_synthesis_uses_the_takes_own_speaker(tmp_path, session_copy):
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.select.synth import synth_file, synth_split
     from avdb.store import init_store
 
