@@ -35,21 +35,25 @@ class FapStream:
 
 def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "avdb",
               fap_ids=FAP_IDS) -> None:
-    """Write [n, len(fap_ids)] FAPU values (NaN → unmasked) as an MPEG-4 .fap file."""
-    faps = np.asarray(faps, float)
+    """Write [n, len(fap_ids)] FAPU values (NaN → unmasked) as an MPEG-4 .fap file (values rounded
+    to integers, half to even)."""
+    faps = np.asarray(faps, float).reshape(len(faps), len(fap_ids))
+    order = np.argsort(fap_ids, kind="stable")
+    ids = np.asarray(fap_ids)[order]
+    vals = faps[:, order]
+    finite = np.isfinite(vals)
+    ints = np.where(finite, np.rint(np.where(finite, vals, 0.0)), 0).astype(np.int64).tolist()
     lines = ["# written by avdb: MPEG-4 FAP file v2.1, values in FAPU",
              f"2.1 {name} {fps:g} {len(faps)}"]
-    for k, row in enumerate(faps):
-        mask = np.zeros(N_FAPS, int)
-        vals = []
-        for j in np.argsort(fap_ids):
-            if np.isfinite(row[j]):
-                mask[fap_ids[j] - 1] = 1
-        for f in range(1, N_FAPS + 1):
-            if mask[f - 1]:
-                vals.append(str(int(round(row[list(fap_ids).index(f)]))))
-        lines.append(" ".join(map(str, mask)))
-        lines.append(" ".join([str(k)] + vals))
+    masks: dict[bytes, str] = {}
+    for k, (row, ok) in enumerate(zip(ints, finite)):
+        key = ok.tobytes()
+        if key not in masks:                          # one mask line per distinct set of FAPs
+            flags = np.zeros(N_FAPS, int)
+            flags[ids[ok] - 1] = 1
+            masks[key] = " ".join(map(str, flags))
+        lines.append(masks[key])
+        lines.append(" ".join([str(k)] + [str(v) for v, o in zip(row, ok) if o]))
     Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
 
 

@@ -179,6 +179,13 @@ class Context:
 
 def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
     """Label, select (one lock-step batch) and write the outputs of ``items``."""
+    from avdb.select.synth import one_blas_thread
+
+    with one_blas_thread():
+        return _run_chunk(ctx, items)
+
+
+def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
     from avdb.corpus.audio import read_wav
     from avdb.select.output import write_stream
 

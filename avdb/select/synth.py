@@ -62,6 +62,20 @@ def select_batch(sel: Selector, targets: list[Targets], times: list[np.ndarray],
     Brute force runs one utterance at a time (its lattices are large)."""
     size = 1 if sel.cfg.brute_force else chunk
     out: list[Selection] = []
+    with one_blas_thread():
+        _select_chunks(sel, targets, times, exclude_takes, size, out)
+    return out
+
+
+def one_blas_thread():
+    """BLAS on one thread: selection's matrices are small, and OpenBLAS threads competing with
+    DuckDB's (and other processes') cost a 271-frame solve 0.3 s instead of 1 ms (measured)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(1, user_api="blas")
+
+
+def _select_chunks(sel: Selector, targets, times, exclude_takes, size: int, out: list) -> None:
     for a in range(0, len(targets), size):
         part = targets[a:a + size]
         b = sel.stack(part)
@@ -70,7 +84,6 @@ def select_batch(sel: Selector, targets: list[Targets], times: list[np.ndarray],
             own = np.array([-1 if t is None else t for t in exclude_takes[a:a + size]])
             c = c.take(sel.units.take_id[c.row] != own[b.utt[c.q]])
         out.extend(sel.select(part, c, times[a:a + size], stacked=b))
-    return out
 
 
 @dataclass(frozen=True)

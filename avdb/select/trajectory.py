@@ -116,10 +116,7 @@ def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
         # cold one-file ``avdb synth`` 0.2–0.4 s); the path depends on n alone
         a = np.diag(d2[2]) + np.diag(d2[1, 1:], 1) + np.diag(d2[1, 1:], -1) + np.diag(d2[0, 2:], 2) \
             + np.diag(d2[0, 2:], -2)
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(1, user_api="blas"):   # BLAS threads cost a small solve 0.3 s under load
-            out[:, ok] = np.linalg.solve(a, out[:, ok])
+        out[:, ok] = np.linalg.solve(a, out[:, ok])
     elif ok.any():
         from scipy.linalg import solveh_banded
 
