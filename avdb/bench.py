@@ -187,14 +187,15 @@ def _batch_run(db: Path, sessions: list[str], out: Path, *, text: bool) -> dict:
 
     out.mkdir(parents=True, exist_ok=True)
     manifest = out / "manifest.tsv"
-    rows = [("audio", "text") if text else ("audio", "labels")]
+    rows = [("audio", "text", "out") if text else ("audio", "labels", "out")]
     for sess in sessions:
         with open(Path(sess) / "takes.tsv", encoding="utf-8", newline="") as f:
             said = {r["take"]: r["text"] for r in csv.DictReader(f, delimiter="\t")}
         for wav in sorted(Path(sess).resolve().glob("*.wav")):
             if text and not said.get(wav.stem):
                 continue
-            rows.append((str(wav), said[wav.stem]) if text else (str(wav), str(wav.with_suffix(".TextGrid"))))
+            name = f"{wav.parent.name}/{wav.stem}"           # sessions share take names (neutral)
+            rows.append((str(wav), said[wav.stem], name) if text else (str(wav), str(wav.with_suffix(".TextGrid")), name))
     manifest.write_text("\n".join("\t".join(r) for r in rows) + "\n", encoding="utf-8")
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "avdb", "synth", str(manifest), "-o", str(out), "--db", str(db),

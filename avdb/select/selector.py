@@ -19,9 +19,9 @@ import numpy as np
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_table, target_costs
-from avdb.select.viterbi import viterbi
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import TrajectoryGuide, min_acceleration
+from avdb.select.viterbi import viterbi
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
@@ -91,7 +91,7 @@ class Candidates:
     backoff: np.ndarray    # [C] 0 phone match, 1 class, 2 any unit
     cost: np.ndarray | None = None   # [C] target cost (after :meth:`Selector.lattice`)
 
-    def take(self, keep: np.ndarray) -> "Candidates":
+    def take(self, keep: np.ndarray) -> Candidates:
         return Candidates(self.q[keep], self.row[keep], self.backoff[keep],
                           None if self.cost is None else self.cost[keep])
 
@@ -189,7 +189,7 @@ class Selector:
         return out
 
     @classmethod
-    def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> "Selector":
+    def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> Selector:
         """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
         from avdb.select.prefilter import TIERS
 

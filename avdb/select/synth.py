@@ -21,7 +21,7 @@ from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
 from avdb.errors import AvdbError, InputError, StoreError
 from avdb.featurize.units import acoustic_vectors
 from avdb.select.scales import cost_scales
-from avdb.select.selector import Batch, Candidates, Scales, Selection, Selector, Targets
+from avdb.select.selector import Scales, Selection, Selector, Targets
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import mfcc_by_take, phones_by_take

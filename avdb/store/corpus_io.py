@@ -52,8 +52,7 @@ def delete_session(conn: sa.Connection, session_id: int) -> int:
     return len(ids)
 
 
-def invalidate_stats(conn: sa.Connection) -> None:
-    conn.execute(s.stats_cache.delete())
+from avdb.store.corpus_ops import invalidate_stats  # noqa: E402,F401  (re-exported)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ import sqlalchemy as sa
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
 from avdb.store import schema as s
-from avdb.store.corpus_io import delete_session, invalidate_stats
 
 
 def corpus_info(conn) -> dict:
@@ -123,7 +122,14 @@ def take_names(conn, take_ids) -> dict[int, str]:
                                                    .where(s.takes.c.id.in_(ids)))}
 
 
+def invalidate_stats(conn) -> None:
+    """Forget derived statistics (cost medians …): splits or features changed."""
+    conn.execute(s.stats_cache.delete())
+
+
 def remove_session(conn, name: str) -> int:
+    from avdb.store.corpus_io import delete_session  # (numpy: not needed by info / split)
+
     row = conn.execute(sa.select(s.sessions.c.id).where(s.sessions.c.name == name)).first()
     if row is None:
         names = [r[0] for r in conn.execute(sa.select(s.sessions.c.name))]

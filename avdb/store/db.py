@@ -11,10 +11,12 @@ import datetime as _dt
 import os
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
-import numpy as np
 import sqlalchemy as sa
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from avdb.errors import StoreBusy, StoreError
 from avdb.store import schema
@@ -153,6 +155,8 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
     ``select`` may give the SELECT list over the registered relation ``src`` (for expressions,
     e.g. building list columns); by default the columns are inserted as they are.
     """
+    import numpy as np  # lazy: `avdb info` / `split` need no numpy (0.1 s of a 0.5 s budget)
+
     n = len(next(iter(columns.values()))) if columns else 0
     if n == 0:
         return 0
@@ -175,6 +179,8 @@ def fetch_arrays(conn: sa.Connection, sql: str, params: list | tuple = ()) -> di
     """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns).
 
     NULLs are filled in place, so a column is never held twice (memory matters at 8 hours)."""
+    import numpy as np
+
     res = raw(conn).execute(sql, list(params)).fetchnumpy()
     for k in list(res):
         v = res[k]
