@@ -74,11 +74,8 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
     elif text is not None:
         raise AvdbError("give --labels or --text, not both")
-    from avdb.store.corpus_ops import take_names
-
     r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker)
-    with store.connect() as conn:
-        names = take_names(conn, r.units.take_id[r.selection.rows])
+    names = r.take_names
     w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps)
     lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
     return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,

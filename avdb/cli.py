@@ -204,6 +204,8 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
               avdb synth recordings/ -o animations/ --format fap,csv --workers 2
               avdb synth --split test --run paper --method paper
     """
+    if "numpy" not in sys.modules:      # before numpy loads: idle OpenBLAS threads spin 0.2 s of a cold
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one-file synth (selection's matrices are small)
     from avdb.select.methods import method_config
     from avdb.store import open_store
 

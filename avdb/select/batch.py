@@ -311,10 +311,8 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     synth = Synthesizer(store, cfg, speaker=speaker)
     sel = synth.selector(synth.scope())
     from avdb.formats.animation import CALIBRATED_SUFFIXES
-    from avdb.store.corpus_ops import take_names
 
-    with store.connect() as conn:
-        names = take_names(conn, sel.units.take_id)
+    names = synth.take_names
     calibration = None
     if any(f".{f}" in CALIBRATED_SUFFIXES for f in fmts):
         from avdb.retarget.calibration import arkit_calibration

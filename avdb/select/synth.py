@@ -13,8 +13,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import sqlalchemy as sa
 
 from avdb.config import ImportConfig, SelectConfig, to_dict
 from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
@@ -22,9 +23,12 @@ from avdb.errors import AvdbError, InputError, StoreError
 from avdb.featurize.units import acoustic_vectors
 from avdb.select.scales import cost_scales
 from avdb.select.selector import Scales, Selection, Selector, Targets
-from avdb.store import runs_io
-from avdb.store.db import Store, fetch_arrays
-from avdb.store.frames_io import mfcc_by_take, phones_by_take
+from avdb.store.db import fetch_arrays
+
+if TYPE_CHECKING:                     # SQLAlchemy loads only where a command writes (not one-file synth)
+    import sqlalchemy as sa
+
+    from avdb.store.db import Store
 
 CHUNK = 48        # utterances per lock-step batch (one pre-filter query, one search)
 NO_UNITS = ("the store has no training units — import sessions and run `avdb split` "
@@ -117,10 +121,13 @@ class FileResult:
     source_rate: int
     units: object
     unit_speakers: dict[str, int]     # speaker → chosen units
+    take_names: dict[int, str] | None = None   # training take id → name
 
 
 def split_items(conn, split: str) -> list[SplitItem]:
     """Every take of ``split`` with its targets and recorded frame times."""
+    from avdb.store.frames_io import mfcc_by_take, phones_by_take
+
     takes = fetch_arrays(conn, "SELECT t.id, t.name, sp.name AS speaker FROM takes t JOIN sessions s "
                          "ON s.id = t.session_id JOIN speakers sp ON sp.id = s.speaker_id "
                          "WHERE t.split = ? ORDER BY t.id", (split,))
@@ -160,13 +167,13 @@ class Synthesizer:
         self.store, self.cfg, self.speaker, self.persist = store, cfg, speaker, persist
         self._selectors: dict[str | None, Selector] = {}
         self._basis = None
-        with store.connect() as conn:
-            from avdb.store.units_io import unit_speakers
+        from avdb.store.units_io import train_takes, unit_speakers
 
-            self.speakers = unit_speakers(conn)             # speaker → training units
-            self.take_speaker = {int(k): str(v) for k, v in conn.exec_driver_sql(
-                "SELECT t.id, sp.name FROM takes t JOIN sessions s ON s.id = t.session_id "
-                "JOIN speakers sp ON sp.id = s.speaker_id WHERE t.split = 'train'")}
+        with store.read() as duck:                       # plain DuckDB: no SQLAlchemy on this path
+            self.speakers = unit_speakers(duck)             # speaker → training units
+            takes = train_takes(duck)
+        self.take_speaker = {k: v[1] for k, v in takes.items()}
+        self.take_names = {k: v[0] for k, v in takes.items()}
         if speaker not in (None, "all") and speaker not in self.speakers:
             raise StoreError(f"--speaker {speaker!r}: no training units of that speaker; speakers with "
                              f"training units: {', '.join(self.speakers) or 'none'}")
@@ -188,8 +195,8 @@ class Synthesizer:
         from avdb.store.units_io import content_fingerprint
 
         key = cache_key(self.cfg, scope)
-        with self.store.connect() as conn:
-            fp = content_fingerprint(conn, speaker=scope)
+        with self.store.read() as duck:
+            fp = content_fingerprint(duck, speaker=scope)
         arrays = load_arrays(self.store.path, key, fp)
         sel = None
         if arrays is not None:
@@ -257,7 +264,7 @@ class Synthesizer:
         targets, times = self.prepare(wav, phones, labels=labels, tier=tier, selector=sel)
         (result,) = select_batch(sel, [targets], [times])
         return FileResult(times, result, targets, int((result.backoff > 0).sum()), wav.source_rate, sel.units,
-                          self.used_speakers(sel, [result]))
+                          self.used_speakers(sel, [result]), self.take_names)
 
     def prepare(self, wav, phones, *, labels=None, tier: str = "phones", selector: Selector | None = None):
         """(targets, output frame times) of a recording and its phone intervals."""
@@ -299,6 +306,8 @@ class Synthesizer:
                 used[name] = used.get(name, 0) + n
         speech = float(sum(it.targets.end_s[-1] - it.targets.start_s[0] for it in items))
         n_backoff = int(sum((r.backoff > 0).sum() for r in results))
+        from avdb.store import runs_io
+
         with self.store.begin() as conn:
             run_id = _run_for(conn, run, split, self.cfg)
             runs_io.save_takes(conn, run_id, [it.take_id for it in items], results, [it.times for it in items],
@@ -325,10 +334,14 @@ def synth_file(store: Store, audio: str | Path, labels: str | Path | None, *, cf
 
 def _run_for(conn, run: str, split: str, cfg: SelectConfig) -> int:
     """Reuse run ``run`` when it has the same config (adding this split), else start it anew."""
+    from avdb.store import runs_io
+
     return runs_io.reuse_or_create_run(conn, run, split, json.dumps(to_dict(cfg), sort_keys=True))
 
 
 def _merge_log(conn, run_id: int, split: str, entry: dict) -> dict:
+    import sqlalchemy as sa
+
     row = conn.execute(sa.text("SELECT log_json FROM synth_runs WHERE id = :r"), {"r": run_id}).first()
     log = json.loads(row[0] or "{}")
     log.setdefault("splits", {})[split] = entry

@@ -13,23 +13,49 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator
 
-import sqlalchemy as sa
-
-if TYPE_CHECKING:
-    import numpy as np
-
 from avdb.errors import StoreBusy, StoreError
-from avdb.store import schema
 from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
 from avdb.store.migrations import MIGRATIONS
 
+if TYPE_CHECKING:
+    import numpy as np
+    import sqlalchemy as sa
+
+# SQLAlchemy (0.2–0.3 s of imports and engine set-up) loads on the first begin()/connect(); a
+# command that only reads (a cold ``avdb synth`` of one file) goes through :meth:`Store.read`.
+LATEST_VERSION = max(v for v, _, _ in MIGRATIONS)
+
 
 class Store:
-    """An open store: a SQLAlchemy engine on one DuckDB file."""
+    """An open store: a SQLAlchemy engine on one DuckDB file (created on first use)."""
 
-    def __init__(self, path: Path, engine: sa.Engine):
+    def __init__(self, path: Path, engine: sa.Engine | None = None):
         self.path = path
-        self.engine = engine
+        self._engine = engine
+
+    @property
+    def engine(self) -> sa.Engine:
+        if self._engine is None:
+            self._engine = _engine(self.path)
+        return self._engine
+
+    @contextmanager
+    def read(self):
+        """A plain DuckDB connection for reading (no SQLAlchemy): the engine's own connection once
+        there is an engine, else a read-only connection of its own, closed afterwards."""
+        if self._engine is not None:
+            with self.engine.connect() as conn:
+                yield raw(conn)
+            return
+        con = _read_only(self.path)
+        if con is None:                       # held by a writer, or unreadable: the engine says why
+            with self.engine.connect() as conn:
+                yield raw(conn)
+            return
+        try:
+            yield con
+        finally:
+            con.close()
 
     @contextmanager
     def begin(self) -> Iterator[sa.Connection]:
@@ -43,7 +69,8 @@ class Store:
             yield conn
 
     def close(self) -> None:
-        self.engine.dispose()
+        if self._engine is not None:
+            self._engine.dispose()
 
     def __enter__(self) -> "Store":
         return self
@@ -55,9 +82,22 @@ class Store:
 DEFAULT_MEMORY_LIMIT = "512MB"
 
 
+def _read_only(path: Path):
+    """A read-only DuckDB connection (same buffer-pool cap), or None when DuckDB refuses one."""
+    import duckdb
+
+    try:
+        return duckdb.connect(str(path), read_only=True,
+                              config={"memory_limit": os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT)})
+    except duckdb.Error:
+        return None
+
+
 def _engine(path: Path) -> sa.Engine:
     """One DuckDB file. Its buffer pool is capped (``$AVDB_DUCKDB_MEMORY``, default 512MB) so that a
     many-hour store does not keep its whole file cached in the process (the bench's RSS target)."""
+    import sqlalchemy as sa
+
     limit = os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT)
     engine = sa.create_engine(f"duckdb:///{path}", poolclass=sa.pool.SingletonThreadPool,
                               connect_args={"config": {"memory_limit": limit}})
@@ -77,6 +117,10 @@ def _engine(path: Path) -> sa.Engine:
 
 def init_store(path: str | os.PathLike | None = None) -> Store:
     """Create the store (idempotent) and bring its schema up to date."""
+    import sqlalchemy as sa
+
+    from avdb.store import schema
+
     p = db_path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     store = Store(p, _engine(p))
@@ -95,6 +139,20 @@ def open_store(path: str | os.PathLike | None = None) -> Store:
     p = db_path(path)
     if not p.exists():
         raise StoreError(f"{p}: no store here — run `avdb init --db {p}` or pass --db / AVDB_DB")
+    con = _read_only(p)
+    if con is not None:                      # the fast check: an up-to-date store needs no engine
+        try:
+            version = int(con.execute("SELECT max(version) FROM schema_version").fetchone()[0] or 0)
+        except Exception:                    # no such table, or not a DuckDB file: said below
+            version = None
+        finally:
+            con.close()
+        if version == LATEST_VERSION:
+            return Store(p)
+    import sqlalchemy as sa
+
+    from avdb.store import schema
+
     store = Store(p, _engine(p))
     with store.connect() as conn:
         if not sa.inspect(conn).has_table("schema_version"):
@@ -115,6 +173,8 @@ def current_version(conn: sa.Connection) -> int:
 
 def migrate(store: Store, migrations=None) -> int:
     """Apply pending migrations in order, each in its own transaction; returns the version."""
+    from avdb.store import schema
+
     migrations = MIGRATIONS if migrations is None else migrations
     with store.connect() as conn:
         version = current_version(conn)
@@ -200,4 +260,6 @@ def fetch_arrays(conn: sa.Connection, sql: str, params: list | tuple = ()) -> di
 
 
 def next_id(conn: sa.Connection, table: sa.Table) -> int:
+    import sqlalchemy as sa
+
     return int(conn.execute(sa.select(sa.func.coalesce(sa.func.max(table.c.id), 0))).scalar()) + 1

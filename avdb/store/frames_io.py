@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import sqlalchemy as sa
 
 from avdb.config import MFCC_COLUMNS
 from avdb.store.db import fetch_arrays
+
+if TYPE_CHECKING:
+    import sqlalchemy as sa
 
 
 def split_by_take(take_id: np.ndarray) -> list[tuple[int, slice]]:

@@ -10,12 +10,16 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
-from avdb.store.db import fetch_arrays
+from avdb.store.db import fetch_arrays, raw
 from avdb.store.frames_io import split_by_take
+
+if TYPE_CHECKING:
+    import sqlalchemy as sa
 
 TAKE_SPACING_S = 10_000.0   # takes sit this far apart on the FAP bank's global time axis
 
@@ -68,29 +72,37 @@ def _scope(split: str, speaker: str | None) -> tuple[str, tuple]:
             "ON sp.id = s.speaker_id WHERE sp.name = ?)", (split, speaker))
 
 
-def content_fingerprint(conn: sa.Connection, *, split: str = "train", speaker: str | None = None) -> str:
+def content_fingerprint(duck, *, split: str = "train", speaker: str | None = None) -> str:
     """A fingerprint of the *contents* of a split's training data — every unit (phones, times,
     acoustic vectors, edge FAPs) and every FAP frame of its takes — by DuckDB ``hash`` aggregates
     (≈ 40 ms at 1 h). MFCC frames need no hash of their own: the units' acoustic vectors are their
     means over each third of every phone, and the phones tile each take. Equal data give equal
-    fingerprints; a changed value, split or take changes it."""
+    fingerprints; a changed value, split or take changes it. ``duck``: a DuckDB connection
+    (:meth:`Store.read`, or ``raw(conn)``)."""
     cond, params = _scope(split, speaker)
     faps = ", ".join(f"f.{c}" for c in FAP_COLUMNS)
-    row = conn.exec_driver_sql(
+    row = duck.execute(
         "SELECT (SELECT count(*) || ':' || coalesce(bit_xor(hash(u.id, u.take_id, u.idx, u.phone, u.phone_class, "
         "u.is_vowel, u.start_s, u.end_s, u.acoustic, u.fap_first, u.fap_last)), 0) "
         f"FROM units u JOIN takes t ON t.id = u.take_id WHERE {cond}), "
         f"(SELECT count(*) || ':' || coalesce(bit_xor(hash(f.take_id, f.frame, f.t_s, {faps})), 0) "
-        f"FROM fap_frames f JOIN takes t ON t.id = f.take_id WHERE {cond})", params * 2).first()
+        f"FROM fap_frames f JOIN takes t ON t.id = f.take_id WHERE {cond})", list(params * 2)).fetchone()
     return hashlib.sha1(repr((split, speaker, tuple(row))).encode()).hexdigest()[:20]
 
 
-def unit_speakers(conn: sa.Connection, *, split: str = "train") -> dict[str, int]:
-    """Speaker name → number of ``split`` units."""
-    return {str(n): int(k) for n, k in conn.exec_driver_sql(
+def unit_speakers(duck, *, split: str = "train") -> dict[str, int]:
+    """Speaker name → number of ``split`` units (``duck``: a DuckDB connection)."""
+    return {str(n): int(k) for n, k in duck.execute(
         "SELECT sp.name, count(*) FROM units u JOIN takes t ON t.id = u.take_id JOIN sessions s "
         "ON s.id = t.session_id JOIN speakers sp ON sp.id = s.speaker_id WHERE t.split = ? "
-        "GROUP BY sp.name ORDER BY sp.name", (split,))}
+        "GROUP BY sp.name ORDER BY sp.name", [split]).fetchall()}
+
+
+def train_takes(duck, *, split: str = "train") -> dict[int, tuple[str, str]]:
+    """Take id → (take name, speaker name) of the ``split`` takes (``duck``: a DuckDB connection)."""
+    return {int(i): (str(n), str(sp)) for i, n, sp in duck.execute(
+        "SELECT t.id, t.name, sp.name FROM takes t JOIN sessions s ON s.id = t.session_id "
+        "JOIN speakers sp ON sp.id = s.speaker_id WHERE t.split = ?", [split]).fetchall()}
 
 
 def load_units(conn: sa.Connection, *, split: str = "train", speaker: str | None = None,
@@ -138,4 +150,4 @@ def load_units(conn: sa.Connection, *, split: str = "train", speaker: str | None
         start_s=u["start_s"].astype(float), end_s=u["end_s"].astype(float), acoustic=acoustic,
         fap_first=first, fap_last=last, prev_row=prev_row, next_row=next_row, mfcc_std=mfcc_std,
         bank_t=f["t_s"].astype(np.float64) + off, bank=bank, take_offset=offset, take_span=span,
-        state=state or content_fingerprint(conn, split=split, speaker=speaker))
+        state=state or content_fingerprint(raw(conn), split=split, speaker=speaker))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -98,3 +99,19 @@ def test_a_dask_local_cluster_gives_the_same_values_bit_for_bit(built_store, inp
     assert dsk.engine.startswith("dask local (2 workers") and not dsk.failed
     for a, b in zip(one.items, dsk.items):
         np.testing.assert_array_equal(a.fap, b.fap)
+
+
+def test_the_command_writes_a_folder_and_names_what_failed(built_store, inputs, tmp_path):
+    from tests.cli_runner import run_avdb
+
+    store, _ = built_store
+    r = run_avdb("synth", str(inputs), "-o", str(tmp_path / "cli"), "--format", "fap,json", "--method", "paper",
+                 "--db", str(store.path), "--json")
+    assert r.returncode == 1
+    doc = json.loads(r.stdout)
+    assert doc["inputs"] == 5 and doc["written"] == 3 and set(doc["failed"]) == {"broken", "unlabelled"}
+    assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == sorted(
+        f"{n}.{s}" for n in ("s001_r3", "t001_r1", "t002_r1") for s in ("fap", "json"))
+    assert "2 of 5 inputs failed" in r.stderr
+    bad = run_avdb("synth", str(inputs), "-o", str(tmp_path / "x"), "--format", "fap,doc", "--db", str(store.path))
+    assert bad.returncode == 1 and "doc" in bad.stderr and not (tmp_path / "x").exists()

@@ -15,6 +15,7 @@ from avdb.select import synth as synth_mod
 from avdb.select.methods import AVDB, PAPER
 from avdb.select.synth import Synthesizer, cache_key
 from avdb.store.cache_io import cache_dir, cache_file
+from avdb.store.db import raw
 from avdb.store.units_io import content_fingerprint
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -63,18 +64,18 @@ def test_a_loaded_selector_chooses_exactly_as_a_built_one(built_store, demo_corp
 def test_fingerprint_follows_contents(own_store):
     store, _ = own_store
     with store.connect() as conn:
-        before = content_fingerprint(conn)
+        before = content_fingerprint(raw(conn))
         tid = conn.exec_driver_sql("SELECT min(id) FROM takes WHERE split = 'train'").scalar()
     # one recorded FAP value of one training frame changes: ids and counts stay the same
     with store.begin() as conn:
         conn.exec_driver_sql("UPDATE fap_frames SET fap3 = fap3 + 0.5 WHERE take_id = ? AND frame = 3", (tid,))
     with store.connect() as conn:
-        changed = content_fingerprint(conn)
+        changed = content_fingerprint(raw(conn))
     with store.begin() as conn:
         conn.exec_driver_sql("UPDATE fap_frames SET fap3 = fap3 - 0.5 WHERE take_id = ? AND frame = 3", (tid,))
-        restored = content_fingerprint(conn)
+        restored = content_fingerprint(raw(conn))
         conn.exec_driver_sql("UPDATE takes SET split = 'none' WHERE id = ?", (tid,))
-        resplit = content_fingerprint(conn)
+        resplit = content_fingerprint(raw(conn))
     assert changed != before and restored == before and resplit != before
 
 
