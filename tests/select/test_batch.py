@@ -17,13 +17,14 @@ from avdb.select.synth import synth_file
 
 @pytest.fixture
 def inputs(tmp_path, demo_corpus):
-    """A folder: three labelled test recordings, one without labels, one that is not audio."""
+    """A folder: three labelled recordings, one with another recording's labels, one that is not audio."""
     d = tmp_path / "in"
     d.mkdir()
     for t in ("t001_r1", "t002_r1", "s001_r3"):
         shutil.copy(demo_corpus / f"{t}.wav", d)
         shutil.copy(demo_corpus / f"{t}.TextGrid", d)
-    shutil.copy(demo_corpus / "s002_r3.wav", d / "unlabelled.wav")
+    shutil.copy(demo_corpus / "s002_r3.wav", d / "mislabelled.wav")
+    shutil.copy(demo_corpus / "t002_r1.TextGrid", d / "mislabelled.TextGrid")
     (d / "broken.wav").write_bytes(b"RIFF not really")
     return d
 
@@ -31,11 +32,11 @@ def inputs(tmp_path, demo_corpus):
 def test_a_folder_is_synthesized_and_bad_inputs_are_named(built_store, inputs, tmp_path):
     store, _ = built_store
     r = synth_batch(store, inputs, tmp_path / "out", cfg=PAPER, formats="fap,csv", keep_frames=True)
-    assert [i.name for i in r.items] == ["broken", "s001_r3", "t001_r1", "t002_r1", "unlabelled"]
+    assert [i.name for i in r.items] == ["broken", "mislabelled", "s001_r3", "t001_r1", "t002_r1"]
     failed = {f.name: f.error for f in r.failed}
-    assert set(failed) == {"broken", "unlabelled"}
+    assert set(failed) == {"broken", "mislabelled"}
     assert "broken.wav" in failed["broken"] and "not a readable audio file" in failed["broken"]
-    assert "unlabelled.wav" in failed["unlabelled"] and "train-aligner" in failed["unlabelled"]
+    assert "mislabelled.TextGrid" in failed["mislabelled"] and "but the audio lasts" in failed["mislabelled"]
     for it in r.items:
         if it.error:
             assert not list((tmp_path / "out").glob(f"{it.name}.*"))
@@ -75,7 +76,7 @@ def test_bad_manifests_say_where(tmp_path):
 
 
 def _labelled(inputs):
-    return [p for p in sorted(inputs.glob("*.wav")) if p.with_suffix(".TextGrid").exists()]
+    return [p for p in sorted(inputs.glob("*.wav")) if p.with_suffix(".TextGrid").exists() and p.stem != "mislabelled"]
 
 
 def test_local_workers_give_the_same_values_bit_for_bit(built_store, inputs, tmp_path):
@@ -109,7 +110,7 @@ def test_the_command_writes_a_folder_and_names_what_failed(built_store, inputs, 
                  "--db", str(store.path), "--json")
     assert r.returncode == 1
     doc = json.loads(r.stdout)
-    assert doc["inputs"] == 5 and doc["written"] == 3 and set(doc["failed"]) == {"broken", "unlabelled"}
+    assert doc["inputs"] == 5 and doc["written"] == 3 and set(doc["failed"]) == {"broken", "mislabelled"}
     assert sorted(p.name for p in (tmp_path / "cli").iterdir()) == sorted(
         f"{n}.{s}" for n in ("s001_r3", "t001_r1", "t002_r1") for s in ("fap", "json"))
     assert "2 of 5 inputs failed" in r.stderr
