@@ -189,11 +189,16 @@ def featurize(take: List[str] = typer.Option([], "--take", help="Only these take
         typer.echo(line)
 
 
-def _select_cfg(method: str, alpha, candidates, smooth_ms=None):
+def _select_cfg(method: str, alpha, candidates, smooth_ms=None, store=None):
     from avdb.config import replace
-    from avdb.select.methods import method_config
+    from avdb.select.methods import method_config, store_method_config
 
-    cfg = method_config(method)
+    if store is None:
+        cfg = method_config(method)
+    else:                                   # the store's default (``avdb tune``) for avdb
+        method_config(method)
+        with store.connect() as conn:
+            cfg = store_method_config(conn, method)
     changes = {k: v for k, v in (("alpha", alpha), ("candidates", candidates), ("smooth_ms", smooth_ms))
                if v is not None}
     return replace(cfg, **changes) if changes else cfg
@@ -221,8 +226,8 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
     """
     from avdb.store import open_store
 
-    cfg = _select_cfg(method, alpha, candidates)
     store = open_store(db)
+    cfg = _select_cfg(method, alpha, candidates, store=store)
     if split_:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
@@ -308,9 +313,13 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
         if as_json:
             _echo_json(res)
         else:
-            typer.echo(f"{'method':<28} validation  test")
+            typer.echo(f"{'method':<28} validation  test   closure val/test  lag val/test")
             for name, r in res.items():
-                typer.echo(f"{name:<28} {r['validation']:.3f}       {r['test']:.3f}")
+                p = r.get("perceptual", {})
+                cl = "/".join("-" if (p.get(s) or {}).get("bilabial_closure") is None
+                              else f"{p[s]['bilabial_closure']:.2f}" for s in ("validation", "test"))
+                lg = "/".join(str((p.get(s) or {}).get("lag_frames", "-")) for s in ("validation", "test"))
+                typer.echo(f"{name:<28} {r['validation']:.3f}       {r['test']:.3f}  {cl:>16}  {lg:>12}")
         return
     if sweep:
         from avdb.evaluate.sweep import parse_sweep, run_sweep
@@ -332,6 +341,32 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
         _echo_json(res)
     else:
         typer.echo(cc_table(res))
+
+
+@app.command()
+def tune(rounds: int = typer.Option(2, "--rounds", help="Coordinate-search rounds (each tries every lever)."),
+         db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Choose the avdb method's levers on the validation split (test never read); store them as
+    this store's default avdb configuration (used by `avdb synth`, shown by `avdb report`).
+
+    Example: avdb tune ; avdb synth --split test --run tuned
+    """
+    from avdb.evaluate.tune import search_table, tune as tune_store
+    from avdb.store import open_store
+
+    if rounds < 1:
+        raise AvdbError("--rounds must be at least 1")
+    res = tune_store(open_store(db), rounds=rounds)
+    if as_json:
+        _echo_json(res)
+        return
+    typer.echo(search_table(res["search"]))
+    from avdb.select.methods import ALL_LEVERS
+
+    on = ", ".join(f"{k}={res['config'][k]:g}" for k in ("alpha", "candidates") + ALL_LEVERS
+                   if k in ("alpha", "candidates") or res["config"][k])
+    typer.echo(f"default avdb configuration (validation CC {res['validation']['cc']:.3f}): {on} "
+               f"({res['seconds']:.0f} s)")
 
 
 @app.command("train-aligner")

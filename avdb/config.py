@@ -68,6 +68,14 @@ class SelectConfig:
                                  # this class context (the statistical trajectory target), × d_med
     guide_blend: float = 0.0     # share of the statistical trajectory target mixed into the output
     trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
+    guide_window: float = 0.0    # 1: the phone_window regressor (Taylor et al. 2017) is the guide of
+                                 # guide_weight / guide_blend instead of the 3-knot means
+    join_velocity: float = 0.0   # weight of the velocity (Δ FAP, FAPU per frame) mismatch in Eq. 4
+    warp_natural: float = 0.0    # 0: linear warp of each unit; 1: units play at their own recorded
+                                 # speed about their centre (phone-internal timing kept)
+    fap_smooth: float = 0.0      # 1: trajectory_smooth per FAP, scaled by each FAP's recorded time
+                                 # constant (training split); 0: one time constant for all
+    window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:
@@ -76,6 +84,8 @@ class SelectConfig:
             raise ConfigError("candidates and prefilter must be at least 1")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
+        if self.window_model not in ("ridge", "mlp"):
+            raise ConfigError(f"window_model={self.window_model!r} must be 'ridge' or 'mlp'")
         if self.fps <= 0:
             raise ConfigError(f"fps={self.fps} must be positive")
 
@@ -84,11 +94,14 @@ class SelectConfig:
 class EvalConfig:
     """Evaluation (DESIGN.md §6): baselines and their settings."""
 
-    baselines: tuple[str, ...] = ("phone_mean", "frame_knn", "ridge_context")
+    baselines: tuple[str, ...] = ("phone_mean", "phone_window", "frame_knn", "ridge_context")
     knn_k: int = 5
     knn_context: int = 2          # ± MFCC frames stacked for frame_knn
     ridge_context: int = 5        # ± MFCC frames stacked for ridge_context
     ridge_lambda: float = 10.0
+    window_context: int = 7       # ± output frames of phones seen by phone_window (Taylor et al. 2017)
+    window_model: str = "auto"    # phone_window model: "ridge" | "mlp" | "auto" (the higher validation CC)
+    window_lambda: float = 1.0    # its ridge penalty
 
 
 T = TypeVar("T")

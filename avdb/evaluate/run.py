@@ -17,6 +17,7 @@ from avdb.config import FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
+from avdb.evaluate.perceptual import perceptual
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays, insert_arrays
 from avdb.store.frames_io import mfcc_by_take
@@ -67,13 +68,57 @@ def bank_frames(units: UnitTable) -> tuple[np.ndarray, np.ndarray]:
     return offsets[i, 0].astype(np.int64), units.bank_t - offsets[i, 1]
 
 
+def split_phones(conn, split: str) -> dict[str, np.ndarray]:
+    """The phones of every take of ``split`` (take_id, phone, phone_class, start_s, end_s)."""
+    return fetch_arrays(conn, "SELECT p.take_id, p.phone, p.phone_class, p.start_s, p.end_s FROM phones p "
+                        "JOIN takes t ON t.id = p.take_id WHERE t.split = ? ORDER BY p.take_id, p.idx", (split,))
+
+
+def predict_window(model, ph: dict, take: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """phone_window predictions for frames of several takes (each from its own phones)."""
+    from avdb.select.phone_window import predict_phone_window
+
+    out = np.full((len(take), 15), np.nan)
+    for k in np.unique(take):
+        m, p = take == k, ph["take_id"] == k
+        out[m] = predict_phone_window(model, ph["phone"][p], ph["phone_class"][p], ph["start_s"][p],
+                                      ph["end_s"][p], t_s[m])
+    return out
+
+
+def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
+    """phone_window fitted on the training units' frames; with ``window_model='auto'`` both a
+    ridge and an MLP, keeping the one with the higher validation CC (recorded validation frames
+    only). Returns (model, {"model": kind, "validation_cc": {kind: cc}})."""
+    from avdb.select.phone_window import fit_phone_window
+
+    off = np.array([units.take_offset[int(t)] for t in units.take_id])
+    kinds = ("ridge", "mlp") if cfg.window_model == "auto" else (cfg.window_model,)
+    models = {k: fit_phone_window(units.phone, units.phone_class, units.start_s + off, units.end_s + off,
+                                  units.bank_t, units.bank, context=cfg.window_context, kind=k,
+                                  lam=cfg.window_lambda) for k in kinds}
+    if len(models) == 1:
+        return models[kinds[0]], {"model": kinds[0]}
+    rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = 'validation')")
+    if not len(rec["t_s"]):
+        return models["ridge"], {"model": "ridge"}
+    R = np.column_stack([rec[c] for c in FAP_COLUMNS])
+    ph = split_phones(conn, "validation")
+    take = rec["take_id"].astype(np.int64)
+    scores = {k: nanmean(cc(predict_window(m, ph, take, rec["t_s"]), R)) for k, m in models.items()}
+    best = max(scores, key=lambda k: (scores[k], k == "ridge"))
+    return models[best], {"model": best, "validation_cc": scores}
+
+
 class Baselines:
-    """The three baselines, fitted once on the training split."""
+    """The baselines, fitted once on the training split."""
 
     def __init__(self, conn, units: UnitTable, cfg: EvalConfig):
         from avdb.select.concatenate import sample_bank
 
         self.cfg = cfg
+        self.window, self.window_info = (fit_window_baseline(conn, units, cfg) if "phone_window" in cfg.baselines
+                                         else (None, {}))
         kt = bl.knot_times(units.start_s, units.end_s)
         glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
         traj = sample_bank(units.bank_t, units.bank, glob.reshape(-1)).reshape(len(units), bl.KNOTS, -1)
@@ -90,9 +135,10 @@ class Baselines:
 
     def predict(self, conn, split: str, frames: SplitFrames) -> dict[str, np.ndarray]:
         mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
-        ph = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.phone_class, p.start_s, p.end_s FROM phones p "
-                          "JOIN takes t ON t.id = p.take_id WHERE t.split = ? ORDER BY p.take_id, p.idx", (split,))
+        ph = split_phones(conn, split)
         out = {"phone_mean": np.zeros_like(frames.recorded)}
+        if self.window is not None:
+            out["phone_window"] = predict_window(self.window, ph, frames.take, frames.t_s)
         for k in np.unique(frames.take):
             m, p = frames.take == k, ph["take_id"] == k
             out["phone_mean"][m] = bl.predict_phone_mean(self.phone_mean, ph["phone"][p], ph["phone_class"][p],
@@ -108,9 +154,10 @@ class Baselines:
 
 
 def score(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray) -> dict:
+    """CC per FAP and mean, mean per-take CC, RMSE — full precision (round only to print)."""
     c, r, tm = cc(synth, recorded), rmse(synth, recorded), take_mean_cc(synth, recorded, take)
     key = [str(f) for f in FAP_IDS]
-    fin = lambda v: None if not np.isfinite(v) else round(float(v), 4)  # noqa: E731
+    fin = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
     return {"cc": {k: fin(v) for k, v in zip(key, c)}, "cc_mean": fin(nanmean(c)),
             "cc_take_mean": fin(nanmean(tm)), "rmse": {k: fin(v) for k, v in zip(key, r)},
             "rmse_mean": fin(nanmean(r))}
@@ -131,15 +178,25 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                              "run `avdb synth --split validation` (and test) first")
         base = Baselines(conn, load_units(conn, split="train"), cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
+        if base is not None and base.window_info:
+            result["baseline_models"] = {"phone_window": base.window_info}
         conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
+        conn.execute(sa.text("DELETE FROM perceptual WHERE run_id = :r"), {"r": rid})
         for sp, fr in per_split.items():
+            ph = split_phones(conn, sp)
             s = score(fr.synth, fr.recorded, fr.take)
-            result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s}
+            p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph)
+            result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s,
+                                    "perceptual": p}
             save_scores(conn, rid, sp, "run", s, len(fr.take))
+            runs_io.save_perceptual(conn, rid, sp, "run", p)
             for name, pred in (base.predict(conn, sp, fr).items() if base else ()):
                 if name != "train_mean" and name not in cfg.baselines:
                     continue
                 b = score(pred, fr.recorded, fr.take)
+                if name != "train_mean":
+                    b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph)
+                    runs_io.save_perceptual(conn, rid, sp, name, b["perceptual"])
                 result["baselines"].setdefault(name, {})[sp] = b
                 save_scores(conn, rid, sp, name, b, len(fr.take))
     return result

@@ -1,7 +1,9 @@
 """Parameter sweeps and ablations on validation and test: ``avdb evaluate --sweep alpha=0,0.5,1``.
 
-Each point is a stored run (``sweep-<key>=<value>``, ``ablation-<name>``) scored without
-baselines, so the report can chart it and users can choose weights on validation data.
+Each point is a stored run (``sweep-<key>=<value>``, ``ablation-<name>``) of kind 'sweep' or
+'ablation' (never the default run), scored without baselines, so the report can chart it and
+users can choose weights on validation data. The swept key and value, or the ablation's name,
+are in the run's log (``sweep`` / ``ablation``), never parsed back from its name.
 """
 
 from __future__ import annotations
@@ -9,12 +11,13 @@ from __future__ import annotations
 from avdb.config import SelectConfig, replace
 from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
-from avdb.select.methods import ablations, method_config
+from avdb.select.methods import ablations, store_method_config
 from avdb.select.synth import synth_split
 from avdb.store.db import Store
 
 SWEEPABLE = {"alpha": float, "candidates": int, "prefilter": int, "trajectory_smooth": float,
-             "class_weight": float, "guide_weight": float, "guide_blend": float, "duration_weight": float}
+             "class_weight": float, "guide_weight": float, "guide_blend": float, "duration_weight": float,
+             "guide_window": float, "join_velocity": float, "warp_natural": float, "fap_smooth": float}
 
 
 def parse_sweep(text: str) -> tuple[str, list]:
@@ -31,22 +34,35 @@ def parse_sweep(text: str) -> tuple[str, list]:
     return key, vals
 
 
-def score_config(store: Store, name: str, cfg: SelectConfig) -> dict:
+def score_config(store: Store, name: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> dict:
+    """Synthesize validation and test as run ``name`` and score it: {split: CC mean, perceptual}."""
     for split in ("validation", "test"):
-        synth_split(store, split, run=name, cfg=cfg)
+        synth_split(store, split, run=name, cfg=cfg, kind=kind, log=log)
     res = evaluate_run(store, name, baselines=False)
-    return {sp: res["splits"].get(sp, {}).get("cc_mean") for sp in ("validation", "test")}
+    out = {sp: res["splits"].get(sp, {}).get("cc_mean") for sp in ("validation", "test")}
+    out["perceptual"] = {sp: res["splits"][sp].get("perceptual") for sp in res["splits"]}
+    return out
+
+
+def base_config(store: Store, method: str) -> SelectConfig:
+    """The store's configuration of ``method`` (the tuned one for ``avdb`` once `avdb tune` ran)."""
+    with store.connect() as conn:
+        return store_method_config(conn, method)
 
 
 def run_sweep(store: Store, key: str, values: list, *, method: str = "avdb") -> dict:
-    base = method_config(method)
+    base = base_config(store, method)
     points = []
     for v in values:
-        r = score_config(store, f"sweep-{key}={v:g}", replace(base, **{key: v}))
+        r = score_config(store, f"sweep-{key}={v:g}", replace(base, **{key: v}), kind="sweep",
+                         log={"sweep": {"key": key, "value": v}})
         points.append({"value": v, **r})
     return {"key": key, "method": method, "points": points}
 
 
 def run_ablation(store: Store) -> dict[str, dict]:
-    """Each lever's validation and test CC beside ``paper`` (stored as ``ablation-<name>`` runs)."""
-    return {name: score_config(store, f"ablation-{name}", cfg) for name, cfg in ablations().items()}
+    """Each lever of the store's ``avdb`` configuration alone on ``paper`` and removed from it,
+    with validation and test CC (stored as ``ablation-<name>`` runs of kind 'ablation')."""
+    cfgs = ablations(base_config(store, "avdb"))
+    return {name: score_config(store, f"ablation-{name}", cfg, kind="ablation", log={"ablation": name})
+            for name, cfg in cfgs.items()}

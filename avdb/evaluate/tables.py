@@ -28,4 +28,23 @@ def cc_table(res: dict) -> str:
         d = res["splits"][s]
         lines.append(f"{s}: {d['takes']} takes, {d['frames']} frames; mean of per-take CC "
                      f"{_f(d['cc_take_mean']).strip()}; RMSE {_f(d['rmse_mean']).strip()} FAPU")
+    lines.append(perceptual_table(res))
+    return "\n".join(lines)
+
+
+def perceptual_table(res: dict) -> str:
+    """Bilabial closure (share of /p b m/ closed to ≥ 80 % of the recorded closure) and lag (frames)."""
+    splits = [s for s in ("validation", "test") if s in res["splits"]]
+    rows = [(res["run"], {s: res["splits"][s].get("perceptual") for s in splits})]
+    rows += [(m, {s: d.get(s, {}).get("perceptual") for s in splits}) for m, d in res["baselines"].items()
+             if m != "train_mean"]
+    head = f"{'perceptual':<16}" + "".join(f"  closure {s[:4]:<4}  lag {s[:4]:<4}" for s in splits)
+    lines = [head]
+    for name, per in rows:
+        cells = []
+        for s in splits:
+            p = per.get(s) or {}
+            c = p.get("bilabial_closure")
+            cells.append(f"  {'   -   ' if c is None else f'{100 * c:6.1f}%':>12}  {p.get('lag_frames', '-'):>8}")
+        lines.append(f"{name[:16]:<16}" + "".join(cells))
     return "\n".join(lines)

@@ -100,25 +100,26 @@ def run_summaries(conn) -> list[dict]:
         cfg = json.loads(r["config_json"])
         out.append({"name": r["name"], "method": cfg.get("method"), "created_at": str(r["created_at"]),
                     "validation": ev.get(("validation", "run")), "test": ev.get(("test", "run")),
-                    "config": cfg})
+                    "config": cfg, "kind": r.get("kind") or "user", "log": json.loads(r.get("log_json") or "{}")})
     return out
 
 
 def sweeps(summaries: list[dict]) -> dict[str, list[dict]]:
+    """Sweep runs (kind 'sweep') grouped by swept parameter, from the key and value in their log."""
     out: dict[str, list[dict]] = {}
     for r in summaries:
-        m = re.match(r"^sweep-(\w+)=(.+)$", r["name"])
-        if m:
-            out.setdefault(m.group(1), []).append({"value": m.group(2), "validation": r["validation"],
-                                                   "test": r["test"]})
+        point = r.get("log", {}).get("sweep")
+        if r.get("kind") == "sweep" and point:
+            out.setdefault(point["key"], []).append({"value": f"{point['value']:g}", "validation": r["validation"],
+                                                     "test": r["test"]})
     for v in out.values():
         v.sort(key=lambda p: float(p["value"]))
     return out
 
 
 def ablation_rows(summaries: list[dict], means: dict) -> list[dict]:
-    rows = [{"name": r["name"][len("ablation-"):], "validation": r["validation"], "test": r["test"], "kind": "run"}
-            for r in summaries if r["name"].startswith("ablation-")]
+    rows = [{"name": r["log"].get("ablation", r["name"]), "validation": r["validation"], "test": r["test"],
+             "kind": "run"} for r in summaries if r.get("kind") == "ablation"]
     if rows:
         for m in sorted({k.split(":")[0] for k in means} - {"run", "train_mean"}):
             rows.append({"name": m, "validation": means.get(f"{m}:validation"), "test": means.get(f"{m}:test"),

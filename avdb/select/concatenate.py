@@ -7,13 +7,18 @@ import numpy as np
 
 
 def warp_times(t: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray, src_start: np.ndarray,
-               src_end: np.ndarray) -> np.ndarray:
-    """Linear time warp: target time → source time of the unit (extends past both ends).
+               src_end: np.ndarray, *, natural_speed: float = 0.0) -> np.ndarray:
+    """Time warp: target time → source time of the unit (extends past both ends).
 
-    All arrays [n]; returns [n] source times (s). Start maps to start, end to end.
-    """
+    All arrays [n]; returns [n] source times (s). ``natural_speed`` = 0: linear, start maps to
+    start and end to end. w > 0: the rate is (1 − w)·(source / target duration) + w, about the
+    centres (w = 1: the unit plays at its recorded speed, reading past its edges when the target
+    is longer)."""
     scale = (src_end - src_start) / np.maximum(tgt_end - tgt_start, 1e-9)
-    return src_start + (t - tgt_start) * scale
+    if not natural_speed:
+        return src_start + (t - tgt_start) * scale
+    scale = (1.0 - natural_speed) * scale + natural_speed
+    return 0.5 * (src_start + src_end) + (t - 0.5 * (tgt_start + tgt_end)) * scale
 
 
 def sample_bank(bank_t: np.ndarray, bank: np.ndarray, global_t: np.ndarray) -> np.ndarray:
@@ -30,7 +35,8 @@ def sample_bank(bank_t: np.ndarray, bank: np.ndarray, global_t: np.ndarray) -> n
 def concatenate(times: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray,
                 src_start: np.ndarray, src_end: np.ndarray, src_offset: np.ndarray,
                 src_lo: np.ndarray, src_hi: np.ndarray, natural: np.ndarray,
-                bank_t: np.ndarray, bank: np.ndarray, *, smooth_s: float = 0.02) -> np.ndarray:
+                bank_t: np.ndarray, bank: np.ndarray, *, smooth_s: float = 0.02,
+                natural_speed: float = 0.0) -> np.ndarray:
     """The synthesized FAP stream on ``times``.
 
     times : [n_frames] output frame times (s). tgt_start/tgt_end : [N] target intervals (s).
@@ -38,12 +44,13 @@ def concatenate(times: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray,
     their take's offset on the bank's global time axis; src_lo/src_hi : [N] their take's first and
     last frame time. natural : [N] True where unit j directly follows unit j−1 in its take.
     bank_t/bank : the recorded training frames (global time, FAPU).
+    natural_speed : see :func:`warp_times` (0: linear warp).
     Returns [n_frames, 15] FAPU.
     """
     n = len(tgt_start)
     j = np.clip(np.searchsorted(tgt_start, times, side="right") - 1, 0, n - 1)
     out = _unit_values(times, j, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi,
-                       bank_t, bank)
+                       bank_t, bank, natural_speed)
     if smooth_s <= 0 or n < 2:
         return out
     h = smooth_s / 2
@@ -57,15 +64,16 @@ def concatenate(times: np.ndarray, tgt_start: np.ndarray, tgt_end: np.ndarray,
         return out
     tf, kf = times[fade], k[fade]
     before = _unit_values(tf, kf - 1, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo,
-                          src_hi, bank_t, bank)
+                          src_hi, bank_t, bank, natural_speed)
     after = _unit_values(tf, kf, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi,
-                         bank_t, bank)
+                         bank_t, bank, natural_speed)
     w = ((dist[fade] + h) / (2 * h))[:, None]
     out[fade] = (1 - w) * before + w * after
     return out
 
 
-def _unit_values(t, j, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi, bank_t, bank):
-    src = warp_times(t, tgt_start[j], tgt_end[j], src_start[j], src_end[j])
+def _unit_values(t, j, tgt_start, tgt_end, src_start, src_end, src_offset, src_lo, src_hi, bank_t, bank,
+                 natural_speed=0.0):
+    src = warp_times(t, tgt_start[j], tgt_end[j], src_start[j], src_end[j], natural_speed=natural_speed)
     src = np.clip(src, src_lo[j], src_hi[j])
     return sample_bank(bank_t, bank, src + src_offset[j])

@@ -1,36 +1,64 @@
 """Named selection methods: ``paper`` (Eq. 2–4 only, the reproduction) and ``avdb`` (improved).
 
 ``avdb`` is ``paper`` plus levers, each a field of :class:`SelectConfig` that is off (0) in
-``paper``; switching every lever off restores ``paper`` exactly. The lever values were chosen on
-the demo talker's validation split (see README, "Fidelity").
+``paper``; switching every lever off restores ``paper`` exactly. The built-in lever values were
+chosen on the demo talker's validation split (see README, "Fidelity"); ``avdb tune`` chooses them
+per store on its validation split and stores them as that store's default ``avdb`` configuration
+(:func:`store_method_config`), which ``avdb synth`` uses. ``paper`` is never tuned.
 """
 
 from __future__ import annotations
 
-from avdb.config import SelectConfig, replace
+from avdb.config import SelectConfig, from_dict, replace
 from avdb.errors import ConfigError
 
 PAPER = SelectConfig(method="paper")
 # Chosen on the demo talker's validation split (README, "Fidelity"): the CC curve is flat for
 # guide_blend 0.5…0.8 (0.838…0.843); 0.5 keeps half of every frame from the recorded units.
 LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, "guide_blend": 0.5}
+# Every lever of the avdb method (0 = off, as in ``paper``); the first four are on in AVDB.
+ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
+              "join_velocity", "warp_natural", "fap_smooth", "duration_weight")
 AVDB = replace(PAPER, method="avdb", **LEVERS)
 
 METHODS = {"paper": PAPER, "avdb": AVDB}
 
 
-def ablations() -> dict[str, SelectConfig]:
-    """``paper``, ``paper`` + each lever alone, ``avdb`` − each lever, and ``avdb``."""
+def levers_of(cfg: SelectConfig) -> dict[str, float]:
+    """The levers switched on in ``cfg`` (value ≠ 0)."""
+    return {k: getattr(cfg, k) for k in ALL_LEVERS if getattr(cfg, k)}
+
+
+def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
+    """``paper``, ``paper`` + each lever of ``base`` alone, ``base`` − each lever, and ``avdb`` (= base).
+
+    A lever that only acts through another (``guide_window`` through ``guide_weight`` /
+    ``guide_blend``) is added to ``paper`` together with those."""
+    on = levers_of(base)
     out = {"paper": PAPER}
-    for k, v in LEVERS.items():
-        out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v})
-    for k in LEVERS:
-        out[f"avdb-{k}"] = replace(AVDB, **{k: 0.0})
-    out["avdb"] = AVDB
+    for k, v in on.items():
+        extra = {g: getattr(base, g) for g in ("guide_weight", "guide_blend") if g in on} if k == "guide_window" else {}
+        out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v, **extra})
+    for k in on:
+        out[f"avdb-{k}"] = replace(base, **{k: 0.0})
+    out["avdb"] = base
     return out
 
 
 def method_config(name: str) -> SelectConfig:
+    """The built-in configuration of method ``name`` (ignores any tuned default)."""
     if name not in METHODS:
         raise ConfigError(f"--method {name!r}: use one of {', '.join(METHODS)}")
     return METHODS[name]
+
+
+def store_method_config(conn, name: str) -> SelectConfig:
+    """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
+    else the built-in one. ``paper`` is always the paper's."""
+    from avdb.store import runs_io
+
+    base = method_config(name)
+    if name != "avdb":
+        return base
+    t = runs_io.tuned(conn, "avdb")
+    return base if t is None else from_dict(SelectConfig, t["config"])

@@ -21,7 +21,7 @@ from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_rows, target_costs
 from avdb.select.kernels import lockstep_viterbi, target_costs_fast
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
-from avdb.select.trajectory import TrajectoryGuide, min_acceleration
+from avdb.select.trajectory import TrajectoryGuide, WindowGuide, fap_time_constants, min_acceleration, unit_velocities
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
@@ -79,6 +79,8 @@ class Batch:
     prevc: np.ndarray        # [Q] class code of the previous / next target (−1 at edges)
     nextc: np.ndarray
     duration: np.ndarray     # [Q] s
+    start_s: np.ndarray | None = None   # [Q] target intervals on one axis (utterance k shifted by
+    end_s: np.ndarray | None = None     # k · UTTERANCE_SPACING_S, as when rendering), s
 
 
 @dataclass
@@ -99,6 +101,10 @@ class Selector:
         self.hi = np.array([u.take_span[int(t)][1] for t in u.take_id])
         self.first = np.nan_to_num(u.fap_first.astype(np.float64))
         self.last = np.nan_to_num(u.fap_last.astype(np.float64))
+        if self.cfg.join_velocity:      # lever: Eq. 4 on [FAPs, w·ΔFAPs] (velocity at each unit edge)
+            v_first, v_last = unit_velocities(u, self.offsets, dt=1.0 / self.cfg.fps)
+            self.first = np.hstack([self.first, self.cfg.join_velocity * v_first])
+            self.last = np.hstack([self.last, self.cfg.join_velocity * v_last])
         self.first_sq = (self.first ** 2).sum(1)
         self.last_sq = (self.last ** 2).sum(1)
         self.vocab = {}
@@ -111,6 +117,7 @@ class Selector:
             np.where(nxt >= 0, self.class_code[nxt], -1), unit_hash(u.id))
         self._tiers = None
         self._guide = None
+        self._means_guide = None
         self.phones_present = set(self.phone_code.tolist())
         self.classes_present = set(self.class_code.tolist())
 
@@ -122,10 +129,21 @@ class Selector:
         return out
 
     @property
-    def guide(self) -> TrajectoryGuide:
+    def guide(self) -> TrajectoryGuide | WindowGuide:
+        """The trajectory target: the 3-knot means, or the phone_window regressor (``guide_window``)."""
+        if self._means_guide is None:
+            self._means_guide = TrajectoryGuide.fit(self)
         if self._guide is None:
-            self._guide = TrajectoryGuide.fit(self)
+            self._guide = (WindowGuide.fit(self, self._means_guide, kind=self.cfg.window_model)
+                           if self.cfg.guide_window else self._means_guide)
         return self._guide
+
+    @property
+    def fap_tau_ratio(self) -> np.ndarray:
+        """[15] each FAP's recorded time constant over the median one (1 where not captured)."""
+        if getattr(self, "_fap_tau", None) is None:
+            self._fap_tau = fap_time_constants(self.units.bank_t, self.units.bank)
+        return self._fap_tau
 
     @property
     def tiers(self):
@@ -146,8 +164,10 @@ class Selector:
         prevc = np.where(first, -1, np.roll(cls, 1))
         nextc = np.where(last, -1, np.roll(cls, -1))
         dur = np.concatenate([t.end_s - t.start_s for t in batch])
+        start = np.concatenate([np.asarray(t.start_s, np.float64) + k * UTTERANCE_SPACING_S for k, t in enumerate(batch)])
+        end = np.concatenate([np.asarray(t.end_s, np.float64) + k * UTTERANCE_SPACING_S for k, t in enumerate(batch)])
         return Batch(utt, pos, lengths, norm, np.concatenate([t.is_vowel for t in batch]), phone, cls, level,
-                     prevc, nextc, dur)
+                     prevc, nextc, dur, start, end)
 
     def prefilter_targets(self, b: Batch) -> dict[str, np.ndarray]:
         """The integer target table the SQL pre-filter joins on (−1 at utterance edges)."""
@@ -269,7 +289,8 @@ class Selector:
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
-                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0)
+                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
+                             natural_speed=self.cfg.warp_natural)
         if self.cfg.guide_blend > 0:
             target = self.guide.trajectory(b, np.concatenate(tstart), np.concatenate(tend), np.concatenate(t_all))
             w = self.cfg.guide_blend
@@ -280,7 +301,12 @@ class Selector:
                 seg = frames[a:a + spans[k]]
                 if len(seg) > 4:
                     dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
-                    frames[a:a + spans[k]] = min_acceleration(seg, self.cfg.trajectory_smooth / 1000.0 / dt)
+                    tau = self.cfg.trajectory_smooth / 1000.0 / dt
+                    if self.cfg.fap_smooth:     # lever: each FAP by its own recorded time constant
+                        for j, r in enumerate(self.fap_tau_ratio ** self.cfg.fap_smooth):
+                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tau * r)[:, 0]
+                    else:
+                        frames[a:a + spans[k]] = min_acceleration(seg, tau)
         result, f0 = [], 0
         for k, t in enumerate(batch):
             n = len(t)

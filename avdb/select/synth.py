@@ -108,10 +108,13 @@ def split_targets(conn, split: str) -> list[tuple[int, str, Targets, np.ndarray]
 
 
 def synth_split(store: Store, split: str, *, run: str | None = None,
-                cfg: SelectConfig = SelectConfig(), progress=None) -> SplitResult:
+                cfg: SelectConfig = SelectConfig(), progress=None, kind: str = "user",
+                log: dict | None = None) -> SplitResult:
     """Synthesize every take of ``split`` from training units; store it as run ``run``.
 
-    Each take is rendered on its own recorded frame times (so evaluation never resamples)."""
+    Each take is rendered on its own recorded frame times (so evaluation never resamples).
+    kind : 'user' (default), or 'sweep' / 'ablation' / 'tune' (never picked as the default run);
+    log : extra entries for the run's log (e.g. the swept key and value)."""
     import time
 
     if split not in ("validation", "test", "train"):
@@ -125,7 +128,7 @@ def synth_split(store: Store, split: str, *, run: str | None = None,
         times = [tm for _, _, _, tm in items]
         exclude = [tid for tid, _, _, _ in items] if split == "train" else None
         results = select_batch(conn, sel, targets, times, exclude_takes=exclude)
-        run_id = _run_for(conn, run, split, cfg)
+        run_id = _run_for(conn, run, split, cfg, kind=kind, log=log)
         runs_io.save_takes(conn, run_id, [tid for tid, _, _, _ in items], results, times, targets)
         speech = float(sum(t.end_s[-1] - t.start_s[0] for t in targets))
         n_backoff = int(sum((r.backoff > 0).sum() for r in results))
@@ -152,19 +155,20 @@ def selector_for(conn: sa.Connection, store: Store, cfg: SelectConfig) -> Select
     return _SELECTORS[key]
 
 
-def _run_for(conn, run: str, split: str, cfg: SelectConfig) -> int:
-    """Reuse run ``run`` when it has the same config (adding this split), else start it anew."""
-    row = conn.execute(sa.text("SELECT id, config_json FROM synth_runs WHERE name = :n"), {"n": run}).first()
+def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> int:
+    """Reuse run ``run`` when it has the same config and kind (adding this split), else start it anew."""
+    row = conn.execute(sa.text("SELECT id, config_json, kind FROM synth_runs WHERE name = :n"), {"n": run}).first()
     cfg_json = json.dumps(to_dict(cfg), sort_keys=True)
-    if row and row[1] == cfg_json:
+    if row and row[1] == cfg_json and (row[2] or "user") == kind:
         rid = int(row[0])
         conn.execute(sa.text("DELETE FROM synth_units WHERE run_id = :r AND take_id IN "
                              "(SELECT id FROM takes WHERE split = :s)"), {"r": rid, "s": split})
         conn.execute(sa.text("DELETE FROM synth_frames WHERE run_id = :r AND take_id IN "
                              "(SELECT id FROM takes WHERE split = :s)"), {"r": rid, "s": split})
         conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
+        conn.execute(sa.text("DELETE FROM perceptual WHERE run_id = :r"), {"r": rid})
         return rid
-    return runs_io.create_run(conn, run, split, cfg_json)
+    return runs_io.create_run(conn, run, split, cfg_json, kind=kind, log=log)
 
 
 def _merge_log(conn, run_id: int, split: str, entry: dict) -> dict:

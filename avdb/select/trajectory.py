@@ -113,3 +113,95 @@ def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
     if ok.any():
         out[:, ok] = solveh_banded(d2, out[:, ok])
     return out
+
+
+_WINDOW_MODELS: dict = {}
+
+
+@dataclass
+class WindowGuide:
+    """The ``phone_window`` regressor (Taylor et al. 2017) as the trajectory target (lever
+    ``guide_window``): its prediction at ¼, ½, ¾ of each target stands for the 3-knot means in the
+    guide cost, and its prediction on the output frames is the trajectory blended in."""
+
+    vis: np.ndarray                      # [N, 45] each training unit's FAPs at 3 knots (as TrajectoryGuide)
+    scale: float
+    model: object                        # avdb.select.phone_window.PhoneWindow
+    vocab: dict                          # the selector's name → code vocabulary (grows with inputs)
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def fit(cls, sel: "Selector", base: TrajectoryGuide, *, kind: str = "mlp") -> "WindowGuide":
+        """Fit the regressor on the training units' frames; ``base`` gives the units' knots."""
+        from avdb.select.phone_window import fit_phone_window
+
+        u = sel.units
+        key = (u.state, len(u), kind, float(sel.cfg.fps))
+        model = _WINDOW_MODELS.get(key)
+        if model is None:                # one fit per training split (tune tries many configs)
+            off = sel.offsets
+            model = fit_phone_window(u.phone, u.phone_class, u.start_s + off, u.end_s + off, u.bank_t, u.bank,
+                                     kind=kind, fps=sel.cfg.fps)
+            _WINDOW_MODELS.clear()
+            _WINDOW_MODELS[key] = model
+        return cls(base.vis, base.scale, model, sel.vocab)
+
+    def _segments(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray):
+        names = np.array(list(self.vocab), dtype=object)       # code i is the i-th name inserted
+        return names[b.phone], names[b.cls], start_s, end_s
+
+    def targets(self, b: Batch) -> tuple[np.ndarray, np.ndarray]:
+        """[Q, 45] predicted knots of every target (computed once per batch), all known."""
+        from avdb.select.phone_window import predict_phone_window
+
+        cached = self._cache.get(id(b))
+        if cached is not None and cached[0] is b:
+            return cached[1], cached[2]
+        start, end = b.start_s, b.end_s
+        kt = (start[:, None] + (end - start)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).reshape(-1)
+        pred = predict_phone_window(self.model, *self._segments(b, start, end), kt)
+        target = np.nan_to_num(pred).reshape(len(start), -1).astype(np.float32)
+        known = np.ones(len(start), bool)
+        self._cache.clear()
+        self._cache[id(b)] = (b, target, known)
+        return target, known
+
+    def cost(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+        target, _ = self.targets(b)
+        return row_distances(self.vis, row, target, q) / self.scale
+
+    def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The regressor's prediction on ``times`` (the batch's targets on one axis). [n, 15]."""
+        from avdb.select.phone_window import predict_phone_window
+
+        return np.nan_to_num(predict_phone_window(self.model, *self._segments(b, start_s, end_s), times))
+
+
+def unit_velocities(units, offsets: np.ndarray, *, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity (Δ FAP per output frame of ``dt`` s) at each unit's start and end, from the recorded
+    bank: (f(start + dt) − f(start), f(end) − f(end − dt)). [N, 15] each, NaN → 0."""
+    from avdb.select.concatenate import sample_bank
+
+    s, e = units.start_s + offsets, units.end_s + offsets
+    b = units.bank
+    v_first = sample_bank(units.bank_t, b, s + dt) - sample_bank(units.bank_t, b, s)
+    v_last = sample_bank(units.bank_t, b, e) - sample_bank(units.bank_t, b, e - dt)
+    return np.nan_to_num(v_first), np.nan_to_num(v_last)
+
+
+def fap_time_constants(bank_t: np.ndarray, bank: np.ndarray) -> np.ndarray:
+    """Each FAP's time constant τ_j = sqrt(σ(x_j) / σ(Δ²x_j)) (frames) over their median. [15].
+
+    A sinusoid of ω rad/frame has τ = 1/ω: slow FAPs get a larger ratio (more smoothing)."""
+    x = np.asarray(bank, dtype=np.float64)
+    ok = np.r_[np.diff(bank_t) < 1.0, False]             # second differences inside one take
+    ok2 = ok[:-1] & ok[1:] if len(ok) > 1 else ok[:0]
+    d2 = x[2:] - 2 * x[1:-1] + x[:-2]
+    with np.errstate(all="ignore"):
+        sd = np.nanstd(x, axis=0)
+        s2 = np.nanstd(d2[ok2[: len(d2)]], axis=0) if len(d2) else np.full(x.shape[1], np.nan)
+        tau = np.sqrt(sd / s2)
+    good = np.isfinite(tau) & (tau > 0)
+    if not good.any():
+        return np.ones(x.shape[1])
+    return np.where(good, tau / np.median(tau[good]), 1.0)

@@ -13,4 +13,15 @@ MIGRATIONS: list[tuple[int, str, list[str]]] = [
     (2, "aligner_models", ["CREATE TABLE IF NOT EXISTS aligner_models (name VARCHAR PRIMARY KEY, "
                            "created_at TIMESTAMP NOT NULL, config_json VARCHAR NOT NULL, "
                            "summary_json VARCHAR NOT NULL, model BLOB NOT NULL)"]),
+    (3, "v3_issue18_run_kind_perceptual_tuned", [
+        "ALTER TABLE synth_runs ADD COLUMN IF NOT EXISTS kind VARCHAR DEFAULT 'user'",
+        "UPDATE synth_runs SET kind = 'user' WHERE kind IS NULL",
+        # runs stored before kinds existed: sweeps and ablations had these names (no longer used)
+        "UPDATE synth_runs SET kind = 'sweep' WHERE name LIKE 'sweep-%'",
+        "UPDATE synth_runs SET kind = 'ablation' WHERE name LIKE 'ablation-%'",
+        "CREATE TABLE IF NOT EXISTS perceptual (run_id INTEGER NOT NULL, split VARCHAR NOT NULL, "
+        "method VARCHAR NOT NULL, bilabial_closure DOUBLE, bilabial_phones INTEGER, lag_frames INTEGER, "
+        "cc_at_lag DOUBLE)",
+        "CREATE TABLE IF NOT EXISTS tuned_configs (method VARCHAR PRIMARY KEY, config_json VARCHAR NOT NULL, "
+        "search_json VARCHAR NOT NULL, state VARCHAR NOT NULL, tuned_at TIMESTAMP NOT NULL)"]),
 ]

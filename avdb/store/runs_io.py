@@ -25,7 +25,14 @@ def put_stat(conn, key: str, state: str, value) -> None:
     conn.execute(s.stats_cache.insert().values(key=key, state=state, value_json=json.dumps(value)))
 
 
-def create_run(conn, name: str, split: str | None, config_json: str, *, replace: bool = True) -> int:
+RUN_KINDS = ("user", "sweep", "ablation", "tune")
+
+
+def create_run(conn, name: str, split: str | None, config_json: str, *, replace: bool = True,
+               kind: str = "user", log: dict | None = None) -> int:
+    """A new run (replacing one of the same name). ``kind``: only 'user' runs are default runs."""
+    if kind not in RUN_KINDS:
+        raise StoreError(f"run kind {kind!r} must be one of {', '.join(RUN_KINDS)}")
     old = conn.execute(sa.select(s.synth_runs.c.id).where(s.synth_runs.c.name == name)).first()
     if old:
         if not replace:
@@ -33,12 +40,13 @@ def create_run(conn, name: str, split: str | None, config_json: str, *, replace:
         delete_run(conn, int(old[0]))
     rid = next_id(conn, s.synth_runs)
     conn.execute(s.synth_runs.insert().values(id=rid, name=name, split=split, config_json=config_json,
-                                              log_json="{}", created_at=_dt.datetime.now().replace(microsecond=0)))
+                                              log_json=json.dumps(log or {}), kind=kind,
+                                              created_at=_dt.datetime.now().replace(microsecond=0)))
     return rid
 
 
 def delete_run(conn, run_id: int) -> None:
-    for t in (s.synth_units, s.synth_frames, s.evaluations):
+    for t in (s.synth_units, s.synth_frames, s.evaluations, s.perceptual):
         conn.execute(t.delete().where(t.c.run_id == run_id))
     conn.execute(s.synth_runs.delete().where(s.synth_runs.c.id == run_id))
 
@@ -75,14 +83,20 @@ def save_takes(conn, run_id: int, take_ids: list[int], sels, times: list[np.ndar
 
 
 def run_row(conn, name: str | None = None):
+    """Run ``name``, or by default the newest run of kind 'user' (never a sweep, ablation or tune run)."""
     q = sa.select(s.synth_runs).order_by(s.synth_runs.c.id.desc())
     if name:
         q = q.where(s.synth_runs.c.name == name)
+    else:
+        q = q.where(sa.func.coalesce(s.synth_runs.c.kind, "user") == "user")
     row = conn.execute(q).mappings().first()
     if row is None:
         names = [r[0] for r in conn.execute(sa.select(s.synth_runs.c.name))]
         if name:
             raise StoreError(f"no run {name!r}; there are: {', '.join(names) or 'none'}")
+        if names:
+            raise StoreError(f"the store has only sweep/ablation/tune runs ({', '.join(names)}); name one with "
+                             "--run, or run `avdb synth --split validation` first")
         raise StoreError("the store has no synth runs yet — run `avdb synth --split validation` first")
     return row
 
@@ -95,3 +109,33 @@ def frames_of(conn, table: str, where: str, params=()) -> dict[str, np.ndarray]:
     """Frames of ``fap_frames`` or ``synth_frames`` as arrays, ordered by take and frame."""
     return fetch_arrays(conn, f"SELECT take_id, frame, t_s, {', '.join(FAP_COLUMNS)} FROM {table} "
                         f"WHERE {where} ORDER BY take_id, frame", params)
+
+
+def save_perceptual(conn, run_id: int, split: str, method: str, p: dict) -> None:
+    conn.execute(s.perceptual.delete().where((s.perceptual.c.run_id == run_id) & (s.perceptual.c.split == split)
+                                             & (s.perceptual.c.method == method)))
+    conn.execute(s.perceptual.insert().values(run_id=run_id, split=split, method=method,
+                                              bilabial_closure=p.get("bilabial_closure"),
+                                              bilabial_phones=p.get("bilabial_phones"),
+                                              lag_frames=p.get("lag_frames"), cc_at_lag=p.get("cc_at_lag")))
+
+
+def perceptual_of(conn, run_id: int) -> list[dict]:
+    q = sa.select(s.perceptual).where(s.perceptual.c.run_id == run_id)
+    return [dict(r) for r in conn.execute(q).mappings()]
+
+
+def put_tuned(conn, method: str, config_json: str, search: list[dict], state: str) -> None:
+    conn.execute(s.tuned_configs.delete().where(s.tuned_configs.c.method == method))
+    conn.execute(s.tuned_configs.insert().values(method=method, config_json=config_json,
+                                                 search_json=json.dumps(search), state=state,
+                                                 tuned_at=_dt.datetime.now().replace(microsecond=0)))
+
+
+def tuned(conn, method: str) -> dict | None:
+    """The stored tuned configuration of ``method``: {config, search, state, tuned_at} or None."""
+    row = conn.execute(sa.select(s.tuned_configs).where(s.tuned_configs.c.method == method)).mappings().first()
+    if row is None:
+        return None
+    return {"config": json.loads(row["config_json"]), "search": json.loads(row["search_json"]),
+            "state": row["state"], "tuned_at": str(row["tuned_at"])}

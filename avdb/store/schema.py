@@ -10,7 +10,7 @@ import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 metadata = sa.MetaData()
 
@@ -131,6 +131,8 @@ synth_runs = sa.Table(
     sa.Column("config_json", sa.String, nullable=False),
     sa.Column("log_json", sa.String, nullable=False, server_default="{}"),
     sa.Column("created_at", sa.DateTime, nullable=False),
+    # version 3: 'user' | 'sweep' | 'ablation' | 'tune' (only 'user' runs are ever the default run)
+    sa.Column("kind", sa.String, server_default="user"),
 )
 
 synth_units = sa.Table(
@@ -193,4 +195,26 @@ aligner_models = sa.Table(
     sa.Column("config_json", sa.String, nullable=False),
     sa.Column("summary_json", sa.String, nullable=False),
     sa.Column("model", sa.LargeBinary, nullable=False),
+)
+
+# Version 3 (issue 18): perceptual measures of each evaluated method, and tuned method defaults.
+perceptual = sa.Table(
+    "perceptual", metadata,
+    sa.Column("run_id", sa.Integer, nullable=False),
+    sa.Column("split", sa.String, nullable=False),
+    sa.Column("method", sa.String, nullable=False),    # "run" or a baseline
+    sa.Column("bilabial_closure", sa.Double),          # share of /p b m/ phones closed (0…1)
+    sa.Column("bilabial_phones", sa.Integer),
+    sa.Column("lag_frames", sa.Integer),
+    sa.Column("cc_at_lag", sa.Double),
+)
+
+# ``avdb tune``: a method's configuration chosen on the validation split (the store's default).
+tuned_configs = sa.Table(
+    "tuned_configs", metadata,
+    sa.Column("method", sa.String, primary_key=True),
+    sa.Column("config_json", sa.String, nullable=False),
+    sa.Column("search_json", sa.String, nullable=False),   # every point tried, in order
+    sa.Column("state", sa.String, nullable=False),         # training split it was tuned on
+    sa.Column("tuned_at", sa.DateTime, nullable=False),
 )

@@ -1,0 +1,160 @@
+"""``avdb tune``: choose the ``avdb`` method's levers on the store's validation split only.
+
+A coordinate search: starting from the store's current ``avdb`` configuration, each lever in
+turn takes every value of its grid (the others held), and keeps the value with the highest
+validation CC (Eq. 5, mean over FAPs; ties keep the current value); rounds repeat until nothing
+changes or ``rounds`` is reached. The result becomes the store's default ``avdb`` configuration
+(``tuned_configs``), which ``avdb synth`` uses. Only validation takes are read (their phones,
+MFCCs and recorded FAPs, through :func:`validation_data`); test takes are never read, and
+``paper`` is never tuned.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from avdb.config import FAP_COLUMNS, SelectConfig, replace, to_dict, to_json
+from avdb.errors import StoreError
+from avdb.evaluate.metrics import cc, nanmean
+from avdb.evaluate.perceptual import perceptual
+from avdb.store import runs_io
+from avdb.store.db import Store
+
+SPLIT = "validation"
+# The levers and the values tried (0 = off). Order matters little: rounds repeat.
+GRID: dict[str, tuple] = {
+    "guide_window": (0.0, 1.0),
+    "guide_blend": (0.0, 0.25, 0.5, 0.75, 1.0),
+    "guide_weight": (0.0, 3.0, 10.0, 30.0),
+    "trajectory_smooth": (0.0, 15.0, 25.0, 40.0),
+    "class_weight": (0.0, 0.5, 1.0, 2.0),
+    "join_velocity": (0.0, 1.0, 3.0),
+    "warp_natural": (0.0, 0.5, 1.0),
+    "fap_smooth": (0.0, 1.0),
+    "alpha": (0.3, 0.5, 0.7),
+    "candidates": (15, 30, 60),
+}
+
+
+@dataclass(frozen=True)
+class ValidationData:
+    """What tuning reads: the validation takes' targets, frame times, recorded FAPs and phones."""
+
+    take_ids: list[int]
+    targets: list
+    times: list[np.ndarray]
+    take: np.ndarray          # [n] take id per recorded frame
+    t_s: np.ndarray
+    recorded: np.ndarray      # [n, 15]
+    phones: dict
+
+
+def validation_data(conn) -> ValidationData:
+    """Read the validation split (and nothing else held out)."""
+    from avdb.evaluate.run import split_phones
+    from avdb.select.synth import split_targets
+
+    items = split_targets(conn, SPLIT)
+    rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = ?)", (SPLIT,))
+    return ValidationData([i for i, _, _, _ in items], [t for _, _, t, _ in items], [tm for _, _, _, tm in items],
+                          rec["take_id"].astype(np.int64), rec["t_s"],
+                          np.column_stack([rec[c] for c in FAP_COLUMNS]), split_phones(conn, SPLIT))
+
+
+def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -> dict:
+    """Synthesize every validation take with ``cfg`` (in memory) and score it."""
+    from avdb.select.synth import select_batch, selector_for
+
+    with store.begin() as conn:
+        sel = selector_for(conn, store, cfg)
+        res = select_batch(conn, sel, data.targets, data.times)
+    synth = np.vstack([r.frames for r in res])
+    p = perceptual(synth, data.recorded, data.take, data.t_s, data.phones)
+    return {"cc": nanmean(cc(synth, data.recorded)), "bilabial_closure": p["bilabial_closure"],
+            "lag_frames": p["lag_frames"]}
+
+
+def coordinate_search(score: Callable[[SelectConfig], dict], start: SelectConfig, grid: dict[str, tuple], *,
+                      rounds: int = 2) -> tuple[SelectConfig, list[dict], dict]:
+    """Coordinate ascent of ``score(cfg)['cc']`` over ``grid``; each configuration scored once.
+
+    Returns (best configuration, every point tried: round, lever, value, cc, …, chosen, and the
+    best configuration's score)."""
+    seen: dict[str, dict] = {}
+
+    def value(cfg):
+        key = to_json(cfg)
+        if key not in seen:
+            seen[key] = score(cfg)
+        return seen[key]
+
+    best, table = start, []
+    best_cc = value(best)["cc"]
+    table.append({"round": 0, "lever": "start", "value": None, **value(best), "chosen": True})
+    for r in range(1, rounds + 1):
+        changed = False
+        for lever, values in grid.items():
+            rows = []
+            for v in values:
+                cfg = replace(best, **{lever: v})
+                s = value(cfg)
+                rows.append({"round": r, "lever": lever, "value": v, **s, "chosen": False})
+            current = getattr(best, lever)
+            top = max(rows, key=lambda row: (np.nan_to_num(row["cc"], nan=-1.0), row["value"] == current))
+            if top["value"] != current and np.nan_to_num(top["cc"], nan=-1.0) > best_cc:
+                best, best_cc, changed = replace(best, **{lever: top["value"]}), top["cc"], True
+            for row in rows:
+                row["chosen"] = row["value"] == getattr(best, lever)
+            table.extend(rows)
+        if not changed:
+            break
+    return best, table, value(best)
+
+
+def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2, progress=None) -> dict:
+    """Tune ``avdb`` on validation; store it as the default ``avdb`` configuration.
+
+    Returns {"config", "start", "search" (the table), "validation" (the best's scores), "seconds"}."""
+    from avdb.select.methods import store_method_config
+    from avdb.select.synth import synth_split
+    from avdb.store.units_io import training_state
+
+    t0 = time.perf_counter()
+    grid = GRID if grid is None else grid
+    with store.connect() as conn:
+        start = store_method_config(conn, "avdb")
+        data = validation_data(conn)
+        state = training_state(conn)
+    if not data.take_ids:
+        raise StoreError("no validation takes — run `avdb split` first")
+
+    def score(cfg):
+        s = score_on_validation(store, data, cfg)
+        if progress:
+            progress(cfg, s)
+        return s
+
+    best, table, best_score = coordinate_search(score, replace(start, method="avdb"), grid, rounds=rounds)
+    with store.begin() as conn:
+        runs_io.put_tuned(conn, "avdb", json.dumps(to_dict(best), sort_keys=True), table, state)
+    synth_split(store, SPLIT, run="tune", cfg=best, kind="tune", log={"tune": {"rounds": rounds}})
+    return {"config": to_dict(best), "start": to_dict(start), "search": table,
+            "validation": best_score,
+            "seconds": time.perf_counter() - t0}
+
+
+def search_table(table: list[dict]) -> str:
+    """The search as a plain-text table (rounded for printing)."""
+    f = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
+    lines = [f"{'round':>5}  {'lever':<18} {'value':>7}  {'val CC':>6}  {'closure':>7}  {'lag':>3}  chosen"]
+    for r in table:
+        v = "" if r["value"] is None else f"{r['value']:g}"
+        lag = "-" if r.get("lag_frames") is None else str(r["lag_frames"])
+        lines.append(f"{r['round']:>5}  {r['lever']:<18} {v:>7}  {f(r['cc'])}  {f(r.get('bilabial_closure'))}  "
+                     f"{lag:>3}  {'*' if r['chosen'] else ''}")
+    return "\n".join(lines)

@@ -1,0 +1,135 @@
+"""The sliding-window phone regressor of Taylor et al. 2017 ("A deep learning approach for
+generalized speech animation"), used as the ``phone_window`` baseline and as a guide trajectory.
+
+Input of output frame t: the one-hot phone and phone class at t + k/fps for k = −c…c (c = 7:
+±93 ms at 75 fps; "edge" outside the utterance), plus the position within the centre phone
+(0 at its start, 1 at its end). Output: the 15 FAPs (FAPU) of frame t.
+Model: ridge regression (closed form, sparse design) or a small MLP (scikit-learn).
+Pure functions on arrays; segments and times share one time axis (s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+EDGE = "<edge>"
+POSITION_FEATURES = 3      # position p in the centre phone: p, p², sin(πp)
+
+
+@dataclass(frozen=True)
+class PhoneWindow:
+    """A fitted phone-window regressor."""
+
+    phones: dict[str, int]       # phone → one-hot column
+    classes: dict[str, int]
+    context: int                 # ± frames
+    fps: float                   # frames per second of the window steps
+    kind: str                    # "ridge" | "mlp"
+    weights: np.ndarray | None   # [d + 1, 15] ridge weights (last row: intercept)
+    mlp: object | None           # sklearn MLPRegressor on standardised FAPs
+    y_mean: np.ndarray           # [15]
+    y_std: np.ndarray            # [15]
+    missing: np.ndarray          # [15] bool: FAPs never captured in training (predicted NaN)
+
+    @property
+    def width(self) -> int:
+        return (2 * self.context + 1) * (len(self.phones) + len(self.classes)) + POSITION_FEATURES
+
+
+def window_design(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarray, end_s: np.ndarray,
+                  times: np.ndarray, *, phones: dict[str, int], classes: dict[str, int], context: int = 7,
+                  fps: float = 75.0):
+    """Sparse design matrix [len(times), width] (scipy CSR, float32).
+
+    phone, phone_class : [S] labels of segments sorted by start (several utterances may share the
+    axis if they are separated by gaps); start_s, end_s : [S] s; times : [n] output frame times (s).
+    A window step outside every segment reads as the edge symbol; unknown labels map to the edge."""
+    from scipy import sparse
+
+    phone, phone_class = np.asarray(phone).astype(str), np.asarray(phone_class).astype(str)
+    start_s, end_s, times = (np.asarray(a, dtype=np.float64) for a in (start_s, end_s, times))
+    n, S = len(times), len(start_s)
+    P, C = len(phones), len(classes)
+    pcode = np.array([phones.get(p, phones[EDGE]) for p in phone], dtype=np.int64)
+    ccode = np.array([classes.get(c, classes[EDGE]) for c in phone_class], dtype=np.int64)
+    cols, rows = [], []
+    r = np.arange(n)
+    block = P + C
+    for i, k in enumerate(range(-context, context + 1)):
+        t = times + k / fps
+        j = np.clip(np.searchsorted(start_s, t, side="right") - 1, 0, max(S - 1, 0))
+        inside = (t >= start_s[j]) & (t < end_s[j]) if S else np.zeros(n, bool)
+        pc = np.where(inside, pcode[j], phones[EDGE])
+        cc = np.where(inside, ccode[j], classes[EDGE])
+        rows += [r, r]
+        cols += [i * block + pc, i * block + P + cc]
+    j = np.clip(np.searchsorted(start_s, times, side="right") - 1, 0, max(S - 1, 0))
+    pos = np.clip((times - start_s[j]) / np.maximum(end_s[j] - start_s[j], 1e-9), 0.0, 1.0) if S else np.zeros(n)
+    base = (2 * context + 1) * block
+    data = [np.ones(2 * (2 * context + 1) * n, np.float32)]
+    for f, v in enumerate((pos, pos ** 2, np.sin(np.pi * pos))):
+        rows.append(r)
+        cols.append(np.full(n, base + f))
+        data.append(v.astype(np.float32))
+    X = sparse.csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(n, base + POSITION_FEATURES), dtype=np.float32)
+    return X
+
+
+def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray, *, context: int = 7,
+                     fps: float = 75.0, kind: str = "ridge", lam: float = 1.0, hidden: int = 64,
+                     max_iter: int = 40, seed: int = 0) -> PhoneWindow:
+    """Fit on training frames. faps : [n, 15] recorded FAPs at ``times`` (NaN = not captured).
+
+    Ridge: W = (XᵀX + λI)⁻¹ XᵀY (intercept unpenalised). MLP: one hidden layer of ``hidden``
+    ReLU units (adam, ``max_iter`` epochs, fixed seed) on standardised FAPs."""
+    if kind not in ("ridge", "mlp"):
+        raise ValueError(f"kind={kind!r} must be 'ridge' or 'mlp'")
+    phone_s, class_s = np.asarray(phone).astype(str), np.asarray(phone_class).astype(str)
+    phones = {p: i for i, p in enumerate(sorted(set(phone_s.tolist()) | {EDGE}))}
+    classes = {c: i for i, c in enumerate(sorted(set(class_s.tolist()) | {EDGE}))}
+    X = window_design(phone_s, class_s, start_s, end_s, times, phones=phones, classes=classes,
+                      context=context, fps=fps)
+    faps = np.asarray(faps, dtype=np.float64)
+    missing = ~np.isfinite(faps).any(axis=0)
+    Y = np.where(np.isfinite(faps), faps, np.nan)
+    with np.errstate(all="ignore"):
+        y_mean = np.where(missing, 0.0, np.nanmean(np.where(missing[None, :], 0.0, Y), axis=0))
+        y_std = np.where(missing, 1.0, np.nanstd(np.where(missing[None, :], 0.0, Y), axis=0))
+    y_std = np.where(y_std > 1e-9, y_std, 1.0)
+    Z = np.nan_to_num((Y - y_mean) / y_std)        # a missing value counts as the mean
+    weights = mlp = None
+    if kind == "ridge":
+        from scipy import sparse
+
+        Xa = sparse.hstack([X, np.ones((X.shape[0], 1), np.float32)]).tocsr()
+        A = (Xa.T @ Xa).toarray().astype(np.float64)
+        reg = lam * np.eye(A.shape[0])
+        reg[-1, -1] = 0.0
+        weights = np.linalg.solve(A + reg, np.asarray(Xa.T @ Z))
+    else:
+        from sklearn.neural_network import MLPRegressor
+
+        mlp = MLPRegressor(hidden_layer_sizes=(hidden,), max_iter=max_iter, random_state=seed,
+                           early_stopping=False, tol=1e-5, batch_size=256, learning_rate_init=1e-3)
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")        # ConvergenceWarning: max_iter is the budget
+            mlp.fit(X, Z)
+    return PhoneWindow(phones, classes, context, fps, kind, weights, mlp, y_mean, y_std, missing)
+
+
+def predict_phone_window(model: PhoneWindow, phone, phone_class, start_s, end_s, times) -> np.ndarray:
+    """[len(times), 15] FAPs (FAPU) predicted on ``times`` for the given segments."""
+    X = window_design(phone, phone_class, start_s, end_s, times, phones=model.phones, classes=model.classes,
+                      context=model.context, fps=model.fps)
+    if model.kind == "ridge":
+        Z = X @ model.weights[:-1] + model.weights[-1]
+    else:
+        Z = model.mlp.predict(X).reshape(X.shape[0], -1)
+    out = Z * model.y_std + model.y_mean
+    out[:, model.missing] = np.nan
+    return out
