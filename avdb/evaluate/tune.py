@@ -29,7 +29,7 @@ SPLIT = "validation"
 # The levers and the values tried (0 = off). Order matters little: rounds repeat.
 GRID: dict[str, tuple] = {
     "guide_window": (0.0, 1.0),
-    "guide_blend": (0.0, 0.25, 0.5, 0.75, 1.0),
+    "guide_blend": (0.0, 0.25, 0.5, 0.75),     # < 1: part of every frame stays from recorded units
     "guide_weight": (0.0, 3.0, 10.0, 30.0),
     "trajectory_smooth": (0.0, 15.0, 25.0, 40.0),
     "class_weight": (0.0, 0.5, 1.0, 2.0),

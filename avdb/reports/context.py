@@ -49,6 +49,8 @@ class IndexPage:
     sweeps: dict[str, list[dict]]       # parameter → [{value, validation, test}]
     not_captured: list[str]
     ablation: list[dict]                # name, validation, test (ablation runs, then the baselines)
+    perceptual: list[dict] = field(default_factory=list)   # method, <split>_closure, <split>_lag
+    tuned: dict | None = None           # the store's tuned avdb default: levers, tuned_at, stale, search
 
 
 @dataclass
@@ -162,3 +164,30 @@ def take_list(conn, run_id: int, split: str) -> list[dict]:
                      "synth_frames WHERE run_id = ?) ORDER BY t.name", (split, run_id))
     return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": None if t is None else str(t),
              "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]
+
+
+def perceptual_rows(conn, run_id: int) -> list[dict]:
+    """Bilabial closure (share) and lag (frames) of the run and each baseline, per split."""
+    rows: dict[str, dict] = {}
+    for r in runs_io.perceptual_of(conn, run_id):
+        d = rows.setdefault(r["method"], {"method": r["method"]})
+        d[f"{r['split']}_closure"] = r["bilabial_closure"]
+        d[f"{r['split']}_lag"] = r["lag_frames"]
+    order = ["run"] + sorted(m for m in rows if m != "run")
+    return [rows[m] for m in order if m in rows]
+
+
+def tuned_summary(conn) -> dict | None:
+    """The store's tuned avdb configuration (``avdb tune``): its levers, when, whether the training
+    split changed since, and the search table."""
+    from avdb.select.methods import ALL_LEVERS
+    from avdb.store.units_io import training_state
+
+    t = runs_io.tuned(conn, "avdb")
+    if t is None:
+        return None
+    cfg = t["config"]
+    shown = {k: cfg[k] for k in ("alpha", "candidates")}
+    shown.update({k: cfg.get(k) for k in ALL_LEVERS if cfg.get(k)})
+    return {"levers": shown, "tuned_at": t["tuned_at"], "stale": t["state"] != training_state(conn),
+            "search": t["search"]}

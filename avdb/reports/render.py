@@ -71,7 +71,8 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
         index = ctx.IndexPage("avdb report", corpus, {"name": row["name"], "created_at": str(row["created_at"])},
                               json.loads(row["config_json"]), summaries, columns, table, means, split_pages,
                               {k: sweep_chart(v) for k, v in ctx.sweeps(summaries).items()}, not_captured,
-                              ctx.ablation_rows(summaries, means))
+                              ctx.ablation_rows(summaries, means), ctx.perceptual_rows(conn, rid),
+                              ctx.tuned_summary(conn))
     return _safe_write(out, "index.html", env.get_template("index.html").render(page=index))
 
 

@@ -8,7 +8,7 @@ import pytest
 from avdb.config import replace
 from avdb.select import synth as synth_mod
 from avdb.select.costs import join_costs, target_costs
-from avdb.select.methods import AVDB, LEVERS, PAPER, ablations
+from avdb.select.methods import ALL_LEVERS, AVDB, LEVERS, PAPER, ablations
 from avdb.select.synth import build_selector, candidates, synth_file
 from avdb.select.viterbi import viterbi
 
@@ -45,9 +45,9 @@ def test_paper_is_viterbi_on_equations_2_to_4(built_store, take):
 def test_every_lever_off_restores_paper_exactly(built_store, take):
     store, _ = built_store
     paper = synth_file(store, *take, cfg=PAPER)
-    off = replace(AVDB, method="paper", **{k: 0.0 for k in LEVERS})
+    off = replace(AVDB, method="paper", **{k: 0.0 for k in ALL_LEVERS})
     assert off == PAPER
-    again = synth_file(store, *take, cfg=replace(AVDB, **{k: 0.0 for k in LEVERS}))
+    again = synth_file(store, *take, cfg=replace(AVDB, **{k: 0.0 for k in ALL_LEVERS}))
     assert (again.selection.rows == paper.selection.rows).all()
     np.testing.assert_array_equal(again.selection.frames, paper.selection.frames)
     improved = synth_file(store, *take, cfg=AVDB)
@@ -68,6 +68,35 @@ def test_ablation_set_names_each_lever_both_ways():
     for k in LEVERS:
         assert f"paper+{k}" in names and f"avdb-{k}" in names
     assert {"paper", "avdb"} <= names
+    tuned = replace(AVDB, guide_window=1.0, join_velocity=1.0, warp_natural=1.0, fap_smooth=1.0)
+    names = ablations(tuned)
+    for k in ("guide_window", "join_velocity", "warp_natural", "fap_smooth"):
+        assert names[f"avdb-{k}"] == replace(tuned, **{k: 0.0})
+        assert getattr(names[f"paper+{k}"], k) == 1.0
+    # the window guide acts through guide_weight / guide_blend, so it is added with them
+    assert names["paper+guide_window"].guide_blend == tuned.guide_blend
+
+
+NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5}, "join_velocity": {"join_velocity": 3.0},
+              "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0}}
+
+
+def test_every_lever_is_off_in_paper():
+    for k in ALL_LEVERS:
+        assert getattr(PAPER, k) == 0.0, k
+
+
+@pytest.mark.parametrize("lever", sorted(NEW_LEVERS))
+def test_each_new_lever_switches_on_and_off(built_store, take, lever):
+    """On, it changes the output; off (0), the output is the one without it, exactly."""
+    store, _ = built_store
+    on = replace(PAPER, method="avdb", **NEW_LEVERS[lever])
+    off = replace(on, **{lever: 0.0})
+    a, b = synth_file(store, *take, cfg=on), synth_file(store, *take, cfg=off)
+    assert np.isfinite(a.selection.frames[:, 0]).all()
+    assert not np.array_equal(a.selection.frames, b.selection.frames)
+    again = synth_file(store, *take, cfg=replace(off, method="paper", **{k: 0.0 for k in NEW_LEVERS[lever]}))
+    np.testing.assert_array_equal(again.selection.frames, synth_file(store, *take, cfg=PAPER).selection.frames)
 
 
 def test_sweep_arguments_are_checked():

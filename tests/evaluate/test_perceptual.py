@@ -1,0 +1,71 @@
+"""Perceptual measures on constructed streams: bilabial closure and lag (frames)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avdb.config import FAP_IDS
+from avdb.evaluate.perceptual import bilabial_closure, closure, lag_frames, perceptual
+
+C51, C52 = FAP_IDS.index(51), FAP_IDS.index(52)
+FPS = 75.0
+
+
+def talker(seed: int = 0, n_takes: int = 3, n: int = 300):
+    """Recorded streams with a lip closure (FAP 51 + 52 > 0) on every /p b m/ and smooth motion."""
+    rng = np.random.default_rng(seed)
+    frames, takes, times, ph = [], [], [], {"take_id": [], "phone": [], "start_s": [], "end_s": []}
+    for k in range(n_takes):
+        t = np.arange(n) / FPS
+        x = np.cumsum(rng.normal(size=(n, 15)), axis=0)
+        x = np.apply_along_axis(lambda c: np.convolve(c, np.ones(9) / 9, mode="same"), 0, x)
+        b = 0.0
+        while b < t[-1] - 0.2:
+            d = rng.uniform(0.06, 0.15)
+            p = str(rng.choice(["p", "b", "m", "aa", "s", "iy"]))
+            ph["take_id"].append(k)
+            ph["phone"].append(p)
+            ph["start_s"].append(b)
+            ph["end_s"].append(b + d)
+            m = (t >= b) & (t < b + d)
+            x[m, C51] = (80 if p in "pbm" else -40) + rng.normal(0, 3, m.sum())
+            x[m, C52] = (120 if p in "pbm" else -60) + rng.normal(0, 3, m.sum())
+            b += d
+        frames.append(x)
+        takes.append(np.full(n, k))
+        times.append(t)
+    return np.vstack(frames), np.concatenate(takes), np.concatenate(times), {k: np.array(v) for k, v in ph.items()}
+
+
+def test_a_stream_that_never_closes_gets_no_closure():
+    rec, take, t, ph = talker()
+    never = rec.copy()
+    never[:, C51] = -50.0
+    never[:, C52] = -50.0                      # lips always apart
+    r = bilabial_closure(never, rec, take, t, ph["take_id"], ph["phone"], ph["start_s"], ph["end_s"])
+    assert r["phones"] > 10 and r["share"] == 0.0
+
+
+def test_the_recording_itself_closes_every_bilabial():
+    rec, take, t, ph = talker()
+    r = bilabial_closure(rec, rec, take, t, ph["take_id"], ph["phone"], ph["start_s"], ph["end_s"])
+    assert r["share"] == 1.0
+    half = rec.copy()
+    half[:, [C51, C52]] *= 0.7                 # reaches only 70 % of the closure: below the 80 % bar
+    r = bilabial_closure(half, rec, take, t, ph["take_id"], ph["phone"], ph["start_s"], ph["end_s"])
+    assert r["share"] == 0.0
+    assert closure(rec)[0] == pytest.approx(rec[0, C51] + rec[0, C52])
+
+
+@pytest.mark.parametrize("k", [-4, -1, 0, 2, 5])
+def test_a_stream_shifted_by_k_frames_has_lag_k(k):
+    rec, take, t, ph = talker(seed=1)
+    shifted = np.empty_like(rec)
+    for tk in np.unique(take):                  # synthesis late by k frames within each take
+        i = np.flatnonzero(take == tk)
+        shifted[i] = np.roll(rec[i], k, axis=0)
+    r = lag_frames(shifted, rec, take)
+    assert r["lag"] == k
+    assert r["cc_at_lag"] > 0.99
+    assert perceptual(shifted, rec, take, t, ph)["lag_frames"] == k

@@ -1,0 +1,93 @@
+"""The phone_window regressor (Taylor et al. 2017) on constructed data and as a baseline."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from avdb.select.phone_window import fit_phone_window, predict_phone_window, window_design
+
+FPS = 75.0
+TARGET = {"a": 10.0, "b": -20.0, "c": 5.0, "sil": 0.0}
+
+
+def utterances(seed: int, n: int = 20):
+    """Segments of phones on one axis (utterances 100 s apart); FAP 0 is the phone's target
+    smoothed over ±3 frames (coarticulation), FAP 1 is its mirror, the rest not captured."""
+    rng = np.random.default_rng(seed)
+    ph, st, en, times = [], [], [], []
+    for u in range(n):
+        t = 100.0 * u
+        for p in ["sil", *rng.choice(["a", "b", "c"], size=8), "sil"]:
+            d = rng.uniform(0.06, 0.16)
+            ph.append(str(p))
+            st.append(t)
+            en.append(t + d)
+            t += d
+        times.append(np.arange(100.0 * u, t, 1 / FPS))
+    times = np.concatenate(times)
+    st, en = np.array(st), np.array(en)
+    j = np.searchsorted(st, times, side="right") - 1
+    raw = np.array([TARGET[ph[i]] for i in j])
+    y = np.convolve(raw, np.ones(7) / 7, mode="same")
+    faps = np.full((len(times), 15), np.nan)
+    faps[:, 0], faps[:, 1] = y, -y
+    return np.array(ph), np.array(ph), st, en, times, faps
+
+
+@pytest.mark.parametrize("kind", ["ridge", "mlp"])
+def test_learns_a_phone_driven_trajectory(kind):
+    train, test = utterances(0), utterances(1, n=5)
+    m = fit_phone_window(*train, kind=kind, fps=FPS, max_iter=60)
+    pred = predict_phone_window(m, *test[:5])
+    truth = test[5]
+    err = np.sqrt(np.mean((pred[:, 0] - truth[:, 0]) ** 2))
+    assert err < 0.3 * np.std(truth[:, 0])              # far better than the mean
+    assert np.isnan(pred[:, 2:]).all()                  # never-captured FAPs stay NaN
+
+
+def test_window_sees_neighbours_and_edges():
+    phones = {"<edge>": 0, "a": 1, "b": 2}
+    classes = {"<edge>": 0, "x": 1}
+    X = window_design(["a", "b"], ["x", "x"], [0.0, 0.1], [0.1, 0.2], np.array([0.0, 0.15]), phones=phones,
+                      classes=classes, context=2, fps=FPS).toarray()
+    block = 5
+    # frame 0 at t=0: steps −2, −1 fall before the first phone (edge); step 0 reads 'a'
+    assert X[0, 0 * block + 0] == 1 and X[0, 1 * block + 0] == 1 and X[0, 2 * block + 1] == 1
+    # frame 1 at 0.15 s: step +2 (0.177 s) still in 'b'
+    assert X[1, 4 * block + 2] == 1
+    assert X.shape[1] == 5 * block + 3
+
+
+def test_baseline_trains_on_train_only_and_beats_train_mean(built_store, tmp_path):
+    """Scrambling every validation and test FAP frame leaves the fitted baseline unchanged, and it
+    beats the trivial predictor (train mean) on RMSE."""
+    from avdb.config import EvalConfig
+    from avdb.evaluate.run import Baselines, evaluate_run, split_frames
+    from avdb.store import open_store
+    from avdb.store.units_io import load_units
+
+    store, _ = built_store
+    with store.begin() as conn:
+        conn.exec_driver_sql("CHECKPOINT")
+    shutil.copy(store.path, tmp_path / "copy.duckdb")
+    other = open_store(tmp_path / "copy.duckdb")
+    with other.begin() as conn:
+        conn.exec_driver_sql("UPDATE fap_frames SET fap3 = fap3 * -7 + 13, fap52 = 99 WHERE take_id IN "
+                             "(SELECT id FROM takes WHERE split IN ('validation', 'test'))")
+    cfg = EvalConfig(window_model="ridge")
+    preds = []
+    for s in (store, other):
+        with s.connect() as conn:
+            base = Baselines(conn, load_units(conn, split="train"), cfg)
+            rid = conn.exec_driver_sql("SELECT id FROM synth_runs WHERE name = 'paper'").scalar()
+            preds.append(base.predict(conn, "validation", split_frames(conn, rid, "validation"))["phone_window"])
+    np.testing.assert_array_equal(preds[0], preds[1])
+    other.close()
+    res = evaluate_run(store, "paper", cfg=EvalConfig(window_model="ridge"))
+    for sp in ("validation", "test"):
+        pw, tm = res["baselines"]["phone_window"][sp], res["baselines"]["train_mean"][sp]
+        assert pw["rmse_mean"] < tm["rmse_mean"]
+        assert "perceptual" in pw and "perceptual" in res["splits"][sp]
