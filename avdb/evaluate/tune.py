@@ -1,6 +1,7 @@
 """``avdb tune``: choose the ``avdb`` method's levers on the store's validation split only.
 
-A coordinate search: starting from the store's current ``avdb`` configuration, each lever in
+A coordinate search: starting from the built-in ``avdb`` configuration (so a result does not
+depend on earlier tunes), each lever in
 turn takes every value of its grid (the others held), and keeps the value with the highest
 validation CC (Eq. 5, mean over FAPs; ties keep the current value); rounds repeat until nothing
 changes or ``rounds`` is reached. The result becomes the store's default ``avdb`` configuration
@@ -120,14 +121,14 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
     """Tune ``avdb`` on validation; store it as the default ``avdb`` configuration.
 
     Returns {"config", "start", "search" (the table), "validation" (the best's scores), "seconds"}."""
-    from avdb.select.methods import store_method_config
+    from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
     from avdb.store.units_io import training_state
 
     t0 = time.perf_counter()
     grid = GRID if grid is None else grid
     with store.connect() as conn:
-        start = store_method_config(conn, "avdb")
+        start = method_config("avdb")
         data = validation_data(conn)
         state = training_state(conn)
     if not data.take_ids:

@@ -80,11 +80,12 @@ def window_design(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarra
 
 def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray, *, context: int = 7,
                      fps: float = 75.0, kind: str = "ridge", lam: float = 1.0, hidden: int = 64,
-                     max_iter: int = 40, seed: int = 0) -> PhoneWindow:
+                     max_iter: int = 80, seed: int = 0) -> PhoneWindow:
     """Fit on training frames. faps : [n, 15] recorded FAPs at ``times`` (NaN = not captured).
 
     Ridge: W = (XᵀX + λI)⁻¹ XᵀY (intercept unpenalised). MLP: one hidden layer of ``hidden``
-    ReLU units (adam, ``max_iter`` epochs, fixed seed) on standardised FAPs."""
+    ReLU units (adam, at most ``max_iter`` epochs, early stopping on 10 % of the training frames,
+    fixed seed) on standardised FAPs."""
     if kind not in ("ridge", "mlp"):
         raise ValueError(f"kind={kind!r} must be 'ridge' or 'mlp'")
     phone_s, class_s = np.asarray(phone).astype(str), np.asarray(phone_class).astype(str)
@@ -95,7 +96,10 @@ def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray
     faps = np.asarray(faps, dtype=np.float64)
     missing = ~np.isfinite(faps).any(axis=0)
     Y = np.where(np.isfinite(faps), faps, np.nan)
-    with np.errstate(all="ignore"):
+    import warnings
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # FAPs captured in < 2 frames
         y_mean = np.where(missing, 0.0, np.nanmean(np.where(missing[None, :], 0.0, Y), axis=0))
         y_std = np.where(missing, 1.0, np.nanstd(np.where(missing[None, :], 0.0, Y), axis=0))
     y_std = np.where(y_std > 1e-9, y_std, 1.0)
@@ -112,10 +116,10 @@ def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray
     else:
         from sklearn.neural_network import MLPRegressor
 
+        # early stopping on a held-back 10 % of the *training* frames (more epochs overfit)
         mlp = MLPRegressor(hidden_layer_sizes=(hidden,), max_iter=max_iter, random_state=seed,
-                           early_stopping=False, tol=1e-5, batch_size=256, learning_rate_init=1e-3)
-        import warnings
-
+                           early_stopping=len(Z) >= 200, n_iter_no_change=4, tol=1e-5, batch_size=256,
+                           learning_rate_init=1e-3)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")        # ConvergenceWarning: max_iter is the budget
             mlp.fit(X, Z)
