@@ -20,6 +20,8 @@ LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, 
 ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
               "join_velocity", "warp_natural", "fap_smooth", "duration_weight")
 AVDB = replace(PAPER, method="avdb", **LEVERS)
+# The value each lever takes when the ablation switches it on (``avdb+X``) while it is off.
+ON_VALUES = {**LEVERS, "guide_window": 1.0, "join_velocity": 1.0, "warp_natural": 1.0, "fap_smooth": 1.0}
 
 METHODS = {"paper": PAPER, "avdb": AVDB}
 
@@ -30,7 +32,8 @@ def levers_of(cfg: SelectConfig) -> dict[str, float]:
 
 
 def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
-    """``paper``, ``paper`` + each lever of ``base`` alone, ``base`` − each lever, and ``avdb`` (= base).
+    """``paper``, ``paper`` + each lever of ``base`` alone, ``base`` − each lever, ``base`` + each
+    lever it leaves off (at :data:`ON_VALUES`), and ``avdb`` (= base).
 
     A lever that only acts through another (``guide_window`` through ``guide_weight`` /
     ``guide_blend``) is added to ``paper`` together with those."""
@@ -41,6 +44,9 @@ def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
         out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v, **extra})
     for k in on:
         out[f"avdb-{k}"] = replace(base, **{k: 0.0})
+    for k, v in ON_VALUES.items():
+        if k not in on:
+            out[f"avdb+{k}"] = replace(base, **{k: v})
     out["avdb"] = base
     return out
 

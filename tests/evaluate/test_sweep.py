@@ -24,16 +24,18 @@ def store_copy(built_store, tmp_path):
 
 
 def test_sweep_runs_are_not_the_default_run(store_copy):
+    with store_copy.connect() as conn:
+        mine = runs_io.run_row(conn)["name"]                     # the user's newest run
     res = run_sweep(store_copy, "alpha", [0.25, 1.0], method="paper")
     assert [p["value"] for p in res["points"]] == [0.25, 1.0]
     assert all(p["validation"] is not None and "perceptual" in p for p in res["points"])
     with store_copy.connect() as conn:
-        assert runs_io.run_row(conn)["name"] == "paper"            # the user's run, not sweep-alpha=1
+        assert runs_io.run_row(conn)["name"] == mine              # the user's run, not sweep-alpha=1
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
         found = sweeps(run_summaries(conn))
     assert kinds["sweep-alpha=1"] == "sweep" and kinds["paper"] == "user"
     assert [p["value"] for p in found["alpha"]] == ["0.25", "1"]
-    assert evaluate_run(store_copy, baselines=False)["run"] == "paper"
+    assert evaluate_run(store_copy, baselines=False)["run"] == mine
 
 
 def test_a_store_with_only_sweep_runs_says_so(store_copy):
@@ -54,6 +56,7 @@ def test_migration_marks_old_sweep_runs(built_store, tmp_path):
     import duckdb
 
     con = duckdb.connect(str(tmp_path / "old.duckdb"))
+    mine = con.execute("SELECT name FROM synth_runs ORDER BY id DESC LIMIT 1").fetchone()[0]
     con.execute("INSERT INTO synth_runs (id, name, split, config_json, log_json, created_at) "
                 "SELECT 99, 'sweep-alpha=1', 'validation', config_json, '{}', created_at FROM synth_runs LIMIT 1")
     con.execute("ALTER TABLE synth_runs DROP COLUMN kind")
@@ -64,7 +67,8 @@ def test_migration_marks_old_sweep_runs(built_store, tmp_path):
     s = open_store(tmp_path / "old.duckdb")
     with s.connect() as conn:
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
-        assert runs_io.run_row(conn)["name"] == "paper"
+        assert runs_io.run_row(conn)["name"] == mine
         assert conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar() == 3
-    assert kinds == {"paper": "user", "sweep-alpha=1": "sweep"}
+    assert kinds.pop("sweep-alpha=1") == "sweep" and kinds["paper"] == "user"
+    assert set(kinds.values()) == {"user"}
     s.close()
