@@ -11,9 +11,8 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
-import sqlalchemy as sa
 
-from avdb.config import FAP_COLUMNS, FAP_IDS, EvalConfig
+from avdb.config import EVAL_SPLITS, FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
@@ -22,8 +21,6 @@ from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays, insert_arrays
 from avdb.store.frames_io import mfcc_by_take
 from avdb.store.units_io import UnitTable, load_units
-
-SPLITS = ("validation", "test")
 
 
 @dataclass(frozen=True)
@@ -171,7 +168,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
     with store.begin() as conn:
         row = runs_io.run_row(conn, run)
         rid = int(row["id"])
-        per_split = {sp: split_frames(conn, rid, sp) for sp in SPLITS}
+        per_split = {sp: split_frames(conn, rid, sp) for sp in EVAL_SPLITS}
         per_split = {k: v for k, v in per_split.items() if v is not None}
         if not per_split:
             raise StoreError(f"run {row['name']!r} has no validation or test frames — "
@@ -180,8 +177,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}
-        conn.execute(sa.text("DELETE FROM evaluations WHERE run_id = :r"), {"r": rid})
-        conn.execute(sa.text("DELETE FROM perceptual WHERE run_id = :r"), {"r": rid})
+        runs_io.clear_evaluations(conn, rid)
         for sp, fr in per_split.items():
             ph = split_phones(conn, sp)
             s = score(fr.synth, fr.recorded, fr.take)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from avdb.config import SelectConfig, replace
 from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
-from avdb.select.methods import ablations, store_method_config
+from avdb.select.methods import ablations, store_config
 from avdb.select.synth import synth_split
 from avdb.store.db import Store
 
@@ -46,8 +46,7 @@ def score_config(store: Store, name: str, cfg: SelectConfig, *, kind: str = "use
 
 def base_config(store: Store, method: str) -> SelectConfig:
     """The store's configuration of ``method`` (the tuned one for ``avdb`` once `avdb tune` ran)."""
-    with store.connect() as conn:
-        return store_method_config(conn, method)
+    return store_config(store, method)
 
 
 def run_sweep(store: Store, key: str, values: list, *, method: str = "avdb") -> dict:

@@ -51,20 +51,28 @@ def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
     return out
 
 
-def method_config(name: str) -> SelectConfig:
-    """The built-in configuration of method ``name`` (ignores any tuned default)."""
+def method_config(name: str, **overrides) -> SelectConfig:
+    """The named method's configuration, with the given fields changed (``None`` = keep)."""
     if name not in METHODS:
         raise ConfigError(f"--method {name!r}: use one of {', '.join(METHODS)}")
-    return METHODS[name]
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return replace(METHODS[name], **changes) if changes else METHODS[name]
 
 
-def store_method_config(conn, name: str) -> SelectConfig:
+def store_method_config(conn, name: str, **overrides) -> SelectConfig:
     """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
-    else the built-in one. ``paper`` is always the paper's."""
+    else the built-in one (``paper`` is always the paper's); then ``overrides`` (``None`` = keep)."""
     from avdb.store import runs_io
 
     base = method_config(name)
-    if name != "avdb":
-        return base
-    t = runs_io.tuned(conn, "avdb")
-    return base if t is None else from_dict(SelectConfig, t["config"])
+    t = runs_io.tuned(conn, "avdb") if name == "avdb" else None
+    if t is not None:
+        base = from_dict(SelectConfig, t["config"])
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return replace(base, **changes) if changes else base
+
+
+def store_config(store, name: str, **overrides) -> SelectConfig:
+    """:func:`store_method_config` on a store (one short read)."""
+    with store.connect() as conn:
+        return store_method_config(conn, name, **overrides)

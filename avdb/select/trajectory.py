@@ -33,7 +33,7 @@ class TrajectoryGuide:
     _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def fit(cls, sel: "Selector") -> "TrajectoryGuide":
+    def fit(cls, sel: Selector) -> TrajectoryGuide:
         from avdb.select.concatenate import sample_bank
 
         u = sel.units
@@ -131,7 +131,7 @@ class WindowGuide:
     _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def fit(cls, sel: "Selector", base: TrajectoryGuide, *, kind: str = "mlp") -> "WindowGuide":
+    def fit(cls, sel: Selector, base: TrajectoryGuide, *, kind: str = "mlp") -> WindowGuide:
         """Fit the regressor on the training units' frames; ``base`` gives the units' knots."""
         from avdb.select.phone_window import fit_phone_window
 
