@@ -77,6 +77,8 @@ class SelectConfig:
                                  # speed about their centre (phone-internal timing kept)
     fap_smooth: float = 0.0      # 1: trajectory_smooth per FAP, scaled by each FAP's recorded time
                                  # constant (training split); 0: one time constant for all
+    lead_ms: float = 0.0         # the output at t shows the selected motion at t + lead_ms (lips lead
+                                 # the sound: a talker's own audio-visual timing), ms
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

@@ -275,7 +275,8 @@ class Selector:
             shift = k * UTTERANCE_SPACING_S
             tstart.append(np.asarray(t.start_s, dtype=np.float64) + shift)   # float64: the shifts are
             tend.append(np.asarray(t.end_s, dtype=np.float64) + shift)       # large, frame steps small
-            t_all.append(np.asarray(times[k], dtype=np.float64) + shift)
+            # lever lead_ms: each output frame shows the selected motion lead_ms later (anticipation)
+            t_all.append(np.asarray(times[k], dtype=np.float64) + shift + self.cfg.lead_ms / 1000.0)
             spans.append(len(times[k]))
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],

@@ -80,7 +80,8 @@ def test_ablation_set_names_each_lever_both_ways():
 
 
 NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5}, "join_velocity": {"join_velocity": 3.0},
-              "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0}}
+              "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0},
+              "lead_ms": {"lead_ms": 20.0}}
 
 
 def test_every_lever_is_off_in_paper():
@@ -111,3 +112,16 @@ def test_sweep_arguments_are_checked():
         parse_sweep("nonsense=1")
     with pytest.raises(AvdbError, match="must be numbers"):
         parse_sweep("alpha=a,b")
+
+
+def test_lead_shifts_the_output_by_whole_frames(built_store, take):
+    """lead_ms of two frames: frame i shows what frame i + 2 shows without it (and the lag is −2)."""
+    from avdb.evaluate.perceptual import lag_frames
+
+    store, _ = built_store
+    base = synth_file(store, *take, cfg=PAPER)
+    two = 2000.0 / PAPER.fps
+    led = synth_file(store, *take, cfg=replace(PAPER, method="avdb", lead_ms=two))
+    a, b = led.selection.frames, base.selection.frames
+    np.testing.assert_allclose(a[5:-5], b[7:-3], atol=1e-6)
+    assert lag_frames(a, b, np.zeros(len(a)))["lag"] == -2
