@@ -83,10 +83,25 @@ def predict_window(model, ph: dict, take: np.ndarray, t_s: np.ndarray) -> np.nda
     return out
 
 
+_WINDOW_FITS: dict = {}
+
+
 def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
     """phone_window fitted on the training units' frames; with ``window_model='auto'`` both a
     ridge and an MLP, keeping the one with the higher validation CC (recorded validation frames
-    only). Returns (model, {"model": kind, "validation_cc": {kind: cc}})."""
+    only). Returns (model, {"model": kind, "validation_cc": {kind: cc}}). Cached in-process per
+    training split and validation frames (a demo or sweep evaluates several runs)."""
+    from avdb.store.units_io import training_state
+
+    key = (str(conn.engine.url), str(units.state), training_state(conn, "validation"), cfg.window_context,
+           cfg.window_model, cfg.window_lambda)
+    if key not in _WINDOW_FITS:
+        _WINDOW_FITS.clear()
+        _WINDOW_FITS[key] = _fit_window_baseline(conn, units, cfg)
+    return _WINDOW_FITS[key]
+
+
+def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
     from avdb.select.phone_window import fit_phone_window
 
     off = np.array([units.take_offset[int(t)] for t in units.take_id])

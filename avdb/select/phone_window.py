@@ -28,7 +28,7 @@ class PhoneWindow:
     fps: float                   # frames per second of the window steps
     kind: str                    # "ridge" | "mlp"
     weights: np.ndarray | None   # [d + 1, 15] ridge weights (last row: intercept)
-    mlp: object | None           # sklearn MLPRegressor on standardised FAPs
+    layers: tuple | None         # MLP (W1 [d, h], b1 [h], W2 [h, 15], b2 [15]) on standardised FAPs
     y_mean: np.ndarray           # [15]
     y_std: np.ndarray            # [15]
     missing: np.ndarray          # [15] bool: FAPs never captured in training (predicted NaN)
@@ -104,7 +104,7 @@ def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray
         y_std = np.where(missing, 1.0, np.nanstd(np.where(missing[None, :], 0.0, Y), axis=0))
     y_std = np.where(y_std > 1e-9, y_std, 1.0)
     Z = np.nan_to_num((Y - y_mean) / y_std)        # a missing value counts as the mean
-    weights = mlp = None
+    weights = layers = None
     if kind == "ridge":
         from scipy import sparse
 
@@ -123,7 +123,9 @@ def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")        # ConvergenceWarning: max_iter is the budget
             mlp.fit(X, Z)
-    return PhoneWindow(phones, classes, context, fps, kind, weights, mlp, y_mean, y_std, missing)
+        (w1, w2), (b1, b2) = mlp.coefs_, mlp.intercepts_      # ReLU hidden layer, identity output
+        layers = tuple(np.asarray(a, dtype=np.float64) for a in (w1, b1, w2, b2))
+    return PhoneWindow(phones, classes, context, fps, kind, weights, layers, y_mean, y_std, missing)
 
 
 def predict_phone_window(model: PhoneWindow, phone, phone_class, start_s, end_s, times) -> np.ndarray:
@@ -133,7 +135,25 @@ def predict_phone_window(model: PhoneWindow, phone, phone_class, start_s, end_s,
     if model.kind == "ridge":
         Z = X @ model.weights[:-1] + model.weights[-1]
     else:
-        Z = model.mlp.predict(X).reshape(X.shape[0], -1)
+        w1, b1, w2, b2 = model.layers
+        Z = np.maximum(np.asarray(X @ w1) + b1, 0.0) @ w2 + b2
     out = Z * model.y_std + model.y_mean
     out[:, model.missing] = np.nan
     return out
+
+
+def to_arrays(model: PhoneWindow) -> dict:
+    """A JSON-able dict of the fitted model (for the store's statistics cache)."""
+    arr = lambda a: None if a is None else np.asarray(a, dtype=np.float64).tolist()  # noqa: E731
+    return {"phones": model.phones, "classes": model.classes, "context": model.context, "fps": model.fps,
+            "kind": model.kind, "weights": arr(model.weights),
+            "layers": None if model.layers is None else [arr(a) for a in model.layers],
+            "y_mean": arr(model.y_mean), "y_std": arr(model.y_std), "missing": [bool(m) for m in model.missing]}
+
+
+def from_arrays(d: dict) -> PhoneWindow:
+    """The model :func:`to_arrays` wrote."""
+    f = lambda a: None if a is None else np.asarray(a, dtype=np.float64)  # noqa: E731
+    return PhoneWindow(dict(d["phones"]), dict(d["classes"]), int(d["context"]), float(d["fps"]), d["kind"],
+                       f(d["weights"]), None if d["layers"] is None else tuple(f(a) for a in d["layers"]),
+                       f(d["y_mean"]), f(d["y_std"]), np.asarray(d["missing"], dtype=bool))

@@ -46,7 +46,14 @@ def build_selector(conn: sa.Connection, cfg: SelectConfig) -> Selector:
     if sc is None:
         sc = cost_scales(units, cfg)
         runs_io.put_stat(conn, key, units.state, sc)
-    return Selector(units, Scales(sc["s_a"], sc["s_v"], sc["d_med"]), cfg)
+    sel = Selector(units, Scales(sc["s_a"], sc["s_v"], sc["d_med"]), cfg)
+    if cfg.guide_window:            # the phone_window guide: fitted once per training split, kept in the store
+        from avdb.select.trajectory import load_window_model, save_window_model
+
+        if not load_window_model(conn, units, cfg.window_model, cfg.fps):
+            sel.guide                                              # noqa: B018 (fits it)
+            save_window_model(conn, units, cfg.window_model, cfg.fps)
+    return sel
 
 
 def candidates(conn: sa.Connection, sel: Selector, b: Batch):

@@ -118,6 +118,37 @@ def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
 _WINDOW_MODELS: dict = {}
 
 
+def window_key(units, kind: str, fps: float) -> tuple:
+    return (units.state, len(units), kind, float(fps))
+
+
+def load_window_model(conn, units, kind: str, fps: float) -> bool:
+    """Warm the in-process cache from the store's statistics cache (fitted once per training
+    split, kept across processes). Returns whether a stored model was found."""
+    from avdb.select.phone_window import from_arrays
+    from avdb.store import runs_io
+
+    key = window_key(units, kind, fps)
+    if key in _WINDOW_MODELS:
+        return True
+    d = runs_io.cached_stat(conn, f"phone_window:{kind}:{float(fps):g}", units.state)
+    if d is None:
+        return False
+    _WINDOW_MODELS.clear()
+    _WINDOW_MODELS[key] = from_arrays(d)
+    return True
+
+
+def save_window_model(conn, units, kind: str, fps: float) -> None:
+    """Store the in-process model of this training split in the statistics cache."""
+    from avdb.select.phone_window import to_arrays
+    from avdb.store import runs_io
+
+    model = _WINDOW_MODELS.get(window_key(units, kind, fps))
+    if model is not None:
+        runs_io.put_stat(conn, f"phone_window:{kind}:{float(fps):g}", units.state, to_arrays(model))
+
+
 @dataclass
 class WindowGuide:
     """The ``phone_window`` regressor (Taylor et al. 2017) as the trajectory target (lever
@@ -136,7 +167,7 @@ class WindowGuide:
         from avdb.select.phone_window import fit_phone_window
 
         u = sel.units
-        key = (u.state, len(u), kind, float(sel.cfg.fps))
+        key = window_key(u, kind, sel.cfg.fps)
         model = _WINDOW_MODELS.get(key)
         if model is None:                # one fit per training split (tune tries many configs)
             off = sel.offsets

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -91,3 +92,14 @@ def test_baseline_trains_on_train_only_and_beats_train_mean(built_store, tmp_pat
         pw, tm = res["baselines"]["phone_window"][sp], res["baselines"]["train_mean"][sp]
         assert pw["rmse_mean"] < tm["rmse_mean"]
         assert "perceptual" in pw and "perceptual" in res["splits"][sp]
+
+
+def test_model_round_trips_through_arrays():
+    from avdb.select.phone_window import from_arrays, to_arrays
+
+    train, test = utterances(2, n=6), utterances(3, n=2)
+    for kind in ("ridge", "mlp"):
+        m = fit_phone_window(*train, kind=kind, fps=FPS, max_iter=5)
+        again = from_arrays(json.loads(json.dumps(to_arrays(m))))
+        np.testing.assert_allclose(predict_phone_window(again, *test[:5]), predict_phone_window(m, *test[:5]),
+                                   rtol=1e-9, atol=1e-9)
