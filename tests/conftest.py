@@ -10,7 +10,9 @@ import pytest
 from avdb.corpus.demo import DemoConfig, generate_corpus
 
 SMALL = DemoConfig(sentences=4, reps=3, test_sentences=2, seed=7)
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
+# ../shared/data/real beside the checkout (also found from a worktree further down, e.g. /work/wt/<name>)
+REAL = next((p / "shared" / "data" / "real" for p in Path(__file__).resolve().parents[1:]
+             if (p / "shared" / "data" / "real").exists()), Path(__file__).resolve().parents[2] / "shared" / "data" / "real")
 
 
 @pytest.fixture(scope="session")
