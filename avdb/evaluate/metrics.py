@@ -24,7 +24,8 @@ def cc(synth: np.ndarray, recorded: np.ndarray) -> np.ndarray:
             continue
         a, b = synth[ok, j], recorded[ok, j]
         sa, sb = a.std(), b.std()
-        if sa > 0 and sb > 0:
+        # a constant column has no variance (its float std is ~1e-15 of its mean, not always 0)
+        if sa > 1e-9 * (1.0 + abs(a.mean())) and sb > 1e-9 * (1.0 + abs(b.mean())):
             out[j] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
     return out
 

@@ -54,3 +54,11 @@ def test_evaluations_are_stored(built_store):
     assert {(m, s) for m, s, _ in rows} >= {("run", "validation"), ("phone_mean", "test")}
     assert all(n == 16 for _, _, n in rows)
     assert mean == pytest.approx(res["splits"]["test"]["cc_mean"], abs=1e-4)
+
+
+def test_a_constant_stream_has_no_correlation():
+    """A constant prediction (the training mean) has no CC, even when its float std is not exactly 0."""
+    rec = np.random.default_rng(0).normal(size=(500, 2))
+    const = np.full((500, 2), 0.1 + 0.2)           # 0.30000000000000004: std of repeats can be ~1e-17
+    const[::3] = 0.3
+    assert np.isnan(cc(const, rec)).all()
