@@ -28,6 +28,9 @@ DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", metavar="FILE", show_defaul
                      help="Store file [default: ./avdb.duckdb, or $AVDB_DB].")
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of text.")
 _DEFAULT = SelectConfig()
+OUT_HELP = ("Output; its suffix picks the format: .fap, .csv, .json (FAPs), .arkit.csv (ARKit, Live Link Face), "
+            ".rhubarb.json, .rhubarb.tsv (mouth cues), .visemes.json (Oculus), .glb (glTF face), .mp4 (video).")
+FPS_HELP = "Frames per second of the output [default: 75; .arkit.csv 60, .mp4 30]."
 
 
 def _version(value: bool) -> None:
@@ -171,8 +174,8 @@ def featurize(take: List[str] = typer.Option([], "--take", metavar="TAKE", help=
 @app.command(short_help="Animate speech: a recording, or a split.")
 def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A new recording (any rate)."),
           labels: Optional[Path] = typer.Option(None, "--labels", metavar="TEXTGRID", help="Its phone TextGrid."),
-          out: Optional[Path] = typer.Option(None, "-o", "--out", metavar="FILE",
-                                             help="Output; its suffix picks the format (.fap, .csv, .json)."),
+          out: Optional[Path] = typer.Option(None, "-o", "--out", metavar="FILE", help=OUT_HELP),
+          fps: Optional[float] = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
           split_: Optional[str] = typer.Option(None, "--split", metavar="SPLIT",
                                                help="validation | test: synthesize every take of the split."),
           run: Optional[str] = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the method]."),
@@ -210,12 +213,12 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
     if audio is None:
         raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
     if out is None:
-        raise AvdbError("-o OUT.fap|OUT.csv|OUT.json is needed")
+        raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
     from avdb.animate import animate_file
 
     with open_store(db) as store:
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-        r = animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg)
+        r = animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps)
     _emit(as_json, r.to_json(), r.to_text)
 
 
@@ -336,6 +339,27 @@ def report(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Out
 
     with open_store(db) as store:
         typer.echo(f"report written: {render_report(store, out, run=run)}")
+
+
+@app.command(short_help="Write a stored run's takes in any export format.")
+def export(run: str = typer.Option(..., "--run", metavar="NAME", help="Stored run name."),
+           take: Optional[str] = typer.Option(None, "--take", metavar="TAKE",
+                                              help="Only this take [default: every take of the run]."),
+           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help=OUT_HELP),
+           fps: Optional[float] = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
+           db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Write a stored run's takes as FAPs, ARKit weights, mouth cues, visemes, glTF or video.
+
+    Without --take every take goes beside FILE as <stem>_<take><suffix>.
+
+    Example: avdb export --run paper --take s001_r3 -o s001_r3.arkit.csv
+    """
+    from avdb.exports import export_run, export_text
+    from avdb.store import open_store
+
+    with open_store(db) as store:
+        res = export_run(store, run, out, take=take, fps=fps)
+    _emit(as_json, res, lambda: export_text(res))
 
 
 @app.command(short_help="Read-only SQL query of the store.")
