@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from avdb.config import LIMITS, InputLimits
+from avdb.corpus.files import check_file
 from avdb.errors import InputError
 
 TARGET_RATE = 16000
@@ -25,21 +27,61 @@ class Audio:
         return len(self.samples) / self.rate
 
 
-def read_wav(path: str | Path, *, rate: int = TARGET_RATE) -> Audio:
-    """Read ``path``, mix to mono and resample to ``rate`` (soxr, through librosa)."""
+def read_wav(path: str | Path, *, rate: int = TARGET_RATE, limits: InputLimits = LIMITS) -> Audio:
+    """Read ``path``, mix to mono and resample to ``rate`` (soxr, through librosa).
+
+    Only a regular file is opened; its rate, length and sample values are checked (see
+    :func:`check_audio`) before anything is resampled."""
     import soundfile as sf
 
+    check_file(path, limit=limits.max_audio_bytes, what="audio file")
+    try:
+        info = sf.info(str(path))
+    except Exception as exc:
+        raise InputError(path, f"not a readable audio file ({_reason(exc)})",
+                         fix="re-export it as PCM WAV") from None
+    check_rate(path, info.samplerate, limits)
+    if info.frames > limits.max_take_s * info.samplerate:
+        raise InputError(path, f"audio is {info.frames / info.samplerate:.0f} s long; the limit for one take "
+                         f"is {limits.max_take_s:g} s", fix="split the recording into shorter takes")
     try:
         data, sr = sf.read(str(path), dtype="float32", always_2d=True)
     except Exception as exc:
-        raise InputError(path, f"not a readable audio file ({exc})",
+        raise InputError(path, f"not a readable audio file ({_reason(exc)})",
                          fix="re-export it as PCM WAV") from None
-    if data.shape[0] == 0:
+    mono = check_audio(path, data, sr, limits)
+    return Audio(resample(mono, sr, rate), rate, int(sr))
+
+
+def _reason(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()[-1] if str(exc).strip() else exc.__class__.__name__
+    return text.replace("Error opening ", "").strip()
+
+
+def check_rate(path, sr, limits: InputLimits = LIMITS) -> None:
+    if not limits.min_audio_rate <= sr <= limits.max_audio_rate:
+        raise InputError(path, f"sample rate {sr} Hz is outside {limits.min_audio_rate}…{limits.max_audio_rate} Hz",
+                         fix="check the header; re-export the recording at 16 kHz or more")
+
+
+def check_audio(path, data: np.ndarray, sr: int, limits: InputLimits = LIMITS) -> np.ndarray:
+    """Mono float32 of ``data`` [n] or [n, channels], after checking its rate, length and values."""
+    check_rate(path, sr, limits)
+    data = np.asarray(data)
+    if data.ndim not in (1, 2) or data.size == 0 or data.shape[0] == 0:
         raise InputError(path, "audio file holds no samples", fix="re-record or re-export it")
-    mono = data.mean(axis=1)
+    if data.shape[0] > limits.max_take_s * sr:
+        raise InputError(path, f"audio is {data.shape[0] / sr:.0f} s long; the limit for one take "
+                         f"is {limits.max_take_s:g} s", fix="split the recording into shorter takes")
+    with np.errstate(all="ignore"):
+        mono = (data.reshape(data.shape[0], -1).astype(np.float64).mean(axis=1))
     if not np.all(np.isfinite(mono)):
         raise InputError(path, "audio holds non-finite samples", fix="re-export it as PCM WAV")
-    return Audio(resample(mono, sr, rate), rate, int(sr))
+    peak = float(np.abs(mono).max())
+    if peak > limits.max_sample_abs:
+        raise InputError(path, f"audio samples reach {peak:.3g}; full scale is 1 (at most "
+                         f"{limits.max_sample_abs:g} accepted)", fix="re-export it as PCM WAV or normalise it")
+    return mono.astype(np.float32)
 
 
 def resample(x: np.ndarray, sr_in: int, sr_out: int) -> np.ndarray:

@@ -6,9 +6,12 @@ Readers return :class:`Intervals`; :func:`validate_tier` checks that a tier tile
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from avdb.config import LIMITS, InputLimits
+from avdb.corpus.files import check_file, read_text
 from avdb.errors import InputError
 
 
@@ -39,32 +42,55 @@ class LabelFile:
                          fix="set phone_tier in session.toml to one of them")
 
 
-def read_textgrid(path: str | Path) -> LabelFile:
-    """Read a Praat TextGrid (long or short form, UTF-8 or UTF-16) with the ``textgrid`` package."""
+def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFile:
+    """Read a Praat TextGrid (long or short form, UTF-8 or UTF-16) with the ``textgrid`` package.
+
+    Only a regular file within the label size limit is opened. Times are read at full precision
+    (the package's default 10 µs rounding would merge short intervals); every time must be
+    finite and ≥ 0, and a tier may hold at most ``limits.max_intervals`` intervals."""
     import textgrid
 
+    check_file(path, limit=limits.max_label_bytes, what="TextGrid")
     tg = textgrid.TextGrid(strict=False)
     try:
-        tg.read(str(path))
+        tg.read(str(path), round_digits=12)
     except Exception as exc:
-        raise InputError(path, f"not a readable Praat TextGrid ({exc.__class__.__name__}: {exc})",
+        raise InputError(path, f"not a readable Praat TextGrid ({exc.__class__.__name__}: {_short(exc)})",
                          fix="open and re-save it in Praat") from None
     tiers: dict[str, list[Interval]] = {}
     for tier in tg.tiers:
         if tier.__class__.__name__ != "IntervalTier":
             continue
-        tiers[tier.name] = [Interval(float(iv.minTime), float(iv.maxTime), str(iv.mark or ""))
-                            for iv in tier.intervals]
+        name = str(tier.name)
+        if len(tier.intervals) > limits.max_intervals:
+            raise InputError(path, f"tier holds {len(tier.intervals)} intervals; the limit is {limits.max_intervals}",
+                             where=f"tier {name!r}", fix="split the recording into shorter takes")
+        ivs = [Interval(float(iv.minTime), float(iv.maxTime), str(iv.mark or "")) for iv in tier.intervals]
+        check_times(str(path), name, ivs)
+        tiers[name] = ivs
     return LabelFile(str(path), tiers)
 
 
-def read_lab(path: str | Path, *, tier: str = "phones", scale: float = 1.0) -> LabelFile:
+def _short(exc: Exception) -> str:
+    text = " ".join(str(exc).split())
+    return text[:120] + ("…" if len(text) > 120 else "")
+
+
+def check_times(path: str, tier: str, intervals: list[Interval]) -> None:
+    """Every interval time is a finite number of seconds ≥ 0."""
+    for i, iv in enumerate(intervals):
+        for t in (iv.start_s, iv.end_s):
+            if not math.isfinite(t) or t < 0:
+                raise InputError(path, f"time {t!r} s is not a finite time ≥ 0",
+                                 where=f"tier {tier!r}, interval {i + 1} ({iv.label[:20]!r})",
+                                 fix="times are seconds from the start of the recording")
+
+
+def read_lab(path: str | Path, *, tier: str = "phones", scale: float = 1.0,
+             limits: InputLimits = LIMITS) -> LabelFile:
     """Read a ``start end label`` per line file (MOCHA/XRMB ``.lab``); times × ``scale`` → s."""
     out = []
-    try:
-        lines = Path(path).read_text(encoding="utf-8", errors="replace").splitlines()
-    except OSError as exc:
-        raise InputError(path, f"cannot read label file ({exc})") from None
+    lines = read_text(path, limit=limits.max_label_bytes, what="label file", latin1=True).splitlines()
     for n, line in enumerate(lines, 1):
         parts = line.split()
         if not parts or parts[0].startswith("#"):
@@ -77,6 +103,10 @@ def read_lab(path: str | Path, *, tier: str = "phones", scale: float = 1.0) -> L
             raise InputError(path, f"times are not numbers: {line.strip()!r}",
                              where=f"line {n}") from None
         out.append(Interval(t0, t1, " ".join(parts[2:])))
+        if len(out) > limits.max_intervals:
+            raise InputError(path, f"more than {limits.max_intervals} intervals", where=f"line {n}",
+                             fix="split the recording into shorter takes")
+    check_times(str(path), tier, out)
     return LabelFile(str(path), {tier: out})
 
 
@@ -87,7 +117,7 @@ def validate_tier(path: str, tier_name: str, intervals: list[Interval], *,
         raise InputError(path, "the phone tier is empty", where=f"tier {tier_name!r}",
                          fix="label the phones of this take")
     for i, iv in enumerate(intervals):
-        where = f"tier {tier_name!r}, interval {i + 1} ({iv.label!r} {iv.start_s:.3f}–{iv.end_s:.3f} s)"
+        where = f"tier {tier_name!r}, interval {i + 1} ({iv.label[:20]!r} {iv.start_s:.3f}–{iv.end_s:.3f} s)"
         if not iv.end_s > iv.start_s:
             raise InputError(path, "interval ends before it starts", where=where)
         if i:

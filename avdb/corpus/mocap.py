@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from avdb.config import LIMITS, InputLimits
+from avdb.corpus.files import check_file, read_text
 from avdb.errors import InputError
 
 UNIT_SCALE = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 0.001, "µm": 0.001}
@@ -74,12 +76,38 @@ def _fill_empty(body: str, sep: str) -> str:
     return body
 
 
-def read_trc(path: str | Path) -> Markers:
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0][:120] if text else exc.__class__.__name__)
+
+
+def check_rate(path, rate: float, what: str, limits: InputLimits = LIMITS) -> None:
+    """A frame rate is a finite number of frames per second in (0, ``limits.max_mocap_rate``]."""
+    if not (np.isfinite(rate) and 0 < rate <= limits.max_mocap_rate):
+        raise InputError(path, f"{what} {rate!r} is not a frame rate in (0, {limits.max_mocap_rate:g}] Hz",
+                         fix="check the header of the capture")
+
+
+def checked(m: Markers, limits: InputLimits = LIMITS) -> Markers:
+    """Refuse infinite or absurd coordinates (|x| > ``limits.max_marker_abs_mm``); NaN stays missing.
+
+    Applied by every marker reader, so nothing non-finite or out of range reaches the FAPs."""
+    with np.errstate(invalid="ignore"):
+        bad = np.isinf(m.xyz) | (np.abs(m.xyz) > limits.max_marker_abs_mm)
+    if bad.any():
+        f, k, a = np.argwhere(bad)[0]
+        v = m.xyz[f, k, a]
+        problem = ("non-finite marker value" if np.isinf(v) else
+                   f"marker coordinate {v:.4g} mm is out of range (|x| ≤ {limits.max_marker_abs_mm:g} mm)")
+        raise InputError(m.path, problem,
+                         where=f"marker {m.labels[k]!r}, frame {f + 1}, axis {'xyz'[a]}",
+                         fix="re-export the capture; missing values must be empty fields")
+    return m
+
+
+def read_trc(path: str | Path, *, limits: InputLimits = LIMITS) -> Markers:
     """Motion Analysis TRC: 5 header lines, then ``Frame# Time X1 Y1 Z1 …``; empty = missing."""
-    try:
-        text = Path(path).read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise InputError(path, f"cannot read ({exc})") from None
+    text = read_text(path, limit=limits.max_mocap_bytes, what="marker file", latin1=True)
     lines = text.split("\n", 5)
     if len(lines) < 6 or not lines[0].startswith("PathFileType"):
         raise InputError(path, "not a TRC file (no PathFileType header)", where="line 1",
@@ -90,8 +118,11 @@ def read_trc(path: str | Path) -> Markers:
     try:
         rate = float(header["DataRate"])
         n_markers = int(header["NumMarkers"])
-    except (KeyError, ValueError):
+    except (KeyError, ValueError, OverflowError):
         raise InputError(path, "header lacks DataRate/NumMarkers", where="line 2–3") from None
+    check_rate(path, rate, "DataRate", limits)
+    if not 1 <= n_markers <= limits.max_markers:
+        raise InputError(path, f"NumMarkers={n_markers} is outside 1…{limits.max_markers}", where="line 3")
     scale = _scale(path, header.get("Units", "mm"))
     names = [s.strip() for s in lines[3].split("\t")[2:]]
     labels = tuple(n for n in names if n)
@@ -101,10 +132,12 @@ def read_trc(path: str | Path) -> Markers:
     ncol = 2 + 3 * n_markers
     try:
         data = np.loadtxt(io.StringIO(body), delimiter="\t", usecols=range(ncol), ndmin=2)
-    except ValueError as exc:
-        raise InputError(path, f"bad data row ({exc})", fix="check the file is complete") from None
+    except (ValueError, IndexError) as exc:
+        raise InputError(path, f"bad data row ({_first_line(exc)})", fix="check the file is complete") from None
+    if data.shape[0] == 0 or data.shape[1] != ncol:
+        raise InputError(path, "no data rows", where="line 6", fix="export the whole take from the capture")
     xyz = data[:, 2:].reshape(len(data), n_markers, 3) * scale
-    return Markers(labels, rate, xyz, str(path))
+    return checked(Markers(labels, rate, xyz, str(path)), limits)
 
 
 def write_trc(path: str | Path, m: Markers) -> None:
@@ -122,35 +155,43 @@ def write_trc(path: str | Path, m: Markers) -> None:
     Path(path).write_text("\n".join(head) + "\n" + body, encoding="utf-8")
 
 
-def read_csv(path: str | Path, *, units: str = "mm") -> Markers:
+def read_csv(path: str | Path, *, units: str = "mm", limits: InputLimits = LIMITS) -> Markers:
     """CSV: a ``time`` column then ``<label>_x,<label>_y,<label>_z``; empty fields are missing."""
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise InputError(path, f"cannot read ({exc})") from None
+    text = read_text(path, limit=limits.max_mocap_bytes, what="marker file", latin1=True)
     first, _, body = text.partition("\n")
     cols = [c.strip() for c in first.split(",")]
-    if not cols or cols[0].lower() != "time" or (len(cols) - 1) % 3:
+    if not cols or cols[0].lower() != "time" or (len(cols) - 1) % 3 or len(cols) < 4:
         raise InputError(path, "header must be 'time' then <label>_x,<label>_y,<label>_z",
                          where="line 1")
     labels = []
     for i in range(1, len(cols), 3):
         stem = cols[i][:-2]
-        if [cols[i], cols[i + 1], cols[i + 2]] != [f"{stem}_x", f"{stem}_y", f"{stem}_z"]:
+        if not stem or [cols[i], cols[i + 1], cols[i + 2]] != [f"{stem}_x", f"{stem}_y", f"{stem}_z"]:
             raise InputError(path, f"columns {cols[i:i + 3]} are not one marker's _x,_y,_z",
                              where="line 1")
         labels.append(stem)
+    if len(labels) > limits.max_markers:
+        raise InputError(path, f"{len(labels)} markers; the limit is {limits.max_markers}", where="line 1")
+    if len(set(labels)) != len(labels):
+        raise InputError(path, "a marker's columns appear twice", where="line 1")
+    scale = _scale(path, units)
     body = _fill_empty(body.replace("\r", ""), ",")
+    if not body.strip():
+        raise InputError(path, "no data rows", where="line 2", fix="export the whole take from the capture")
     try:
-        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise InputError(path, f"bad data row ({exc})") from None
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, usecols=range(len(cols)))
+    except (ValueError, IndexError) as exc:
+        raise InputError(path, f"bad data row ({_first_line(exc)})") from None
+    if data.shape[0] == 0 or data.shape[1] != len(cols):
+        raise InputError(path, "no data rows", where="line 2", fix="export the whole take from the capture")
     t = data[:, 0]
-    if len(t) < 2 or np.any(np.diff(t) <= 0):
-        raise InputError(path, "time column must increase", where="column 'time'")
+    if len(t) < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise InputError(path, "time column must be finite and increase over at least 2 rows",
+                         where="column 'time'")
     rate = float(np.round((len(t) - 1) / (t[-1] - t[0]), 3))
-    xyz = data[:, 1:].reshape(len(data), len(labels), 3) * _scale(path, units)
-    return Markers(tuple(labels), rate, xyz, str(path))
+    check_rate(path, rate, "frame rate (from the time column)", limits)
+    xyz = data[:, 1:].reshape(len(data), len(labels), 3) * scale
+    return checked(Markers(tuple(labels), rate, xyz, str(path)), limits)
 
 
 def write_csv(path: str | Path, m: Markers) -> None:
@@ -161,10 +202,11 @@ def write_csv(path: str | Path, m: Markers) -> None:
     Path(path).write_text(header + "\n" + buf.getvalue().replace("nan", ""), encoding="utf-8")
 
 
-def read_c3d(path: str | Path) -> Markers:
+def read_c3d(path: str | Path, *, limits: InputLimits = LIMITS) -> Markers:
     """C3D through the ``c3d`` package; residual < 0 marks a missing point."""
     import c3d
 
+    check_file(path, limit=limits.max_mocap_bytes, what="marker file")
     try:
         with open(path, "rb") as fh:
             reader = c3d.Reader(fh)
@@ -179,10 +221,14 @@ def read_c3d(path: str | Path) -> Markers:
                          fix="re-export it from the capture software") from None
     if not frames:
         raise InputError(path, "C3D holds no frames")
+    check_rate(path, rate, "POINT:RATE", limits)
+    if not 1 <= len(labels) <= limits.max_markers or frames[0].shape[0] != len(labels):
+        raise InputError(path, f"{len(labels)} point labels for {frames[0].shape[0]} points per frame",
+                         where="POINT:LABELS")
     pts = np.stack(frames)
     xyz = pts[:, :, :3].astype(float)
     xyz[pts[:, :, 3] < 0] = np.nan
-    return Markers(labels, rate, xyz * _scale(path, units or "mm"), str(path))
+    return checked(Markers(labels, rate, xyz * _scale(path, units or "mm"), str(path)), limits)
 
 
 def write_c3d(path: str | Path, m: Markers) -> None:

@@ -8,6 +8,7 @@ this function accepted.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -16,10 +17,11 @@ from typing import Callable
 
 import numpy as np
 
-from avdb.config import SPLITS, ImportConfig
+from avdb.config import LIMITS, SPLITS, ImportConfig, InputLimits
 from avdb.corpus.audio import Audio, read_wav
+from avdb.corpus.files import exists, read_text
 from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
-from avdb.corpus.mocap import Markers, read_markers
+from avdb.corpus.mocap import UNIT_SCALE, Markers, read_markers
 from avdb.corpus.phones import corpus_phone, is_vowel, phone_class
 from avdb.errors import InputError
 
@@ -32,7 +34,7 @@ _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
 
 def check_name(name: str, *, what: str, path) -> str:
     """Names from files are data: no path separators, no '..', no control characters."""
-    if not _SAFE_NAME.match(name) or ".." in name:
+    if not isinstance(name, str) or not _SAFE_NAME.fullmatch(name) or ".." in name:
         raise InputError(path, f"{what} name {name!r} is not allowed",
                          fix="use letters, digits, '_', '-', '.' and spaces only (no '/', '..' "
                              "or control characters)")
@@ -102,14 +104,39 @@ def parse_axes(value, path) -> tuple[str, str, str]:
     return tuple(a if a[0] in "+-" else "+" + a for a in value)  # type: ignore[return-value]
 
 
-def read_spec(folder: Path, cfg: ImportConfig = ImportConfig()) -> SessionSpec:
+def _str(data: dict, key: str, default: str, path) -> str:
+    v = data.get(key, default)
+    if not isinstance(v, str):
+        raise InputError(path, f"{key} = {v!r} is not a string", where=f"key {key!r}",
+                         fix=f'write it in quotes, e.g. {key} = "{default or "name"}"')
+    return v
+
+
+def _fapu_value(key: str, v, path) -> float:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if not ok or not (math.isfinite(v) and 0 < v <= 10_000):
+        raise InputError(path, f"[fapu] {key} = {v!r} is not a distance in (0, 10000] (session units)",
+                         where="[fapu]", fix=f"give {key} as a positive number, e.g. {key} = 30.0, or omit it")
+    return float(v)
+
+
+def _max_gap(data: dict, default: int, path, limits: InputLimits) -> int:
+    v = data.get("max_gap", default)
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= limits.max_gap_frames:
+        raise InputError(path, f"max_gap = {v!r} is not a whole number of frames in 0…{limits.max_gap_frames}",
+                         where="key 'max_gap'", fix="e.g. max_gap = 10")
+    return v
+
+
+def read_spec(folder: Path, cfg: ImportConfig = ImportConfig(), limits: InputLimits = LIMITS) -> SessionSpec:
     path = folder / "session.toml"
-    if not path.exists():
+    if not exists(path):
         raise InputError(folder, "no session.toml in this folder",
                          fix="add one (see README: session folders), or pass --format hprc|mocha|xrmb")
+    text = read_text(path, limit=limits.max_text_bytes, what="session.toml")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(path, f"not valid TOML ({exc})") from None
     unknown = sorted(set(data) - SESSION_KEYS)
     if unknown:
@@ -117,51 +144,77 @@ def read_spec(folder: Path, cfg: ImportConfig = ImportConfig()) -> SessionSpec:
                          fix=f"known keys: {', '.join(sorted(SESSION_KEYS))}")
     if "speaker" not in data:
         raise InputError(path, "missing key 'speaker'", fix='add speaker = "<name>"')
+    fmt = _str(data, "format", "session", path)
+    if fmt != "session":
+        raise InputError(path, f"format = {fmt!r}: a session folder is format \"session\"",
+                         where="key 'format'",
+                         fix=f"remove the key; import {fmt} corpus files with --format {fmt}")
+    units = _str(data, "units", "mm", path)
+    if units.strip().lower() not in UNIT_SCALE:
+        raise InputError(path, f"units = {units!r} is not a length unit", where="key 'units'",
+                         fix=f"use one of {', '.join(UNIT_SCALE)}")
     markers = data.get("markers", {})
     if not isinstance(markers, dict) or not all(isinstance(v, str) for v in markers.values()):
         raise InputError(path, "[markers] must map FDP ids to marker labels", where="[markers]")
+    if len(markers) > limits.max_markers:
+        raise InputError(path, f"[markers] maps {len(markers)} FDPs; the limit is {limits.max_markers}",
+                         where="[markers]")
     head = data.get("head", [])
+    if not isinstance(head, list) or not all(isinstance(h, str) for h in head):
+        raise InputError(path, f"head = {head!r} is not a list of marker labels", where="key 'head'",
+                         fix='e.g. head = ["HEAD_1", "HEAD_2", "HEAD_3"]')
+    if len(head) > limits.max_markers:
+        raise InputError(path, f"head lists {len(head)} markers; the limit is {limits.max_markers}",
+                         where="key 'head'", fix="list the 5 rigid head markers")
     if head and len(head) < 3:
         raise InputError(path, f"head lists {len(head)} markers; at least 3 are needed",
                          where="key 'head'", fix="list the 5 rigid head markers, or omit head")
     fapu = data.get("fapu", {})
+    if not isinstance(fapu, dict):
+        raise InputError(path, f"fapu = {fapu!r} is not a table", where="key 'fapu'",
+                         fix="write a [fapu] table with MNS0, MW0, ENS0, ES0")
     bad = sorted(set(fapu) - {"MNS0", "MW0", "ENS0", "ES0"})
     if bad:
         raise InputError(path, f"unknown [fapu] key(s) {', '.join(bad)}", where="[fapu]",
                          fix="use MNS0, MW0, ENS0, ES0")
-    name = str(data.get("name", folder.resolve().name))
+    fapu = {k: _fapu_value(k, v, path) for k, v in fapu.items()}
+    name = _str(data, "name", folder.resolve().name, path)
     return SessionSpec(
         folder=folder, name=check_name(name, what="session", path=path),
-        speaker=check_name(str(data["speaker"]), what="speaker", path=path),
-        units=str(data.get("units", "mm")), axes=parse_axes(data.get("axes", ["x", "y", "z"]), path),
-        neutral=str(data.get("neutral", "silence")), phone_tier=str(data.get("phone_tier", "phones")),
-        word_tier=str(data.get("word_tier", "words")), markers={str(k): v for k, v in markers.items()},
-        head=tuple(head), fapu={k: float(v) for k, v in fapu.items()},
-        max_gap=int(data.get("max_gap", cfg.max_gap)), format=str(data.get("format", "session")))
+        speaker=check_name(_str(data, "speaker", "", path), what="speaker", path=path),
+        units=units, axes=parse_axes(data.get("axes", ["x", "y", "z"]), path),
+        neutral=_str(data, "neutral", "silence", path), phone_tier=_str(data, "phone_tier", "phones", path),
+        word_tier=_str(data, "word_tier", "words", path), markers={str(k): v for k, v in markers.items()},
+        head=tuple(head), fapu=fapu, max_gap=_max_gap(data, cfg.max_gap, path, limits), format=fmt)
 
 
-def read_takes_tsv(folder: Path) -> dict[str, dict]:
+def read_takes_tsv(folder: Path, limits: InputLimits = LIMITS) -> dict[str, dict]:
     """Optional ``takes.tsv``: take, sentence, repetition, text, split (header row)."""
     path = folder / "takes.tsv"
-    if not path.exists():
+    if not exists(path):
         return {}
-    lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
-    header = [h.strip() for h in lines[0].split("\t")]
+    fix = "first line: take<TAB>sentence<TAB>repetition<TAB>text<TAB>split"
+    text = read_text(path, limit=limits.max_text_bytes, what="takes.tsv")
+    numbered = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip()]
+    if not numbered:
+        raise InputError(path, "takes.tsv is empty", fix=f"{fix}, or delete the file")
+    header = [h.strip() for h in numbered[0][1].split("\t")]
     if "take" not in header:
-        raise InputError(path, "header has no 'take' column", where="line 1",
-                         fix="first line: take<TAB>sentence<TAB>repetition<TAB>text<TAB>split")
+        raise InputError(path, "header has no 'take' column", where=f"line {numbered[0][0]}", fix=fix)
     rows = {}
-    for n, line in enumerate(lines[1:], 2):
+    for n, line in numbered[1:]:
         row = dict(zip(header, (c.strip() for c in line.split("\t"))))
+        if not row.get("take"):
+            raise InputError(path, "row has no take name", where=f"line {n}", fix="fill the 'take' column")
         if row.get("split", "none") not in SPLITS:
             raise InputError(path, f"split {row['split']!r} is not one of {', '.join(SPLITS)}",
                              where=f"line {n}")
         if row.get("repetition"):
-            try:
-                row["repetition"] = int(row["repetition"])
-            except ValueError:
-                raise InputError(path, f"repetition {row['repetition']!r} is not a whole number",
+            rep = row["repetition"]
+            if not re.fullmatch(r"[0-9]{1,9}", rep) or not 1 <= int(rep) <= limits.max_repetition:
+                raise InputError(path, f"repetition {rep!r} is not a whole number in 1…{limits.max_repetition}",
                                  where=f"line {n}") from None
+            row["repetition"] = int(rep)
         rows[row["take"]] = row
     return rows
 
@@ -233,18 +286,17 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig) -> Ta
     labels = read_textgrid(tg_path)
     phones = labels.tier(spec.phone_tier)
     validate_tier(str(tg_path), spec.phone_tier, phones, tolerance_s=cfg.tolerance_s)
-    check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg)
     words = labels.tier(spec.word_tier, required=False) or []
     markers = read_markers(mocap_path, units=spec.units)
+    check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg,
+                     wav=str(wav), mocap_s=markers.duration_s)
     needed = list(dict.fromkeys(list(spec.markers.values()) + list(spec.head)))
     for label in needed:
         if label not in markers.labels:
             raise InputError(mocap_path, f"marker {label!r} named in session.toml is not in the file",
                              where="[markers]" if label in spec.markers.values() else "head",
                              fix=f"markers present: {', '.join(markers.labels)}")
-    if markers.duration_s < audio.duration_s - cfg.mocap_short_s:
-        raise InputError(mocap_path, f"mocap ({markers.duration_s:.2f} s) is shorter than the audio "
-                         f"({audio.duration_s:.2f} s)", fix="export the whole take from the capture")
+    check_mocap_length(str(mocap_path), markers.duration_s, audio.duration_s, cfg)
     markers, filled = fill_gaps(markers, needed, max_gap=spec.max_gap)
     rep = meta.get("repetition")
     return TakeData(name=name, audio=audio, audio_path=str(wav.resolve()), phones=phones, words=words,
@@ -255,11 +307,30 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig) -> Ta
 
 
 def check_labels_end(path: str, tier: str, phones: list[Interval], duration_s: float,
-                     cfg: ImportConfig) -> None:
-    if phones[-1].end_s > duration_s + cfg.label_overrun_s:
-        raise InputError(path, f"labels end at {phones[-1].end_s:.3f} s, past the audio end "
-                         f"({duration_s:.3f} s)", where=f"tier {tier!r}, interval {len(phones)}",
-                         fix="align the labels to this recording")
+                     cfg: ImportConfig, *, wav: str | None = None, mocap_s: float | None = None) -> None:
+    """Labels may not end past the audio. When the motion capture runs as long as the labels,
+    the WAV is the odd one out (truncated): the message names the WAV, else the label file."""
+    end = phones[-1].end_s
+    if end <= duration_s + cfg.label_overrun_s:
+        return
+    if wav is not None and mocap_s is not None and mocap_s >= end - cfg.label_overrun_s:
+        raise InputError(wav, f"audio ({duration_s:.3f} s) is shorter than its labels (ending at {end:.3f} s "
+                         f"in {Path(path).name}) and its motion capture ({mocap_s:.3f} s)",
+                         fix="the WAV looks truncated: copy or export it again")
+    raise InputError(path, f"labels end at {end:.3f} s, past the audio end "
+                     f"({duration_s:.3f} s)", where=f"tier {tier!r}, interval {len(phones)}",
+                     fix="align the labels to this recording")
+
+
+def check_mocap_length(path: str, mocap_s: float, audio_s: float, cfg: ImportConfig) -> None:
+    """Motion capture must cover the audio, and not run far past it."""
+    if mocap_s < audio_s - cfg.mocap_short_s:
+        raise InputError(path, f"mocap ({mocap_s:.2f} s) is shorter than the audio "
+                         f"({audio_s:.2f} s)", fix="export the whole take from the capture")
+    if mocap_s > audio_s + cfg.mocap_long_s:
+        raise InputError(path, f"mocap ({mocap_s:.2f} s) runs {mocap_s - audio_s:.2f} s past the audio "
+                         f"({audio_s:.2f} s; at most {cfg.mocap_long_s:g} s allowed)",
+                         fix="trim the capture to the take, or check it belongs to this recording")
 
 
 def check_rates(takes: list[TakeData], what: str = "mocap") -> None:
