@@ -32,6 +32,14 @@ def read_wav(path: str | Path, *, rate: int = TARGET_RATE, limits: InputLimits =
 
     Only a regular file is opened; its rate, length and sample values are checked (see
     :func:`check_audio`) before anything is resampled."""
+    data, sr = read_samples(path, limits=limits)
+    mono = check_audio(path, data, sr, limits)
+    return Audio(resample(mono, sr, rate), rate, int(sr))
+
+
+def read_samples(path: str | Path, *, limits: InputLimits = LIMITS) -> tuple[np.ndarray, int]:
+    """The samples [n, channels] float32 and rate of an audio file, its header checked first
+    (a regular file, a speech sample rate, at most ``limits.max_take_s`` long)."""
     import soundfile as sf
 
     check_file(path, limit=limits.max_audio_bytes, what="audio file")
@@ -49,8 +57,7 @@ def read_wav(path: str | Path, *, rate: int = TARGET_RATE, limits: InputLimits =
     except Exception as exc:
         raise InputError(path, f"not a readable audio file ({_reason(exc)})",
                          fix="re-export it as PCM WAV") from None
-    mono = check_audio(path, data, sr, limits)
-    return Audio(resample(mono, sr, rate), rate, int(sr))
+    return data, int(sr)
 
 
 def _reason(exc: Exception) -> str:

@@ -9,6 +9,7 @@ reader drops that leading flag.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,10 +56,10 @@ def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "av
 
 def read_fap(path: str | Path) -> FapStream:
     """Read a .fap file (see module doc for what real files vary in)."""
-    try:
-        raw = Path(path).read_text(encoding="latin-1").splitlines()
-    except OSError as exc:
-        raise InputError(path, f"cannot read ({exc})") from None
+    from avdb.config import LIMITS
+    from avdb.corpus.files import read_bytes
+
+    raw = read_bytes(path, limit=LIMITS.max_mocap_bytes, what="FAP file").decode("latin-1").splitlines()
     lines = [(n, ln.split("#", 1)[0].strip()) for n, ln in enumerate(raw, 1)]
     lines = [(n, ln) for n, ln in lines if ln]
     if not lines:
@@ -69,9 +70,11 @@ def read_fap(path: str | Path) -> FapStream:
         fps, nframes = float(tok[-2]), int(float(tok[-1]))
         name = " ".join(tok[1:-2]) if len(tok) > 3 else ""
         float(tok[0])
-    except (ValueError, IndexError):
-        raise InputError(path, f"bad header {header!r}", where=f"line {n0}",
-                         fix="first line: '2.1 <name> <fps> <nframes>'") from None
+        if not (math.isfinite(fps) and 0 < fps <= 10000) or nframes < 0:
+            raise ValueError
+    except (ValueError, IndexError, OverflowError):
+        raise InputError(path, f"bad header {header[:60]!r}", where=f"line {n0}",
+                         fix="first line: '2.1 <name> <fps> <nframes>' (fps in (0, 10000])") from None
     body = lines[1:]
     if len(body) % 2:
         raise InputError(path, "mask and data lines do not pair up", where=f"line {body[-1][0]}")
@@ -89,8 +92,11 @@ def read_fap(path: str | Path) -> FapStream:
         try:
             frame = int(float(data[0]))
             nums = [float(x) for x in data[1:]]
-        except (ValueError, IndexError):
-            raise InputError(path, f"bad data line {data_line[:40]!r}", where=f"line {nd}") from None
+            if frame < 0 or not all(math.isfinite(x) for x in nums):
+                raise ValueError
+        except (ValueError, IndexError, OverflowError):
+            raise InputError(path, f"bad data line {data_line[:40]!r} (a frame number ≥ 0, then finite values)",
+                             where=f"line {nd}") from None
         if frame <= last:
             raise InputError(path, f"frame number {frame} does not increase", where=f"line {nd}")
         last = frame

@@ -7,16 +7,20 @@ from pathlib import Path
 
 import numpy as np
 
-from avdb.config import ImportConfig
-from avdb.corpus.audio import TARGET_RATE, Audio, resample
-from avdb.corpus.labels import Interval, validate_tier
-from avdb.corpus.mocap import Markers
-from avdb.corpus.session import SessionData, SessionSpec, TakeData, check_name, fill_gaps
+from avdb.config import LIMITS, ImportConfig
+from avdb.corpus.audio import TARGET_RATE, Audio, check_audio, read_samples, resample
+from avdb.corpus.files import check_file
+from avdb.corpus.labels import Interval, check_times, validate_tier
+from avdb.corpus.mocap import Markers, check_rate, checked
+from avdb.corpus.session import (SessionData, SessionSpec, TakeData, check_mocap_length, check_name,
+                                 fill_gaps)
 from avdb.errors import InputError
 
 def clip_to_motion(path: str, take: str, phones: list[Interval], motion_end_s: float,
                    warnings: list[str]) -> list[Interval]:
     """Labels that run past the motion track are clipped (with a warning naming the take)."""
+    if not phones:
+        return phones
     if phones[-1].end_s <= motion_end_s + 1e-6:
         return phones
     if phones[-1].end_s <= motion_end_s + 0.015:     # within a frame or so: clip quietly
@@ -34,9 +38,14 @@ def make_take(name: str, *, samples: np.ndarray, rate: int, audio_path: str, pho
               sentence: str | None = None, repetition: int | None = None, text: str | None = None,
               cfg: ImportConfig = ImportConfig()) -> TakeData:
     check_name(name, what="take", path=files[0])
+    check_times(str(files[-1]), "phones", phones + list(words))
     validate_tier(str(files[-1]), "phones", phones, tolerance_s=cfg.tolerance_s)
-    mono = np.asarray(samples, dtype=np.float32).reshape(len(samples), -1).mean(axis=1)
+    mono = check_audio(audio_path, samples, rate)
     audio = Audio(resample(mono, rate, TARGET_RATE), TARGET_RATE, int(rate))
+    markers = checked(markers)
+    check_rate(markers.path, markers.rate, "frame rate")
+    if markers.duration_s > audio.duration_s + cfg.mocap_long_s:   # (shorter is clipped, see above)
+        check_mocap_length(markers.path, markers.duration_s, audio.duration_s, cfg)
     filled, gaps = fill_gaps(markers, needed, max_gap=max_gap)
     h = hashlib.sha256()
     for f in files:
@@ -49,7 +58,7 @@ def make_take(name: str, *, samples: np.ndarray, rate: int, audio_path: str, pho
 
 def make_session(spec: SessionSpec, takes: list[TakeData], warnings: list[str]) -> SessionData:
     if not takes:
-        raise ValueError("no takes")
+        raise InputError(spec.folder, "no takes found", fix="pass the corpus files or their folder")
     h = hashlib.sha256(repr(sorted(spec.to_json_dict().items())).encode())
     for t in takes:
         h.update(t.content_hash.encode())
@@ -69,8 +78,6 @@ def load_lab_corpus(motions: list[Path], cfg: ImportConfig, *, fmt: str, suffix:
                     fdps: dict[str, str], axes: tuple[str, str, str], max_gap: int, sentence_of) -> SessionData:
     """MOCHA- and XRMB-style corpora: per utterance a motion file with ``.wav`` and ``.lab`` beside
     it, one speaker per session (the file name's first ``_`` field), midsagittal motion."""
-    import soundfile as sf
-
     from avdb.corpus.labels import read_lab
 
     speaker = one_speaker(motions)
@@ -80,12 +87,10 @@ def load_lab_corpus(motions: list[Path], cfg: ImportConfig, *, fmt: str, suffix:
         for f in (wav, lab):
             if not f.exists():
                 raise InputError(motion, f"no {f.name} beside it", fix=f"keep .wav, {suffix} and .lab together")
+        check_file(motion, limit=LIMITS.max_mocap_bytes, what="motion file")
         markers = read_motion(motion)
         phones = clip_to_motion(str(lab), motion.stem, read_lab(lab).tier("phones"), markers.duration_s, warnings)
-        try:
-            y, sr = sf.read(str(wav), dtype="float32", always_2d=True)
-        except Exception as exc:
-            raise InputError(wav, f"not a readable audio file ({exc})") from None
+        y, sr = read_samples(wav)
         takes.append(make_take(motion.stem, samples=y, rate=sr, audio_path=str(wav.resolve()), phones=phones,
                                words=[], markers=markers, needed=needed, max_gap=max_gap,
                                files=[wav, motion, lab], sentence=sentence_of(motion), repetition=1, cfg=cfg))

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from avdb.config import ImportConfig
+from avdb.config import LIMITS, ImportConfig
 from avdb.corpus.adapters.common import make_session, make_take, one_speaker
+from avdb.corpus.files import check_file
 from avdb.corpus.labels import Interval
 from avdb.corpus.mocap import Markers
 from avdb.corpus.session import SessionData, SessionSpec
@@ -29,28 +30,70 @@ AXES = ("+y", "+z", "+x")
 def read_hprc(path: Path) -> dict:
     import scipy.io
 
+    check_file(path, limit=LIMITS.max_mocap_bytes, what=".mat file")
     try:
         m = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
     except Exception as exc:
-        raise InputError(path, f"not a readable MATLAB v5 file ({exc})", fix="check the download") from None
+        raise InputError(path, f"not a readable MATLAB v5 file ({exc.__class__.__name__}: {_short(exc)})",
+                         fix="check the download") from None
     var = [k for k in m if not k.startswith("__")]
     if not var:
         raise InputError(path, "holds no variable")
     elements = np.atleast_1d(m[var[0]])
-    by_name = {str(e.NAME).upper(): e for e in elements}
+    if elements.dtype != object or not all(hasattr(e, "_fieldnames") for e in elements):
+        raise InputError(path, f"variable {var[0]!r} is not an HPRC struct array (AUDIO, then sensors)",
+                         fix="pass HPRC .mat files as distributed")
+    by_name = {str(field(e, "NAME", path, f"{var[0]}[{k}]")).upper(): e for k, e in enumerate(elements)}
     if "AUDIO" not in by_name:
         raise InputError(path, "no AUDIO element", where=f"variable {var[0]!r}")
     return by_name
+
+
+def _short(exc: Exception) -> str:
+    text = " ".join(str(exc).split())
+    return text[:120]
+
+
+def field(struct, name: str, path, where: str):
+    """``struct.name``, or an :class:`InputError` naming the missing field."""
+    if not hasattr(struct, name):
+        raise InputError(path, f"struct lacks the field {name}", where=where,
+                         fix="pass HPRC .mat files as distributed")
+    return getattr(struct, name)
+
+
+def number(value, path, where: str) -> float:
+    try:
+        v = float(np.asarray(value, dtype=float).reshape(-1)[0])
+    except (TypeError, ValueError, IndexError):
+        raise InputError(path, f"{value!r} is not a number", where=where) from None
+    if not np.isfinite(v):
+        raise InputError(path, f"{v!r} is not a finite number", where=where)
+    return v
+
+
+def signal(value, path, where: str, *, columns: int | None = None) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(path, "SIGNAL is not numeric", where=where) from None
+    if columns is not None and (a.ndim != 2 or a.shape[1] < columns or a.shape[0] == 0):
+        raise InputError(path, f"SIGNAL has shape {a.shape}; expected N×{columns} or wider", where=where)
+    return a
 
 
 def _intervals(struct, path, what: str) -> list[Interval]:
     items = np.atleast_1d(struct)
     out = []
     for k, it in enumerate(items):
-        offs = np.atleast_1d(it.OFFS).astype(float)
+        where = f"AUDIO.{what}[{k}]"
+        try:
+            offs = np.atleast_1d(field(it, "OFFS", path, where)).astype(float)
+        except (TypeError, ValueError):
+            raise InputError(path, f"{what} interval OFFS is not numeric", where=where) from None
         if offs.size != 2:
-            raise InputError(path, f"{what} interval has OFFS of size {offs.size}", where=f"AUDIO.{what}[{k}]")
-        out.append(Interval(float(offs[0]), float(offs[1]), str(it.LABEL)))
+            raise InputError(path, f"{what} interval has OFFS of size {offs.size}", where=where)
+        out.append(Interval(float(offs[0]), float(offs[1]), str(field(it, "LABEL", path, where))))
     return out
 
 
@@ -63,19 +106,26 @@ def load_hprc(files: list[Path], cfg: ImportConfig) -> SessionData:
         el = read_hprc(f)
         audio = el["AUDIO"]
         sensors = [s for s in SENSOR_FDPS if s in el]
+        if not sensors:
+            raise InputError(f, f"no sensor among {', '.join(SENSOR_FDPS)}", fix="pass HPRC .mat files as distributed")
         labels_seen.update(sensors)
-        rate = {float(el[s].SRATE) for s in sensors}
+        rate = {number(field(el[s], "SRATE", f, s), f, f"{s}.SRATE") for s in sensors}
         if len(rate) != 1:
             raise InputError(f, f"sensor rates differ: {sorted(rate)}")
-        xyz = np.stack([np.asarray(el[s].SIGNAL, float)[:, :3] for s in sensors], axis=1)
+        sigs = [signal(field(el[s], "SIGNAL", f, s), f, f"{s}.SIGNAL", columns=3)[:, :3] for s in sensors]
+        if len({len(x) for x in sigs}) != 1:
+            raise InputError(f, "sensor SIGNALs differ in length", where=", ".join(sensors))
+        xyz = np.stack(sigs, axis=1)
         markers = Markers(tuple(sensors), rate.pop(), xyz, str(f))
         sentence = str(getattr(audio, "SENTENCE", "") or "").strip()
         code = "hprc:" + re.sub(r"[^a-z0-9]+", " ", sentence.lower()).strip() if sentence else None
         reps[code] = reps.get(code, 0) + 1
-        m = re.search(r"_R(\d+)", f.stem)
+        m = re.search(r"_R(\d{1,6})", f.stem)
+        sr = number(field(audio, "SRATE", f, "AUDIO"), f, "AUDIO.SRATE")
         takes.append(make_take(
-            f.stem, samples=np.asarray(audio.SIGNAL, float), rate=int(audio.SRATE), audio_path=str(f.resolve()),
-            phones=_intervals(audio.PHONES, f, "PHONES"),
+            f.stem, samples=signal(field(audio, "SIGNAL", f, "AUDIO"), f, "AUDIO.SIGNAL"), rate=int(sr),
+            audio_path=str(f.resolve()),
+            phones=_intervals(field(audio, "PHONES", f, "AUDIO"), f, "PHONES"),
             words=_intervals(audio.WORDS, f, "WORDS") if hasattr(audio, "WORDS") else [],
             markers=markers, needed=list(sensors), max_gap=cfg.max_gap, files=[f], sentence=code,
             repetition=int(m.group(1)) if m else reps[code], text=sentence or None, cfg=cfg))

@@ -11,13 +11,15 @@ labels: they are clipped with a warning. Frames flagged invalid are missing.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from avdb.config import ImportConfig
+from avdb.config import LIMITS, ImportConfig
 from avdb.corpus.adapters.common import load_lab_corpus
-from avdb.corpus.mocap import Markers
+from avdb.corpus.files import check_file
+from avdb.corpus.mocap import Markers, check_rate, checked
 from avdb.corpus.session import SessionData
 from avdb.errors import InputError
 
@@ -28,14 +30,18 @@ AXES = ("+z", "+y", "-x")      # MPEG-4 x = (uncaptured) lateral, y = up, z = âˆ
 
 
 def read_ema(path: Path) -> Markers:
+    check_file(path, limit=LIMITS.max_mocap_bytes, what="motion file")
     try:
-        d = np.loadtxt(path, ndmin=2)
-    except (OSError, ValueError) as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")      # an empty file is refused below
+            d = np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError, IndexError) as exc:
         raise InputError(path, f"not a readable ASCII EMA file ({exc})") from None
-    if d.shape[1] < 22:
+    if d.shape[0] == 0 or d.shape[1] < 22:
         raise InputError(path, f"{d.shape[1]} columns; MOCHA EMA has 22", where="line 1")
     t = d[:, 0]
-    rate = float(np.round((len(t) - 1) / (t[-1] - t[0]), 3)) if len(t) > 1 else 500.0
+    with np.errstate(all="ignore"):
+        rate = float(np.round((len(t) - 1) / (t[-1] - t[0]), 3)) if len(t) > 1 else 500.0
     xyz = np.zeros((len(d), len(COILS), 3))
     for k, (cx, cy) in enumerate(COILS.values()):
         xyz[:, k, 0], xyz[:, k, 1] = d[:, cx] / 100.0, d[:, cy] / 100.0
@@ -43,7 +49,8 @@ def read_ema(path: Path) -> Markers:
     ui = xyz[:, [0], :].copy()
     xyz = xyz - ui                                   # relative to the upper incisor
     xyz[:, 0, :] = 0.0
-    return Markers(tuple(COILS), rate, xyz, str(path))
+    check_rate(path, rate, "frame rate (from the time column)")
+    return checked(Markers(tuple(COILS), rate, xyz, str(path)))
 
 
 def load_mocha(files: list[Path], cfg: ImportConfig) -> SessionData:

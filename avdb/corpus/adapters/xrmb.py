@@ -8,13 +8,15 @@ captured. Pellets → FDPs: UL → 8.1 and 2.2, LL → 8.2 and 2.3, MI (mandibul
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from avdb.config import ImportConfig
+from avdb.config import LIMITS, ImportConfig
 from avdb.corpus.adapters.common import load_lab_corpus
-from avdb.corpus.mocap import Markers
+from avdb.corpus.files import check_file
+from avdb.corpus.mocap import Markers, check_rate, checked
 from avdb.corpus.session import SessionData
 from avdb.errors import InputError
 
@@ -25,21 +27,26 @@ MISSING = 1000000
 
 
 def read_txy(path: Path) -> Markers:
+    check_file(path, limit=LIMITS.max_mocap_bytes, what="motion file")
     try:
-        d = np.loadtxt(path, ndmin=2)
-    except (OSError, ValueError) as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")      # an empty file is refused below
+            d = np.loadtxt(path, ndmin=2)
+    except (OSError, ValueError, IndexError) as exc:
         raise InputError(path, f"not a readable .txy file ({exc})") from None
-    if d.shape[1] != 17:
+    if d.shape[0] == 0 or d.shape[1] != 17:
         raise InputError(path, f"{d.shape[1]} columns; XRMB .txy has 17 (time + 8 pellets × x, y)")
     t = d[:, 0] / 1e6
-    rate = float((len(t) - 1) / (t[-1] - t[0])) if len(t) > 1 else 145.6
+    with np.errstate(all="ignore"):
+        rate = float((len(t) - 1) / (t[-1] - t[0])) if len(t) > 1 else 145.6
     v = d[:, 1:].astype(float)
     v[v == MISSING] = np.nan
     xyz = np.zeros((len(d), len(PELLETS), 3))
     xyz[:, :, 0] = v[:, 0::2] / 1000.0
     xyz[:, :, 1] = v[:, 1::2] / 1000.0
     xyz[np.isnan(xyz[:, :, 0])] = np.nan
-    return Markers(PELLETS, rate, xyz, str(path))
+    check_rate(path, rate, "frame rate (from the time column)")
+    return checked(Markers(PELLETS, rate, xyz, str(path)))
 
 
 def load_xrmb(files: list[Path], cfg: ImportConfig) -> SessionData:
