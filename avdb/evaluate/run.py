@@ -153,7 +153,4 @@ def save_scores(conn, run_id: int, split: str, method: str, s: dict, frames: int
         "method": np.array([method] * len(keys), object), "fap": np.array(keys, object),
         "cc": np.array([nanify(v) for v in ccs], float), "rmse": np.array([nanify(v) for v in rm], float),
         "frames": np.full(len(keys), frames, np.int64),
-        "cc_take_mean": np.array([np.nan] * (len(keys) - 1) + [nanify(s["cc_take_mean"])], float)},
-        select="INSERT INTO evaluations SELECT run_id, split, method, fap, "
-               "CASE WHEN isnan(cc) THEN NULL ELSE cc END, CASE WHEN isnan(rmse) THEN NULL ELSE rmse END, "
-               "frames, CASE WHEN isnan(cc_take_mean) THEN NULL ELSE cc_take_mean END FROM {src}")
+        "cc_take_mean": np.array([np.nan] * (len(keys) - 1) + [nanify(s["cc_take_mean"])], float)})

@@ -119,12 +119,7 @@ def write_session(conn: sa.Connection, rec: SessionRecord) -> int:
         "audio_path": np.array([t.audio_path for t in takes], object),
         "sample_rate": np.array([t.sample_rate for t in takes], np.int64),
         "content_hash": np.array([t.content_hash for t in takes], object),
-        "gaps_filled": np.array([t.gaps_filled for t in takes], np.int64)},
-        select="INSERT INTO takes (id, session_id, sentence_id, repetition, name, split, duration_s, "
-               "audio_path, sample_rate, content_hash, gaps_filled) SELECT id, session_id, "
-               "CASE WHEN isnan(sentence_id) THEN NULL ELSE sentence_id::INTEGER END, "
-               "CASE WHEN isnan(repetition) THEN NULL ELSE repetition::INTEGER END, name, split, duration_s, "
-               "audio_path, sample_rate, content_hash, gaps_filled FROM {src}")
+        "gaps_filled": np.array([t.gaps_filled for t in takes], np.int64)})
     write_labels(conn, take_ids, [t.phones for t in takes], [t.words for t in takes])
     write_frames(conn, take_ids, takes)
     write_units(conn, take_ids, [t.units for t in takes])
@@ -207,10 +202,7 @@ def write_frames(conn, take_ids: list[int], feats) -> None:
     if not take_ids:
         return
     insert_arrays(conn, "mfcc_frames", _frames_of(take_ids, feats, "mfcc_t", "mfcc", MFCC_COLUMNS))
-    insert_arrays(conn, "fap_frames", _frames_of(take_ids, feats, "fap_t", "fap", FAP_COLUMNS),
-                  select="INSERT INTO fap_frames SELECT take_id, frame, t_s, "
-                         + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
-                         + " FROM {src}")
+    insert_arrays(conn, "fap_frames", _frames_of(take_ids, feats, "fap_t", "fap", FAP_COLUMNS))
 
 
 def write_units(conn, take_ids: list[int], vectors: list[np.ndarray]) -> None:
@@ -228,7 +220,7 @@ def write_units(conn, take_ids: list[int], vectors: list[np.ndarray]) -> None:
     cols.update({f"v{j}": vec[:, j] for j in range(vec.shape[1])})
     lst = lambda lo, hi: "[" + ", ".join(f"v.v{j}" for j in range(lo, hi)) + "]"  # noqa: E731
     first = next_id(conn, s.units)
-    insert_arrays(conn, "units", cols, select=f"""
+    insert_arrays(conn, "units", cols, statement=f"""
         INSERT INTO units
         SELECT {first} - 1 + row_number() OVER (ORDER BY p.take_id, p.idx) AS id,
                p.take_id, p.idx, p.phone, p.phone_class, p.is_vowel,

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+import duckdb
 import numpy as np
 import sqlalchemy as sa
 
@@ -20,6 +21,35 @@ from avdb.errors import StoreBusy, StoreError
 from avdb.store import schema
 from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
 from avdb.store.migrations import MIGRATIONS
+
+
+_BUSY = ("could not set lock on file", "conflicting lock is held")
+_DAMAGE = ("corrupt database file", "could not read enough bytes", "checksum", "not a valid duckdb database",
+           "serialization error", "internal error", "failed to read database header", "invalid block",
+           "database file appears to be", "unexpected end of file")
+
+
+def _reason(exc: BaseException) -> str:
+    orig = getattr(exc, "orig", None) or exc
+    lines = str(orig).strip().splitlines()
+    return lines[0][:200] if lines else orig.__class__.__name__
+
+
+def store_error(path: Path, exc: BaseException) -> StoreError | None:
+    """The :class:`StoreError` a DuckDB failure on the store file means, or None if it is none of
+    a held lock (:class:`StoreBusy`) or a damaged file."""
+    text = _reason(exc)
+    low = text.lower()
+    if any(k in low for k in _BUSY):
+        return StoreBusy(f"{path}: store is in use by another process — wait for it to finish "
+                         "or close it, then try again")
+    if "not a valid duckdb database" in low:
+        return StoreError(f"{path}: not a DuckDB store file, or its header is damaged — pass the right "
+                          "--db path, or restore the store from your backup copy")
+    if any(k in low for k in _DAMAGE):
+        return StoreError(f"{path}: the store file is damaged ({text}) — restore it from your backup "
+                          "copy, or move it aside and run `avdb init` and `avdb import` again")
+    return None
 
 
 class Store:
@@ -31,14 +61,28 @@ class Store:
 
     @contextmanager
     def begin(self) -> Iterator[sa.Connection]:
-        """One transaction: committed on success, rolled back on any exception."""
-        with self.engine.begin() as conn:
-            yield conn
+        """One transaction: committed on success, rolled back on any exception.
+
+        A damaged file or a held lock found on the way is a :class:`StoreError`."""
+        try:
+            with self.engine.begin() as conn:
+                yield conn
+        except (sa.exc.DBAPIError, duckdb.Error) as exc:
+            err = store_error(self.path, exc)
+            if err is None:
+                raise
+            raise err from None
 
     @contextmanager
     def connect(self) -> Iterator[sa.Connection]:
-        with self.engine.connect() as conn:
-            yield conn
+        try:
+            with self.engine.connect() as conn:
+                yield conn
+        except (sa.exc.DBAPIError, duckdb.Error) as exc:
+            err = store_error(self.path, exc)
+            if err is None:
+                raise
+            raise err from None
 
     def close(self) -> None:
         self.engine.dispose()
@@ -56,36 +100,56 @@ DEFAULT_MEMORY_LIMIT = "512MB"
 def _engine(path: Path) -> sa.Engine:
     """One DuckDB file. Its buffer pool is capped (``$AVDB_DUCKDB_MEMORY``, default 512MB) so that a
     many-hour store does not keep its whole file cached in the process (the bench's RSS target)."""
+    if path.exists() and not path.is_file():
+        raise StoreError(f"{path}: is not a file — pass the store file with --db")
     limit = os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT)
     engine = sa.create_engine(f"duckdb:///{path}", poolclass=sa.pool.SingletonThreadPool,
                               connect_args={"config": {"memory_limit": limit}})
     try:
         with engine.connect() as conn:
             conn.exec_driver_sql("SELECT 1")
-    except Exception as exc:  # duckdb raises IOException for a held lock
-        text = str(exc)
-        if "lock" in text.lower():
-            raise StoreBusy(
-                f"{path}: store is in use by another process — wait for it to finish "
-                "or close it, then try again"
-            ) from None
-        raise StoreError(f"{path}: cannot open the store ({text.splitlines()[0]})") from None
+    except Exception as exc:  # duckdb raises IOException for a held lock, Error for a bad file
+        engine.dispose()
+        err = store_error(path, exc)
+        if err is not None:
+            raise err from None
+        raise StoreError(f"{path}: cannot open the store ({_reason(exc)})") from None
     return engine
 
 
 def init_store(path: str | os.PathLike | None = None) -> Store:
-    """Create the store (idempotent) and bring its schema up to date."""
+    """Create the store (idempotent) and bring its schema up to date.
+
+    Refuses a store of a newer avdb and a DuckDB file that holds other tables (not an avdb store)."""
     p = db_path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     store = Store(p, _engine(p))
-    with store.begin() as conn:
-        insp = sa.inspect(conn)
-        if not insp.has_table("schema_version"):
-            schema.metadata.create_all(conn)
-            conn.execute(schema.schema_version.insert().values(
-                version=schema.SCHEMA_VERSION, migration="initial", applied_at=_now()))
-    migrate(store)
+    try:
+        with store.begin() as conn:
+            insp = sa.inspect(conn)
+            if not insp.has_table("schema_version"):
+                foreign = sorted(set(insp.get_table_names()) | set(insp.get_view_names()))
+                if foreign:
+                    shown = ", ".join(foreign[:5]) + (", …" if len(foreign) > 5 else "")
+                    raise StoreError(f"{p}: a DuckDB file that is not an avdb store (it holds {shown}) — "
+                                     "pass another --db path; avdb only writes into its own or empty files")
+                schema.metadata.create_all(conn)
+                conn.execute(schema.schema_version.insert().values(
+                    version=schema.SCHEMA_VERSION, migration="initial", applied_at=_now()))
+            else:
+                _refuse_newer(p, current_version(conn))
+        migrate(store)
+    except BaseException:
+        store.close()
+        raise
     return store
+
+
+def _refuse_newer(p: Path, version: int) -> None:
+    if version > schema.SCHEMA_VERSION:
+        raise StoreError(
+            f"{p}: store schema version {version} is newer than this avdb "
+            f"({schema.SCHEMA_VERSION}) — upgrade avdb")
 
 
 def open_store(path: str | os.PathLike | None = None) -> Store:
@@ -94,16 +158,17 @@ def open_store(path: str | os.PathLike | None = None) -> Store:
     if not p.exists():
         raise StoreError(f"{p}: no store here — run `avdb init --db {p}` or pass --db / AVDB_DB")
     store = Store(p, _engine(p))
-    with store.connect() as conn:
-        if not sa.inspect(conn).has_table("schema_version"):
-            raise StoreError(f"{p}: not an avdb store (no schema_version table)")
-        version = current_version(conn)
-    if version > schema.SCHEMA_VERSION:
-        raise StoreError(
-            f"{p}: store schema version {version} is newer than this avdb "
-            f"({schema.SCHEMA_VERSION}) — upgrade avdb")
-    if version < schema.SCHEMA_VERSION:
-        migrate(store)
+    try:
+        with store.connect() as conn:
+            if not sa.inspect(conn).has_table("schema_version"):
+                raise StoreError(f"{p}: not an avdb store (no schema_version table)")
+            version = current_version(conn)
+        _refuse_newer(p, version)
+        if version < schema.SCHEMA_VERSION:
+            migrate(store)
+    except BaseException:
+        store.close()
+        raise
     return store
 
 
@@ -147,27 +212,45 @@ _counter = [0]
 
 
 def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray],
-                  select: str | None = None) -> int:
+                  statement: str | None = None) -> int:
     """Bulk-insert equal-length 1-D arrays into ``table`` (columns by name).
 
-    ``select`` may give the SELECT list over the registered relation ``src`` (for expressions,
-    e.g. building list columns); by default the columns are inserted as they are.
+    The one NaN → NULL path of the store: by default every floating column's NaN is inserted as
+    NULL (integer target columns take such a float column too: DuckDB casts on insert). Infinite
+    values are refused (:class:`StoreError`): validation must have stopped them before.
+    ``statement`` may instead give a whole ``INSERT … SELECT`` over the registered relation
+    ``{src}`` (for expressions, e.g. building list columns); it then sees the arrays as they are.
     """
     n = len(next(iter(columns.values()))) if columns else 0
     if n == 0:
         return 0
+    arrays = {k: np.ascontiguousarray(v) for k, v in columns.items()}
+    for k, v in arrays.items():
+        if v.dtype.kind == "f" and np.isinf(v).any():
+            raise StoreError(f"refusing to write infinite values into {table}.{k} (a validation gap: "
+                             "please report it with the input that caused it)")
     _counter[0] += 1
     name = f"avdb_src_{_counter[0]}"
     duck = raw(conn)
-    duck.register(name, {k: np.ascontiguousarray(v) for k, v in columns.items()})
+    duck.register(name, arrays)
+    failed = False
     try:
-        cols = ", ".join(f'"{c}"' for c in columns) if select is None else None
-        if select is None:
-            duck.execute(f'INSERT INTO {table} ({cols}) SELECT {cols} FROM {name}')
+        if statement is None:
+            cols = ", ".join(f'"{c}"' for c in arrays)
+            values = ", ".join(f'CASE WHEN isnan("{c}") THEN NULL ELSE "{c}" END' if v.dtype.kind == "f"
+                               else f'"{c}"' for c, v in arrays.items())
+            duck.execute(f'INSERT INTO {table} ({cols}) SELECT {values} FROM {name}')
         else:
-            duck.execute(select.replace("{src}", name))
+            duck.execute(statement.replace("{src}", name))
+    except BaseException:
+        failed = True
+        raise
     finally:
-        duck.unregister(name)
+        try:
+            duck.unregister(name)
+        except duckdb.Error:
+            if not failed:    # after a failed insert the transaction is aborted: the cause matters
+                raise
     return n
 
 

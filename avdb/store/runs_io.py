@@ -87,10 +87,7 @@ def save_takes(conn, run_id: int, take_ids: list[int], sels, times: list[np.ndar
         "run_id": np.full(sum(f), run_id, np.int32), "take_id": np.repeat(np.array(take_ids, np.int32), f),
         "frame": np.concatenate([np.arange(k, dtype=np.int32) for k in f]),
         "t_s": np.concatenate(times).astype(float),
-        **{c: np.ascontiguousarray(frames[:, j]) for j, c in enumerate(FAP_COLUMNS)}},
-        select="INSERT INTO synth_frames SELECT run_id, take_id, frame, t_s, "
-               + ", ".join(f"CASE WHEN isnan({c}) THEN NULL ELSE {c} END" for c in FAP_COLUMNS)
-               + " FROM {src}")
+        **{c: np.ascontiguousarray(frames[:, j]) for j, c in enumerate(FAP_COLUMNS)}})
 
 
 def run_row(conn, name: str | None = None):
