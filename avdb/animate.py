@@ -53,10 +53,12 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
                  tier: str = "phones", cfg: SelectConfig = SelectConfig(), fps: float | None = None) -> Animated:
     """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate)."""
     from avdb.formats.animation import format_of
+    from avdb.formats.outpath import check_output_file
     from avdb.select.output import write_stream
     from avdb.select.synth import synth_file
 
     format_of(out)                      # a wrong suffix fails before any work is done
+    check_output_file(out, suffixes=None)   # so does a missing or unwritable folder
     if fps is not None and fps <= 0:
         raise AvdbError(f"--fps {fps:g}: must be positive")
 

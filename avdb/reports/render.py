@@ -16,7 +16,9 @@ import numpy as np
 import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, FAP_IDS
+from avdb.errors import InputError
 from avdb.featurize.fap import FAP_NAMES
+from avdb.formats.outpath import check_output_folder
 from avdb.reports import context as ctx
 from avdb.reports.svg import fap_plot, sweep_chart
 from avdb.store import runs_io
@@ -36,10 +38,18 @@ def environment():
 
 
 def _safe_write(out: Path, name: str, text: str) -> Path:
+    """Write one page; refuses (as an :class:`InputError`) a page path that leads outside ``out``
+    (a symlink planted in the folder) or is a folder."""
     path = (out / name).resolve()
     if out.resolve() not in path.parents:
-        raise ValueError(f"refusing to write outside the report folder: {name!r}")
-    path.write_text(text, encoding="utf-8")
+        raise InputError(out / name, "is a link that leads outside the report folder; refusing to write there",
+                         fix="remove the link, or pass a fresh -o folder")
+    if path.is_dir():
+        raise InputError(out / name, "is a folder where a page should go", fix="remove it, or pass a fresh -o folder")
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise InputError(out / name, f"cannot write the page ({exc.strerror or exc})") from None
     return path
 
 
@@ -49,7 +59,7 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
     env = environment()
     with store.connect() as conn:
         row = runs_io.run_row(conn, run)          # no run: nothing is written, not even a folder
-        (out / "audio").mkdir(parents=True, exist_ok=True)
+        check_output_folder(out, subfolders=("audio",))   # a file in the way is one clear error
         rid = int(row["id"])
         columns, table, means = ctx.eval_table(conn, rid)
         summaries = ctx.run_summaries(conn)
@@ -129,7 +139,7 @@ def copy_audio(conn, take: dict, out: Path) -> str | None:
         return None
     name = f"audio/{ctx.slug(take['name'])}.wav"
     dest = (out / name).resolve()
-    if out.resolve() not in dest.parents:
+    if out.resolve() not in dest.parents or dest.is_dir():
         return None
     if Path(row[0]).suffix.lower() == ".mat":           # HPRC keeps its audio inside the .mat
         from avdb.corpus.adapters.hprc import hprc_audio

@@ -1,0 +1,47 @@
+"""Checks of output paths, made before any work is done (so a bad ``-o`` fails in a second, not
+after the whole synthesis or report has been computed)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from avdb.errors import InputError
+
+STREAM_SUFFIXES = (".fap", ".csv", ".json")
+
+
+def check_output_file(path: str | os.PathLike, *, suffixes: tuple[str, ...] | None = STREAM_SUFFIXES) -> Path:
+    """``path`` can be written as a new or replaced file: a known suffix (unless ``suffixes`` is
+    None: the caller checked it), an existing writable folder around it, and not itself a folder.
+    Raises :class:`InputError` naming the path."""
+    p = Path(path)
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise InputError(p, f"unknown output type {p.suffix or '(none)'!r}",
+                         fix=f"use a {', '.join(suffixes)} file name")
+    if p.is_dir():
+        raise InputError(p, "is a folder", fix="give a file name, e.g. out" + (suffixes or (".fap",))[0])
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        what = "does not exist" if not parent.exists() else "is not a folder"
+        raise InputError(p, f"the folder {str(parent)!r} {what}", fix="create it first, or write elsewhere")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(p, f"the folder {str(parent)!r} is not writable", fix="write elsewhere")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise InputError(p, "exists and is not writable", fix="remove it or write elsewhere")
+    return p
+
+
+def check_output_folder(path: str | os.PathLike, *, subfolders: tuple[str, ...] = ()) -> Path:
+    """``path`` is (or can be made) a folder, as are its ``subfolders``; creates them."""
+    p = Path(path)
+    for folder in (p, *(p / s for s in subfolders)):
+        if folder.exists() and not folder.is_dir():
+            raise InputError(folder, "exists and is not a folder",
+                             fix="remove or rename it, or pass another output folder")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(folder, f"cannot create the folder ({exc.strerror or exc})",
+                             fix="pass another output folder") from None
+    return p
