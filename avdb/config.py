@@ -50,14 +50,14 @@ class InputLimits:
     """Resource limits on input files (issue 19): each gives its own message when exceeded."""
 
     max_text_bytes: int = 1 << 20          # session.toml, takes.tsv (1 MiB)
-    max_label_bytes: int = 64 << 20        # one TextGrid / .lab (64 MiB)
+    max_label_bytes: int = 16 << 20        # one TextGrid / .lab (16 MiB)
     max_mocap_bytes: int = 512 << 20       # one TRC / C3D / CSV / EMA / TXY / MAT (512 MiB)
     max_audio_bytes: int = 2 << 30         # one WAV (2 GiB)
     max_take_s: float = 1800.0             # longest take (s of audio)
     min_audio_rate: int = 4000             # Hz; below this a WAV is not speech
     max_audio_rate: int = 384000           # Hz
     max_sample_abs: float = 100.0          # |sample| of float audio (full scale is 1)
-    max_intervals: int = 200_000           # intervals in one label tier
+    max_intervals: int = 100_000           # intervals in one label tier
     max_markers: int = 1000                # markers in one capture / [markers] / head list
     max_mocap_rate: float = 10000.0        # frames per second
     max_marker_abs_mm: float = 1e6         # |coordinate| (mm) — larger is a broken export

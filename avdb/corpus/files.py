@@ -18,7 +18,8 @@ def _mb(n: int) -> str:
     return f"{n / 2**20:.1f} MiB" if n >= 2**20 else f"{n} bytes"
 
 
-def check_file(path: str | os.PathLike, *, limit: int, what: str = "file") -> int:
+def check_file(path: str | os.PathLike, *, limit: int, what: str = "file",
+               fix: str = "split the recording into shorter takes") -> int:
     """Raise :class:`InputError` unless ``path`` is a regular file of at most ``limit`` bytes.
 
     Symlinks are followed (a link to a regular file is fine). Returns the size in bytes."""
@@ -35,14 +36,14 @@ def check_file(path: str | os.PathLike, *, limit: int, what: str = "file") -> in
                 or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a file")
         raise InputError(path, f"is {kind}, not a regular file", fix=f"pass a regular {what}")
     if st.st_size > limit:
-        raise InputError(path, f"{what} is {_mb(st.st_size)}, over the limit of {_mb(limit)}",
-                         fix="split it into shorter takes")
+        raise InputError(path, f"{what} is {_mb(st.st_size)}, over the limit of {_mb(limit)}", fix=fix)
     return int(st.st_size)
 
 
-def read_bytes(path: str | os.PathLike, *, limit: int, what: str = "file") -> bytes:
+def read_bytes(path: str | os.PathLike, *, limit: int, what: str = "file",
+               fix: str = "split the recording into shorter takes") -> bytes:
     """The bytes of a regular file of at most ``limit`` bytes (never more are read)."""
-    check_file(path, limit=limit, what=what)
+    check_file(path, limit=limit, what=what, fix=fix)
     try:
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)
@@ -71,9 +72,10 @@ def decode_text(data: bytes, path, *, what: str = "file", latin1: bool = False) 
                          where=f"line {line}", fix="save it as UTF-8") from None
 
 
-def read_text(path: str | os.PathLike, *, limit: int, what: str = "file", latin1: bool = False) -> str:
+def read_text(path: str | os.PathLike, *, limit: int, what: str = "file", latin1: bool = False,
+              fix: str = "split the recording into shorter takes") -> str:
     """A regular text file of at most ``limit`` bytes, decoded by :func:`decode_text`."""
-    return decode_text(read_bytes(path, limit=limit, what=what), path, what=what, latin1=latin1)
+    return decode_text(read_bytes(path, limit=limit, what=what, fix=fix), path, what=what, latin1=latin1)
 
 
 def exists(path: Path) -> bool:

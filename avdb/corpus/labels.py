@@ -54,6 +54,12 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
     tg = textgrid.TextGrid(strict=False)
     try:
         tg.read(str(path), round_digits=12)
+    except ValueError as exc:
+        if _is_number(str(exc)):   # the package's IntervalTier/TextGrid range checks
+            raise InputError(path, f"an interval or tier lies outside its tier's or grid's xmin…xmax "
+                             f"(at {str(exc)} s)", fix="open and re-save it in Praat") from None
+        raise InputError(path, f"not a readable Praat TextGrid (ValueError: {_short(exc)})",
+                         fix="open and re-save it in Praat") from None
     except Exception as exc:
         raise InputError(path, f"not a readable Praat TextGrid ({exc.__class__.__name__}: {_short(exc)})",
                          fix="open and re-save it in Praat") from None
@@ -69,6 +75,14 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
         check_times(str(path), name, ivs)
         tiers[name] = ivs
     return LabelFile(str(path), tiers)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _short(exc: Exception) -> str:

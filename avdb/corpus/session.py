@@ -133,7 +133,8 @@ def read_spec(folder: Path, cfg: ImportConfig = ImportConfig(), limits: InputLim
     if not exists(path):
         raise InputError(folder, "no session.toml in this folder",
                          fix="add one (see README: session folders), or pass --format hprc|mocha|xrmb")
-    text = read_text(path, limit=limits.max_text_bytes, what="session.toml")
+    text = read_text(path, limit=limits.max_text_bytes, what="session.toml",
+                     fix="it holds settings only: check what was written into it")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -194,7 +195,8 @@ def read_takes_tsv(folder: Path, limits: InputLimits = LIMITS) -> dict[str, dict
     if not exists(path):
         return {}
     fix = "first line: take<TAB>sentence<TAB>repetition<TAB>text<TAB>split"
-    text = read_text(path, limit=limits.max_text_bytes, what="takes.tsv")
+    text = read_text(path, limit=limits.max_text_bytes, what="takes.tsv",
+                     fix="it holds one short row per take: check what was written into it")
     numbered = [(n, ln) for n, ln in enumerate(text.splitlines(), 1) if ln.strip()]
     if not numbered:
         raise InputError(path, "takes.tsv is empty", fix=f"{fix}, or delete the file")

@@ -108,6 +108,10 @@ def _engine(path: Path) -> sa.Engine:
     try:
         with engine.connect() as conn:
             conn.exec_driver_sql("SELECT 1")
+            _check_length(path, conn)
+    except StoreError:
+        engine.dispose()
+        raise
     except Exception as exc:  # duckdb raises IOException for a held lock, Error for a bad file
         engine.dispose()
         err = store_error(path, exc)
@@ -115,6 +119,19 @@ def _engine(path: Path) -> sa.Engine:
             raise err from None
         raise StoreError(f"{path}: cannot open the store ({_reason(exc)})") from None
     return engine
+
+
+def _check_length(path: Path, conn: sa.Connection) -> None:
+    """A file shorter than the blocks its header lists was truncated (a copy cut short)."""
+    if not path.exists() or Path(f"{path}.wal").exists():   # blocks of a pending WAL are not on disk yet
+        return
+    row = conn.exec_driver_sql("PRAGMA database_size").first()
+    block_size, total_blocks = int(row[2]), int(row[3])
+    size = path.stat().st_size
+    if size < block_size * total_blocks:
+        raise StoreError(f"{path}: the store file is damaged (truncated: {size} bytes of the "
+                         f"{block_size * total_blocks} its header lists) — restore it from your backup "
+                         "copy, or move it aside and run `avdb init` and `avdb import` again")
 
 
 def init_store(path: str | os.PathLike | None = None) -> Store:

@@ -1,0 +1,395 @@
+"""Issue 19: every bad input found by the adversarial probe ends in exit 1 and one line on stderr,
+without a traceback or a hang, and the store's tables are left exactly as they were.
+
+The CLI runs in-process (typer's CliRunner over ``avdb.cli.app``) with the error handling of
+``avdb.cli.main``: an :class:`AvdbError` becomes ``error: <message>`` and exit 1; any other
+exception is re-raised here, so a traceback fails the test.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import struct
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from avdb.cli import app
+from avdb.errors import AvdbError
+
+
+def cli(*args) -> tuple[int, str, str]:
+    """(exit code, stdout, stderr) of ``avdb ARGS`` as ``avdb.cli.main`` would end it."""
+    r = CliRunner().invoke(app, [str(a) for a in args])
+    if r.exception is not None and not isinstance(r.exception, SystemExit):
+        if isinstance(r.exception, AvdbError):
+            return 1, r.stdout, f"error: {r.exception}\n"
+        raise r.exception                                   # a traceback: the test fails
+    return r.exit_code, r.stdout, r.stderr
+
+
+def counts(db) -> dict[str, int]:
+    from avdb.store import open_store
+    from avdb.store.corpus_io import table_counts
+
+    s = open_store(db)
+    try:
+        with s.connect() as conn:
+            c = table_counts(conn)
+    finally:
+        s.close()
+    c.pop("imports")
+    return c
+
+
+@pytest.fixture(scope="module")
+def base_store(tmp_path_factory, demo_corpus):
+    """A store holding one small session ('base'), copied for each case."""
+    from avdb.corpus.importer import import_path
+    from avdb.store import init_store
+
+    root = tmp_path_factory.mktemp("base")
+    folder = root / "base"
+    folder.mkdir()
+    toml = (demo_corpus / "session.toml").read_text(encoding="utf-8")
+    (folder / "session.toml").write_text(toml.replace('name = "demo"', 'name = "base"'), encoding="utf-8")
+    for t in ("neutral", "s002_r1"):
+        for p in demo_corpus.glob(f"{t}.*"):
+            shutil.copy(p, folder / p.name)
+    s = init_store(root / "base.duckdb")
+    import_path(s, folder)
+    s.close()
+    return root / "base.duckdb"
+
+
+@pytest.fixture
+def db(tmp_path, base_store):
+    dest = tmp_path / "store.duckdb"
+    shutil.copy(base_store, dest)
+    return dest
+
+
+# --- breakers: each breaks a fresh copy of three demo takes (folder f) -------------------------
+
+def toml_set(f, line, drop=None):
+    path = f / "session.toml"
+    text = path.read_text(encoding="utf-8")
+    if drop:
+        text = re.sub(rf"(?m)^{drop} = .*\n", "", text)
+    head, sep, rest = text.partition("[markers]")
+    path.write_text(head.rstrip("\n") + "\n" + line + "\n\n" + sep + rest, encoding="utf-8")
+
+
+def toml_fapu(f, value):
+    path = f / "session.toml"
+    path.write_text(path.read_text(encoding="utf-8") + f"\n[fapu]\nMNS0 = {value}\n", encoding="utf-8")
+
+
+TSV = "take\tsentence\trepetition\ttext\tsplit\nneutral\t\t\t\tnone\ns001_r1\ts001\t{rep}\thello é\ttrain\n"
+
+
+def takes_tsv(f, data: bytes):
+    (f / "takes.tsv").write_bytes(data)
+
+
+def trc_header(f, key, value):
+    path = f / "s001_r1.trc"
+    lines = path.read_text(encoding="utf-8").split("\n")
+    keys, vals = lines[1].split("\t"), lines[2].split("\t")
+    vals[keys.index(key)] = value
+    lines[2] = "\t".join(vals)
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def trc_poke(f, value):
+    from avdb.corpus.mocap import Markers, read_trc, write_trc
+
+    m = read_trc(f / "s001_r1.trc")
+    xyz = m.xyz.copy()
+    xyz[40, m.index("CHIN"), 1] = value
+    path = f / "s001_r1.trc"
+    write_trc(path, Markers(m.labels, m.rate, xyz))
+    if value == 1e308:      # write_trc prints %.4f; put the exact text back
+        assert "1e308" not in path.read_text()
+
+
+def trc_long(f, factor):
+    from avdb.corpus.mocap import Markers, read_trc, write_trc
+
+    m = read_trc(f / "s001_r1.trc")
+    write_trc(f / "s001_r1.trc", Markers(m.labels, m.rate, np.concatenate([m.xyz] * factor)))
+
+
+def wav_rewrite(f, fn, subtype=None):
+    import soundfile as sf
+
+    y, sr = sf.read(f / "s001_r1.wav", dtype="float64")
+    y, sr = fn(y, sr)
+    sf.write(f / "s001_r1.wav", y, sr, subtype=subtype)
+
+
+def wav_header_rate(f, rate):
+    path = f / "s001_r1.wav"
+    b = bytearray(path.read_bytes())
+    k = b.index(b"fmt ") + 8
+    b[k + 4:k + 8] = struct.pack("<I", rate)
+    b[k + 8:k + 12] = struct.pack("<I", rate * 2)
+    path.write_bytes(bytes(b))
+
+
+def wav_ten_hours(f):
+    """A (sparse) 10-hour 16 kHz WAV: the header is read, the samples never are."""
+    sr, n = 16000, 16000 * 36000
+    path = f / "s001_r1.wav"
+    with open(path, "wb") as fh:
+        fh.write(b"RIFF" + struct.pack("<I", 36 + 2 * n) + b"WAVEfmt " + struct.pack("<IHHIIHH", 16, 1, 1, sr, 2 * sr, 2, 16)
+                 + b"data" + struct.pack("<I", 2 * n))
+        fh.truncate(44 + 2 * n)
+
+
+def wav_truncate(f, keep):
+    path = f / "s001_r1.wav"
+    b = path.read_bytes()
+    path.write_bytes(b[: int(len(b) * keep)])
+
+
+def relink(path, target):
+    path.unlink()
+    os.symlink(target, path)
+
+
+def fifo(path):
+    path.unlink()
+    os.mkfifo(path)
+
+
+def tg_edit(f, old, new):
+    path = f / "s001_r1.TextGrid"
+    text = path.read_text(encoding="utf-8")
+    assert old in text
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+
+
+def tg_negative(f):
+    """The grid, its tiers and their first intervals start at −0.2 s."""
+    path = f / "s001_r1.TextGrid"
+    text = path.read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^(\s*)xmin = 0(\.0+)?$", r"\1xmin = -0.2", text)
+    path.write_text(text, encoding="utf-8")
+
+
+def tg_huge(f, n):
+    """A short-form TextGrid of ``n`` 5 µs intervals (the probe's 1e6-interval file)."""
+    t = np.arange(n + 1) * 5e-6
+    parts = ['File type = "ooTextFile short"', '"TextGrid"', "", "0", f"{t[-1]:.6f}", "<exists>", "1",
+             '"IntervalTier"', '"phones"', "0", f"{t[-1]:.6f}", str(n)]
+    body = "\n".join(f"{a:.6f}\n{b:.6f}\n\"a\"" for a, b in zip(t[:-1], t[1:]))
+    (f / "s001_r1.TextGrid").write_text("\n".join(parts) + "\n" + body + "\n", encoding="utf-8")
+
+
+def hprc_no_struct(f):
+    import scipy.io
+
+    mat = f.parent / "hprc"
+    mat.mkdir()
+    scipy.io.savemat(mat / "M01_B01_S01_R01_N.mat", {"data": np.zeros((3, 3))})
+    return ["import", mat, "--format", "hprc"]
+
+
+CASES = {
+    # tracebacks before
+    "takes.tsv Latin-1": (lambda f: takes_tsv(f, TSV.format(rep=1).encode("latin-1")), r"takes.tsv \(line 3\): .*not UTF-8"),
+    "takes.tsv empty": (lambda f: takes_tsv(f, b""), r"takes.tsv: takes.tsv is empty"),
+    "takes.tsv blank": (lambda f: takes_tsv(f, b"\n   \n\t\n"), r"takes.tsv: takes.tsv is empty"),
+    "head = 5": (lambda f: toml_set(f, "head = 5", drop="head"), r"head = 5 is not a list"),
+    'max_gap = "ten"': (lambda f: toml_set(f, 'max_gap = "ten"'), r"max_gap = 'ten' is not a whole number"),
+    "max_gap = nan": (lambda f: toml_set(f, "max_gap = nan"), r"max_gap = nan is not a whole number"),
+    "max_gap = inf": (lambda f: toml_set(f, "max_gap = inf"), r"max_gap = inf is not a whole number"),
+    "max_gap = [1]": (lambda f: toml_set(f, "max_gap = [1]"), r"max_gap = \[1\] is not a whole number"),
+    '[fapu] MNS0 = "abc"': (lambda f: toml_fapu(f, '"abc"'), r"\[fapu\] MNS0 = 'abc' is not a distance"),
+    "fapu = [1, 2]": (lambda f: toml_set(f, "fapu = [1, 2]"), r"fapu = \[1, 2\] is not a table"),
+    "TRC DataRate 0": (lambda f: trc_header(f, "DataRate", "0"), r"s001_r1.trc: DataRate 0.0 is not a frame rate"),
+    "TRC DataRate NaN": (lambda f: trc_header(f, "DataRate", "NaN"), r"s001_r1.trc: DataRate nan is not a frame rate"),
+    "repetition overflows INT32": (lambda f: takes_tsv(f, TSV.format(rep=2**40).encode()), r"repetition '1099511627776' is not a whole number in 1"),
+    "float WAV scaled to 1e30": (lambda f: wav_rewrite(f, lambda y, sr: (y * 1e30, sr), "DOUBLE"), r"s001_r1.wav: audio samples reach \d(\.\d+)?e\+(29|30); full scale is 1"),
+    "WAV header claims 1 Hz": (lambda f: wav_header_rate(f, 1), r"s001_r1.wav: sample rate 1 Hz is outside"),
+    ".trc symlinked to /dev/zero": (lambda f: relink(f / "s001_r1.trc", "/dev/zero"), r"s001_r1.trc: is a device, not a regular file"),
+    "HPRC .mat without the struct": (hprc_no_struct, r"M01_B01_S01_R01_N.mat: variable 'data' is not an HPRC struct array"),
+    # hangs before
+    "TextGrid is a FIFO": (lambda f: fifo(f / "s001_r1.TextGrid"), r"s001_r1.TextGrid: is a FIFO, not a regular file"),
+    "session.toml is a FIFO": (lambda f: fifo(f / "session.toml"), r"session.toml: is a FIFO, not a regular file"),
+    "TextGrid symlinked to /dev/zero": (lambda f: relink(f / "s001_r1.TextGrid", "/dev/zero"), r"s001_r1.TextGrid: is a device"),
+    # accepted but wrong before
+    "[fapu] MNS0 = 0": (lambda f: toml_fapu(f, "0"), r"\[fapu\] MNS0 = 0 is not a distance in \(0, 10000\]"),
+    "[fapu] MNS0 = -30": (lambda f: toml_fapu(f, "-30.0"), r"\[fapu\] MNS0 = -30.0 is not a distance"),
+    "[fapu] MNS0 = nan": (lambda f: toml_fapu(f, "nan"), r"\[fapu\] MNS0 = nan is not a distance"),
+    "TextGrid time below 0": (tg_negative, r"s001_r1.TextGrid \(tier 'phones', interval 1 .*\): time -0.2 s is not a finite time ≥ 0"),
+    "TRC coordinate 1e308": (lambda f: trc_poke(f, 1e308), r"s001_r1.trc \(marker 'CHIN', frame 41, axis y\): marker coordinate 1e\+308 mm is out of range"),
+    'units = "furlongs"': (lambda f: toml_set(f, 'units = "furlongs"', drop="units"), r"units = 'furlongs' is not a length unit"),
+    'format = "xrmb"': (lambda f: toml_set(f, 'format = "xrmb"'), r"format = 'xrmb': a session folder is format \"session\""),
+    "mocap 10x longer than the audio": (lambda f: trc_long(f, 10), r"s001_r1.trc: mocap \(.*\) runs .* s past the audio"),
+    "TextGrid of 1e6 intervals": (lambda f: tg_huge(f, 1_000_000), r"s001_r1.TextGrid: TextGrid is .* MiB, over the limit of 16.0 MiB"),
+    "head list of 1001 entries": (lambda f: toml_set(f, "head = [" + ", ".join(['"H"'] * 1001) + "]", drop="head"), r"head lists 1001 markers; the limit is 1000"),
+    "head list of 999,999 entries": (lambda f: toml_set(f, "head = [" + ", ".join(['"H"'] * 999_999) + "]", drop="head"), r"session.toml: session.toml is 4.8 MiB, over the limit of 1.0 MiB — it holds settings only"),
+    "TextGrid interval outside its tier": (lambda f: tg_edit(f, "xmin = 0.000000", "xmin = -0.200000"), r"s001_r1.TextGrid: an interval or tier lies outside"),
+    "10-hour WAV": (wav_ten_hours, r"s001_r1.wav: audio is 36000 s long; the limit for one take is 1800 s"),
+    # messages name the right file
+    "truncated WAV": (lambda f: wav_truncate(f, 0.5), r"s001_r1.wav: audio \(.* s\) is shorter than its labels \(ending at .* in s001_r1.TextGrid\)"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_import_is_one_line_exit_1_and_store_unchanged(case, session_copy, db):
+    folder = session_copy()
+    breaker, message = CASES[case]
+    before = counts(db)
+    args = breaker(folder) or ["import", folder]
+    code, out, err = cli(*args, "--db", db)
+    assert code == 1, (out, err)
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err + out
+    assert re.search(message, err), err
+    assert counts(db) == before
+
+
+def test_the_unbroken_copy_imports(session_copy, db):
+    """The cases above fail because of what they break, not because the copy was bad."""
+    folder = session_copy()
+    (folder / "takes.tsv").write_bytes(TSV.format(rep=1).encode("utf-8"))
+    before = counts(db)
+    code, out, err = cli("import", folder, "--db", db)
+    assert code == 0 and "imported session 'copy': 3 takes" in out, err
+    assert counts(db)["takes"] == before["takes"] + 3
+
+
+def test_takes_tsv_in_utf16_with_bom_imports_like_utf8(session_copy, db, tmp_path):
+    """Excel's "Unicode text" (UTF-16 with a BOM) was a traceback; it now reads as intended."""
+    folder = session_copy()
+    (folder / "takes.tsv").write_bytes(TSV.format(rep=1).encode("utf-16"))
+    code, out, err = cli("import", folder, "--db", db)
+    assert code == 0, err
+    code, out, _ = cli("info", "--json", "--db", db)
+    assert '"train": 1' in out and '"sentences": 1' in out    # split and sentence of s001_r1, from takes.tsv
+
+
+# --- the store ---------------------------------------------------------------------------------
+
+def _damage(db):
+    b = bytearray(db.read_bytes())
+    for k in range(4096, len(b), 4096):     # one flipped byte in every block past the header
+        b[k + 100] ^= 0xFF
+    db.write_bytes(bytes(b))
+
+
+STORE_CASES = {
+    "corrupt store": (_damage, r"the store file is damaged \(.*\) — restore it from your backup"),
+    "truncated store": (lambda db: db.write_bytes(db.read_bytes()[: db.stat().st_size // 3]),
+                        r"the store file is damaged \(.*\) — restore it from your backup"),
+}
+
+
+@pytest.mark.parametrize("command", ["import", "info", "init"])
+@pytest.mark.parametrize("case", list(STORE_CASES))
+def test_damaged_store_is_named_damaged_not_busy(case, command, db, session_copy):
+    STORE_CASES[case][0](db)
+    before = db.read_bytes()
+    args = {"import": ["import", session_copy()], "info": ["info"], "init": ["init"]}[command]
+    code, out, err = cli(*args, "--db", db)
+    assert code == 1 and err.count("\n") == 1 and "in use" not in err, err
+    assert re.search(STORE_CASES[case][1], err) and str(db) in err, err
+    assert db.read_bytes() == before
+
+
+@pytest.mark.parametrize("command", ["import", "init"])
+def test_newer_store_is_refused_by_import_and_init(command, db, session_copy):
+    from avdb.store import open_store
+    from avdb.store.schema import SCHEMA_VERSION
+
+    s = open_store(db)
+    with s.begin() as conn:
+        conn.exec_driver_sql(f"INSERT INTO schema_version VALUES ({SCHEMA_VERSION + 1}, 'future', now())")
+    s.close()
+    before = db.read_bytes()
+    args = ["import", session_copy()] if command == "import" else ["init"]
+    code, _, err = cli(*args, "--db", db)
+    assert code == 1 and f"store schema version {SCHEMA_VERSION + 1} is newer than this avdb" in err, err
+    assert db.read_bytes() == before
+
+
+def test_foreign_duckdb_file_is_refused_unless_empty(tmp_path, session_copy):
+    import duckdb
+
+    foreign = tmp_path / "theirs.duckdb"
+    con = duckdb.connect(str(foreign))
+    con.execute("CREATE TABLE measurements (x INTEGER)")
+    con.execute("INSERT INTO measurements VALUES (1), (2)")
+    con.close()
+    for args in (["init"], ["import", session_copy()]):
+        code, _, err = cli(*args, "--db", foreign)
+        assert code == 1 and "not an avdb store (it holds measurements)" in err, err
+    con = duckdb.connect(str(foreign))
+    assert [r[0] for r in con.execute("SHOW TABLES").fetchall()] == ["measurements"]
+    con.close()
+    empty = tmp_path / "empty.duckdb"
+    duckdb.connect(str(empty)).close()
+    code, out, err = cli("init", "--db", empty)
+    assert code == 0 and "store ready" in out, err
+
+
+# --- synth and report outputs ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def synth_store(tmp_path_factory, built_store):
+    store, _ = built_store
+    with store.connect() as conn:
+        conn.exec_driver_sql("CHECKPOINT")
+    dest = tmp_path_factory.mktemp("synth") / "built.duckdb"
+    shutil.copy(store.path, dest)
+    return dest
+
+
+def test_synth_into_a_missing_folder_fails_before_computing(synth_store, demo_corpus, tmp_path):
+    before = counts(synth_store)
+    code, _, err = cli("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid",
+                       "-o", tmp_path / "missing" / "dir" / "out.fap", "--db", synth_store)
+    assert code == 1 and "the folder" in err and "does not exist" in err and err.count("\n") == 1, err
+    assert counts(synth_store) == before
+
+
+@pytest.mark.parametrize("audio, message", [("nothere.wav", "nothere.wav: no such file"),
+                                            ("FOLDER", ": is a folder, not a file")])
+def test_synth_names_a_missing_file_or_a_folder(audio, message, synth_store, demo_corpus, tmp_path):
+    audio = demo_corpus if audio == "FOLDER" else tmp_path / audio
+    code, _, err = cli("synth", audio, "--labels", demo_corpus / "t001_r1.TextGrid", "-o", tmp_path / "o.fap",
+                       "--db", synth_store)
+    assert code == 1 and message in err and "System error" not in err and err.count("\n") == 1, err
+
+
+def _report_onto_file(tmp):
+    (tmp / "r").write_text("x")
+    return tmp / "r", r"r: exists and is not a folder"
+
+
+def _report_audio_file(tmp):
+    (tmp / "r").mkdir()
+    (tmp / "r" / "audio").write_text("x")
+    return tmp / "r", r"audio: exists and is not a folder"
+
+
+def _report_link_out(tmp):
+    (tmp / "r").mkdir()
+    os.symlink(tmp / "outside.html", tmp / "r" / "index.html")
+    return tmp / "r", r"index.html: is a link that leads outside the report folder"
+
+
+@pytest.mark.parametrize("make", [_report_onto_file, _report_audio_file, _report_link_out])
+def test_report_output_problems_are_one_line(make, synth_store, tmp_path):
+    out, message = make(tmp_path)
+    before = counts(synth_store)
+    code, _, err = cli("report", "-o", out, "--db", synth_store)
+    assert code == 1 and re.search(message, err) and err.count("\n") == 1, err
+    assert not (tmp_path / "outside.html").exists()
+    assert counts(synth_store) == before
