@@ -77,3 +77,14 @@ def test_normalisation_and_classes():
     assert phone_class("p") == phone_class("m") == "bilabial"
     assert phone_class("f") == "labiodental" and phone_class("uw") == "rounded_vowel"
     assert is_vowel("aa") and not is_vowel("s") and not is_vowel("sil")
+
+
+def test_textgrid_times_keep_full_precision(tmp_path):
+    """The package's default 10 µs rounding merged short intervals (half of a 1e6-interval file
+    was lost and the rest passed validation); times are now read as written."""
+    ivs = [Interval(k * 3e-6, (k + 1) * 3e-6, "a") for k in range(50)]
+    write_textgrid(tmp_path / "fine.TextGrid", {"phones": ivs}, xmax=50 * 3e-6)
+    back = read_textgrid(tmp_path / "fine.TextGrid").tier("phones")
+    assert len(back) == 50
+    assert [round(iv.end_s, 6) for iv in back] == [round((k + 1) * 3e-6, 6) for k in range(50)]
+    validate_tier(str(tmp_path / "fine.TextGrid"), "phones", back)

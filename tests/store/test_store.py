@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import sqlalchemy as sa
 
+from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 from avdb.errors import StoreBusy, StoreError
 from avdb.store import init_store, open_store
 from avdb.store.db import fetch_arrays, insert_arrays, migrate
@@ -79,3 +81,48 @@ def test_second_process_gets_store_in_use(tmp_path):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_failed_bulk_insert_reports_its_cause_not_the_aborted_transaction(store):
+    """A constraint broken inside the transaction is what the user sees (``unregister`` used to
+    raise "Current transaction is aborted" from its ``finally`` and hide it)."""
+    import duckdb
+    import sqlalchemy as sa
+
+    cols = {"take_id": np.ones(3, np.int32), "frame": np.arange(3, dtype=np.int32), "t_s": np.zeros(3)}
+    cols.update({c: np.zeros(3) for c in MFCC_COLUMNS})
+    cols["c1"] = np.array([0.0, np.nan, 0.0])          # NaN → NULL into a NOT NULL column
+    with pytest.raises((duckdb.Error, sa.exc.DBAPIError)) as err:
+        with store.begin() as conn:
+            insert_arrays(conn, "mfcc_frames", cols)
+    assert "aborted" not in str(err.value) and re.search(r"(?i)NOT NULL constraint", str(err.value)), err.value
+    with store.connect() as conn:
+        assert conn.exec_driver_sql("SELECT count(*) FROM mfcc_frames").scalar() == 0
+
+
+def test_bulk_insert_refuses_infinite_values_and_stores_nan_as_null(store):
+    cols = {"take_id": np.ones(2, np.int32), "frame": np.arange(2, dtype=np.int32), "t_s": np.zeros(2)}
+    cols.update({c: np.array([np.nan, 1.0]) for c in FAP_COLUMNS})
+    cols["fap3"] = np.array([np.inf, 1.0])
+    with pytest.raises(StoreError, match=r"infinite values into fap_frames.fap3"):
+        with store.begin() as conn:
+            insert_arrays(conn, "fap_frames", cols)
+    cols["fap3"] = np.array([np.nan, 2.0])
+    with store.begin() as conn:
+        insert_arrays(conn, "fap_frames", cols)
+    with store.connect() as conn:
+        rows = conn.exec_driver_sql("SELECT fap3, fap60 FROM fap_frames ORDER BY frame").fetchall()
+    assert rows == [(None, None), (2.0, 1.0)]
+
+
+def test_lock_is_busy_but_block_corruption_is_damage(tmp_path):
+    """DuckDB's checksum errors name a "block": they are damage, not a lock held elsewhere."""
+    from avdb.store.db import store_error
+
+    p = tmp_path / "x.duckdb"
+    busy = store_error(p, Exception('IO Error: Could not set lock on file "x": Conflicting lock is held in python'))
+    damaged = store_error(p, Exception("Corrupt database file: computed checksum 1 does not match stored "
+                                       "checksum 2 in block at location 12288"))
+    assert isinstance(busy, StoreBusy)
+    assert not isinstance(damaged, StoreBusy) and "the store file is damaged" in str(damaged)
+    assert store_error(p, Exception("Binder Error: column x not found")) is None
