@@ -426,3 +426,72 @@ def test_direct_calls_of_the_probe(call, message, tmp_path):
         else:
             (tmp_path / "takes.tsv").write_text("")
             read_takes_tsv(tmp_path)
+
+
+# --- whole imports: one file of a session mutated -----------------------------------------------
+
+SESSION_FILES = ["session.toml", "takes.tsv", "s001_r1.TextGrid", "s001_r1.trc", "s001_r1.wav"]
+
+
+def non_finite_cells(store) -> dict[str, int]:
+    """Cells of every floating column (and the units' acoustic vectors) that are inf or NaN."""
+    import sqlalchemy as sa
+
+    from avdb.store import schema
+
+    bad = {}
+    with store.connect() as conn:
+        for table in schema.metadata.sorted_tables:
+            for col in table.columns:
+                if isinstance(col.type, (sa.Float, sa.REAL, sa.Double)):
+                    n = conn.exec_driver_sql(f'SELECT count(*) FROM {table.name} WHERE isinf("{col.name}") '
+                                             f'OR isnan("{col.name}")').scalar()
+                    if n:
+                        bad[f"{table.name}.{col.name}"] = n
+        n = conn.exec_driver_sql("SELECT count(*) FROM units WHERE len(list_filter(acoustic, "
+                                 "lambda x: isnan(x) OR isinf(x))) > 0").scalar()
+        if n:
+            bad["units.acoustic"] = n
+        n = conn.exec_driver_sql("SELECT count(*) FROM phones WHERE start_s < 0 OR end_s <= start_s").scalar()
+        if n:
+            bad["phones.times"] = n
+    return bad
+
+
+@pytest.fixture(scope="module")
+def session_seed(tmp_path_factory, demo_corpus) -> Path:
+    import shutil
+
+    d = tmp_path_factory.mktemp("session-seed") / "fz"
+    d.mkdir()
+    toml = (demo_corpus / "session.toml").read_text(encoding="utf-8")
+    (d / "session.toml").write_text(toml.replace('name = "demo"', 'name = "fz"'), encoding="utf-8")
+    (d / "takes.tsv").write_text("take\tsentence\trepetition\ttext\tsplit\nneutral\t\t\t\tnone\n"
+                                 "s001_r1\ts001\t1\thello\ttrain\n", encoding="utf-8")
+    for t in ("neutral", "s001_r1"):
+        for p in demo_corpus.glob(f"{t}.*"):
+            shutil.copy(p, d / p.name)
+    return d
+
+
+@settings(FUZZ, max_examples=max(6, EXAMPLES // 4), deadline=20000)
+@given(data=st.data())
+def test_import_of_a_mutated_session_fails_cleanly_or_stores_only_finite_values(data, session_seed, work):
+    import shutil
+
+    from avdb.corpus.importer import import_path
+    from avdb.store import init_store
+
+    folder = work / "import" / "fz"
+    if folder.exists():
+        shutil.rmtree(folder.parent)
+    shutil.copytree(session_seed, folder)
+    name = data.draw(st.sampled_from(SESSION_FILES))
+    path = folder / name
+    path.write_bytes(data.draw(mutated(path.read_bytes())))
+    store = init_store(work / "import" / "s.duckdb")
+    try:
+        attempt("import", lambda: import_path(store, folder),
+                lambda r: (lambda bad: not bad or pytest.fail(f"{name}: non-finite cells {bad}"))(non_finite_cells(store)))
+    finally:
+        store.close()
