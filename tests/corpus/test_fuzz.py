@@ -32,7 +32,7 @@ from avdb.config import LIMITS
 from avdb.errors import AvdbError
 
 EXAMPLES = int(os.environ.get("AVDB_FUZZ_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=3000, derandomize="AVDB_FUZZ_EXAMPLES" not in os.environ,
+FUZZ = settings(max_examples=EXAMPLES, deadline=3000, derandomize="AVDB_FUZZ_EXAMPLES" not in os.environ, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 TALLY: dict[str, Counter] = {}
@@ -495,3 +495,16 @@ def test_import_of_a_mutated_session_fails_cleanly_or_stores_only_finite_values(
                 lambda r: (lambda bad: not bad or pytest.fail(f"{name}: non-finite cells {bad}"))(non_finite_cells(store)))
     finally:
         store.close()
+
+
+def test_a_reader_crash_is_a_clear_error_and_the_next_file_still_reads(tmp_path, seeds):
+    """scipy's loadmat segfaults on some damaged .mat files (the long fuzz run found one): the
+    reader runs in a child process, so a crash is one InputError and the next file reads."""
+    import ctypes
+
+    from avdb.corpus.adapters.hprc import isolated, read_hprc
+
+    with pytest.raises(AvdbError, match=r"bad.mat: the file reader crashed on this file: it is damaged"):
+        isolated(tmp_path / "bad.mat", ctypes.string_at, 0)        # reads address 0: a segfault
+    (tmp_path / "M01_S01_R01.mat").write_bytes(seeds["mat"])
+    assert sorted(read_hprc(tmp_path / "M01_S01_R01.mat")) == ["AUDIO", "LL", "UL"]

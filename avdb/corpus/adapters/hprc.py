@@ -27,12 +27,48 @@ SENSOR_FDPS = {"UL": ("8.1", "2.2"), "LL": ("8.2", "2.3"), "JAW": ("2.1",), "ML"
 AXES = ("+y", "+z", "+x")
 
 
-def read_hprc(path: Path) -> dict:
+def _loadmat(path: str) -> dict:
     import scipy.io
 
+    return scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
+
+
+_POOL: list = []
+
+
+def _shutdown() -> None:
+    while _POOL:
+        _POOL.pop().shutdown(wait=True)
+
+
+def isolated(path: Path, fn, *args):
+    """``fn(*args)`` in a child process, for C readers that some damaged files crash (scipy's
+    ``loadmat`` can die of a segmentation fault): a crash is an :class:`InputError` naming
+    ``path``, not the end of avdb. One child serves every file of the run; a crashed one is
+    replaced."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import get_context
+
+    if not _POOL:
+        import atexit
+
+        _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")))
+        atexit.register(_shutdown)
+    try:
+        return _POOL[0].submit(fn, *args).result()
+    except BrokenProcessPool:
+        _POOL.pop().shutdown(wait=False)
+        raise InputError(path, "the file reader crashed on this file: it is damaged",
+                         fix="download or export it again") from None
+
+
+def read_hprc(path: Path) -> dict:
     check_file(path, limit=LIMITS.max_mocap_bytes, what=".mat file")
     try:
-        m = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
+        m = isolated(path, _loadmat, str(path))
+    except InputError:
+        raise
     except Exception as exc:
         raise InputError(path, f"not a readable MATLAB v5 file ({exc.__class__.__name__}: {_short(exc)})",
                          fix="check the download") from None
