@@ -53,7 +53,9 @@ def isolated(path: Path, fn, *args):
     if not _POOL:
         import atexit
 
-        _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")))
+        ctx = get_context("forkserver")     # children forked from a clean server: fast after a crash
+        ctx.set_forkserver_preload(["scipy.io", __name__])
+        _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=ctx))
         atexit.register(_shutdown)
     try:
         return _POOL[0].submit(fn, *args).result()
