@@ -1,9 +1,9 @@
 """Issue 19: every bad input found by the adversarial probe ends in exit 1 and one line on stderr,
 without a traceback or a hang, and the store's tables are left exactly as they were.
 
-The CLI runs in-process (typer's CliRunner over ``avdb.cli.app``) with the error handling of
-``avdb.cli.main``: an :class:`AvdbError` becomes ``error: <message>`` and exit 1; any other
-exception is re-raised here, so a traceback fails the test.
+The CLI runs in-process through ``avdb.cli.main`` (``tests/cli_runner.py``): an
+:class:`AvdbError` becomes ``error: <message>`` and exit 1; any other exception prints its
+traceback to stderr, which fails these tests.
 """
 
 from __future__ import annotations
@@ -15,20 +15,13 @@ import struct
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
-
-from avdb.cli import app
-from avdb.errors import AvdbError
+from tests.cli_runner import run_avdb
 
 
 def cli(*args) -> tuple[int, str, str]:
-    """(exit code, stdout, stderr) of ``avdb ARGS`` as ``avdb.cli.main`` would end it."""
-    r = CliRunner().invoke(app, [str(a) for a in args])
-    if r.exception is not None and not isinstance(r.exception, SystemExit):
-        if isinstance(r.exception, AvdbError):
-            return 1, r.stdout, f"error: {r.exception}\n"
-        raise r.exception                                   # a traceback: the test fails
-    return r.exit_code, r.stdout, r.stderr
+    """(exit code, stdout, stderr) of ``avdb ARGS`` run in-process through ``avdb.cli.main``."""
+    r = run_avdb(*args)
+    return r.returncode, r.stdout, r.stderr
 
 
 def counts(db) -> dict[str, int]:
@@ -48,7 +41,7 @@ def counts(db) -> dict[str, int]:
 @pytest.fixture(scope="module")
 def base_store(tmp_path_factory, demo_corpus):
     """A store holding one small session ('base'), copied for each case."""
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     root = tmp_path_factory.mktemp("base")

@@ -361,7 +361,7 @@ def test_hprc_reader_raises_only_avdb_errors(data, work):
             sane_markers(t.markers)
             sane_audio(t.audio)
 
-    attempt("hprc", lambda: load_hprc(folder, ImportConfig()), check)
+    attempt("hprc", lambda: load_hprc([folder / "M01_S01_R01.mat"], ImportConfig()), check)
 
 
 @pytest.mark.parametrize("kind", ["ema", "txy"])
@@ -479,7 +479,7 @@ def session_seed(tmp_path_factory, demo_corpus) -> Path:
 def test_import_of_a_mutated_session_fails_cleanly_or_stores_only_finite_values(data, session_seed, work):
     import shutil
 
-    from avdb.corpus.importer import import_path
+    from avdb.importer import import_path
     from avdb.store import init_store
 
     folder = work / "import" / "fz"
