@@ -22,7 +22,6 @@ from avdb.store.frames_io import mfcc_by_take
 from avdb.store.units_io import UnitTable, load_units
 
 
-
 @dataclass(frozen=True)
 class SplitFrames:
     take: np.ndarray        # [n] take id per frame

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 import duckdb
 import numpy as np
@@ -21,7 +21,6 @@ from avdb.errors import StoreBusy, StoreError
 from avdb.store import schema
 from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
 from avdb.store.migrations import MIGRATIONS
-
 
 _BUSY = ("could not set lock on file", "conflicting lock is held")
 _DAMAGE = ("corrupt database file", "could not read enough bytes", "checksum", "not a valid duckdb database",
@@ -87,7 +86,7 @@ class Store:
     def close(self) -> None:
         self.engine.dispose()
 
-    def __enter__(self) -> "Store":
+    def __enter__(self) -> Store:
         return self
 
     def __exit__(self, *exc) -> None:

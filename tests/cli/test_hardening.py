@@ -15,6 +15,7 @@ import struct
 
 import numpy as np
 import pytest
+
 from tests.cli_runner import run_avdb
 
 

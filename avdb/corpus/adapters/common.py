@@ -12,9 +12,9 @@ from avdb.corpus.audio import TARGET_RATE, Audio, check_audio, read_samples, res
 from avdb.corpus.files import check_file
 from avdb.corpus.labels import Interval, check_times, validate_tier
 from avdb.corpus.mocap import Markers, check_rate, checked
-from avdb.corpus.session import (SessionData, SessionSpec, TakeData, check_mocap_length, check_name,
-                                 fill_gaps)
+from avdb.corpus.session import SessionData, SessionSpec, TakeData, check_mocap_length, check_name, fill_gaps
 from avdb.errors import InputError
+
 
 def clip_to_motion(path: str, take: str, phones: list[Interval], motion_end_s: float,
                    warnings: list[str]) -> list[Interval]:
