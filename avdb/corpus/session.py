@@ -29,6 +29,8 @@ MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
 AXIS_NAMES = ("x", "y", "z")
 SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier",
                 "markers", "head", "fapu", "max_gap", "format"}
+# The FDPs of the paper's 15 FAPs (``featurize.fap.FAP_TABLE``; corpus may not import featurize).
+FAP_FDPS = ("2.1", "2.2", "2.3", "8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.7", "8.8")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
 
 
@@ -157,6 +159,10 @@ def read_spec(folder: Path, cfg: ImportConfig = ImportConfig(), limits: InputLim
     markers = data.get("markers", {})
     if not isinstance(markers, dict) or not all(isinstance(v, str) for v in markers.values()):
         raise InputError(path, "[markers] must map FDP ids to marker labels", where="[markers]")
+    if not set(markers) & set(FAP_FDPS):
+        raise InputError(path, "[markers] maps none of the FDPs the 15 FAPs are measured at "
+                         f"({', '.join(FAP_FDPS)})", where="[markers]",
+                         fix='map them to your marker labels, e.g. "8.1" = "LIP_TOP"')
     if len(markers) > limits.max_markers:
         raise InputError(path, f"[markers] maps {len(markers)} FDPs; the limit is {limits.max_markers}",
                          where="[markers]")

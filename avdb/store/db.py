@@ -241,6 +241,9 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
     if n == 0:
         return 0
     arrays = {k: np.ascontiguousarray(v) for k, v in columns.items()}
+    lengths = {k: len(v) for k, v in arrays.items()}
+    if len(set(lengths.values())) != 1:
+        raise ValueError(f"insert into {table}: columns of unequal length {lengths}")
     for k, v in arrays.items():
         if v.dtype.kind == "f" and np.isinf(v).any():
             raise StoreError(f"refusing to write infinite values into {table}.{k} (a validation gap: "

@@ -230,6 +230,8 @@ CASES = {
     "head list of 999,999 entries": (lambda f: toml_set(f, "head = [" + ", ".join(['"H"'] * 999_999) + "]", drop="head"), r"session.toml: session.toml is 4.8 MiB, over the limit of 1.0 MiB — it holds settings only"),
     "TextGrid interval outside its tier": (lambda f: tg_edit(f, "xmin = 0.000000", "xmin = -0.200000"), r"s001_r1.TextGrid: an interval or tier lies outside"),
     "10-hour WAV": (wav_ten_hours, r"s001_r1.wav: audio is 36000 s long; the limit for one take is 1800 s"),
+    # found by the long fuzz run: no FDP mapped made FAP arrays of 0 rows, a DuckDB error in the write
+    "session.toml without [markers]": (lambda f: (f / "session.toml").write_text('speaker = "demo"\n') and None, r"\[markers\] maps none of the FDPs"),
     # messages name the right file
     "truncated WAV": (lambda f: wav_truncate(f, 0.5), r"s001_r1.wav: audio \(.* s\) is shorter than its labels \(ending at .* in s001_r1.TextGrid\)"),
 }

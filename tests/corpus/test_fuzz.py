@@ -508,3 +508,10 @@ def test_a_reader_crash_is_a_clear_error_and_the_next_file_still_reads(tmp_path,
         isolated(tmp_path / "bad.mat", ctypes.string_at, 0)        # reads address 0: a segfault
     (tmp_path / "M01_S01_R01.mat").write_bytes(seeds["mat"])
     assert sorted(read_hprc(tmp_path / "M01_S01_R01.mat")) == ["AUDIO", "LL", "UL"]
+
+
+def test_the_fap_fdps_the_validation_asks_for_are_those_of_the_fap_table():
+    from avdb.corpus.session import FAP_FDPS
+    from avdb.featurize.fap import FAP_TABLE
+
+    assert set(FAP_FDPS) == {fdp for fdp, *_ in FAP_TABLE.values()}
