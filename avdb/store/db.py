@@ -125,11 +125,11 @@ def _check_length(path: Path, conn: sa.Connection) -> None:
     if not path.exists() or Path(f"{path}.wal").exists():   # blocks of a pending WAL are not on disk yet
         return
     row = conn.exec_driver_sql("PRAGMA database_size").first()
-    block_size, total_blocks = int(row[2]), int(row[3])
+    block_size, used_blocks = int(row[2]), int(row[4])   # (free blocks at the end are cut off)
     size = path.stat().st_size
-    if size < block_size * total_blocks:
-        raise StoreError(f"{path}: the store file is damaged (truncated: {size} bytes of the "
-                         f"{block_size * total_blocks} its header lists) — restore it from your backup "
+    if size < block_size * used_blocks:
+        raise StoreError(f"{path}: the store file is damaged (truncated: {size} bytes, but {used_blocks} "
+                         f"blocks of {block_size} bytes hold data) — restore it from your backup "
                          "copy, or move it aside and run `avdb init` and `avdb import` again")
 
 

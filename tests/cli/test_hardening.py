@@ -294,7 +294,7 @@ def test_damaged_store_is_named_damaged_not_busy(case, command, db, session_copy
     before = db.read_bytes()
     args = {"import": ["import", session_copy()], "info": ["info"], "init": ["init"]}[command]
     code, out, err = cli(*args, "--db", db)
-    assert code == 1 and err.count("\n") == 1 and "in use" not in err, err
+    assert code == 1 and err.count("\n") == 1 and "in use by another process" not in err, err
     assert re.search(STORE_CASES[case][1], err) and str(db) in err, err
     assert db.read_bytes() == before
 

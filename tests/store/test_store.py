@@ -126,3 +126,18 @@ def test_lock_is_busy_but_block_corruption_is_damage(tmp_path):
     assert isinstance(busy, StoreBusy)
     assert not isinstance(damaged, StoreBusy) and "the store file is damaged" in str(damaged)
     assert store_error(p, Exception("Binder Error: column x not found")) is None
+
+
+def test_a_store_that_shrank_after_a_removal_is_not_called_truncated(tmp_path, demo_corpus):
+    """DuckDB cuts free blocks off the end of the file; only a file shorter than its used
+    blocks is damaged."""
+    from avdb.importer import import_path
+    from avdb.store.corpus_ops import remove_session
+
+    s = init_store(tmp_path / "a.duckdb")
+    import_path(s, demo_corpus)
+    with s.begin() as conn:
+        remove_session(conn, "demo")
+    s.close()
+    with open_store(tmp_path / "a.duckdb") as s2, s2.connect() as conn:
+        assert conn.exec_driver_sql("SELECT count(*) FROM takes").scalar() == 0
