@@ -206,17 +206,18 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
     """
     if "numpy" not in sys.modules:      # before numpy loads: idle OpenBLAS threads spin 0.2 s of a cold
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one-file synth (selection's matrices are small)
-    from avdb.select.methods import method_config
+    from avdb.select.methods import method_config, store_config
     from avdb.store import open_store
 
-    cfg = method_config(method, alpha=alpha, candidates=candidates)
+    method_config(method)      # an unknown --method fails before the store is opened
     if split_:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
         from avdb import show
         from avdb.select.synth import synth_split
 
-        with open_store(db) as store:
+        with open_store(db) as store:     # the store's default (``avdb tune``), then the options
+            cfg = store_config(store, method, alpha=alpha, candidates=candidates)
             r = synth_split(store, split_, run=run, cfg=cfg, speaker=speaker)
         _emit(as_json, show.synth_split_json(r, split_), lambda: show.synth_split(r, split_))
         return
@@ -234,6 +235,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
         bar = terminal_bar(quiet=as_json)
         try:
             with open_store(db) as store:
+                cfg = store_config(store, method, alpha=alpha, candidates=candidates)
                 r = synth_batch(store, audio, out, cfg=cfg, formats=fmt, tier=tier, speaker=speaker,
                                 workers=workers, dask=dask, progress=bar)
         finally:
@@ -249,6 +251,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
     from avdb.animate import animate_file
 
     with open_store(db) as store:
+        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
         r = animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker)
     _emit(as_json, r.to_json(), r.to_text)
 
@@ -301,6 +304,26 @@ def _evaluate(store, run, sweep, method, ablation, labels, split_, as_json) -> N
 
         res = evaluate_run(store, run)
         _emit(as_json, {k: v for k, v in res.items() if k != "config"}, lambda: cc_table(res))
+
+
+@app.command(short_help="Tune the avdb method's levers on the validation split.")
+def tune(rounds: int = typer.Option(2, "--rounds", metavar="N", help="Coordinate-search rounds (each tries every lever)."),
+         db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Choose the avdb method's levers on the validation split only (the test split is never
+    read); store them as this store's default avdb configuration, which `avdb synth` uses and
+    `avdb report` shows. `--method paper` is never tuned.
+
+    Example: avdb tune ; avdb synth --split test --run tuned
+    """
+    from avdb import show
+    from avdb.evaluate.tune import tune as tune_store
+    from avdb.store import open_store
+
+    if rounds < 1:
+        raise AvdbError("--rounds must be at least 1")
+    with open_store(db) as store:
+        res = tune_store(store, rounds=rounds)
+    _emit(as_json, res, lambda: show.tune(res))
 
 
 @app.command("train-aligner", short_help="Train the phone aligner on the training split.")

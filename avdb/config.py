@@ -42,6 +42,30 @@ class ImportConfig:
     label_overrun_s: float = 0.05  # labels may end this far past the audio
     tolerance_s: float = 1e-4    # TextGrid interval gap/overlap tolerance
     mocap_short_s: float = 0.05  # mocap may end this much before the audio
+    mocap_long_s: float = 2.0    # mocap may run this much past the audio (longer: refused)
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """Resource limits on input files (issue 19): each gives its own message when exceeded."""
+
+    max_text_bytes: int = 1 << 20          # session.toml, takes.tsv (1 MiB)
+    max_label_bytes: int = 16 << 20        # one TextGrid / .lab (16 MiB)
+    max_mocap_bytes: int = 512 << 20       # one TRC / C3D / CSV / EMA / TXY / MAT (512 MiB)
+    max_audio_bytes: int = 2 << 30         # one WAV (2 GiB)
+    max_take_s: float = 1800.0             # longest take (s of audio)
+    min_audio_rate: int = 4000             # Hz; below this a WAV is not speech
+    max_audio_rate: int = 384000           # Hz
+    max_sample_abs: float = 100.0          # |sample| of float audio (full scale is 1)
+    max_intervals: int = 100_000           # intervals in one label tier
+    max_markers: int = 1000                # markers in one capture / [markers] / head list
+    max_mocap_rate: float = 10000.0        # frames per second
+    max_marker_abs_mm: float = 1e6         # |coordinate| (mm) — larger is a broken export
+    max_repetition: int = 1_000_000        # repetition number in takes.tsv
+    max_gap_frames: int = 100_000          # largest max_gap accepted in session.toml
+
+
+LIMITS = InputLimits()
 
 
 @dataclass(frozen=True)
@@ -70,6 +94,16 @@ class SelectConfig:
                                  # this class context (the statistical trajectory target), × d_med
     guide_blend: float = 0.0     # share of the statistical trajectory target mixed into the output
     trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
+    guide_window: float = 0.0    # 1: the phone_window regressor (Taylor et al. 2017) is the guide of
+                                 # guide_weight / guide_blend instead of the 3-knot means
+    join_velocity: float = 0.0   # weight of the velocity (Δ FAP, FAPU per frame) mismatch in Eq. 4
+    warp_natural: float = 0.0    # 0: linear warp of each unit; 1: units play at their own recorded
+                                 # speed about their centre (phone-internal timing kept)
+    fap_smooth: float = 0.0      # 1: trajectory_smooth per FAP, scaled by each FAP's recorded time
+                                 # constant (training split); 0: one time constant for all
+    lead_ms: float = 0.0         # the output at t shows the selected motion at t + lead_ms (lips lead
+                                 # the sound: a talker's own audio-visual timing), ms
+    window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:
@@ -78,6 +112,8 @@ class SelectConfig:
             raise ConfigError("candidates and prefilter must be at least 1")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
+        if self.window_model not in ("ridge", "mlp"):
+            raise ConfigError(f"window_model={self.window_model!r} must be 'ridge' or 'mlp'")
         if self.fps <= 0:
             raise ConfigError(f"fps={self.fps} must be positive")
 
@@ -86,11 +122,14 @@ class SelectConfig:
 class EvalConfig:
     """Evaluation (DESIGN.md §6): baselines and their settings."""
 
-    baselines: tuple[str, ...] = ("phone_mean", "frame_knn", "ridge_context")
+    baselines: tuple[str, ...] = ("phone_mean", "phone_window", "frame_knn", "ridge_context")
     knn_k: int = 5
     knn_context: int = 2          # ± MFCC frames stacked for frame_knn
     ridge_context: int = 5        # ± MFCC frames stacked for ridge_context
     ridge_lambda: float = 10.0
+    window_context: int = 7       # ± output frames of phones seen by phone_window (Taylor et al. 2017)
+    window_model: str = "auto"    # phone_window model: "ridge" | "mlp" | "auto" (the higher validation CC)
+    window_lambda: float = 1.0    # its ridge penalty
 
 
 @dataclass(frozen=True)

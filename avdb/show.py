@@ -42,9 +42,27 @@ def synth_split_json(r, split: str) -> dict:
 
 
 def ablation(res: dict) -> str:
-    lines = [f"{'method':<28} validation  test"]
-    lines += [f"{name:<28} {_cc(r.get('validation'))}       {_cc(r.get('test'))}" for name, r in res.items()]
+    """Validation and test CC of each ablation point, with bilabial closure and lag per split."""
+    lines = [f"{'method':<28} validation  test   closure val/test  lag val/test"]
+    for name, r in res.items():
+        p = r.get("perceptual") or {}
+        cl = "/".join("-" if (p.get(s) or {}).get("bilabial_closure") is None
+                      else f"{p[s]['bilabial_closure']:.2f}" for s in ("validation", "test"))
+        lg = "/".join(str((p.get(s) or {}).get("lag_frames", "-")) for s in ("validation", "test"))
+        lines.append(f"{name:<28} {_cc(r.get('validation'))}       {_cc(r.get('test'))}  {cl:>16}  {lg:>12}")
     return "\n".join(lines)
+
+
+def tune(res: dict) -> str:
+    """``avdb tune``: the search table, then the chosen default."""
+    from avdb.evaluate.tune import search_table
+    from avdb.select.methods import ALL_LEVERS
+
+    cfg = res["config"]
+    on = ", ".join(f"{k}={cfg[k]:g}" for k in ("alpha", "candidates") + ALL_LEVERS
+                   if k in ("alpha", "candidates") or cfg[k])
+    return (search_table(res["search"]) + f"\ndefault avdb configuration of this store (validation CC "
+            f"{_cc(res['validation']['cc']).strip()}): {on} ({res['seconds']:.0f} s)")
 
 
 def sweep(res: dict) -> str:

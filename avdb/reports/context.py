@@ -49,6 +49,8 @@ class IndexPage:
     sweeps: dict[str, list[dict]]       # parameter → [{value, validation, test}]
     not_captured: list[str]
     ablation: list[dict]                # name, validation, test (ablation runs, then the baselines)
+    perceptual: list[dict] = field(default_factory=list)   # method, <split>_closure, <split>_lag
+    tuned: dict | None = None           # the store's tuned avdb default: levers, tuned_at, stale, search
 
 
 @dataclass
@@ -100,25 +102,26 @@ def run_summaries(conn) -> list[dict]:
         cfg = json.loads(r["config_json"])
         out.append({"name": r["name"], "method": cfg.get("method"), "created_at": str(r["created_at"]),
                     "validation": ev.get(("validation", "run")), "test": ev.get(("test", "run")),
-                    "config": cfg})
+                    "config": cfg, "kind": r.get("kind") or "user", "log": json.loads(r.get("log_json") or "{}")})
     return out
 
 
 def sweeps(summaries: list[dict]) -> dict[str, list[dict]]:
+    """Sweep runs (kind 'sweep') grouped by swept parameter, from the key and value in their log."""
     out: dict[str, list[dict]] = {}
     for r in summaries:
-        m = re.match(r"^sweep-(\w+)=(.+)$", r["name"])
-        if m:
-            out.setdefault(m.group(1), []).append({"value": m.group(2), "validation": r["validation"],
-                                                   "test": r["test"]})
+        point = r.get("log", {}).get("sweep")
+        if r.get("kind") == "sweep" and point:
+            out.setdefault(point["key"], []).append({"value": f"{point['value']:g}", "validation": r["validation"],
+                                                     "test": r["test"]})
     for v in out.values():
         v.sort(key=lambda p: float(p["value"]))
     return out
 
 
 def ablation_rows(summaries: list[dict], means: dict) -> list[dict]:
-    rows = [{"name": r["name"][len("ablation-"):], "validation": r["validation"], "test": r["test"], "kind": "run"}
-            for r in summaries if r["name"].startswith("ablation-")]
+    rows = [{"name": r["log"].get("ablation", r["name"]), "validation": r["validation"], "test": r["test"],
+             "kind": "run"} for r in summaries if r.get("kind") == "ablation"]
     if rows:
         for m in sorted({k.split(":")[0] for k in means} - {"run", "train_mean"}):
             rows.append({"name": m, "validation": means.get(f"{m}:validation"), "test": means.get(f"{m}:test"),
@@ -161,3 +164,30 @@ def take_list(conn, run_id: int, split: str) -> list[dict]:
                      "synth_frames WHERE run_id = ?) ORDER BY t.name", (split, run_id))
     return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": t if isinstance(t, str) and t else None,
              "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]
+
+
+def perceptual_rows(conn, run_id: int) -> list[dict]:
+    """Bilabial closure (share) and lag (frames) of the run and each baseline, per split."""
+    rows: dict[str, dict] = {}
+    for r in runs_io.perceptual_of(conn, run_id):
+        d = rows.setdefault(r["method"], {"method": r["method"]})
+        d[f"{r['split']}_closure"] = r["bilabial_closure"]
+        d[f"{r['split']}_lag"] = r["lag_frames"]
+    order = ["run"] + sorted(m for m in rows if m != "run")
+    return [rows[m] for m in order if m in rows]
+
+
+def tuned_summary(conn) -> dict | None:
+    """The store's tuned avdb configuration (``avdb tune``): its levers, when, whether the training
+    split changed since, and the search table."""
+    from avdb.select.methods import ALL_LEVERS
+    from avdb.store.units_io import training_state
+
+    t = runs_io.tuned(conn, "avdb")
+    if t is None:
+        return None
+    cfg = t["config"]
+    shown = {k: cfg[k] for k in ("alpha", "candidates")}
+    shown.update({k: cfg.get(k) for k in ALL_LEVERS if cfg.get(k)})
+    return {"levers": shown, "tuned_at": t["tuned_at"], "stale": t["state"] != training_state(conn),
+            "search": t["search"]}

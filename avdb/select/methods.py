@@ -1,32 +1,54 @@
 """Named selection methods: ``paper`` (Eq. 2–4 only, the reproduction) and ``avdb`` (improved).
 
 ``avdb`` is ``paper`` plus levers, each a field of :class:`SelectConfig` that is off (0) in
-``paper``; switching every lever off restores ``paper`` exactly. The lever values were chosen on
-the demo talker's validation split (see README, "Fidelity").
+``paper``; switching every lever off restores ``paper`` exactly. The built-in lever values were
+chosen on the demo talker's validation split (see README, "Fidelity"); ``avdb tune`` chooses them
+per store on its validation split and stores them as that store's default ``avdb`` configuration
+(:func:`store_method_config`), which ``avdb synth`` uses. ``paper`` is never tuned.
 """
 
 from __future__ import annotations
 
-from avdb.config import SelectConfig, replace
+from avdb.config import SelectConfig, from_dict, replace
 from avdb.errors import ConfigError
 
 PAPER = SelectConfig(method="paper")
 # Chosen on the demo talker's validation split (README, "Fidelity"): the CC curve is flat for
 # guide_blend 0.5…0.8 (0.838…0.843); 0.5 keeps half of every frame from the recorded units.
 LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, "guide_blend": 0.5}
+# Every lever of the avdb method (0 = off, as in ``paper``); the first four are on in AVDB.
+ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
+              "join_velocity", "warp_natural", "fap_smooth", "lead_ms", "duration_weight")
 AVDB = replace(PAPER, method="avdb", **LEVERS)
+# The value each lever takes when the ablation switches it on (``avdb+X``) while it is off.
+ON_VALUES = {**LEVERS, "guide_window": 1.0, "join_velocity": 1.0, "warp_natural": 1.0, "fap_smooth": 1.0,
+             "lead_ms": 10.0}
 
 METHODS = {"paper": PAPER, "avdb": AVDB}
 
 
-def ablations() -> dict[str, SelectConfig]:
-    """``paper``, ``paper`` + each lever alone, ``avdb`` − each lever, and ``avdb``."""
+def levers_of(cfg: SelectConfig) -> dict[str, float]:
+    """The levers switched on in ``cfg`` (value ≠ 0)."""
+    return {k: getattr(cfg, k) for k in ALL_LEVERS if getattr(cfg, k)}
+
+
+def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
+    """``paper``, ``paper`` + each lever of ``base`` alone, ``base`` − each lever, ``base`` + each
+    lever it leaves off (at :data:`ON_VALUES`), and ``avdb`` (= base).
+
+    A lever that only acts through another (``guide_window`` through ``guide_weight`` /
+    ``guide_blend``) is added to ``paper`` together with those."""
+    on = levers_of(base)
     out = {"paper": PAPER}
-    for k, v in LEVERS.items():
-        out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v})
-    for k in LEVERS:
-        out[f"avdb-{k}"] = replace(AVDB, **{k: 0.0})
-    out["avdb"] = AVDB
+    for k, v in on.items():
+        extra = {g: getattr(base, g) for g in ("guide_weight", "guide_blend") if g in on} if k == "guide_window" else {}
+        out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v, **extra})
+    for k in on:
+        out[f"avdb-{k}"] = replace(base, **{k: 0.0})
+    for k, v in ON_VALUES.items():
+        if k not in on:
+            out[f"avdb+{k}"] = replace(base, **{k: v})
+    out["avdb"] = base
     return out
 
 
@@ -36,3 +58,31 @@ def method_config(name: str, **overrides) -> SelectConfig:
         raise ConfigError(f"--method {name!r}: use one of {', '.join(METHODS)}")
     changes = {k: v for k, v in overrides.items() if v is not None}
     return replace(METHODS[name], **changes) if changes else METHODS[name]
+
+
+def store_method_config(conn, name: str, **overrides) -> SelectConfig:
+    """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
+    else the built-in one (``paper`` is always the paper's); then ``overrides`` (``None`` = keep)."""
+    from avdb.store import runs_io
+
+    base = method_config(name)
+    t = runs_io.tuned(conn, "avdb") if name == "avdb" else None
+    if t is not None:
+        base = from_dict(SelectConfig, t["config"])
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return replace(base, **changes) if changes else base
+
+
+def store_config(store, name: str, **overrides) -> SelectConfig:
+    """:func:`store_method_config` on a store: one short read through plain DuckDB (a cold one-file
+    ``avdb synth`` loads no SQLAlchemy)."""
+    import json
+
+    base = method_config(name)
+    if name == "avdb":
+        with store.read() as duck:
+            row = duck.execute("SELECT config_json FROM tuned_configs WHERE method = 'avdb'").fetchone()
+        if row is not None:
+            base = from_dict(SelectConfig, json.loads(row[0]))
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return replace(base, **changes) if changes else base

@@ -20,7 +20,7 @@ from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
-from avdb.select.trajectory import TrajectoryGuide, min_acceleration
+from avdb.select.trajectory import TrajectoryGuide, WindowGuide, fap_time_constants, min_acceleration, unit_velocities
 from avdb.select.viterbi import viterbi
 from avdb.store.units_io import UnitTable
 
@@ -80,6 +80,8 @@ class Batch:
     prevc: np.ndarray        # [Q] class code of the previous / next target (−1 at edges)
     nextc: np.ndarray
     duration: np.ndarray     # [Q] s
+    start_s: np.ndarray | None = None   # [Q] target intervals on one axis (utterance k shifted by
+    end_s: np.ndarray | None = None     # k · UTTERANCE_SPACING_S, as when rendering), s
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,7 @@ class Selector:
         self._derive()
         self._tiers = None
         self._guide = None
+        self._means_guide = None
         self._finish()
 
     def _derive(self) -> None:
@@ -138,8 +141,13 @@ class Selector:
         u = self.units
         self.first = np.nan_to_num(u.fap_first.astype(np.float64))
         self.last = np.nan_to_num(u.fap_last.astype(np.float64))
+        if self.cfg.join_velocity:      # lever: Eq. 4 on [FAPs, w·ΔFAPs] (velocity at each unit edge)
+            v_first, v_last = unit_velocities(u, self.offsets, dt=1.0 / self.cfg.fps)
+            self.first = np.hstack([self.first, self.cfg.join_velocity * v_first])
+            self.last = np.hstack([self.last, self.cfg.join_velocity * v_last])
         self.phones_present = np.unique(self.phone_code)
         self.classes_present = np.unique(self.class_code)
+        self._fap_tau = None
         self._duck = None
 
     def code(self, names) -> np.ndarray:
@@ -150,10 +158,21 @@ class Selector:
         return out
 
     @property
-    def guide(self) -> TrajectoryGuide:
+    def guide(self) -> TrajectoryGuide | WindowGuide:
+        """The trajectory target: the 3-knot means, or the phone_window regressor (``guide_window``)."""
+        if self._means_guide is None:
+            self._means_guide = TrajectoryGuide.fit(self)
         if self._guide is None:
-            self._guide = TrajectoryGuide.fit(self)
+            self._guide = (WindowGuide.fit(self, self._means_guide, kind=self.cfg.window_model)
+                           if self.cfg.guide_window else self._means_guide)
         return self._guide
+
+    @property
+    def fap_tau_ratio(self) -> np.ndarray:
+        """[15] each FAP's recorded time constant over the median one (1 where not captured)."""
+        if getattr(self, "_fap_tau", None) is None:
+            self._fap_tau = fap_time_constants(self.units.bank_t, self.units.bank)
+        return self._fap_tau
 
     @property
     def tiers(self):
@@ -165,7 +184,9 @@ class Selector:
     def to_arrays(self) -> dict[str, np.ndarray]:
         """The arrays this selector cannot cheaply recompute (units, codes, tier rows, guide), for
         :meth:`from_arrays`; the rest is derived again there."""
-        u, g = self.units, self.guide
+        if self._means_guide is None:
+            self._means_guide = TrajectoryGuide.fit(self)
+        u, g = self.units, self._means_guide          # (the phone_window model is kept by trajectory.py)
         out = {f"u_{k}": getattr(u, k) for k in UNIT_ARRAYS}
         out["u_phone"] = u.phone.astype(str)
         out["u_phone_class"] = u.phone_class.astype(str)
@@ -211,7 +232,8 @@ class Selector:
                            **{k: cols[k][a[f"tier_{t}"]] for k in ("phone", "cls", "prev", "next", "prevc", "nextc",
                                                                    "hrank")}}
                        for t in TIERS}
-        self._guide = TrajectoryGuide(a["guide_vis"],
+        self._guide = None
+        self._means_guide = TrajectoryGuide(a["guide_vis"],
                                       {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
                                       dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),
                                       float(a["guide_scale"]))
@@ -260,8 +282,10 @@ class Selector:
         prevc = np.where(first, -1, np.roll(cls, 1))
         nextc = np.where(last, -1, np.roll(cls, -1))
         dur = np.concatenate([t.end_s - t.start_s for t in batch])
+        start = np.concatenate([np.asarray(t.start_s, np.float64) + k * UTTERANCE_SPACING_S for k, t in enumerate(batch)])
+        end = np.concatenate([np.asarray(t.end_s, np.float64) + k * UTTERANCE_SPACING_S for k, t in enumerate(batch)])
         return Batch(utt, pos, lengths, norm, np.concatenate([t.is_vowel for t in batch]), phone, cls, level,
-                     prevc, nextc, dur)
+                     prevc, nextc, dur, start, end)
 
     def prefilter_targets(self, b: Batch) -> dict[str, np.ndarray]:
         """The integer target table the SQL pre-filter joins on (−1 at utterance edges)."""
@@ -375,12 +399,14 @@ class Selector:
             shift = k * UTTERANCE_SPACING_S
             tstart.append(np.asarray(t.start_s, dtype=np.float64) + shift)   # float64: the shifts are
             tend.append(np.asarray(t.end_s, dtype=np.float64) + shift)       # large, frame steps small
-            t_all.append(np.asarray(times[k], dtype=np.float64) + shift)
+            # lever lead_ms: each output frame shows the selected motion lead_ms later (anticipation)
+            t_all.append(np.asarray(times[k], dtype=np.float64) + shift + self.cfg.lead_ms / 1000.0)
             spans.append(len(times[k]))
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
-                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0)
+                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
+                             natural_speed=self.cfg.warp_natural)
         if self.cfg.guide_blend > 0:
             target = self.guide.trajectory(b, np.concatenate(tstart), np.concatenate(tend), np.concatenate(t_all))
             w = self.cfg.guide_blend
@@ -391,7 +417,12 @@ class Selector:
                 seg = frames[a:a + spans[k]]
                 if len(seg) > 4:
                     dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
-                    frames[a:a + spans[k]] = min_acceleration(seg, self.cfg.trajectory_smooth / 1000.0 / dt)
+                    tau = self.cfg.trajectory_smooth / 1000.0 / dt
+                    if self.cfg.fap_smooth:     # lever: each FAP by its own recorded time constant
+                        for j, r in enumerate(self.fap_tau_ratio ** self.cfg.fap_smooth):
+                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tau * r)[:, 0]
+                    else:
+                        frames[a:a + spans[k]] = min_acceleration(seg, tau)
         result, f0 = [], 0
         for k, t in enumerate(batch):
             n = len(t)

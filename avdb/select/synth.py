@@ -214,6 +214,13 @@ class Synthesizer:
                 arrays = {**sel.to_arrays(), "basis_window": b.window, "basis_mel": b.mel, "basis_dct": b.dct,
                           "basis_hop": np.array(b.hop)}
                 save_arrays(self.store.path, key, fp, arrays)
+        if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
+            from avdb.select.trajectory import load_window_model, save_window_model
+
+            with self.store.begin() as conn:
+                if not load_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps):
+                    sel.guide                                              # noqa: B018 (fits it)
+                    save_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps)
         self._selectors[scope] = sel
         return sel
 
@@ -277,11 +284,14 @@ class Synthesizer:
         n = int(np.floor(wav.duration_s * self.cfg.fps)) + 1
         return targets, np.arange(n) / self.cfg.fps
 
-    def split(self, split: str, *, run: str | None = None, progress=None) -> SplitResult:
+    def split(self, split: str, *, run: str | None = None, progress=None, kind: str = "user",
+              log: dict | None = None) -> SplitResult:
         """Synthesize every take of ``split`` from training units; store it as run ``run``.
 
         Each take is rendered on its own recorded frame times (so evaluation never resamples), from
-        its own speaker's units by default (see ``speaker``)."""
+        its own speaker's units by default (see ``speaker``).
+        kind : 'user' (default), or 'sweep' / 'ablation' / 'tune' (never picked as the default run);
+        log : extra entries for the run's log (e.g. the swept key and value)."""
         if split not in ("validation", "test", "train"):
             raise AvdbError(f"--split {split!r}: use validation or test")
         run = run or f"{self.cfg.method}"
@@ -308,7 +318,7 @@ class Synthesizer:
         from avdb.store import runs_io
 
         with self.store.begin() as conn:
-            run_id = _run_for(conn, run, split, self.cfg)
+            run_id = _run_for(conn, run, split, self.cfg, kind=kind, log=log)
             runs_io.save_takes(conn, run_id, [it.take_id for it in items], results, [it.times for it in items],
                                [it.targets for it in items])
             log = _merge_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
@@ -320,9 +330,9 @@ class Synthesizer:
 
 
 def synth_split(store: Store, split: str, *, run: str | None = None, cfg: SelectConfig = SelectConfig(),
-                speaker: str | None = None, progress=None) -> SplitResult:
+                speaker: str | None = None, progress=None, kind: str = "user", log: dict | None = None) -> SplitResult:
     """:meth:`Synthesizer.split` with a synthesizer of its own."""
-    return Synthesizer(store, cfg, speaker=speaker).split(split, run=run, progress=progress)
+    return Synthesizer(store, cfg, speaker=speaker).split(split, run=run, progress=progress, kind=kind, log=log)
 
 
 def synth_file(store: Store, audio: str | Path, labels: str | Path | None, *, cfg: SelectConfig = SelectConfig(),
@@ -331,11 +341,12 @@ def synth_file(store: Store, audio: str | Path, labels: str | Path | None, *, cf
     return Synthesizer(store, cfg, speaker=speaker).file(audio, labels, tier=tier, phones=phones)
 
 
-def _run_for(conn, run: str, split: str, cfg: SelectConfig) -> int:
-    """Reuse run ``run`` when it has the same config (adding this split), else start it anew."""
+def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> int:
+    """Reuse run ``run`` when it has the same config and kind (adding this split), else start it anew."""
     from avdb.store import runs_io
 
-    return runs_io.reuse_or_create_run(conn, run, split, json.dumps(to_dict(cfg), sort_keys=True))
+    return runs_io.reuse_or_create_run(conn, run, split, json.dumps(to_dict(cfg), sort_keys=True), kind=kind,
+                                       log=log)
 
 
 def _merge_log(conn, run_id: int, split: str, entry: dict) -> dict:

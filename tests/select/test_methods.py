@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from avdb.config import replace
-from avdb.store.cache_io import cache_dir
-from avdb.select.methods import AVDB, LEVERS, PAPER, ablations
+from avdb.select.methods import ALL_LEVERS, AVDB, LEVERS, PAPER, ablations
 from avdb.select.synth import build_selector, synth_file
+from avdb.store.cache_io import cache_dir
 from tests.select.oracles import join_costs, target_costs_reference, viterbi_reference
 
 
@@ -48,9 +48,9 @@ def test_paper_is_viterbi_on_equations_2_to_4(built_store, take):
 def test_every_lever_off_restores_paper_exactly(built_store, take):
     store, _ = built_store
     paper = synth_file(store, *take, cfg=PAPER)
-    off = replace(AVDB, method="paper", **{k: 0.0 for k in LEVERS})
+    off = replace(AVDB, method="paper", **{k: 0.0 for k in ALL_LEVERS})
     assert off == PAPER
-    again = synth_file(store, *take, cfg=replace(AVDB, **{k: 0.0 for k in LEVERS}))
+    again = synth_file(store, *take, cfg=replace(AVDB, **{k: 0.0 for k in ALL_LEVERS}))
     assert (again.selection.rows == paper.selection.rows).all()
     np.testing.assert_array_equal(again.selection.frames, paper.selection.frames)
     improved = synth_file(store, *take, cfg=AVDB)
@@ -71,6 +71,38 @@ def test_ablation_set_names_each_lever_both_ways():
     for k in LEVERS:
         assert f"paper+{k}" in names and f"avdb-{k}" in names
     assert {"paper", "avdb"} <= names
+    for k in ("guide_window", "join_velocity", "warp_natural", "fap_smooth"):   # off in AVDB: tried on
+        assert getattr(ablations()[f"avdb+{k}"], k) == 1.0
+    tuned = replace(AVDB, guide_window=1.0, join_velocity=1.0, warp_natural=1.0, fap_smooth=1.0)
+    names = ablations(tuned)
+    for k in ("guide_window", "join_velocity", "warp_natural", "fap_smooth"):
+        assert names[f"avdb-{k}"] == replace(tuned, **{k: 0.0})
+        assert getattr(names[f"paper+{k}"], k) == 1.0
+    # the window guide acts through guide_weight / guide_blend, so it is added with them
+    assert names["paper+guide_window"].guide_blend == tuned.guide_blend
+
+
+NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5}, "join_velocity": {"join_velocity": 3.0},
+              "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0},
+              "lead_ms": {"lead_ms": 20.0}}
+
+
+def test_every_lever_is_off_in_paper():
+    for k in ALL_LEVERS:
+        assert getattr(PAPER, k) == 0.0, k
+
+
+@pytest.mark.parametrize("lever", sorted(NEW_LEVERS))
+def test_each_new_lever_switches_on_and_off(built_store, take, lever):
+    """On, it changes the output; off (0), the output is the one without it, exactly."""
+    store, _ = built_store
+    on = replace(PAPER, method="avdb", **NEW_LEVERS[lever])
+    off = replace(on, **{lever: 0.0})
+    a, b = synth_file(store, *take, cfg=on), synth_file(store, *take, cfg=off)
+    assert np.isfinite(a.selection.frames[:, 0]).all()
+    assert not np.array_equal(a.selection.frames, b.selection.frames)
+    again = synth_file(store, *take, cfg=replace(off, method="paper", **{k: 0.0 for k in NEW_LEVERS[lever]}))
+    np.testing.assert_array_equal(again.selection.frames, synth_file(store, *take, cfg=PAPER).selection.frames)
 
 
 def test_sweep_arguments_are_checked():
@@ -83,3 +115,16 @@ def test_sweep_arguments_are_checked():
         parse_sweep("nonsense=1")
     with pytest.raises(AvdbError, match="must be numbers"):
         parse_sweep("alpha=a,b")
+
+
+def test_lead_shifts_the_output_by_whole_frames(built_store, take):
+    """lead_ms of two frames: frame i shows what frame i + 2 shows without it (and the lag is −2)."""
+    from avdb.evaluate.perceptual import lag_frames
+
+    store, _ = built_store
+    base = synth_file(store, *take, cfg=PAPER)
+    two = 2000.0 / PAPER.fps
+    led = synth_file(store, *take, cfg=replace(PAPER, method="avdb", lead_ms=two))
+    a, b = led.selection.frames, base.selection.frames
+    np.testing.assert_allclose(a[5:-5], b[7:-3], atol=1e-6)
+    assert lag_frames(a, b, np.zeros(len(a)))["lag"] == -2
