@@ -230,8 +230,10 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
         if out is None:
             raise AvdbError("-o FOLDER is needed (outputs are FOLDER/<stem>.<suffix>, suffixes from --format)")
         if labels is not None or text is not None:
-            raise AvdbError("--labels/--text are for one recording; in a folder each WAV takes <stem>.TextGrid or "
-                            "<stem>.txt beside it, in a manifest its labels or text column")
+            what = f"{audio}: is a folder, not a file" if audio.is_dir() else f"{audio}: several recordings"
+            raise AvdbError(f"{what} — --labels/--text are for one recording; a folder is synthesized as a batch "
+                            "(-o FOLDER) with each WAV's <stem>.TextGrid or <stem>.txt beside it, a manifest with "
+                            "its labels or text column")
         bar = terminal_bar(quiet=as_json)
         try:
             with open_store(db) as store:

@@ -59,22 +59,20 @@ class ValidationData:
 def validation_data(conn) -> ValidationData:
     """Read the validation split (and nothing else held out)."""
     from avdb.evaluate.run import split_phones
-    from avdb.select.synth import split_targets
+    from avdb.select.synth import split_items
 
-    items = split_targets(conn, SPLIT)
+    items = split_items(conn, SPLIT)
     rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = ?)", (SPLIT,))
-    return ValidationData([i for i, _, _, _ in items], [t for _, _, t, _ in items], [tm for _, _, _, tm in items],
+    return ValidationData([it.take_id for it in items], [it.targets for it in items], [it.times for it in items],
                           rec["take_id"].astype(np.int64), rec["t_s"],
                           np.column_stack([rec[c] for c in FAP_COLUMNS]), split_phones(conn, SPLIT))
 
 
 def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -> dict:
     """Synthesize every validation take with ``cfg`` (in memory) and score it."""
-    from avdb.select.synth import select_batch, selector_for
+    from avdb.select.synth import Synthesizer
 
-    with store.begin() as conn:
-        sel = selector_for(conn, store, cfg)
-        res = select_batch(conn, sel, data.targets, data.times)
+    res = Synthesizer(store, cfg, speaker="all").select(data.targets, data.times)
     synth = np.vstack([r.frames for r in res])
     p = perceptual(synth, data.recorded, data.take, data.t_s, data.phones)
     return {"cc": nanmean(cc(synth, data.recorded)), "bilabial_closure": p["bilabial_closure"],
