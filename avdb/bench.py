@@ -23,8 +23,8 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from avdb.errors import AvdbError
 
@@ -42,7 +42,6 @@ def session_config(k: int):
 
 def _generate(args) -> str:
     from avdb.corpus.demo import generate_corpus
-
     from avdb.corpus.demo.generate import GENERATOR_VERSION
 
     k, root = args
