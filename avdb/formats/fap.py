@@ -47,6 +47,8 @@ def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "av
     lines = ["# written by avdb: MPEG-4 FAP file v2.1, values in FAPU",
              f"2.1 {name} {fps:g} {len(faps)}"]
     masks: dict[bytes, str] = {}
+    same = bool(len(finite)) and bool((finite == finite[0]).all())
+    kept = np.flatnonzero(finite[0]).tolist() if same else None
     for k, (row, ok) in enumerate(zip(ints, finite)):
         key = ok.tobytes()
         if key not in masks:                          # one mask line per distinct set of FAPs
@@ -54,7 +56,8 @@ def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "av
             flags[ids[ok] - 1] = 1
             masks[key] = " ".join(map(str, flags))
         lines.append(masks[key])
-        lines.append(" ".join([str(k)] + [str(v) for v, o in zip(row, ok) if o]))
+        vals = [row[j] for j in kept] if same else [v for v, o in zip(row, ok) if o]
+        lines.append(" ".join(map(str, [k, *vals])))
     Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
 
 

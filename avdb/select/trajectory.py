@@ -92,7 +92,7 @@ def _group_means(keys: np.ndarray, x: np.ndarray):
     return uniq, inv, (sums / counts).astype(np.float32)
 
 
-DENSE_MAX = 600   # frames (8 s at 75 fps): up to here min_acceleration solves densely (numpy only)
+DENSE_MAX = 320   # frames (≈ 4 s at 75 fps): up to here min_acceleration solves densely (numpy only)
 
 
 def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
