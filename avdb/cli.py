@@ -108,10 +108,10 @@ def info(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """
     from avdb import show
     from avdb.store import open_store
-    from avdb.store.corpus_ops import corpus_info
+    from avdb.store.summary import corpus_info
 
-    with open_store(db) as store, store.connect() as conn:
-        d = corpus_info(conn)
+    with open_store(db) as store, store.read() as duck:     # plain DuckDB: no SQLAlchemy
+        d = corpus_info(duck)
     _emit(as_json, {k: v for k, v in d.items() if k != "session_list"}, lambda: show.info(d, store.path))
 
 

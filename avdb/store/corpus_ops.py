@@ -7,28 +7,7 @@ import sqlalchemy as sa
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
 from avdb.store import schema as s
-
-
-def corpus_info(conn) -> dict:
-    """The numbers of ``avdb info --json`` (DESIGN.md §7)."""
-    q = lambda sql: conn.exec_driver_sql(sql).scalar() or 0  # noqa: E731
-    takes = {sp: 0 for sp in SPLITS}
-    for split, n in conn.exec_driver_sql("SELECT split, count(*) FROM takes GROUP BY split"):
-        takes[split] = int(n)
-    takes["total"] = sum(takes[sp] for sp in SPLITS)
-    inv = {p: int(n) for p, n in conn.exec_driver_sql(
-        "SELECT phone, count(*) FROM phones GROUP BY phone ORDER BY count(*) DESC, phone")}
-    sessions = [dict(r) for r in conn.execute(sa.text(
-        "SELECT s.name, sp.name AS speaker, s.format, s.mocap_rate, s.fapu_source, "
-        "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes "
-        "FROM sessions s JOIN speakers sp ON sp.id = s.speaker_id ORDER BY s.id")).mappings()]
-    return {"speakers": int(q("SELECT count(*) FROM speakers")), "sessions": int(q("SELECT count(*) FROM sessions")),
-            "sentences": int(q("SELECT count(*) FROM sentences")), "takes": takes,
-            "phones": int(q("SELECT count(*) FROM phones")),
-            "hours": round(float(q("SELECT sum(duration_s) FROM takes")) / 3600.0, 4),
-            "mfcc_frames": int(q("SELECT count(*) FROM mfcc_frames")),
-            "fap_frames": int(q("SELECT count(*) FROM fap_frames")), "phone_inventory": inv,
-            "session_list": sessions}
+from avdb.store.summary import corpus_info  # noqa: F401  (re-exported)
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:

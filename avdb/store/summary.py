@@ -1,0 +1,39 @@
+"""``avdb info``: what the store holds, in plain DuckDB SQL (no SQLAlchemy: the command starts fast)."""
+
+from __future__ import annotations
+
+from avdb.config import SPLITS
+
+
+def corpus_info(conn) -> dict:
+    """The numbers of ``avdb info --json`` (DESIGN.md §7). ``conn``: a DuckDB connection
+    (:meth:`Store.read`) or a SQLAlchemy one."""
+    if hasattr(conn, "exec_driver_sql"):
+        from avdb.store.db import raw
+
+        conn = raw(conn)
+
+    def rows(sql: str) -> list[tuple]:
+        return conn.execute(sql).fetchall()
+
+    def q(sql: str):
+        return rows(sql)[0][0] or 0
+
+    takes = {sp: 0 for sp in SPLITS}
+    for split, n in rows("SELECT split, count(*) FROM takes GROUP BY split"):
+        takes[split] = int(n)
+    takes["total"] = sum(takes[sp] for sp in SPLITS)
+    inv = {p: int(n) for p, n in rows("SELECT phone, count(*) FROM phones GROUP BY phone "
+                                      "ORDER BY count(*) DESC, phone")}
+    cols = ("name", "speaker", "format", "mocap_rate", "fapu_source", "takes")
+    sessions = [dict(zip(cols, r)) for r in rows(
+        "SELECT s.name, sp.name AS speaker, s.format, s.mocap_rate, s.fapu_source, "
+        "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes "
+        "FROM sessions s JOIN speakers sp ON sp.id = s.speaker_id ORDER BY s.id")]
+    return {"speakers": int(q("SELECT count(*) FROM speakers")), "sessions": int(q("SELECT count(*) FROM sessions")),
+            "sentences": int(q("SELECT count(*) FROM sentences")), "takes": takes,
+            "phones": int(q("SELECT count(*) FROM phones")),
+            "hours": round(float(q("SELECT sum(duration_s) FROM takes")) / 3600.0, 4),
+            "mfcc_frames": int(q("SELECT count(*) FROM mfcc_frames")),
+            "fap_frames": int(q("SELECT count(*) FROM fap_frames")), "phone_inventory": inv,
+            "session_list": sessions}
