@@ -53,10 +53,12 @@ def init(db: Optional[Path] = DbOpt):
 def import_(paths: List[Path] = typer.Argument(..., help="Session folders (or corpus files/folders)."),
             fmt: str = typer.Option("auto", "--format", help="auto | session | hprc | mocha | xrmb"),
             replace: bool = typer.Option(False, "--replace", help="Swap in changed sessions atomically."),
+            align: bool = typer.Option(False, "--align", help="Label takes without a TextGrid from their text "
+                                       "in takes.tsv (CMUdict + the session's lexicon.txt)."),
             db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Validate and import sessions, one transaction each (features computed on the way).
 
-    Example: avdb import sessions/alice_01 sessions/alice_02
+    Example: avdb import sessions/alice_01 sessions/alice_02 ; avdb import sessions/bob_01 --align
     """
     from avdb.corpus.adapters import FORMATS
     from avdb.corpus.importer import import_path
@@ -78,7 +80,8 @@ def import_(paths: List[Path] = typer.Argument(..., help="Session folders (or co
             bar.update(1)
 
         try:
-            r = import_path(store, p, fmt=fmt, replace=replace, progress=progress if show else None)
+            r = import_path(store, p, fmt=fmt, replace=replace, progress=progress if show else None, align=align,
+                            say=(lambda m: typer.echo(m, err=True)) if show else None)
         except AvdbError as exc:
             failed = exc
             break
@@ -118,7 +121,7 @@ def info(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     typer.echo(f"phones {d['phones']}  mfcc frames {d['mfcc_frames']}  fap frames {d['fap_frames']}")
     for s in d["session_list"]:
         typer.echo(f"  session {s['name']} (speaker {s['speaker']}, {s['format']}, {s['takes']} takes, "
-                   f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']})")
+                   f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']}, labels: {s['labels']})")
     inv = " ".join(f"{p}:{n}" for p, n in d["phone_inventory"].items())
     typer.echo(f"phone inventory: {inv}")
 
@@ -253,7 +256,10 @@ def synth(audio: Optional[Path] = typer.Argument(None, help="A new recording (an
         from avdb.errors import StoreError
 
         try:
-            phones, _, mode = align_audio(store, audio, text=text)
+            labelled = align_audio(store, audio, text=text)
+            phones, mode = labelled.phones, labelled.mode
+            for w in labelled.warnings:
+                typer.echo(f"warning: {w}", err=True)
         except StoreError as exc:
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
         if not as_json:
@@ -277,7 +283,11 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
              method: str = typer.Option("avdb", "--method", help="Method for --sweep."),
              ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
              labels: bool = typer.Option(False, "--labels", help="Score the aligner (needs avdb train-aligner)."),
-             split_: str = typer.Option("test", "--split", help="Split for --labels."),
+             split_: Optional[str] = typer.Option(None, "--split", help="Split for --labels (default: test; "
+                                                  "with --reference: every take)."),
+             reference: Optional[Path] = typer.Option(None, "--reference", help="With --labels: score the store's "
+                                                      "labels against the TextGrids in this folder."),
+             session: Optional[str] = typer.Option(None, "--session", help="With --reference: only this session."),
              db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (Eq. 5) and RMSE of a run and the baselines on validation and test.
 
@@ -287,10 +297,25 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", help="Run name (de
     from avdb.store import open_store
 
     store = open_store(db)
+    if labels and reference is not None:
+        from avdb.evaluate.labels import evaluate_reference
+
+        res = evaluate_reference(store, reference, split=split_, session=session)
+        if as_json:
+            _echo_json(res)
+        else:
+            def line(r):
+                return (f"{r['boundaries']} boundaries: {100 * r['within_20ms']:.1f}% within 20 ms, "
+                        f"{100 * r['within_50ms']:.1f}% within 50 ms, mean error {r['mean_ms']:.1f} ms")
+            typer.echo(f"{res['takes']} takes against {reference}: {line(res)}; "
+                       f"{res['unmatched_phones']} of {res['reference_phones']} reference phones unmatched")
+            for src, r in res["by_source"].items():
+                typer.echo(f"  labels from {src}: {line(r)}")
+        return
     if labels:
         from avdb.evaluate.labels import evaluate_labels
 
-        res = evaluate_labels(store, split=split_, method=method)
+        res = evaluate_labels(store, split=split_ or "test", method=method)
         if as_json:
             _echo_json(res)
         else:
@@ -373,10 +398,33 @@ def align(audio: Path = typer.Argument(..., help="A recording (any rate)."),
             text = text_file.read_text(encoding="utf-8")
         except OSError as exc:
             raise AvdbError(f"{text_file}: cannot read ({exc})") from None
-    phones, words, mode = align_audio(open_store(db), audio, text=text)
+    labelled = align_audio(open_store(db), audio, text=text)
+    phones, words, mode = labelled
+    for w in labelled.warnings:
+        typer.echo(f"warning: {w}", err=True)
     tiers = {"phones": phones, **({"words": words} if words else {})}
     write_textgrid(out, tiers, xmax=read_wav(audio).duration_s)
     typer.echo(f"wrote {out}: {len(phones)} phones ({mode})")
+
+
+@app.command("export-labels")
+def export_labels_(out: Path = typer.Option(..., "-o", "--out", help="Output folder."),
+                   session: Optional[str] = typer.Option(None, "--session", help="Only this session (files go "
+                                                         "straight into OUT; otherwise OUT/<session>/)."),
+                   db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Write the stored phone and word labels as TextGrids (inspect in Praat, re-import with --replace).
+
+    Example: avdb export-labels --session bob_01 -o bob_01/
+    """
+    from avdb.align.export import export_labels
+    from avdb.store import open_store
+
+    res = export_labels(open_store(db), out, session=session)
+    if as_json:
+        _echo_json(res)
+    else:
+        for name, n in res["sessions"].items():
+            typer.echo(f"wrote {n} TextGrids of session {name!r} to {out if session else Path(out) / name}")
 
 
 @app.command()

@@ -91,6 +91,23 @@ class EvalConfig:
     ridge_lambda: float = 10.0
 
 
+@dataclass(frozen=True)
+class SelfLabelConfig:
+    """Self-labelling of transcript-only sessions (``avdb import --align``, DESIGN.md §12): a flat
+    start on the transcripts, then embedded (Baum-Welch) re-estimation over whole utterances,
+    Viterbi realignment rounds and mixture splitting. ``schedule`` is read left to right:
+    ``em`` one re-estimation pass, ``realign`` Viterbi realignment (choosing pauses and
+    pronunciations), ``split<M>`` split every state's mixture up to M Gaussians."""
+
+    schedule: tuple[str, ...] = ("em", "em", "em", "em", "realign", "em", "em", "split2", "em", "em",
+                                 "realign", "split4", "em", "em", "realign", "split8", "em", "em",
+                                 "realign", "em", "em")
+    optional_silence: float = -2.0   # log weight of a pause between words
+    var_floor: float = 0.01          # variance floor, × the global variance of each feature
+    min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
+    coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
+
+
 T = TypeVar("T")
 
 

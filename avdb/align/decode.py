@@ -87,7 +87,7 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
     return Alignment(node_of[starts], starts, ends, state_of, score)
 
 
-def _sparse_arcs(arcs: np.ndarray, max_preds: int = 4):
+def _sparse_arcs(arcs: np.ndarray, max_preds: int = 8):
     """Predecessor lists (−inf padded) when every node has at most ``max_preds`` incoming arcs."""
     live = arcs > NEG / 2
     counts = live.sum(axis=0)

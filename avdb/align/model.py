@@ -58,9 +58,12 @@ class PhoneHMM:
     def index(self, phone: str) -> int:
         return self.phones.index(phone)
 
-    def emissions(self, feats: np.ndarray, phones: list[int] | None = None) -> np.ndarray:
-        """Log emission scores [T, P, 3] of every state (or of ``phones`` only: [T, len(phones), 3])."""
-        x = ((feats - self.feat_mean) / self.feat_std).astype(np.float32)
+    def component_scores(self, feats: np.ndarray, phones: list[int] | None = None, *,
+                         standardised: bool = False) -> np.ndarray:
+        """Log ``w_m N(x_t; μ_m, σ²_m)`` of every mixture component of every state of every phone
+        (or of ``phones`` only): [T, 3 · n_phones, M]. ``standardised``: ``feats`` are already
+        (x − feat_mean) / feat_std."""
+        x = (feats if standardised else (feats - self.feat_mean) / self.feat_std).astype(np.float32)
         sel = np.arange(len(self.phones)) if phones is None else np.asarray(phones)
         states = (sel[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
         mu, var, w = self.means[states], self.variances[states], self.weights[states]
@@ -68,10 +71,16 @@ class PhoneHMM:
         S, M, D = mu.shape
         quad = (x * x) @ inv.reshape(S * M, D).T - 2.0 * x @ (mu * inv).reshape(S * M, D).T
         const = (mu ** 2 * inv).sum(-1) + np.log(2 * np.pi * var).sum(-1)                  # [S, M]
-        ll = -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(w, 1e-12))[None]
+        return -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(w, 1e-12))[None]
+
+    def emissions(self, feats: np.ndarray, phones: list[int] | None = None, *,
+                  standardised: bool = False) -> np.ndarray:
+        """Log emission scores [T, P, 3] of every state (or of ``phones`` only: [T, len(phones), 3])."""
+        ll = self.component_scores(feats, phones, standardised=standardised)
         top = ll.max(axis=2, keepdims=True)
         out = top[..., 0] + np.log(np.exp(ll - top).sum(axis=2))
-        return out.reshape(len(x), len(sel), 3).astype(np.float64)
+        n = len(self.phones) if phones is None else len(phones)
+        return out.reshape(len(feats), n, 3).astype(np.float64)
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()

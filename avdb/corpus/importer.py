@@ -31,7 +31,7 @@ class ImportResult:
     frames: int = 0
 
 
-def load_any(path: Path, fmt: str, cfg: ImportConfig, progress=None):
+def load_any(path: Path, fmt: str, cfg: ImportConfig, progress=None, *, require_labels: bool = True):
     """Parse and validate ``path`` in ``fmt`` (auto | session | hprc | mocha | xrmb)."""
     from avdb.corpus import adapters
     from avdb.corpus.session import load_session
@@ -39,21 +39,36 @@ def load_any(path: Path, fmt: str, cfg: ImportConfig, progress=None):
     if fmt == "auto":
         fmt = adapters.detect_format(path)
     if fmt == "session":
-        return load_session(path, cfg, progress=progress), {}
+        return load_session(path, cfg, progress=progress, require_labels=require_labels), {}
+    if not require_labels:
+        raise InputError(path, f"--align labels avdb session folders only, not {fmt} corpora",
+                         fix="import it without --align (its labels come with it)")
     return adapters.load(path, fmt, cfg)
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
                 cfg: ImportConfig = ImportConfig(), mfcc_cfg: MfccConfig = MfccConfig(),
                 progress: Callable[[int, int], None] | None = None,
+                align: bool = False, say: Callable[[str], None] | None = None,
                 _after_partial_write: Callable[[], None] | None = None) -> ImportResult:
-    """Import one session folder (or adapter input) into ``store``; never leaves a half import."""
+    """Import one session folder (or adapter input) into ``store``; never leaves a half import.
+
+    ``align``: takes without a TextGrid are labelled from their text by avdb's aligner (issue 17);
+    ``say`` hears its progress lines."""
     from avdb.featurize.session import featurize_session
 
     path = Path(path)
     content_hash = None
     try:
-        data, fapu_defaults = load_any(path, fmt, cfg, progress)
+        data, fapu_defaults = load_any(path, fmt, cfg, progress, require_labels=not align)
+        # --- issue 17 hook (self-labelling): validate the texts now, align after the hash check ---
+        plan = None
+        if align:
+            from avdb.align.selflabel import plan_alignment
+
+            plan = plan_alignment(data)
+            data = plan.data
+        # --- end of hook ---
         content_hash = data.content_hash
         name = data.spec.name
         with store.connect() as conn:
@@ -65,6 +80,11 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
             raise InputError(path, f"session {name!r} is already in the store with different content",
                              fix="pass --replace to swap it for this version")
         else:
+            summary = None
+            if plan is not None:   # --- issue 17 hook: label the unlabelled takes (nothing written yet) ---
+                from avdb.align.selflabel import label_session
+
+                data, summary = label_session(plan, say=say)
             feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=fapu_defaults)
             frames = sum(len(t.fap_t) + len(t.mfcc_t) for t in feats.takes)
             with store.begin() as conn:
@@ -80,6 +100,8 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
             msg = f"{verb} session {name!r}: {len(data.takes)} takes, {frames} frames"
             if gaps:
                 msg += f", {gaps} missing marker frames interpolated"
+            if summary:
+                msg += f"\n{summary}"
             for w in data.warnings:
                 msg += f"\nwarning: {w}"
             return ImportResult(str(path), name, verb, msg, len(data.takes), frames)
@@ -119,7 +141,18 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
     out = []
     for row in sessions:
         fmt = json.loads(row["config_json"]).get("format", "session")
-        data, defaults = load_any(Path(row["source_path"]), fmt, ImportConfig())
+        with store.connect() as conn:    # --- issue 17 hook: aligned sessions keep their stored labels ---
+            aligned = conn.exec_driver_sql("SELECT count(*) FROM phones p JOIN takes t ON t.id = p.take_id "
+                                           "WHERE t.session_id = ? AND p.source = 'aligned'", (row["id"],)).scalar()
+        data, defaults = load_any(Path(row["source_path"]), fmt, ImportConfig(), require_labels=not aligned)
+        if aligned:
+            from avdb.align.selflabel import plan_alignment, restore_labels
+
+            data = plan_alignment(data).data
+            if data.content_hash == row["content_hash"]:
+                with store.connect() as conn:
+                    data = restore_labels(conn, row["id"], data)
+        # --- end of hook ---
         if data.content_hash != row["content_hash"]:
             raise InputError(row["source_path"], f"source files of session {row['name']!r} changed since import",
                              fix="run `avdb import --replace` on it instead")

@@ -83,6 +83,7 @@ class TakeData:
     repetition: int | None = None
     text: str | None = None
     split: str = "none"
+    label_source: str = "textgrid"   # where the phones came from: 'textgrid' (the files) | 'aligned' (avdb)
 
 
 @dataclass(frozen=True)
@@ -219,22 +220,27 @@ def find_takes(folder: Path, listed: dict[str, dict]) -> list[str]:
     return names
 
 
-def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig) -> TakeData:
+def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig, *,
+              require_labels: bool = True) -> TakeData:
+    """One take; without ``require_labels`` a take with no TextGrid gets no phones (to be aligned)."""
     folder = spec.folder
     check_name(name, what="take", path=folder / f"{name}.wav")
     wav = folder / f"{name}.wav"
     tg_path = folder / f"{name}.TextGrid"
-    if not tg_path.exists():
-        raise InputError(wav, f"no label file {name}.TextGrid beside it", fix="add the TextGrid")
+    if not tg_path.exists() and require_labels:
+        raise InputError(wav, f"no label file {name}.TextGrid beside it",
+                         fix="add the TextGrid, or pass --align to label it from its text in takes.tsv")
     mocap_path = next((folder / f"{name}{s}" for s in MOCAP_SUFFIXES if (folder / f"{name}{s}").exists()), None)
     if mocap_path is None:
         raise InputError(wav, f"no marker file {name}.trc/.c3d/.csv beside it", fix="add the capture")
     audio = read_wav(wav)
-    labels = read_textgrid(tg_path)
-    phones = labels.tier(spec.phone_tier)
-    validate_tier(str(tg_path), spec.phone_tier, phones, tolerance_s=cfg.tolerance_s)
-    check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg)
-    words = labels.tier(spec.word_tier, required=False) or []
+    phones, words = [], []
+    if tg_path.exists():
+        labels = read_textgrid(tg_path)
+        phones = labels.tier(spec.phone_tier)
+        validate_tier(str(tg_path), spec.phone_tier, phones, tolerance_s=cfg.tolerance_s)
+        check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg)
+        words = labels.tier(spec.word_tier, required=False) or []
     markers = read_markers(mocap_path, units=spec.units)
     needed = list(dict.fromkeys(list(spec.markers.values()) + list(spec.head)))
     for label in needed:
@@ -249,7 +255,7 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig) -> Ta
     rep = meta.get("repetition")
     return TakeData(name=name, audio=audio, audio_path=str(wav.resolve()), phones=phones, words=words,
                     markers=markers, gaps_filled=filled,
-                    content_hash=file_hash(wav, tg_path, mocap_path),
+                    content_hash=file_hash(*(p for p in (wav, tg_path, mocap_path) if p.exists())),
                     sentence=meta.get("sentence") or None, repetition=rep if rep != "" else None,
                     text=meta.get("text") or None, split=meta.get("split") or "none")
 
@@ -276,10 +282,12 @@ def check_rates(takes: list[TakeData], what: str = "mocap") -> None:
 
 
 def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig(), *,
-                 progress: Callable[[int, int], None] | None = None) -> SessionData:
+                 progress: Callable[[int, int], None] | None = None,
+                 require_labels: bool = True) -> SessionData:
     """Read and validate a whole session folder; raises :class:`InputError` on the first problem.
 
-    ``progress(done, total)`` is called after each take (for a progress bar)."""
+    ``progress(done, total)`` is called after each take (for a progress bar). Without
+    ``require_labels`` takes may lack a TextGrid (``avdb import --align`` labels them)."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "not a folder", fix="pass a session folder")
@@ -288,7 +296,7 @@ def load_session(folder: str | Path, cfg: ImportConfig = ImportConfig(), *,
     names = find_takes(folder, listed)
     takes = []
     for name in names:   # (threads do not help here: TextGrid/TRC parsing holds the GIL)
-        takes.append(load_take(spec, name, listed.get(name, {}), cfg))
+        takes.append(load_take(spec, name, listed.get(name, {}), cfg, require_labels=require_labels))
         if progress:
             progress(len(takes), len(names))
     check_rates(takes)

@@ -93,3 +93,89 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
             order = np.concatenate([np.flatnonzero(rec["take_id"] == k) for k in ids])
             out["cc"][kind] = round(nanmean(cc(synth, recorded[order])), 4)
     return out
+
+
+def matched_boundary_errors(labels: list[tuple[str, float, float]], reference: list[tuple[str, float, float]]):
+    """|Δt| (s) of the start and end of every speech phone of ``reference`` that ``labels`` has
+    too, matched by sequence alignment of the phone strings (silences left out); and the number of
+    reference speech phones without a match."""
+    import difflib
+
+    a = [q for q in labels if q[0] != "sil"]
+    r = [q for q in reference if q[0] != "sil"]
+    sm = difflib.SequenceMatcher(a=[q[0] for q in a], b=[q[0] for q in r], autojunk=False)
+    err = []
+    for blk in sm.get_matching_blocks():
+        for i in range(blk.size):
+            x, y = a[blk.a + i], r[blk.b + i]
+            err += [abs(x[1] - y[1]), abs(x[2] - y[2])]
+    matched = sum(b.size for b in sm.get_matching_blocks())
+    return np.array(err, float), len(r) - matched
+
+
+def boundary_summary(errors_s: np.ndarray) -> dict:
+    """Share of boundaries within 20 and 50 ms and the mean |error| (ms) of |Δt| values (s)."""
+    e = np.asarray(errors_s, float)
+    if not len(e):
+        return {"boundaries": 0, "within_20ms": None, "within_50ms": None, "mean_ms": None, "median_ms": None}
+    return {"boundaries": int(len(e)), "within_20ms": round(float(np.mean(e <= 0.02)), 4),
+            "within_50ms": round(float(np.mean(e <= 0.05)), 4), "mean_ms": round(1000 * float(e.mean()), 2),
+            "median_ms": round(1000 * float(np.median(e)), 2)}
+
+
+def evaluate_reference(store: Store, reference, *, split: str | None = None, session: str | None = None,
+                       tier: str | None = None) -> dict:
+    """``avdb evaluate --labels --reference DIR``: the store's labels (self-labelled or not) against
+    reference TextGrids ``DIR/<take>.TextGrid`` (or ``DIR/<session>/<take>.TextGrid``): boundaries
+    within 20 / 50 ms and the mean boundary error, overall and per label source."""
+    import json
+    from pathlib import Path
+
+    from avdb.corpus.labels import read_textgrid
+    from avdb.corpus.phones import corpus_phone
+    from avdb.errors import InputError, StoreError
+
+    ref = Path(reference)
+    if not ref.is_dir():
+        raise InputError(ref, "not a folder", fix="pass the folder holding the reference TextGrids")
+    where, params = ["TRUE"], []
+    if split:
+        where.append("t.split = ?")
+        params.append(split)
+    if session:
+        where.append("s.name = ?")
+        params.append(session)
+    with store.connect() as conn:
+        info = fetch_arrays(conn, "SELECT t.id, t.name, s.name AS session, s.config_json FROM takes t JOIN sessions s "
+                            f"ON s.id = t.session_id WHERE {' AND '.join(where)} ORDER BY t.id", params)
+        ph = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.start_s, p.end_s, coalesce(p.source, 'textgrid') AS source "
+                          "FROM phones p JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id "
+                          f"WHERE {' AND '.join(where)} ORDER BY p.take_id, p.idx", params)
+    from avdb.store.frames_io import split_by_take
+
+    labels = {k: (list(zip(map(str, ph["phone"][sl]), ph["start_s"][sl], ph["end_s"][sl])), str(ph["source"][sl][0]))
+              for k, sl in split_by_take(ph["take_id"])}
+    by_source: dict[str, list[np.ndarray]] = {}
+    missing_phones, ref_phones, scored = 0, 0, 0
+    for k, name, sess, config in zip(info["id"], info["name"], info["session"], info["config_json"]):
+        path = next((p for p in (ref / f"{name}.TextGrid", ref / str(sess) / f"{name}.TextGrid") if p.exists()), None)
+        if path is None or int(k) not in labels:
+            continue
+        spec = json.loads(config)
+        tier_name = tier or spec.get("phone_tier", "phones")
+        rt = [(corpus_phone(iv.label, spec.get("phone_map", "")), iv.start_s, iv.end_s)
+              for iv in read_textgrid(path).tier(tier_name)]
+        mine, source = labels[int(k)]
+        e, unmatched = matched_boundary_errors(mine, rt)
+        by_source.setdefault(source, []).append(e)
+        missing_phones += unmatched
+        ref_phones += sum(q[0] != "sil" for q in rt)
+        scored += 1
+    if not scored:
+        raise StoreError(f"{ref}: no reference TextGrid matches a take of the store"
+                         f"{' in split ' + split if split else ''} (expected {ref}/<take>.TextGrid)")
+    allv = np.concatenate([e for es in by_source.values() for e in es])
+    out = {"takes": scored, **boundary_summary(allv), "reference_phones": ref_phones,
+           "unmatched_phones": missing_phones,
+           "by_source": {src: boundary_summary(np.concatenate(es)) for src, es in sorted(by_source.items())}}
+    return out

@@ -90,7 +90,8 @@ def write_session(conn: sa.Connection, data, feats, *, source_path: str) -> int:
                "CASE WHEN isnan(sentence_id) THEN NULL ELSE sentence_id::INTEGER END, "
                "CASE WHEN isnan(repetition) THEN NULL ELSE repetition::INTEGER END, name, split, duration_s, "
                "audio_path, sample_rate, content_hash, gaps_filled FROM {src}")
-    write_labels(conn, take_ids, [phone_rows(t.phones, spec.phone_map) for t in data.takes], [t.words for t in data.takes])
+    write_labels(conn, take_ids, [phone_rows(t.phones, spec.phone_map) for t in data.takes], [t.words for t in data.takes],
+                 sources=[getattr(t, "label_source", "textgrid") for t in data.takes])
     write_frames(conn, take_ids, feats.takes)
     write_units(conn, take_ids, feats.takes)
     invalidate_stats(conn)
@@ -112,8 +113,9 @@ def sentence_ids_for(conn, pairs: list[tuple[str | None, str | None]]) -> list[i
     return [have[c] if c else None for c, _ in pairs]
 
 
-def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> None:
-    """Phones (label, phone, class, is_vowel, start, end rows) and words of several takes, in bulk."""
+def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take, *, sources: list[str] | None = None) -> None:
+    """Phones (label, phone, class, is_vowel, start, end rows) and words of several takes, in bulk;
+    ``sources`` per take: 'textgrid' (default) or 'aligned' (phones.source)."""
     def cat(per_take, get):
         return [get(r) for rows in per_take for r in rows]
 
@@ -126,7 +128,9 @@ def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> No
             "phone_class": np.array(cat(rows_per_take, lambda r: r[2]), object),
             "is_vowel": np.array(cat(rows_per_take, lambda r: r[3]), bool),
             "start_s": np.array(cat(rows_per_take, lambda r: r[4]), float),
-            "end_s": np.array(cat(rows_per_take, lambda r: r[5]), float)})
+            "end_s": np.array(cat(rows_per_take, lambda r: r[5]), float),
+            "source": np.array([src for src, r in zip(sources or ["textgrid"] * len(rows_per_take), rows_per_take)
+                                for _ in r], object)})
     wid = np.concatenate([np.full(len(w), t, np.int32) for t, w in zip(take_ids, words_per_take)] + [np.zeros(0, np.int32)])
     if len(wid):
         insert_arrays(conn, "words", {

@@ -24,13 +24,31 @@ def corpus_info(conn) -> dict:
         "SELECT s.name, sp.name AS speaker, s.format, s.mocap_rate, s.fapu_source, "
         "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes "
         "FROM sessions s JOIN speakers sp ON sp.id = s.speaker_id ORDER BY s.id")).mappings()]
+    labelled = labelling(conn)
+    for row in sessions:
+        row["labels"] = labelled.get(row["name"], "none")
     return {"speakers": int(q("SELECT count(*) FROM speakers")), "sessions": int(q("SELECT count(*) FROM sessions")),
             "sentences": int(q("SELECT count(*) FROM sentences")), "takes": takes,
             "phones": int(q("SELECT count(*) FROM phones")),
             "hours": round(float(q("SELECT sum(duration_s) FROM takes")) / 3600.0, 4),
             "mfcc_frames": int(q("SELECT count(*) FROM mfcc_frames")),
             "fap_frames": int(q("SELECT count(*) FROM fap_frames")), "phone_inventory": inv,
+            "labels": labelled,
             "session_list": sessions}
+
+
+def labelling(conn) -> dict[str, str]:
+    """Session → how its takes were labelled: 'textgrid', 'aligned', or 'mixed (N aligned, M textgrid)'."""
+    per: dict[str, dict[str, int]] = {}
+    for name, source, n in conn.exec_driver_sql(
+            "SELECT s.name, coalesce(p.source, 'textgrid'), count(DISTINCT t.id) FROM phones p "
+            "JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id GROUP BY ALL"):
+        per.setdefault(name, {})[source] = int(n)
+    out = {}
+    for name, c in per.items():
+        out[name] = next(iter(c)) if len(c) == 1 else "mixed (" + ", ".join(
+            f"{n} {src}" for src, n in sorted(c.items())) + ")"
+    return out
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:

@@ -13,4 +13,5 @@ MIGRATIONS: list[tuple[int, str, list[str]]] = [
     (2, "aligner_models", ["CREATE TABLE IF NOT EXISTS aligner_models (name VARCHAR PRIMARY KEY, "
                            "created_at TIMESTAMP NOT NULL, config_json VARCHAR NOT NULL, "
                            "summary_json VARCHAR NOT NULL, model BLOB NOT NULL)"]),
+    (3, "v3_issue17_phone_source", ["ALTER TABLE phones ADD COLUMN IF NOT EXISTS source VARCHAR DEFAULT 'textgrid'"]),
 ]

@@ -10,7 +10,7 @@ import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 metadata = sa.MetaData()
 
@@ -76,6 +76,8 @@ phones = sa.Table(
     sa.Column("is_vowel", sa.Boolean, nullable=False),
     sa.Column("start_s", sa.Double, nullable=False),
     sa.Column("end_s", sa.Double, nullable=False),
+    # Version 3 (issue 17): 'textgrid' = imported labels, 'aligned' = labelled by avdb (import --align).
+    sa.Column("source", sa.String, server_default="textgrid"),
 )
 
 words = sa.Table(

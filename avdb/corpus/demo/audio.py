@@ -19,8 +19,9 @@ BANDWIDTHS = (90.0, 110.0, 170.0)
 
 
 def control_tracks(segments: list[tuple[str, float, float]], n_frames: int, rng: np.random.Generator):
-    """Per-frame (hop 5 ms) formants, voicing, noise amplitude and noise band."""
-    t = (np.arange(n_frames) * HOP + N_FFT / 2) / SR
+    """Per-frame (hop 5 ms) formants, voicing, noise amplitude and noise band. Frame k of the
+    centred STFT that :func:`synthesize` filters is centred at k · hop."""
+    t = np.arange(n_frames) * HOP / SR
     starts = np.array([a for _, a, _ in segments])
     idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(segments) - 1)
     specs = [PHONES[p] for p, _, _ in segments]

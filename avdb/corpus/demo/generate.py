@@ -16,7 +16,7 @@ from avdb.corpus.labels import Interval, write_textgrid
 from avdb.corpus.mocap import Markers, write_trc
 
 
-GENERATOR_VERSION = 3   # bump when the generator's output changes (invalidates cached corpora)
+GENERATOR_VERSION = 4   # bump when the generator's output changes (invalidates cached corpora)
 
 
 @dataclass(frozen=True)

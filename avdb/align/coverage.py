@@ -1,0 +1,58 @@
+"""Does a transcript cover the speech? (issue 13 point 6: ``--text`` with 2 of 7 words.)
+
+Forced alignment always finds *a* path, however wrong the text. Free phone recognition over the
+same frames is what the models would say without the text. Where the text is right the two
+explain the frames about equally well; where speech is missing from the text, the forced path has
+to label it as silence or stretch a phone over it, and scores far worse. Per frame
+
+    d_t = log b_free(x_t) − log b_forced(x_t)     (emission log-likelihoods of the two paths)
+
+averaged over ``window_s``; frames of speech (non-silence on either path) with a mean d above
+``threshold`` (nats per frame) are *unexplained*. Their share of the speech is the warning signal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avdb.align.decode import viterbi_graph
+from avdb.align.graphs import HOP_S, loop_graph
+
+
+@dataclass(frozen=True)
+class Coverage:
+    share: float                          # unexplained speech / speech (0 … 1)
+    speech_s: float
+    unexplained_s: float
+    spans: list[tuple[float, float]]      # unexplained stretches, s
+
+    def describe(self) -> str:
+        where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.spans[:4]) + (" …" if len(self.spans) > 4 else "")
+        return (f"the text leaves {100 * self.share:.0f}% of the speech unexplained "
+                f"({self.unexplained_s:.2f} of {self.speech_s:.2f} s: {where})")
+
+
+def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s: float = 0.3,
+                  threshold: float = 4.0) -> Coverage:
+    """How much of the speech in ``feats`` [T, D] the forced path (global states [T], model · 3 + k)
+    fails to explain, against free phone recognition (see the module docstring)."""
+    T = len(feats)
+    emit = hmm.emissions(feats)                                           # [T, P, 3]
+    free = viterbi_graph(emit, loop_graph(hmm))
+    free_states = np.repeat(free.nodes, free.end - free.start) * 3 + free.states
+    flat = emit.reshape(T, -1)
+    d = flat[np.arange(T), free_states] - flat[np.arange(T), forced_states]
+    k = max(1, int(round(window_s / HOP_S)))
+    smooth = np.convolve(d, np.ones(k) / k, mode="same")
+    sil = hmm.phones.index("sil") if "sil" in hmm.phones else -1
+    speech = (free_states // 3 != sil) | (forced_states // 3 != sil)
+    bad = speech & (smooth > threshold)
+    spans = []
+    if bad.any():
+        edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            spans.append((round(a * HOP_S, 2), round(b * HOP_S, 2)))
+    n_speech = int(speech.sum())
+    return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * HOP_S, float(bad.sum() * HOP_S), spans)

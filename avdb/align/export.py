@@ -1,0 +1,55 @@
+"""``avdb export-labels``: the store's phone and word labels as Praat TextGrids.
+
+One ``<take>.TextGrid`` per take (tiers named as the session's ``phone_tier`` / ``word_tier``), so
+that labels avdb aligned itself can be inspected and corrected in Praat, then re-imported with
+``avdb import SESSION --replace`` (put the files beside the session's WAVs). With ``--session`` the
+files go straight into ``out``; otherwise into ``out/<session>/``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from avdb.corpus.labels import Interval, write_textgrid
+from avdb.errors import StoreError
+from avdb.store.db import Store, fetch_arrays
+from avdb.store.frames_io import split_by_take
+
+
+def export_labels(store: Store, out: str | Path, *, session: str | None = None) -> dict:
+    """Write the TextGrids; returns {"sessions": {name: takes written}, "files": n, "out": path}."""
+    out = Path(out)
+    with store.connect() as conn:
+        rows = conn.exec_driver_sql("SELECT id, name, config_json FROM sessions ORDER BY id").fetchall()
+        if session is not None:
+            rows = [r for r in rows if r[1] == session]
+            if not rows:
+                names = [r[1] for r in conn.exec_driver_sql("SELECT name FROM sessions ORDER BY id").fetchall()]
+                raise StoreError(f"no session {session!r}; there are: {', '.join(names) or 'none'}")
+        if not rows:
+            raise StoreError("the store holds no sessions — import some first")
+        written: dict[str, int] = {}
+        for sid, name, config in rows:
+            spec = json.loads(config)
+            phone_tier, word_tier = spec.get("phone_tier", "phones"), spec.get("word_tier", "words")
+            takes = fetch_arrays(conn, "SELECT id, name, duration_s FROM takes WHERE session_id = ? ORDER BY id", (sid,))
+            tiers: dict[int, dict[str, list[Interval]]] = {int(k): {} for k in takes["id"]}
+            for table, tier in (("phones", phone_tier), ("words", word_tier)):
+                d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
+                                 "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (sid,))
+                for k, sl in split_by_take(d["take_id"]):
+                    tiers[k][tier] = [Interval(float(a), float(b), str(lab))
+                                      for lab, a, b in zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+            folder = out if session is not None else out / name
+            folder.mkdir(parents=True, exist_ok=True)
+            n = 0
+            for k, take, dur in zip(takes["id"], takes["name"], takes["duration_s"]):
+                t = tiers[int(k)]
+                if phone_tier not in t:
+                    continue
+                xmax = max(float(dur), t[phone_tier][-1].end_s)
+                write_textgrid(folder / f"{take}.TextGrid", t, xmax=xmax)
+                n += 1
+            written[name] = n
+    return {"out": str(out), "sessions": written, "files": sum(written.values())}

@@ -1,0 +1,321 @@
+"""Training phone HMMs from transcripts alone (a flat start, as HTK's HCompV/HERest/HHEd/HVite).
+
+1. Uniform segmentation: each utterance's phone sequence (silence, the words' first
+   pronunciations, silence) cut into 3 · n equal state segments; single-Gaussian state models from
+   those frames. Takes with phone labels (a mixed session) are segmented by their labels instead,
+   and the phones they cover are seeded from them alone.
+2. Embedded re-estimation: Baum-Welch over each whole utterance's composed left-to-right model
+   (forward–backward, log domain), accumulating state and mixture-component occupancies
+   γ_t(s, m), first and second moments, and transition counts for every phone at once:
+       μ = Σ γ x / Σ γ,  σ² = Σ γ x² / Σ γ − μ²  (floored),  w_m = Σ_t γ(s, m) / Σ_t γ(s).
+3. Viterbi realignment through the transcript graph (optional pauses between words, alternative
+   pronunciations) picks each utterance's phone sequence for the next passes.
+4. Mixture splitting: the heaviest Gaussian of a state is split in two (means μ ± 0.2 σ).
+The step order is :class:`avdb.config.SelfLabelConfig`'s ``schedule``. Arrays in, a
+:class:`PhoneHMM` out; no I/O.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from avdb.align.decode import viterbi_graph
+from avdb.align.graphs import text_graph
+from avdb.align.model import PhoneHMM, bigram, flat_states
+from avdb.config import SelfLabelConfig
+
+NEG = -1e30
+
+
+@dataclass
+class Utterance:
+    """One take to train on: features [T, D], the pronunciations of its words (alternatives, as
+    normalised phones), and for a labelled take its phones with frame spans."""
+
+    name: str
+    feats: np.ndarray
+    prons: list[list[list[str]]]
+    labelled: list[tuple[str, int, int]] | None = None
+    speech: tuple[int, int] | None = None     # first and last + 1 frame of speech (energy), if known
+
+    def first_sequence(self) -> list[str]:
+        if self.labelled is not None:
+            return [p for p, _, _ in self.labelled]
+        return ["sil"] + [p for alts in self.prons for p in alts[0]] + ["sil"]
+
+
+def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
+    """Posteriors of a left-to-right chain that starts in state 0 and ends in state S−1.
+
+    ``emit`` [T, S] log emissions, ``loop``/``step`` [S] log self-loop / forward probabilities.
+    Returns (γ [T, S] state occupancies, expected self-loop counts [S], expected forward counts
+    [S] (the last state's exit counts 1), log P(X))."""
+    T, S = emit.shape
+    alpha = np.full((T, S), NEG)
+    alpha[0, 0] = emit[0, 0]
+    move = np.full(S, NEG)
+    for t in range(1, T):
+        prev = alpha[t - 1]
+        move[1:] = prev[:-1] + step[:-1]
+        alpha[t] = np.logaddexp(prev + loop, move) + emit[t]
+    log_p = float(alpha[T - 1, S - 1])
+    beta = np.full((T, S), NEG)
+    beta[T - 1, S - 1] = 0.0
+    move = np.full(S, NEG)
+    for t in range(T - 2, -1, -1):
+        nxt = emit[t + 1] + beta[t + 1]
+        move[:-1] = step[:-1] + nxt[1:]
+        beta[t] = np.logaddexp(loop + nxt, move)
+    gamma = np.exp(np.minimum(alpha + beta - log_p, 0.0))
+    nxt = emit[1:] + beta[1:]                                          # [T-1, S]
+    xi_loop = np.exp(alpha[:-1] + loop + nxt - log_p).sum(0)
+    xi_step = np.ones(S)
+    xi_step[:-1] = np.exp(alpha[:-1, :-1] + step[:-1] + nxt[:, 1:] - log_p).sum(0)
+    return gamma, xi_loop, xi_step, log_p
+
+
+@dataclass
+class Accumulators:
+    """Sufficient statistics of one re-estimation pass over G = 3 · P states with M components."""
+
+    occ: np.ndarray      # [G, M]
+    first: np.ndarray    # [G, M, D]
+    second: np.ndarray   # [G, M, D]
+    loops: np.ndarray    # [G]
+    steps: np.ndarray    # [G]
+    log_p: float = 0.0
+    frames: int = 0
+    skipped: int = 0
+
+    @classmethod
+    def zeros(cls, G: int, M: int, D: int) -> "Accumulators":
+        return cls(np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D)), np.zeros(G), np.zeros(G))
+
+    def add(self, g: np.ndarray, post: np.ndarray, x: np.ndarray) -> None:
+        """Add component posteriors ``post`` [T, S, M] of utterance states mapped to global states ``g`` [S]."""
+        T, S, M = post.shape
+        flat = post.reshape(T, S * M)
+        np.add.at(self.occ, g, post.sum(0))
+        np.add.at(self.first, g, (flat.T @ x).reshape(S, M, -1))
+        np.add.at(self.second, g, (flat.T @ (x * x)).reshape(S, M, -1))
+
+
+def state_ids(hmm: PhoneHMM, seq: list[str]) -> np.ndarray:
+    """Global state indices [3 · len(seq)] of a phone sequence."""
+    p = np.array([hmm.index(q) for q in seq])
+    return (p[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+
+
+def em_pass(hmm: PhoneHMM, X: list[np.ndarray], seqs: list[list[str]]) -> Accumulators:
+    """One embedded re-estimation pass (E step) over every utterance (standardised features)."""
+    G, M, D = hmm.means.shape
+    acc = Accumulators.zeros(G, M, D)
+    for x, seq in zip(X, seqs):
+        g = state_ids(hmm, seq)
+        if len(x) < len(g):
+            acc.skipped += 1
+            continue
+        sel = sorted(set(hmm.index(q) for q in seq))
+        col = {p: i for i, p in enumerate(sel)}
+        comp = hmm.component_scores(x, sel, standardised=True)                 # [T, 3·|sel|, M]
+        local = np.array([col[hmm.index(q)] * 3 + k for q in seq for k in range(3)])
+        comp = comp[:, local, :]                                               # [T, S, M]
+        top = comp.max(2, keepdims=True)
+        tot = np.log(np.exp(comp - top).sum(2, keepdims=True)) + top          # [T, S, 1]
+        emit = tot[..., 0].astype(np.float64)
+        loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
+        gamma, xl, xs, log_p = forward_backward(emit, loop, step)
+        if log_p <= NEG / 2:
+            acc.skipped += 1
+            continue
+        post = gamma[..., None] * np.exp(comp - tot)
+        acc.add(g, post, x)
+        np.add.at(acc.loops, g, xl)
+        np.add.at(acc.steps, g, xs)
+        acc.log_p += log_p
+        acc.frames += len(x)
+    return acc
+
+
+def m_step(hmm: PhoneHMM, acc: Accumulators, *, var_floor: float, min_occupancy: float) -> PhoneHMM:
+    """Re-estimated parameters (M step); Gaussians with too little data keep their old values."""
+    W, MU, VAR = hmm.weights.copy(), hmm.means.copy(), hmm.variances.copy()
+    ok = acc.occ >= min_occupancy                                              # [G, M]
+    n = np.maximum(acc.occ, 1e-12)[..., None]
+    mu = acc.first / n
+    var = np.maximum(acc.second / n - mu * mu, var_floor)
+    MU[ok], VAR[ok] = mu[ok], var[ok]
+    live = acc.occ.sum(1) >= min_occupancy
+    w = acc.occ / np.maximum(acc.occ.sum(1, keepdims=True), 1e-12)
+    W[live] = np.where(hmm.weights[live] > 0, np.maximum(w[live], 1e-5), 0.0)
+    W[live] /= W[live].sum(1, keepdims=True)
+    tot = acc.loops + acc.steps
+    p_stay = np.where(tot > 0, acc.loops / np.maximum(tot, 1e-12), np.exp(hmm.loop.reshape(-1)))
+    p_stay = np.clip(p_stay, 0.05, 0.95).reshape(-1, 3)
+    return PhoneHMM(hmm.phones, W, MU, VAR, np.log(p_stay), np.log1p(-p_stay), hmm.bigram, hmm.initial,
+                    hmm.feat_mean, hmm.feat_std)
+
+
+def split_mixtures(hmm: PhoneHMM, target: int, occ: np.ndarray, *, min_occupancy: float) -> PhoneHMM:
+    """Split the heaviest Gaussian of every state (means ± 0.2 σ, weight halved) until ``target``
+    live components, while a component keeps ≥ 2 · ``min_occupancy`` frames (``occ`` [G, M] from
+    the last pass)."""
+    G, M, D = hmm.means.shape
+    if target <= M:
+        return hmm
+    W = np.zeros((G, target))
+    MU = np.repeat(hmm.means[:, :1], target, axis=1)
+    VAR = np.ones((G, target, D))
+    W[:, :M], MU[:, :M], VAR[:, :M] = hmm.weights, hmm.means, hmm.variances
+    frames = occ.sum(1)
+    for g in range(G):
+        live = int((W[g] > 0).sum())
+        while live < target:
+            j = int(np.argmax(W[g]))
+            if W[g, j] * frames[g] < 2 * min_occupancy:
+                break
+            sd = np.sqrt(VAR[g, j])
+            W[g, j] /= 2
+            W[g, live], MU[g, live], VAR[g, live] = W[g, j], MU[g, j] + 0.2 * sd, VAR[g, j]
+            MU[g, j] = MU[g, j] - 0.2 * sd
+            live += 1
+    return PhoneHMM(hmm.phones, W, MU, VAR, hmm.loop, hmm.step, hmm.bigram, hmm.initial,
+                    hmm.feat_mean, hmm.feat_std)
+
+
+def hard_accumulators(hmm_shape: tuple[int, int], X, seqs, labels) -> Accumulators:
+    """Single-Gaussian statistics of hard state labels (−1 = unlabelled frame)."""
+    G, D = hmm_shape
+    acc = Accumulators.zeros(G, 1, D)
+    for x, seq, lab in zip(X, seqs, labels):
+        ok = lab >= 0
+        lab_ok = lab[ok]
+        g = seq[lab_ok // 3] * 3 + lab_ok % 3
+        np.add.at(acc.occ[:, 0], g, 1.0)
+        np.add.at(acc.first[:, 0], g, x[ok])
+        np.add.at(acc.second[:, 0], g, x[ok] ** 2)
+        same = np.r_[lab_ok[1:] == lab_ok[:-1], False]
+        np.add.at(acc.loops, g[same], 1.0)
+        np.add.at(acc.steps, g[~same], 1.0)
+        acc.frames += int(ok.sum())
+    return acc
+
+
+def uniform_labels(T: int, n_phones: int) -> np.ndarray:
+    """State labels 0 … 3n−1 cutting T frames into equal segments (the flat start)."""
+    return np.minimum((np.arange(T) * 3 * n_phones) // max(T, 1), 3 * n_phones - 1).astype(np.int64)
+
+
+def flat_labels(T: int, seq: list[str], speech: tuple[int, int] | None) -> np.ndarray:
+    """The uniform segmentation of ``seq`` (silence, phones…, silence) over T frames; when the
+    speech span is known the edge silences get the frames outside it and the phones share the
+    rest equally."""
+    n = len(seq)
+    if speech is None or n < 3 or seq[0] != "sil" or seq[-1] != "sil":
+        return uniform_labels(T, n)
+    a, b = max(3, speech[0]), min(T - 3, speech[1])
+    if b - a < 3 * (n - 2):
+        return uniform_labels(T, n)
+    lab = np.empty(T, np.int64)
+    lab[:a] = uniform_labels(a, 1)
+    lab[a:b] = 3 + uniform_labels(b - a, n - 2)
+    lab[b:] = 3 * (n - 1) + uniform_labels(T - b, 1)
+    return lab
+
+
+def initial_models(phones: list[str], X, seqs, utts: list[Utterance], *, var_floor: float) -> PhoneHMM:
+    """Single-Gaussian models from the uniform segmentation; phones that labelled takes cover are
+    seeded from those takes' label spans alone."""
+    pidx = {p: i for i, p in enumerate(phones)}
+    G, D = 3 * len(phones), X[0].shape[1]
+    iseqs = [np.array([pidx[p] for p in s]) for s in seqs]
+    lab = [flat_labels(len(x), s, u.speech) if u.labelled is None else
+           flat_states([(a, b) for _, a, b in u.labelled], len(x)) for x, s, u in zip(X, seqs, utts)]
+    fixed = [u.labelled is not None for u in utts]
+    acc_all = hard_accumulators((G, D), X, iseqs, lab)
+    acc_fix = hard_accumulators((G, D), [x for x, f in zip(X, fixed) if f], [s for s, f in zip(iseqs, fixed) if f],
+                                [a for a, f in zip(lab, fixed) if f])
+    seeded = acc_fix.occ[:, 0] >= 3
+    acc = Accumulators(np.where(seeded[:, None], acc_fix.occ, acc_all.occ),
+                       np.where(seeded[:, None, None], acc_fix.first, acc_all.first),
+                       np.where(seeded[:, None, None], acc_fix.second, acc_all.second),
+                       np.where(seeded, acc_fix.loops, acc_all.loops), np.where(seeded, acc_fix.steps, acc_all.steps))
+    n = np.maximum(acc.occ, 1e-12)[..., None]
+    mu = acc.first / n
+    var = np.maximum(acc.second / n - mu * mu, var_floor)
+    empty = acc.occ[:, 0] < 1
+    mu[empty], var[empty] = 0.0, 1.0
+    tot = acc.loops + acc.steps
+    p_stay = np.clip(np.where(tot > 0, acc.loops / np.maximum(tot, 1e-12), 0.6), 0.05, 0.95).reshape(-1, 3)
+    big, init = bigram(iseqs, len(phones))
+    return PhoneHMM(list(phones), np.ones((G, 1)), mu, var, np.log(p_stay), np.log1p(-p_stay), big, init,
+                    np.zeros(D), np.ones(D))
+
+
+def realign(hmm: PhoneHMM, x: np.ndarray, utt: Utterance, optional_silence: float) -> list[str] | None:
+    """The phone sequence (pauses and pronunciations chosen) of the best path through the
+    utterance's transcript graph; None when the frames are too few for it."""
+    tg = text_graph(hmm, utt.prons, optional_silence)
+    sel = sorted({hmm.index(m) for m in tg.models})
+    col = {p: i for i, p in enumerate(sel)}
+    emit = hmm.emissions(x, sel, standardised=True)[:, [col[hmm.index(m)] for m in tg.models], :]
+    try:
+        a = viterbi_graph(emit, tg.graph)
+    except ValueError:
+        return None
+    return [tg.labels[int(n)] for n in a.nodes]
+
+
+def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelConfig(),
+                     say: Callable[[str], None] | None = None) -> PhoneHMM:
+    """Phone HMMs trained from ``utts``' transcripts (and labels, where given) by the steps of
+    ``cfg.schedule``; ``say`` hears one line per step (round, mean log-likelihood per frame)."""
+    say = say or (lambda _m: None)
+    phones = sorted({p for u in utts for alts in u.prons for pron in alts for p in pron}
+                    | {p for u in utts if u.labelled for p, _, _ in u.labelled} | {"sil"})
+    allx = np.vstack([u.feats for u in utts])
+    mean, std = allx.mean(0), allx.std(0) + 1e-6
+    X = [((u.feats - mean) / std).astype(np.float32) for u in utts]
+    seqs = [u.first_sequence() for u in utts]
+    hmm = initial_models(phones, X, seqs, utts, var_floor=cfg.var_floor)
+    n_lab = sum(u.labelled is not None for u in utts)
+    say(f"aligner: flat start on {len(utts)} takes ({len(allx)} frames, {len(phones)} phones"
+        + (f"; {n_lab} labelled takes seed the models" if n_lab else "; uniform segmentation") + ")")
+    acc = None
+    total = len(cfg.schedule)
+    for k, step in enumerate(cfg.schedule, 1):
+        if step == "em":
+            acc = em_pass(hmm, X, seqs)
+            hmm = m_step(hmm, acc, var_floor=cfg.var_floor, min_occupancy=cfg.min_occupancy)
+            m = int((hmm.weights > 0).sum(1).max())
+            say(f"aligner round {k}/{total}: embedded re-estimation, ≤{m} Gaussians/state, "
+                f"log-likelihood {acc.log_p / max(acc.frames, 1):.3f} per frame"
+                + (f" ({acc.skipped} takes too short for their text)" if acc.skipped else ""))
+        elif step == "realign":
+            pauses = 0
+            for i, (x, u) in enumerate(zip(X, utts)):
+                if u.labelled is None:
+                    seq = realign(hmm, x, u, cfg.optional_silence)
+                    if seq is not None:
+                        seqs[i] = seq
+                        pauses += max(0, sum(q == "sil" for q in seq[1:-1]))
+            say(f"aligner round {k}/{total}: Viterbi realignment, {pauses} pauses between words")
+        elif step.startswith("split"):
+            if acc is None:
+                acc = em_pass(hmm, X, seqs)
+            hmm = split_mixtures(hmm, int(step[5:]), acc.occ, min_occupancy=cfg.min_occupancy)
+            say(f"aligner round {k}/{total}: mixtures split to ≤{int(step[5:])} Gaussians/state")
+        else:
+            raise ValueError(f"unknown schedule step {step!r}")
+    pidx = {p: i for i, p in enumerate(phones)}
+    hmm.bigram, hmm.initial = bigram([[pidx[p] for p in s] for s in seqs], len(phones))
+    hmm.feat_mean, hmm.feat_std = mean, std
+    hmm.config = {"schedule": list(cfg.schedule), "optional_silence": cfg.optional_silence}
+    hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": len(phones),
+                   "labelled": n_lab, "log_likelihood_per_frame": round(acc.log_p / max(acc.frames, 1), 4)
+                   if acc is not None else None}
+    return hmm
+

@@ -1,0 +1,197 @@
+"""Decoding graphs over the phone HMMs and alignment → interval conversion (pure, no I/O).
+
+:func:`text_graph` composes a transcript: optional silence, word 1 (one chain per alternative
+pronunciation), optional short pause (a ``sil`` node), …, word n, optional silence. A phone the
+models lack backs off to a modelled phone of its class (:data:`avdb.corpus.phones.PHONE_CLASSES`);
+when its class has none either, the error names the phone and the word that needs it.
+:func:`loop_graph` is free phone recognition (every phone after every phone, bigram weighted).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avdb.align.decode import Graph
+from avdb.config import MfccConfig
+from avdb.corpus.labels import Interval
+from avdb.corpus.phones import PHONE_CLASSES, phone_class
+from avdb.errors import AvdbError
+
+LOG_FLOOR = -1e30
+HOP_S = MfccConfig().hop_s
+
+
+@dataclass(frozen=True)
+class TextGraph:
+    """A composed transcript graph. Per node: the phone it stands for (``labels``, what is written
+    out), the model it is scored with (``models``: differs from the label after back-off), the word
+    index (−1 for silences) and the phone's position in its pronunciation."""
+
+    graph: Graph
+    labels: list[str]
+    models: list[str]
+    word_of: list[int]
+    pos_of: list[int]
+    alt_of: list[int]
+    backoff: dict[str, str] = field(default_factory=dict)   # phone without a model → model used
+
+
+def backoff_phone(phone: str, modelled) -> str | None:
+    """A modelled phone of ``phone``'s class (the class's own order), or None."""
+    for q in PHONE_CLASSES.get(phone_class(phone), ()):
+        if q in modelled and q != phone:
+            return q
+    return None
+
+
+def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[str] | None = None,
+               where: str = "") -> TextGraph:
+    """The forced-alignment graph of a transcript.
+
+    ``prons[w]`` is word w's pronunciation (a list of phones) or its alternatives (a list of such
+    lists). Silence nodes are used only when the models have ``sil``; a pause between words costs
+    ``optional_silence`` (log weight). ``words`` and ``where`` (e.g. "take s001_r1") name what needs a
+    phone that neither has a model nor a modelled phone of its class.
+    """
+    have = set(hmm.phones)
+    sil = "sil" if "sil" in have else None
+    labels: list[str] = []
+    models: list[str] = []
+    word_of: list[int] = []
+    pos_of: list[int] = []
+    alt_of: list[int] = []
+    arcs: list[tuple[int, int, float]] = []
+    backoff: dict[str, str] = {}
+
+    def add(phone: str, word: int, pos: int, alt: int) -> int:
+        model = phone
+        if phone not in have:
+            model = backoff_phone(phone, have)
+            if model is None:
+                wname = f" in word {words[word]!r}" if words and word >= 0 else ""
+                raise AvdbError(
+                    f"phone {phone!r}{wname}{' of ' + where if where else ''} has no model, nor does any phone "
+                    f"of its class ({phone_class(phone)}) — train the aligner on takes that contain it, "
+                    "or give phone labels")
+            backoff[phone] = model
+        labels.append(phone)
+        models.append(model)
+        word_of.append(word)
+        pos_of.append(pos)
+        alt_of.append(alt)
+        return len(labels) - 1
+
+    starts: list[int] = []
+    exits: list[int] = []          # nodes a following word may be entered from
+    if sil:
+        n = add(sil, -1, 0, 0)
+        starts.append(n)
+        exits = [n]
+    for w, alts in enumerate(prons):
+        if alts and isinstance(alts[0], str):
+            alts = [alts]
+        lasts = []
+        for k, pron in enumerate(alts):
+            first = len(labels)
+            for i, p in enumerate(pron):
+                add(p, w, i, k)
+                if i:
+                    arcs.append((first + i - 1, first + i, 0.0))
+            arcs += [(src, first, 0.0) for src in exits]
+            if w == 0:
+                starts.append(first)
+            lasts.append(len(labels) - 1)
+        exits = list(lasts)
+        if sil:
+            sn = add(sil, -1, 0, 0)
+            weight = optional_silence if w < len(prons) - 1 else 0.0
+            arcs += [(last, sn, weight) for last in lasts]
+            exits.append(sn)
+    N = len(labels)
+    a = np.full((N, N), LOG_FLOOR)
+    for i, j, wt in arcs:
+        a[i, j] = wt
+    start = np.full(N, LOG_FLOOR)
+    start[starts] = 0.0
+    final = np.full(N, LOG_FLOOR)
+    final[exits] = 0.0
+    idx = [hmm.index(p) for p in models]
+    return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), labels, models, word_of, pos_of,
+                     alt_of, backoff)
+
+
+def loop_graph(hmm, lm_weight: float = 1.0, insertion_penalty: float = -4.0) -> Graph:
+    """Free phone recognition: every phone after every phone, weighted by the bigram."""
+    arcs = lm_weight * hmm.bigram + insertion_penalty
+    return Graph(arcs, lm_weight * hmm.initial, np.zeros(len(hmm.phones)), hmm.loop, hmm.step)
+
+
+def segments(a, labels: list[str], duration_s: float, T: int) -> list[Interval]:
+    """Node segments → phone intervals in seconds (frame k is centred at k · hop)."""
+    out = []
+    for n, f0, f1 in zip(a.nodes, a.start, a.end):
+        t0 = 0.0 if f0 == 0 else (f0 - 0.5) * HOP_S
+        t1 = duration_s if f1 == T else (f1 - 0.5) * HOP_S
+        out.append(Interval(round(t0, 5), round(min(t1, duration_s), 5), labels[int(n)]))
+    return out
+
+
+def fill_words(words: list[Interval], duration_s: float) -> list[Interval]:
+    """Word intervals with empty intervals in the gaps, tiling 0 … ``duration_s``."""
+    out, t = [], 0.0
+    for w in words:
+        if w.start_s > t + 1e-6:
+            out.append(Interval(t, w.start_s, ""))
+        out.append(w)
+        t = w.end_s
+    if t < duration_s - 1e-6:
+        out.append(Interval(t, duration_s, ""))
+    return out
+
+
+def word_intervals(a, tg: TextGraph, phones: list[Interval], words: list[str], duration_s: float) -> list[Interval]:
+    """Word tier of an alignment through ``tg``: each word spans its phones; gaps are empty."""
+    out = []
+    for w, word in enumerate(words):
+        mine = [iv for iv, n in zip(phones, a.nodes) if tg.word_of[int(n)] == w]
+        if mine:
+            out.append(Interval(mine[0].start_s, mine[-1].end_s, word))
+    return fill_words(out, duration_s)
+
+
+@dataclass(frozen=True)
+class ForcedAlignment:
+    phones: list[Interval]       # labels as the pronunciations write them (e.g. ``AH0``), ``sil``
+    words: list[Interval]        # the word tier, gaps as empty intervals
+    models: list[str]            # the model each phone interval was scored with
+    backoff: dict[str, str]      # phone without a model → phone of its class used instead
+    states: np.ndarray           # [T] global state index (model · 3 + k) of every frame
+    score: float
+
+
+def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], prons: list, *,
+                labels: list | None = None, optional_silence: float = -2.0, where: str = "",
+                standardised: bool = False) -> ForcedAlignment:
+    """Viterbi forced alignment of ``words`` (their ``prons``: normalised phones, alternatives
+    allowed) over ``feats`` [T, D]. ``labels`` mirrors ``prons`` with the labels to write out
+    (default: the normalised phones). Raises ValueError when the frames are too few."""
+    from avdb.align.decode import viterbi_graph
+
+    tg = text_graph(hmm, prons, optional_silence, words=words, where=where)
+    used = sorted({hmm.index(m) for m in tg.models})
+    col = {p: i for i, p in enumerate(used)}
+    emit = hmm.emissions(feats, used, standardised=standardised)
+    a = viterbi_graph(emit[:, [col[hmm.index(m)] for m in tg.models], :], tg.graph)
+    out = list(tg.labels)                                   # the label written for each node
+    if labels is not None:
+        for n, (w, k, i) in enumerate(zip(tg.word_of, tg.alt_of, tg.pos_of)):
+            if w >= 0:
+                alts = labels[w] if labels[w] and not isinstance(labels[w][0], str) else [labels[w]]
+                out[n] = alts[k][i]
+    T = len(feats)
+    phones = segments(a, out, duration_s, T)
+    states = np.repeat(np.array([hmm.index(tg.models[int(n)]) for n in a.nodes]), a.end - a.start) * 3 + a.states
+    return ForcedAlignment(phones, word_intervals(a, tg, phones, words, duration_s),
+                           [tg.models[int(n)] for n in a.nodes], dict(tg.backoff), states, a.score)

@@ -1,0 +1,218 @@
+"""Self-labelling of sessions with transcripts only (``avdb import DIR --align``, DESIGN.md §12).
+
+Two steps, both before anything is written:
+
+* :func:`plan_alignment` — validation only (fast): every take without a TextGrid needs text in
+  ``takes.tsv`` (the session's neutral take may have none: it is silence), every word needs a
+  pronunciation (CMUdict or the session's ``lexicon.txt``; all missing words in one error). The
+  plan's content hash covers the texts, the lexicon and the aligner settings, so re-importing an
+  unchanged session is a no-op and a changed lexicon needs ``--replace``.
+* :func:`label_session` — train phone HMMs from a flat start on the session's transcripts (its
+  labelled takes, if any, seed them) and force-align every unlabelled take; a take whose text
+  plainly does not cover its speech is refused. Returns the session with phones and words filled
+  in (``label_source = 'aligned'``), ready for featurize and the importer's write.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Callable
+
+from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_lexicon, transcribe
+from avdb.config import SelfLabelConfig, to_dict
+from avdb.corpus.labels import Interval
+from avdb.corpus.phones import normalise_phone
+from avdb.errors import InputError
+
+ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
+
+
+@dataclass(frozen=True)
+class AlignPlan:
+    data: object                                  # corpus.session.SessionData (hash updated)
+    to_align: tuple[str, ...]                     # takes labelled from their text
+    silent: tuple[str, ...]                       # takes labelled as one silence
+    transcripts: dict = field(default_factory=dict)   # take → (words, per word alternative labels)
+    notes: tuple[str, ...] = ()
+
+
+def _frames(duration_s: float, hop_s: float = 0.01) -> int:
+    return int(duration_s / hop_s) + 1
+
+
+def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPlan:
+    """Check that every unlabelled take of ``data`` can be aligned; nothing heavy is computed."""
+    folder = data.spec.folder
+    tsv = folder / "takes.tsv"
+    unlabelled = [t for t in data.takes if not t.phones]
+    missing, silent, notes, texts = [], [], [], {}
+    for t in unlabelled:
+        text = (t.text or "").strip()
+        if not text or text.lower() == "nan":
+            if t.name == data.spec.neutral:
+                silent.append(t.name)
+                notes.append(f"take {t.name!r} (the session's neutral take) has no text: labelled as silence")
+            else:
+                missing.append(t.name)
+        elif is_silence_text(text):
+            silent.append(t.name)
+        else:
+            texts[t.name] = text
+    if missing:
+        raise InputError(tsv, f"{len(missing)} take{'s have' if len(missing) > 1 else ' has'} neither a TextGrid "
+                         f"nor text to align: {', '.join(missing[:10])}{' …' if len(missing) > 10 else ''}",
+                         fix="write what is said in the 'text' column of takes.tsv (or 'sil' for a silent take), "
+                             "or add the takes' TextGrids")
+    lexicon = session_lexicon(folder) if texts else Lexicon()
+    transcripts = transcribe(texts, lexicon, tsv_path=tsv, lexicon_path=folder / LEXICON_FILE)
+    for name, t in ((t.name, t) for t in unlabelled if t.name in transcripts):
+        n_phones = 2 + sum(len(alts[0]) for alts in transcripts[name][1])
+        if 3 * (n_phones - 2) > _frames(t.audio.duration_s):
+            raise InputError(t.audio_path, f"its text has {n_phones - 2} phones, too many for "
+                             f"{t.audio.duration_s:.2f} s of audio (each phone needs ≥ 30 ms)",
+                             fix=f"check the text of take {name!r} in takes.tsv")
+    if not unlabelled:          # nothing to align: the session imports as it would without --align
+        return AlignPlan(data, (), (), {}, ())
+    h = hashlib.sha256(data.content_hash.encode())
+    h.update(f"align v{ALIGNER_VERSION} {json.dumps(to_dict(cfg), sort_keys=True)}".encode())
+    lex = folder / LEXICON_FILE
+    if lex.exists():
+        h.update(lex.read_bytes())
+    new = dataclasses.replace(data, content_hash=h.hexdigest())
+    return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes))
+
+
+def aligner_features(samples, *, rate: int = 16000) -> "np.ndarray":
+    """Self-labelling features [T, 51]: the aligner's MFCC + Δ + ΔΔ (:func:`avdb.align.model.features`)
+    plus log energy (dB below the take's loudest frame, floored at −60 dB) with its Δ and ΔΔ —
+    energy marks silences and stop closures, which the cepstral-mean-subtracted c1…c16 lack."""
+    import librosa
+    import numpy as np
+
+    from avdb.align.model import features
+    from avdb.config import MfccConfig
+    from avdb.featurize.mfcc import take_mfcc
+
+    cfg = MfccConfig()
+    _, c = take_mfcc(samples, cfg=cfg)
+    hop = int(round(cfg.hop_s * rate))
+    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
+    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
+    e = 20 * np.log10(np.maximum(rms, 1e-10))
+    e = np.maximum(e - e.max(), -60.0)[: len(c)]
+    if len(e) < len(c):
+        e = np.r_[e, np.full(len(c) - len(e), e[-1] if len(e) else -60.0)]
+    x = features(np.column_stack([c, e / 10.0]))          # Δ/ΔΔ of energy come with the others
+    D = c.shape[1] + 1
+    order = [j for blk in range(3) for j in range(blk * D, blk * D + D - 1)] + [D - 1, 2 * D - 1, 3 * D - 1]
+    return x[:, order]
+
+
+def speech_span(energy, *, below_max: float = 3.5) -> tuple[int, int] | None:
+    """First and last + 1 frame whose energy (``aligner_features``' column, dB / 10 below the loudest
+    frame) is within ``below_max`` (35 dB) of the loudest; None when there is none."""
+    import numpy as np
+
+    loud = np.flatnonzero(energy > -below_max)
+    return (int(loud[0]), int(loud[-1]) + 1) if len(loud) else None
+
+
+def _silence(take) -> list[Interval]:
+    return [Interval(0.0, take.audio.duration_s, "sil")]
+
+
+def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
+                  say: Callable[[str], None] | None = None):
+    """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
+    from avdb.align.coverage import text_coverage
+    from avdb.align.flatstart import Utterance, train_flat_start
+    from avdb.align.graphs import HOP_S, force_align
+    data = plan.data
+    say = say or (lambda _m: None)
+    if not plan.to_align:
+        takes = [dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned")
+                 if t.name in plan.silent else t for t in data.takes]
+        return (dataclasses.replace(data, takes=takes, warnings=tuple(data.warnings) + plan.notes),
+                f"labelled {len(plan.silent)} takes as silence")
+    feats = {t.name: aligner_features(t.audio.samples) for t in data.takes if t.phones or t.name in plan.to_align}
+    utts = []
+    for t in data.takes:
+        if t.name in plan.to_align:
+            _, labels = plan.transcripts[t.name]
+            prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
+            utts.append(Utterance(t.name, feats[t.name], prons, speech=speech_span(feats[t.name][:, -3])))
+        elif t.phones:
+            x = feats[t.name]
+            T = len(x)
+            spans = [(normalise_phone(iv.label), min(T - 1, int(round(iv.start_s / HOP_S))),
+                      min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
+            if T >= 3 * len(spans):
+                utts.append(Utterance(t.name, x, [], labelled=spans))
+    hmm = train_flat_start(utts, cfg=cfg, say=say)
+    say(f"aligner: aligning {len(plan.to_align)} takes")
+    out, refused, backoff = [], [], {}
+    for t in data.takes:
+        if t.name in plan.silent:
+            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
+            continue
+        if t.name not in plan.to_align:
+            out.append(t)
+            continue
+        words, labels = plan.transcripts[t.name]
+        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
+        try:
+            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
+                             optional_silence=cfg.optional_silence, where=f"take {t.name}")
+        except ValueError:
+            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
+                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
+        backoff.update(fa.backoff)
+        cov = text_coverage(hmm, feats[t.name], fa.states)
+        if cov.share > cfg.coverage_refuse:
+            refused.append(f"{t.name} ({cov.describe()})")
+        out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
+    if refused:
+        raise InputError(data.spec.folder / "takes.tsv",
+                         f"the text of {len(refused)} take{'s' if len(refused) > 1 else ''} plainly does not cover "
+                         f"the speech: {'; '.join(refused[:5])}{' …' if len(refused) > 5 else ''}",
+                         fix="correct the text in takes.tsv (every word said, in order)")
+    summary = (f"labelled {len(plan.to_align) + len(plan.silent)} takes with avdb's own aligner (flat start on "
+               f"{len(utts)} takes, {hmm.summary['phones']} phones, final log-likelihood "
+               f"{hmm.summary['log_likelihood_per_frame']} per frame)")
+    notes = list(plan.notes)
+    if backoff:
+        notes.append("phones aligned with a model of their class: "
+                     + ", ".join(f"{p}→{q}" for p, q in sorted(backoff.items())))
+    return dataclasses.replace(data, takes=out, warnings=tuple(data.warnings) + tuple(notes)), summary
+
+
+
+def restore_labels(conn, session_id: int, data):
+    """``data`` (loaded without TextGrids) with the phones and words stored for its takes: what
+    ``avdb featurize`` needs to recompute an aligned session's features without re-aligning."""
+    from avdb.store.db import fetch_arrays
+    from avdb.store.frames_io import split_by_take
+
+    names = {int(k): str(n) for k, n in conn.exec_driver_sql(
+        "SELECT id, name FROM takes WHERE session_id = ?", (session_id,)).fetchall()}
+    per = {}
+    for table in ("phones", "words"):
+        d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
+                         "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (session_id,))
+        for k, sl in split_by_take(d["take_id"]):
+            per.setdefault(names[k], {})[table] = [Interval(float(a), float(b), str(lab)) for lab, a, b in
+                                                  zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+    takes = []
+    for t in data.takes:
+        if t.phones:
+            takes.append(t)
+            continue
+        got = per.get(t.name, {})
+        if not got.get("phones"):
+            raise InputError(t.audio_path, "no TextGrid and no stored labels for this take",
+                             fix="import the session again with --align --replace")
+        takes.append(dataclasses.replace(t, phones=got["phones"], words=got.get("words", []), label_source="aligned"))
+    return dataclasses.replace(data, takes=takes)
