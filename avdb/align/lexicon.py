@@ -78,7 +78,7 @@ def read_lexicon(path: str | Path) -> Lexicon:
         bad = [p for p in parts[1:] if normalise_phone(p) not in known]
         if bad:
             raise InputError(path, f"{', '.join(repr(b) for b in bad)} {'is not an ARPAbet phone' if len(bad) == 1 else 'are not ARPAbet phones'}",
-                             where=f"line {n}", fix="use CMUdict's phones: " + " ".join(sorted(p.upper() for p in known)))
+                             where=f"line {n}", fix="use CMUdict's phones: " + " ".join(sorted(p.upper() for p in known - {"sil"})))
         entries.setdefault(words_of(parts[0])[0] if words_of(parts[0]) else parts[0].lower(), []).append(parts[1:])
     return Lexicon(entries, str(path))
 
