@@ -21,6 +21,8 @@ import json
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_lexicon, transcribe
 from avdb.config import SelfLabelConfig, to_dict
 from avdb.corpus.labels import Interval
@@ -28,6 +30,7 @@ from avdb.corpus.phones import normalise_phone
 from avdb.errors import InputError
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
+DELTA_WIDTH = 9         # frames of the Δ / ΔΔ regression window (as the label-trained aligner; 5 measured worse)
 
 
 @dataclass(frozen=True)
@@ -85,14 +88,13 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes))
 
 
-def aligner_features(samples, *, rate: int = 16000) -> "np.ndarray":
-    """Self-labelling features [T, 51]: the aligner's MFCC + Δ + ΔΔ (:func:`avdb.align.model.features`)
-    plus log energy (dB below the take's loudest frame, floored at −60 dB) with its Δ and ΔΔ —
-    energy marks silences and stop closures, which the cepstral-mean-subtracted c1…c16 lack."""
+def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
+    """Self-labelling features [T, 51]: CMS MFCC c1…c16 with Δ and ΔΔ over ``DELTA_WIDTH`` frames
+    (as the label-trained aligner), then log energy (dB below the
+    take's loudest frame, floored at −60 dB, / 10) with its Δ and ΔΔ — energy marks silences and
+    stop closures, which c1…c16 lack. Columns: 16 c, 16 Δc, 16 ΔΔc, E, ΔE, ΔΔE."""
     import librosa
-    import numpy as np
 
-    from avdb.align.model import features
     from avdb.config import MfccConfig
     from avdb.featurize.mfcc import take_mfcc
 
@@ -105,17 +107,17 @@ def aligner_features(samples, *, rate: int = 16000) -> "np.ndarray":
     e = np.maximum(e - e.max(), -60.0)[: len(c)]
     if len(e) < len(c):
         e = np.r_[e, np.full(len(c) - len(e), e[-1] if len(e) else -60.0)]
-    x = features(np.column_stack([c, e / 10.0]))          # Δ/ΔΔ of energy come with the others
-    D = c.shape[1] + 1
-    order = [j for blk in range(3) for j in range(blk * D, blk * D + D - 1)] + [D - 1, 2 * D - 1, 3 * D - 1]
-    return x[:, order]
+    m = np.column_stack([c, e / 10.0]).T                 # [17, T]: c1…c16, energy
+    width = DELTA_WIDTH if m.shape[1] >= DELTA_WIDTH else max(3, m.shape[1] - (1 - m.shape[1] % 2))
+    d1 = librosa.feature.delta(m, width=width, order=1, mode="nearest")
+    d2 = librosa.feature.delta(m, width=width, order=2, mode="nearest")
+    x = np.vstack([m[:-1], d1[:-1], d2[:-1], m[-1:], d1[-1:], d2[-1:]]).T
+    return x.astype(np.float32)
 
 
 def speech_span(energy, *, below_max: float = 3.5) -> tuple[int, int] | None:
     """First and last + 1 frame whose energy (``aligner_features``' column, dB / 10 below the loudest
     frame) is within ``below_max`` (35 dB) of the loudest; None when there is none."""
-    import numpy as np
-
     loud = np.flatnonzero(energy > -below_max)
     return (int(loud[0]), int(loud[-1]) + 1) if len(loud) else None
 

@@ -59,7 +59,7 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         x = feats[k]
         speech += float(dur)
         t0 = time.perf_counter()
-        al, _, _ = align_features(hmm, x, float(dur), text=str(text), corpus_prons=prons)
+        al, _, _ = align_features(hmm, x, float(dur), text=str(text), corpus_prons=prons, check_coverage=False)
         t1 = time.perf_counter()
         rc, _, _ = align_features(hmm, x, float(dur), text=None, corpus_prons=prons)
         t_align, t_recog = t_align + t1 - t0, t_recog + time.perf_counter() - t1

@@ -54,6 +54,19 @@ def test_forced_alignment_recovers_the_boundaries(aligner_store, demo_corpus):
     assert np.mean(err <= 0.05) >= 0.9
 
 
+def test_a_text_that_does_not_cover_the_speech_gets_a_warning(aligner_store, demo_corpus):
+    """Issue 13 point 6: `--text` with 2 of 7 words used to align without a word of warning."""
+    from avdb.align.service import align_audio
+
+    text = next(ln.split("\t")[3] for ln in (demo_corpus / "takes.tsv").read_text().splitlines()
+                if ln.startswith("t001_r1\t"))
+    full = align_audio(aligner_store, demo_corpus / "t001_r1.wav", text=text)
+    part = align_audio(aligner_store, demo_corpus / "t001_r1.wav", text=" ".join(text.split()[:2]))
+    assert full.warnings == ()
+    assert len(part.warnings) == 1 and "of the speech unexplained" in part.warnings[0]
+    assert "is the text complete?" in part.warnings[0]
+
+
 def test_out_of_vocabulary_words_are_named(aligner_store, demo_corpus):
     from avdb.align.service import align_audio
 

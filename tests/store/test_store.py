@@ -37,6 +37,21 @@ def test_bulk_roundtrip_keeps_values_and_nulls(store):
     assert np.isnan(back["fap14"]).all()
 
 
+def test_a_version_2_store_gains_phones_source_as_textgrid(tmp_path):
+    """Migration v3_issue17_phone_source: existing labels are the imported ones."""
+    s = init_store(tmp_path / "a.duckdb")
+    with s.begin() as conn:
+        conn.exec_driver_sql("ALTER TABLE phones DROP COLUMN source")
+        conn.exec_driver_sql("DELETE FROM schema_version WHERE version = 3")
+        conn.exec_driver_sql("INSERT INTO phones VALUES (1, 0, 'AH1', 'ah', 'open_vowel', true, 0.0, 0.1)")
+    s.close()
+    s = open_store(tmp_path / "a.duckdb")
+    with s.connect() as conn:
+        rows = conn.exec_driver_sql("SELECT phone, source FROM phones").fetchall()
+        names = [r[0] for r in conn.exec_driver_sql("SELECT migration FROM schema_version ORDER BY version")]
+    assert rows == [("ah", "textgrid")] and names[-1] == "v3_issue17_phone_source"
+
+
 def test_newer_store_is_refused_with_advice(tmp_path):
     s = init_store(tmp_path / "a.duckdb")
     with s.begin() as conn:
