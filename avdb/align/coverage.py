@@ -35,7 +35,7 @@ class Coverage:
 
 
 def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s: float = 0.3,
-                  threshold: float = 4.0) -> Coverage:
+                  threshold: float = 4.0, hop_s: float = HOP_S) -> Coverage:
     """How much of the speech in ``feats`` [T, D] the forced path (global states [T], model · 3 + k)
     fails to explain, against free phone recognition (see the module docstring)."""
     T = len(feats)
@@ -44,7 +44,7 @@ def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s
     free_states = np.repeat(free.nodes, free.end - free.start) * 3 + free.states
     flat = emit.reshape(T, -1)
     d = flat[np.arange(T), free_states] - flat[np.arange(T), forced_states]
-    k = max(1, int(round(window_s / HOP_S)))
+    k = max(1, int(round(window_s / hop_s)))
     smooth = np.convolve(d, np.ones(k) / k, mode="same")
     sil = hmm.phones.index("sil") if "sil" in hmm.phones else -1
     speech = (free_states // 3 != sil) | (forced_states // 3 != sil)
@@ -53,6 +53,6 @@ def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s
     if bad.any():
         edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-            spans.append((round(a * HOP_S, 2), round(b * HOP_S, 2)))
+            spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
     n_speech = int(speech.sum())
-    return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * HOP_S, float(bad.sum() * HOP_S), spans)
+    return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * hop_s, float(bad.sum() * hop_s), spans)

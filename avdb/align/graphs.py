@@ -128,12 +128,12 @@ def loop_graph(hmm, lm_weight: float = 1.0, insertion_penalty: float = -4.0) -> 
     return Graph(arcs, lm_weight * hmm.initial, np.zeros(len(hmm.phones)), hmm.loop, hmm.step)
 
 
-def segments(a, labels: list[str], duration_s: float, T: int) -> list[Interval]:
-    """Node segments → phone intervals in seconds (frame k is centred at k · hop)."""
+def segments(a, labels: list[str], duration_s: float, T: int, hop_s: float = HOP_S) -> list[Interval]:
+    """Node segments → phone intervals in seconds (frame k is centred at k · ``hop_s``)."""
     out = []
     for n, f0, f1 in zip(a.nodes, a.start, a.end):
-        t0 = 0.0 if f0 == 0 else (f0 - 0.5) * HOP_S
-        t1 = duration_s if f1 == T else (f1 - 0.5) * HOP_S
+        t0 = 0.0 if f0 == 0 else (f0 - 0.5) * hop_s
+        t1 = duration_s if f1 == T else (f1 - 0.5) * hop_s
         out.append(Interval(round(t0, 5), round(min(t1, duration_s), 5), labels[int(n)]))
     return out
 
@@ -173,7 +173,7 @@ class ForcedAlignment:
 
 def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], prons: list, *,
                 labels: list | None = None, optional_silence: float = -2.0, where: str = "",
-                standardised: bool = False) -> ForcedAlignment:
+                standardised: bool = False, hop_s: float = HOP_S) -> ForcedAlignment:
     """Viterbi forced alignment of ``words`` (their ``prons``: normalised phones, alternatives
     allowed) over ``feats`` [T, D]. ``labels`` mirrors ``prons`` with the labels to write out
     (default: the normalised phones). Raises ValueError when the frames are too few."""
@@ -191,7 +191,7 @@ def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], pro
                 alts = labels[w] if labels[w] and not isinstance(labels[w][0], str) else [labels[w]]
                 out[n] = alts[k][i]
     T = len(feats)
-    phones = segments(a, out, duration_s, T)
+    phones = segments(a, out, duration_s, T, hop_s)
     states = np.repeat(np.array([hmm.index(tg.models[int(n)]) for n in a.nodes]), a.end - a.start) * 3 + a.states
     return ForcedAlignment(phones, word_intervals(a, tg, phones, words, duration_s),
                            [tg.models[int(n)] for n in a.nodes], dict(tg.backoff), states, a.score)

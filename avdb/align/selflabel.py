@@ -30,6 +30,10 @@ from avdb.corpus.phones import normalise_phone
 from avdb.errors import InputError
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
+FEATURE_HOP_S = 0.010   # frame step of the self-labelling features, s
+TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band (measured: 80 → 84 %, 55 → 87 %,
+                        # 45 → 90 %, 35 → 91 % of boundaries within 20 ms on 22 demo takes): weak
+                        # spectral leakage across a boundary no longer outweighs the phone's own spectrum
 DELTA_WIDTH = 9         # frames of the Δ / ΔΔ regression window (as the label-trained aligner; 5 measured worse)
 
 
@@ -42,7 +46,7 @@ class AlignPlan:
     notes: tuple[str, ...] = ()
 
 
-def _frames(duration_s: float, hop_s: float = 0.01) -> int:
+def _frames(duration_s: float, hop_s: float = 0.010) -> int:
     return int(duration_s / hop_s) + 1
 
 
@@ -89,8 +93,8 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
 
 
 def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
-    """Self-labelling features [T, 51]: CMS MFCC c1…c16 with Δ and ΔΔ over ``DELTA_WIDTH`` frames
-    (as the label-trained aligner), then log energy (dB below the
+    """Self-labelling features [T, 51]: CMS MFCC c1…c16 of a log-mel spectrum floored ``TOP_DB`` below
+    its maximum, with Δ and ΔΔ over ``DELTA_WIDTH`` frames (as the label-trained aligner), then log energy (dB below the
     take's loudest frame, floored at −60 dB, / 10) with its Δ and ΔΔ — energy marks silences and
     stop closures, which c1…c16 lack. Columns: 16 c, 16 Δc, 16 ΔΔc, E, ΔE, ΔΔE."""
     import librosa
@@ -98,8 +102,8 @@ def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     from avdb.config import MfccConfig
     from avdb.featurize.mfcc import take_mfcc
 
-    cfg = MfccConfig()
-    _, c = take_mfcc(samples, cfg=cfg)
+    cfg = MfccConfig(hop_s=FEATURE_HOP_S)
+    _, c = take_mfcc(samples, cfg=cfg, top_db=TOP_DB)
     hop = int(round(cfg.hop_s * rate))
     win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
     rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
@@ -131,7 +135,9 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
     from avdb.align.coverage import text_coverage
     from avdb.align.flatstart import Utterance, train_flat_start
-    from avdb.align.graphs import HOP_S, force_align
+    from avdb.align.graphs import force_align
+
+    HOP_S = FEATURE_HOP_S
     data = plan.data
     say = say or (lambda _m: None)
     if not plan.to_align:
@@ -145,7 +151,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         if t.name in plan.to_align:
             _, labels = plan.transcripts[t.name]
             prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
-            utts.append(Utterance(t.name, feats[t.name], prons, speech=speech_span(feats[t.name][:, -3])))
+            utts.append(Utterance(t.name, feats[t.name], prons, speech=speech_span(feats[t.name][:, 48])))
         elif t.phones:
             x = feats[t.name]
             T = len(x)
@@ -167,12 +173,12 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
         try:
             fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
-                             optional_silence=cfg.optional_silence, where=f"take {t.name}")
+                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
         except ValueError:
             raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
                              fix=f"check the text of take {t.name!r} in takes.tsv") from None
         backoff.update(fa.backoff)
-        cov = text_coverage(hmm, feats[t.name], fa.states)
+        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
         if cov.share > cfg.coverage_refuse:
             refused.append(f"{t.name} ({cov.describe()})")
         out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))

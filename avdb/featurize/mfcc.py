@@ -9,12 +9,13 @@ import numpy as np
 from avdb.config import MfccConfig
 
 
-def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig()) -> tuple[np.ndarray, np.ndarray]:
+def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(), top_db: float = 80.0) -> tuple[np.ndarray, np.ndarray]:
     """MFCCs c1…c16 of a 16 kHz signal.
 
     Parameters
     ----------
     samples : [shape=(n,)] float mono speech at ``cfg.sample_rate``.
+    top_db : floor of the log-mel spectrum, dB below its maximum (librosa's default 80).
 
     Returns
     -------
@@ -33,7 +34,7 @@ def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig()) -> tuple[np.nda
     # mel filter bank built once per configuration instead of once per call.
     power = np.abs(librosa.stft(y, n_fft=n_fft, hop_length=hop, win_length=win, center=True)) ** 2
     mel = _mel_basis(sr, n_fft, cfg.n_mels, cfg.fmin, min(cfg.fmax, sr / 2)) @ power
-    m = scipy.fft.dct(librosa.power_to_db(mel), axis=0, type=2, norm="ortho")[: cfg.n_mfcc + 1]
+    m = scipy.fft.dct(librosa.power_to_db(mel, top_db=top_db), axis=0, type=2, norm="ortho")[: cfg.n_mfcc + 1]
     coeffs = m[1:].T.astype(np.float32)
     t_s = np.arange(coeffs.shape[0]) * hop / sr
     return t_s, coeffs
@@ -51,8 +52,9 @@ def cepstral_mean_subtraction(coeffs: np.ndarray) -> np.ndarray:
     return (coeffs - coeffs.mean(axis=0, keepdims=True)).astype(np.float32)
 
 
-def take_mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig()) -> tuple[np.ndarray, np.ndarray]:
+def take_mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(),
+              top_db: float = 80.0) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mfcc` then per-take :func:`cepstral_mean_subtraction`: the features every take and
     every new recording get. Returns (t_s [n_frames], coeffs [n_frames, n_mfcc])."""
-    t_s, coeffs = mfcc(samples, cfg=cfg)
+    t_s, coeffs = mfcc(samples, cfg=cfg, top_db=top_db)
     return t_s, cepstral_mean_subtraction(coeffs)
