@@ -63,7 +63,7 @@ def test_self_labelled_boundaries_land_near_the_generators_truth(aligned, demo_c
     assert result.status == "imported"
     res = evaluate_reference(store, demo_corpus)
     assert res["unmatched_phones"] == 0                  # every true phone is there, in order
-    assert res["within_20ms"] >= 0.6 and res["within_50ms"] >= 0.9, res
+    assert res["within_20ms"] >= 0.7 and res["within_50ms"] >= 0.9, res   # measured 0.79 / 0.94
     assert res["mean_ms"] < 25 and list(res["by_source"]) == ["aligned"]
 
 
@@ -279,6 +279,13 @@ def test_without_align_a_missing_textgrid_says_to_pass_it(session_copy, demo_cor
     folder = _broken(session_copy, demo_corpus, "noalign")
     with pytest.raises(InputError, match="pass --align"):
         import_path(store, folder)
+
+
+def test_align_is_for_session_folders(tmp_path, store):
+    from avdb.corpus.importer import import_path
+
+    with pytest.raises(InputError, match="--align labels avdb session folders only, not mocha corpora"):
+        import_path(store, tmp_path, fmt="mocha", align=True)
 
 
 # ---- the maths ----
