@@ -97,10 +97,13 @@ class Accumulators:
     def add(self, g: np.ndarray, post: np.ndarray, x: np.ndarray) -> None:
         """Add component posteriors ``post`` [T, S, M] of utterance states mapped to global states ``g`` [S]."""
         T, S, M = post.shape
-        flat = post.reshape(T, S * M)
-        np.add.at(self.occ, g, post.sum(0))
-        np.add.at(self.first, g, (flat.T @ x).reshape(S, M, -1))
-        np.add.at(self.second, g, (flat.T @ (x * x)).reshape(S, M, -1))
+        uniq, inv = np.unique(g, return_inverse=True)
+        merge = (inv[None, :] == np.arange(len(uniq))[:, None]).astype(post.dtype)      # [U, S] one-hot
+        pg = (post.transpose(0, 2, 1) @ merge.T).transpose(0, 2, 1)                       # [T, U, M]
+        flat = pg.reshape(T, len(uniq) * M)
+        self.occ[uniq] += pg.sum(0)
+        self.first[uniq] += (flat.T @ x).reshape(len(uniq), M, -1)
+        self.second[uniq] += (flat.T @ (x * x)).reshape(len(uniq), M, -1)
 
 
 def state_ids(hmm: PhoneHMM, seq: list[str]) -> np.ndarray:

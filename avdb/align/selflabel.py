@@ -31,9 +31,10 @@ from avdb.errors import InputError
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
 FEATURE_HOP_S = 0.010   # frame step of the self-labelling features, s
-TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band (measured: 80 → 84 %, 55 → 87 %,
-                        # 45 → 90 %, 35 → 91 % of boundaries within 20 ms on 22 demo takes): weak
-                        # spectral leakage across a boundary no longer outweighs the phone's own spectrum
+TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
+                        # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
+                        # 22 demo takes: 80 dB 84 %, 55 dB 87 %, 45 dB 90 %, 40 dB 87 %, 35 dB 91 %;
+                        # 26 takes of another seed: 80 dB 82 %, 40 dB 86 %
 DELTA_WIDTH = 9         # frames of the Δ / ΔΔ regression window (as the label-trained aligner; 5 measured worse)
 
 

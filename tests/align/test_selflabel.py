@@ -318,6 +318,25 @@ def test_forward_backward_equals_brute_force_over_all_paths():
     np.testing.assert_allclose(xl + xs, gamma.sum(0))   # every visit stays, moves on or (last state) ends
 
 
+def test_accumulators_sum_every_occurrence_of_a_repeated_phone():
+    from avdb.align.flatstart import Accumulators
+
+    rng = np.random.default_rng(0)
+    T, M, D, G = 50, 3, 4, 12
+    g = np.array([3, 4, 5, 0, 1, 2, 3, 4, 5])          # phone 1, phone 0, phone 1 again
+    post, x = rng.random((T, len(g), M)), rng.random((T, D))
+    acc = Accumulators.zeros(G, M, D)
+    acc.add(g, post, x)
+    occ, first, second = np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D))
+    for s, gs in enumerate(g):
+        occ[gs] += post[:, s].sum(0)
+        first[gs] += post[:, s].T @ x
+        second[gs] += post[:, s].T @ (x * x)
+    np.testing.assert_allclose(acc.occ, occ)
+    np.testing.assert_allclose(acc.first, first)
+    np.testing.assert_allclose(acc.second, second)
+
+
 def test_a_phone_without_a_model_backs_off_to_its_class_or_names_the_word():
     from avdb.align.graphs import text_graph
     from avdb.align.model import PhoneHMM
