@@ -281,6 +281,16 @@ def test_without_align_a_missing_textgrid_says_to_pass_it(session_copy, demo_cor
         import_path(store, folder)
 
 
+def test_a_fully_labelled_session_imports_the_same_with_or_without_align(session_copy, store):
+    from avdb.corpus.importer import import_path
+
+    folder = session_copy(name="labelled")
+    assert import_path(store, folder, align=True).status == "imported"
+    assert import_path(store, folder).status == "unchanged"
+    with store.connect() as conn:
+        assert conn.exec_driver_sql("SELECT DISTINCT source FROM phones").fetchall() == [("textgrid",)]
+
+
 def test_align_is_for_session_folders(tmp_path, store):
     from avdb.corpus.importer import import_path
 
