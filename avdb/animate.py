@@ -27,6 +27,7 @@ class Animated:
     labelled_by: str          # "labels" | "aligned" | "recognized"
     backoff_phones: tuple[str, ...] = ()   # the input's phones the corpus lacks (each once)
     format: str = ".fap"      # the export suffix written (see avdb.formats.animation)
+    warnings: tuple[str, ...] = ()   # e.g. a --text that plainly does not cover the speech
 
     def to_json(self) -> dict:
         return {"out": str(self.out), "format": self.format, "frames": self.frames, "fps": self.fps,
@@ -62,12 +63,13 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     if fps is not None and fps <= 0:
         raise AvdbError(f"--fps {fps:g}: must be positive")
 
-    phones, labelled_by = None, "labels"
+    phones, labelled_by, warnings = None, "labels", ()
     if labels is None:
         from avdb.align.service import align_audio
 
         try:
-            phones, _, labelled_by = align_audio(store, audio, text=text)
+            labelled = align_audio(store, audio, text=text)
+            phones, labelled_by, warnings = labelled.phones, labelled.mode, labelled.warnings
         except StoreError as exc:
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
     elif text is not None:
@@ -80,4 +82,4 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps)
     lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
     return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,
-                    "labels" if labels is not None else labelled_by, lacking, w["format"])
+                    "labels" if labels is not None else labelled_by, lacking, w["format"], tuple(warnings))

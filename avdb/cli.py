@@ -48,8 +48,10 @@ def _main(debug: bool = typer.Option(False, "--debug", help="Show tracebacks on 
     """avdb: speech-driven face animation by audio-visual unit selection."""
 
 
-def _emit(as_json: bool, data, text: str | Callable[[], str]) -> None:
-    """The one output path: ``data`` as JSON with ``--json``, else the text."""
+def _emit(as_json: bool, data, text: str | Callable[[], str], *, warnings=()) -> None:
+    """The one output path: ``data`` as JSON with ``--json``, else the text; warnings on stderr."""
+    for w in warnings:
+        typer.echo(f"warning: {w}", err=True)
     if as_json:
         typer.echo(json.dumps(data, indent=2, default=str))
     else:
@@ -72,12 +74,14 @@ def init(db: Optional[Path] = DbOpt):
 def import_(paths: List[Path] = typer.Argument(..., metavar="PATH...", help="Session folders, or corpus files/folders."),
             fmt: str = typer.Option("auto", "--format", metavar="FORMAT", help="auto | session | hprc | mocha | xrmb"),
             replace: bool = typer.Option(False, "--replace", help="Swap in changed sessions atomically."),
+            align: bool = typer.Option(False, "--align", help="Label takes without a TextGrid from their text in "
+                                       "takes.tsv (CMUdict + the session's lexicon.txt)."),
             db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Validate and import sessions, one transaction each (features computed on the way).
 
     Corpus files (HPRC .mat, MOCHA .ema, XRMB .txy) are grouped by speaker: one session each.
 
-    Example: avdb import sessions/alice_01 sessions/alice_02
+    Example: avdb import sessions/alice_01 sessions/alice_02 ; avdb import sessions/bob_01 --align
     """
     from avdb.importer import import_paths
     from avdb.progress import terminal_bar
@@ -87,7 +91,8 @@ def import_(paths: List[Path] = typer.Argument(..., metavar="PATH...", help="Ses
     results = []
     try:
         with init_store(db) as store:
-            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar):
+            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align,
+                                  say=None if as_json else (lambda m: typer.echo(m, err=True))):
                 if bar:
                     bar.close()
                 results.append(r)
@@ -219,7 +224,7 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
     with open_store(db) as store:
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
         r = animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps)
-    _emit(as_json, r.to_json(), r.to_text)
+    _emit(as_json, r.to_json(), r.to_text, warnings=r.warnings)
 
 
 @app.command(short_help="Score a run per FAP beside the baselines.")
@@ -230,7 +235,11 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", metavar="NAME",
              method: str = typer.Option("avdb", "--method", metavar="METHOD", help="Method for --sweep."),
              ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
              labels: bool = typer.Option(False, "--labels", help="Score the aligner (needs avdb train-aligner)."),
-             split_: str = typer.Option("test", "--split", metavar="SPLIT", help="Split for --labels."),
+             split_: Optional[str] = typer.Option(None, "--split", metavar="SPLIT",
+                                                  help="Split for --labels [default: test; with --reference: all]."),
+             reference: Optional[Path] = typer.Option(None, "--reference", metavar="DIR",
+                                                      help="With --labels: score the store's labels against these TextGrids."),
+             session: Optional[str] = typer.Option(None, "--session", metavar="NAME", help="With --reference: one session."),
              db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (the paper's Eq. 5) and RMSE of a run and the baselines on validation and test.
 
@@ -238,38 +247,13 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", metavar="NAME",
 
     Example: avdb evaluate --json ; avdb evaluate --sweep alpha=0,0.25,0.5,0.75,1
     """
+    from avdb.evaluate.modes import evaluate as evaluate_mode
     from avdb.store import open_store
 
-    if sum(map(bool, (sweep, ablation, labels))) > 1:
-        raise AvdbError("give one of --sweep, --ablation and --labels")
     with open_store(db) as store:
-        _evaluate(store, run, sweep, method, ablation, labels, split_, as_json)
-
-
-def _evaluate(store, run, sweep, method, ablation, labels, split_, as_json) -> None:
-    from avdb import show
-
-    if labels:
-        from avdb.evaluate.labels import evaluate_labels
-
-        res = evaluate_labels(store, split=split_, method=method)
-        _emit(as_json, res, lambda: show.labels(res))
-    elif ablation:
-        from avdb.evaluate.sweep import run_ablation
-
-        res = run_ablation(store)
-        _emit(as_json, res, lambda: show.ablation(res))
-    elif sweep:
-        from avdb.evaluate.sweep import parse_sweep, run_sweep
-
-        res = run_sweep(store, *parse_sweep(sweep), method=method)
-        _emit(as_json, res, lambda: show.sweep(res))
-    else:
-        from avdb.evaluate.run import evaluate_run
-        from avdb.evaluate.tables import cc_table
-
-        res = evaluate_run(store, run)
-        _emit(as_json, {k: v for k, v in res.items() if k != "config"}, lambda: cc_table(res))
+        data, text = evaluate_mode(store, run=run, sweep=sweep, method=method, ablation=ablation, labels=labels,
+                                   split=split_, reference=reference, session=session)
+    _emit(as_json, data, text)
 
 
 @app.command(short_help="Tune the avdb method's levers on the validation split.")
@@ -322,7 +306,25 @@ def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (
 
     with open_store(db) as store:
         r = align_to_textgrid(store, audio, out, text=text, text_file=text_file)
-    typer.echo(f"wrote {out}: {r['phones']} phones ({r['mode']})")
+    _emit(False, r, f"wrote {out}: {r['phones']} phones ({r['mode']})", warnings=r["warnings"])
+
+
+@app.command("export-labels", short_help="Write the stored labels as TextGrids.")
+def export_labels_(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder."),
+                   session: Optional[str] = typer.Option(None, "--session", metavar="NAME",
+                                                         help="Only this session (files straight into DIR)."),
+                   db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+    """Write the stored phone and word labels as TextGrids (inspect in Praat, re-import with --replace).
+
+    Example: avdb export-labels --session bob_01 -o bob_01/
+    """
+    from avdb import show
+    from avdb.align.export import export_labels
+    from avdb.store import open_store
+
+    with open_store(db) as store:
+        res = export_labels(store, out, session=session)
+    _emit(as_json, res, lambda: show.exported_labels(res, out, session))
 
 
 @app.command(short_help="Write the HTML report with the lip player.")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import json
 
@@ -51,10 +51,14 @@ class ImportJob:
     files: tuple[Path, ...] = ()   # adapters: the speaker's files
 
 
-def plan_imports(paths: list[Path], fmt: str = "auto") -> list[ImportJob]:
+def plan_imports(paths: list[Path], fmt: str = "auto", *, align: bool = False) -> list[ImportJob]:
     """One job per session: each session folder is one, and corpus files are grouped by speaker
     across all ``paths`` (``F01_a.mat F01_b.mat M01_a.mat`` → sessions hprc-F01 and hprc-M01)."""
     from avdb.corpus import adapters
+
+    if align and fmt not in ("auto", "session"):
+        raise InputError(paths[0] if paths else ".", f"--align labels avdb session folders only, not {fmt} corpora",
+                         fix="import it without --align (its labels come with it)")
 
     jobs: list[ImportJob] = []
     by_format: dict[str, list[Path]] = {}
@@ -71,47 +75,63 @@ def plan_imports(paths: list[Path], fmt: str = "auto") -> list[ImportJob]:
     return jobs
 
 
-def load_job(job: ImportJob, cfg: ImportConfig, progress=None):
-    """Parse and validate one session (nothing is written)."""
+def load_job(job: ImportJob, cfg: ImportConfig, progress=None, *, require_labels: bool = True):
+    """Parse and validate one session (nothing is written). ``require_labels=False`` lets takes
+    without a TextGrid through (``--align`` labels them from their text)."""
     from avdb.corpus import adapters
     from avdb.corpus.session import load_session
 
     if job.fmt == "session":
-        return load_session(job.path, cfg, progress=progress), {}
+        return load_session(job.path, cfg, progress=progress, require_labels=require_labels), {}
+    if not require_labels:
+        raise InputError(job.path, f"--align labels avdb session folders only, not {job.fmt} corpora",
+                         fix="import it without --align (its labels come with it)")
     return adapters.load(list(job.files), job.fmt, cfg)
 
 
 def import_paths(store: Store, paths: list[Path], *, fmt: str = "auto", replace: bool = False,
-                 cfg: ImportConfig = ImportConfig(), progress: Progress | None = None) -> Iterator[ImportResult]:
+                 cfg: ImportConfig = ImportConfig(), progress: Progress | None = None, align: bool = False,
+                 say: Callable[[str], None] | None = None) -> Iterator[ImportResult]:
     """``avdb import PATH…``: every session the paths hold, one transaction each, in order."""
     if fmt not in ("auto",) + FORMATS:
         raise AvdbError(f"--format {fmt!r}: use one of auto, {', '.join(FORMATS)}")
-    for job in plan_imports(paths, fmt):
-        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress)
+    for job in plan_imports(paths, fmt, align=align):
+        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress, align=align, say=say)
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
-                cfg: ImportConfig = ImportConfig(), progress: Progress | None = None) -> ImportResult:
+                cfg: ImportConfig = ImportConfig(), progress: Progress | None = None, align: bool = False,
+                say: Callable[[str], None] | None = None) -> ImportResult:
     """Import one session folder (or one speaker's corpus files) into ``store``."""
-    jobs = plan_imports([Path(path)], fmt)
+    jobs = plan_imports([Path(path)], fmt, align=align)
     if len(jobs) != 1:
         speakers = ", ".join(j.files[0].stem.split("_")[0] for j in jobs)
         raise InputError(path, f"holds {len(jobs)} speakers' sessions ({speakers})", fix="use import_paths")
-    return import_job(store, jobs[0], replace=replace, cfg=cfg, progress=progress)
+    return import_job(store, jobs[0], replace=replace, cfg=cfg, progress=progress, align=align, say=say)
 
 
 def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: ImportConfig = ImportConfig(),
-               mfcc_cfg: MfccConfig = MfccConfig(), progress: Progress | None = None) -> ImportResult:
+               mfcc_cfg: MfccConfig = MfccConfig(), progress: Progress | None = None, align: bool = False,
+               say: Callable[[str], None] | None = None) -> ImportResult:
     """Import one session; never leaves a half import (the attempt is logged either way).
 
-    ``progress`` sees the stages ``reading NAME`` (per take), ``featurizing NAME`` and ``writing NAME``."""
+    ``progress`` sees the stages ``reading NAME`` (per take), ``featurizing NAME`` and ``writing NAME``.
+    ``align``: takes without a TextGrid are labelled from their text by avdb's own aligner (flat-start
+    training on the session, DESIGN.md §12); ``say`` hears the training's progress lines."""
     from avdb.featurize.session import featurize_session
 
     path = job.path
     label = path.name or str(path)
     content_hash = None
     try:
-        data, fapu_defaults = load_job(job, cfg, lambda d, t: report(progress, f"reading {label}", d, t))
+        data, fapu_defaults = load_job(job, cfg, lambda d, t: report(progress, f"reading {label}", d, t),
+                                       require_labels=not align)
+        plan = None
+        if align:       # validate the texts now (before the hash check); align only when writing
+            from avdb.align.selflabel import plan_alignment
+
+            plan = plan_alignment(data)
+            data = plan.data
         content_hash = data.content_hash
         name = data.spec.name
         with store.connect() as conn:
@@ -123,6 +143,11 @@ def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: Impo
             raise InputError(path, f"session {name!r} is already in the store with different content",
                              fix="pass --replace to swap it for this version")
         else:
+            summary = None
+            if plan is not None:
+                from avdb.align.selflabel import label_session
+
+                data, summary = label_session(plan, say=say)
             report(progress, f"featurizing {label}", 0, 0)
             feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=fapu_defaults)
             report(progress, f"writing {label}", 0, 0)
@@ -142,6 +167,8 @@ def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: Impo
                    f"{n_fap} motion frames at {rate:g} Hz (one FAP row each), {n_mfcc} MFCC frames")
             if gaps:
                 msg += f", {plural(gaps, 'missing marker frame')} interpolated"
+            if summary:
+                msg += f"\n{summary}"
             for w in data.warnings:
                 msg += f"\nwarning: {w}"
             return ImportResult(str(path), name, verb, msg, len(data.takes), n_fap, n_mfcc)
@@ -166,7 +193,7 @@ def take_records(data, feats) -> list[TakeRecord]:
         name=t.name, sentence=t.sentence, text=t.text, repetition=t.repetition, split=t.split,
         duration_s=t.audio.duration_s, audio_path=t.audio_path, sample_rate=t.audio.source_rate,
         content_hash=t.content_hash, gaps_filled=t.gaps_filled,
-        phones=phone_rows(t.phones, data.spec.phone_map),
+        phones=phone_rows(t.phones, data.spec.phone_map), phone_source=t.label_source,
         words=[(w.label, w.start_s, w.end_s) for w in t.words],
         mfcc_t=f.mfcc_t, mfcc=f.mfcc, fap_t=f.fap_t, fap=f.fap, units=f.units)
         for t, f in zip(data.takes, feats.takes)]
@@ -191,7 +218,7 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
     refused (import it again with ``--replace``). Idempotent.
     """
     from avdb.featurize.session import featurize_session
-    from avdb.store.corpus_ops import sessions_of_takes
+    from avdb.store.corpus_ops import aligned_takes, sessions_of_takes
 
     with store.connect() as conn:
         sessions = sessions_of_takes(conn, takes)
@@ -202,7 +229,16 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
                         tuple(Path(f) for f in config.get("files", ())))
         if job.fmt != "session" and not job.files:   # stored before sessions kept their file list
             job = plan_imports([job.path], job.fmt)[0]
-        data, defaults = load_job(job, ImportConfig())
+        with store.connect() as conn:
+            aligned = aligned_takes(conn, row["id"])
+        data, defaults = load_job(job, ImportConfig(), require_labels=not aligned)
+        if aligned:                                   # self-labelled sessions keep their stored labels
+            from avdb.align.selflabel import plan_alignment, restore_labels
+
+            data = plan_alignment(data).data
+            if data.content_hash == row["content_hash"]:
+                with store.connect() as conn:
+                    data = restore_labels(conn, row["id"], data)
         if data.content_hash != row["content_hash"]:
             raise InputError(row["source_path"], f"source files of session {row['name']!r} changed since import",
                              fix="run `avdb import --replace` on it instead")

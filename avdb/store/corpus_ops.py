@@ -23,13 +23,31 @@ def corpus_info(conn) -> dict:
         "SELECT s.name, sp.name AS speaker, s.format, s.mocap_rate, s.fapu_source, "
         "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes "
         "FROM sessions s JOIN speakers sp ON sp.id = s.speaker_id ORDER BY s.id")).mappings()]
+    labelled = labelling(conn)
+    for row in sessions:
+        row["labels"] = labelled.get(row["name"], "none")
     return {"speakers": int(q("SELECT count(*) FROM speakers")), "sessions": int(q("SELECT count(*) FROM sessions")),
             "sentences": int(q("SELECT count(*) FROM sentences")), "takes": takes,
             "phones": int(q("SELECT count(*) FROM phones")),
             "hours": round(float(q("SELECT sum(duration_s) FROM takes")) / 3600.0, 4),
             "mfcc_frames": int(q("SELECT count(*) FROM mfcc_frames")),
             "fap_frames": int(q("SELECT count(*) FROM fap_frames")), "phone_inventory": inv,
+            "labels": labelled,
             "session_list": sessions}
+
+
+def labelling(conn) -> dict[str, str]:
+    """Session → how its takes were labelled: 'textgrid', 'aligned', or 'mixed (N aligned, M textgrid)'."""
+    per: dict[str, dict[str, int]] = {}
+    for name, source, n in conn.exec_driver_sql(
+            "SELECT s.name, coalesce(p.source, 'textgrid'), count(DISTINCT t.id) FROM phones p "
+            "JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id GROUP BY ALL"):
+        per.setdefault(name, {})[source] = int(n)
+    out = {}
+    for name, c in per.items():
+        out[name] = next(iter(c)) if len(c) == 1 else "mixed (" + ", ".join(
+            f"{n} {src}" for src, n in sorted(c.items())) + ")"
+    return out
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
@@ -112,6 +130,12 @@ def sessions_of_takes(conn, takes: list[str] | None = None) -> list[dict]:
     if takes:
         q = q.where(s.sessions.c.id.in_(sa.select(s.takes.c.session_id).where(s.takes.c.name.in_(takes))))
     return [dict(r) for r in conn.execute(q).mappings()]
+
+
+def aligned_takes(conn, session_id: int) -> int:
+    """How many of a session's phones avdb labelled itself (``phones.source = 'aligned'``)."""
+    return int(conn.exec_driver_sql("SELECT count(*) FROM phones p JOIN takes t ON t.id = p.take_id "
+                                    "WHERE t.session_id = ? AND p.source = 'aligned'", (session_id,)).scalar())
 
 
 def take_names(conn, take_ids) -> dict[int, str]:

@@ -24,4 +24,5 @@ MIGRATIONS: list[tuple[int, str, list[str]]] = [
         "cc_at_lag DOUBLE)",
         "CREATE TABLE IF NOT EXISTS tuned_configs (method VARCHAR PRIMARY KEY, config_json VARCHAR NOT NULL, "
         "search_json VARCHAR NOT NULL, state VARCHAR NOT NULL, tuned_at TIMESTAMP NOT NULL)"]),
+    (4, "v4_issue17_phone_source", ["ALTER TABLE phones ADD COLUMN IF NOT EXISTS source VARCHAR DEFAULT 'textgrid'"]),
 ]
