@@ -155,6 +155,18 @@ class ExportConfig:
 
 
 @dataclass(frozen=True)
+class AlignerConfig:
+    """The phone aligner/recognizer (``avdb train-aligner``, ``avdb align``): 3-state HMMs with
+    GMM emissions over MFCC + Δ + ΔΔ frames."""
+
+    components: int = 4          # Gaussians per state
+    rounds: int = 2              # Viterbi re-estimation rounds after the flat start
+    lm_weight: float = 1.0       # bigram weight in free recognition
+    insertion_penalty: float = -4.0   # log penalty per recognized phone
+    optional_silence: float = -2.0    # log weight of an optional pause between words
+
+
+@dataclass(frozen=True)
 class SelfLabelConfig:
     """Self-labelling of transcript-only sessions (``avdb import --align``, DESIGN.md §12): a flat
     start on the transcripts, then embedded (Baum-Welch) re-estimation over whole utterances,

@@ -13,18 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from avdb.config import AlignerConfig
+
 from avdb.align.decode import Graph, viterbi_graph
 
 LOG_FLOOR = -1e30
-
-
-@dataclass(frozen=True)
-class AlignerConfig:
-    components: int = 4          # Gaussians per state
-    rounds: int = 2              # Viterbi re-estimation rounds after the flat start
-    lm_weight: float = 1.0       # bigram weight in free recognition
-    insertion_penalty: float = -4.0   # log penalty per recognized phone
-    optional_silence: float = -2.0    # log weight of an optional pause between words
 
 
 def features(mfcc: np.ndarray) -> np.ndarray:

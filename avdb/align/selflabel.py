@@ -24,13 +24,13 @@ from typing import Callable
 import numpy as np
 
 from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_lexicon, transcribe
-from avdb.config import SelfLabelConfig, to_dict
+from avdb.config import MfccConfig, SelfLabelConfig, to_dict
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import normalise_phone
 from avdb.errors import InputError
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
-FEATURE_HOP_S = 0.010   # frame step of the self-labelling features, s
+FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
 TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
                         # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
                         # 22 demo takes: 80 dB 84 %, 55 dB 87 %, 45 dB 90 %, 40 dB 87 %, 35 dB 91 %;
@@ -100,7 +100,6 @@ def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     stop closures, which c1…c16 lack. Columns: 16 c, 16 Δc, 16 ΔΔc, E, ΔE, ΔΔE."""
     import librosa
 
-    from avdb.config import MfccConfig
     from avdb.featurize.mfcc import take_mfcc
 
     cfg = MfccConfig(hop_s=FEATURE_HOP_S)
