@@ -154,6 +154,35 @@ class ExportConfig:
                 raise ConfigError(f"{k}={getattr(self, k)} must be positive")
 
 
+@dataclass(frozen=True)
+class AlignerConfig:
+    """The phone aligner/recognizer (``avdb train-aligner``, ``avdb align``): 3-state HMMs with
+    GMM emissions over MFCC + Δ + ΔΔ frames."""
+
+    components: int = 4          # Gaussians per state
+    rounds: int = 2              # Viterbi re-estimation rounds after the flat start
+    lm_weight: float = 1.0       # bigram weight in free recognition
+    insertion_penalty: float = -4.0   # log penalty per recognized phone
+    optional_silence: float = -2.0    # log weight of an optional pause between words
+
+
+@dataclass(frozen=True)
+class SelfLabelConfig:
+    """Self-labelling of transcript-only sessions (``avdb import --align``, DESIGN.md §12): a flat
+    start on the transcripts, then embedded (Baum-Welch) re-estimation over whole utterances,
+    Viterbi realignment rounds and mixture splitting. ``schedule`` is read left to right:
+    ``em`` one re-estimation pass, ``realign`` Viterbi realignment (choosing pauses and
+    pronunciations), ``split<M>`` split every state's mixture up to M Gaussians."""
+
+    schedule: tuple[str, ...] = ("em", "em", "em", "em", "realign", "em", "em", "split2", "em", "em",
+                                 "realign", "split4", "em", "em", "realign", "split8", "em", "em",
+                                 "realign", "em", "em")
+    optional_silence: float = -2.0   # log weight of a pause between words
+    var_floor: float = 0.01          # variance floor, × the global variance of each feature
+    min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
+    coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
+
+
 T = TypeVar("T")
 
 

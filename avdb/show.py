@@ -19,7 +19,7 @@ def info(d: dict, store_path) -> str:
              f"{plural(d['phones'], 'phone')}, {d['mfcc_frames']} MFCC frames, {d['fap_frames']} FAP frames"]
     for s in d["session_list"]:
         lines.append(f"  session {s['name']} (speaker {s['speaker']}, {s['format']}, {plural(s['takes'], 'take')}, "
-                     f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']})")
+                     f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']}, labels: {s['labels']})")
     if d["phone_inventory"]:
         lines.append("phone inventory: " + " ".join(f"{p}:{n}" for p, n in d["phone_inventory"].items()))
     return "\n".join(lines)
@@ -91,3 +91,20 @@ def sql_rows(columns: list[str], rows: list[tuple]) -> str:
 
 def _cc(v) -> str:
     return "  -  " if v is None else f"{v:.3f}"
+
+
+def reference_labels(res: dict, reference) -> str:
+    def line(r):
+        return (f"{plural(r['boundaries'], 'boundary', 'boundaries')}: {100 * r['within_20ms']:.1f}% within 20 ms, "
+                f"{100 * r['within_50ms']:.1f}% within 50 ms, mean error {r['mean_ms']:.1f} ms")
+    lines = [f"{plural(res['takes'], 'take')} against {reference}: {line(res)}; "
+             f"{res['unmatched_phones']} of {res['reference_phones']} reference phones unmatched"]
+    lines += [f"  labels from {src}: {line(r)}" for src, r in res["by_source"].items()]
+    return "\n".join(lines)
+
+
+def exported_labels(res: dict, out, session: str | None) -> str:
+    from pathlib import Path
+
+    return "\n".join(f"wrote {plural(n, 'TextGrid')} of session {name!r} to {out if session else Path(out) / name}"
+                     for name, n in res["sessions"].items())

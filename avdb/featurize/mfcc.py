@@ -40,14 +40,15 @@ def analysis_basis(cfg: MfccConfig = MfccConfig()) -> AnalysisBasis:
     return AnalysisBasis(np.asarray(window, np.float64), mel.astype(np.float32), dct, int(round(cfg.hop_s * sr)))
 
 
-def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(),
+def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(), top_db: float = 80.0,
          basis: AnalysisBasis | None = None) -> tuple[np.ndarray, np.ndarray]:
     """MFCCs c1…c16 of a 16 kHz signal: librosa.feature.mfcc's steps (centred STFT with zero
-    padding, power mel spectrogram, dB with top_db = 80, DCT-II ortho).
+    padding, power mel spectrogram, dB floored ``top_db`` below the maximum, DCT-II ortho).
 
     Parameters
     ----------
     samples : [shape=(n,)] float mono speech at ``cfg.sample_rate``.
+    top_db : floor of the log-mel spectrum, dB below its maximum (librosa's default 80).
     basis : the bases of ``cfg`` (default :func:`analysis_basis`; pass a stored one to stay
         numpy-only).
 
@@ -66,7 +67,7 @@ def mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(),
     power = (np.abs(spec) ** 2).T                                 # [n_fft/2 + 1, n_frames]
     mel = b.mel @ power
     db = 10.0 * np.log10(np.maximum(1e-10, mel))                  # power_to_db, ref 1, amin 1e-10
-    db = np.maximum(db, db.max() - 80.0)                          # top_db 80
+    db = np.maximum(db, db.max() - top_db)
     coeffs = (b.dct @ db)[1:].T.astype(np.float32)
     return np.arange(coeffs.shape[0]) * hop / cfg.sample_rate, coeffs
 
@@ -76,9 +77,9 @@ def cepstral_mean_subtraction(coeffs: np.ndarray) -> np.ndarray:
     return (coeffs - coeffs.mean(axis=0, keepdims=True)).astype(np.float32)
 
 
-def take_mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(),
+def take_mfcc(samples: np.ndarray, *, cfg: MfccConfig = MfccConfig(), top_db: float = 80.0,
               basis: AnalysisBasis | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`mfcc` then per-take :func:`cepstral_mean_subtraction`: the features every take and
     every new recording get. Returns (t_s [n_frames], coeffs [n_frames, n_mfcc])."""
-    t_s, coeffs = mfcc(samples, cfg=cfg, basis=basis)
+    t_s, coeffs = mfcc(samples, cfg=cfg, top_db=top_db, basis=basis)
     return t_s, cepstral_mean_subtraction(coeffs)

@@ -70,6 +70,7 @@ class TakeRecord:
     content_hash: str
     gaps_filled: int
     phones: list[tuple]            # (label, phone, class, is_vowel, start_s, end_s)
+    phone_source: str              # 'textgrid' (imported labels) | 'aligned' (labelled by avdb)
     words: list[tuple]             # (label, start_s, end_s)
     mfcc_t: np.ndarray             # [shape=(n,)] s
     mfcc: np.ndarray               # [shape=(n, 16)]
@@ -119,7 +120,8 @@ def write_session(conn: sa.Connection, rec: SessionRecord) -> int:
         "sample_rate": np.array([t.sample_rate for t in takes], np.int64),
         "content_hash": np.array([t.content_hash for t in takes], object),
         "gaps_filled": np.array([t.gaps_filled for t in takes], np.int64)})
-    write_labels(conn, take_ids, [t.phones for t in takes], [t.words for t in takes])
+    write_labels(conn, take_ids, [t.phones for t in takes], [t.words for t in takes],
+                 sources=[t.phone_source for t in takes])
     write_frames(conn, take_ids, takes)
     write_units(conn, take_ids, [t.units for t in takes])
     invalidate_stats(conn)
@@ -162,8 +164,9 @@ def sentence_ids_for(conn, pairs: list[tuple[str | None, str | None]]) -> list[i
     return [have[c] if c else None for c, _ in pairs]
 
 
-def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> None:
-    """Phones (label, phone, class, is_vowel, start, end rows) and words of several takes, in bulk."""
+def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take, *, sources: list[str] | None = None) -> None:
+    """Phones (label, phone, class, is_vowel, start, end rows) and words of several takes, in bulk;
+    ``sources`` per take: 'textgrid' (default) or 'aligned' (phones.source)."""
     def cat(per_take, get):
         return [get(r) for rows in per_take for r in rows]
 
@@ -176,7 +179,9 @@ def write_labels(conn, take_ids: list[int], rows_per_take, words_per_take) -> No
             "phone_class": np.array(cat(rows_per_take, lambda r: r[2]), object),
             "is_vowel": np.array(cat(rows_per_take, lambda r: r[3]), bool),
             "start_s": np.array(cat(rows_per_take, lambda r: r[4]), float),
-            "end_s": np.array(cat(rows_per_take, lambda r: r[5]), float)})
+            "end_s": np.array(cat(rows_per_take, lambda r: r[5]), float),
+            "source": np.array([src for src, r in zip(sources or ["textgrid"] * len(rows_per_take), rows_per_take)
+                                for _ in r], object)})
     wid = np.concatenate([np.full(len(w), t, np.int32) for t, w in zip(take_ids, words_per_take)] + [np.zeros(0, np.int32)])
     if len(wid):
         insert_arrays(conn, "words", {

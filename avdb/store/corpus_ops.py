@@ -7,7 +7,7 @@ import sqlalchemy as sa
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
 from avdb.store import schema as s
-from avdb.store.summary import corpus_info  # noqa: F401  (re-exported)
+from avdb.store.summary import corpus_info, labelling  # noqa: F401  (re-exported)
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
@@ -90,6 +90,12 @@ def sessions_of_takes(conn, takes: list[str] | None = None) -> list[dict]:
     if takes:
         q = q.where(s.sessions.c.id.in_(sa.select(s.takes.c.session_id).where(s.takes.c.name.in_(takes))))
     return [dict(r) for r in conn.execute(q).mappings()]
+
+
+def aligned_takes(conn, session_id: int) -> int:
+    """How many of a session's phones avdb labelled itself (``phones.source = 'aligned'``)."""
+    return int(conn.exec_driver_sql("SELECT count(*) FROM phones p JOIN takes t ON t.id = p.take_id "
+                                    "WHERE t.session_id = ? AND p.source = 'aligned'", (session_id,)).scalar())
 
 
 def take_names(conn, take_ids) -> dict[int, str]:

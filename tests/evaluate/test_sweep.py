@@ -9,6 +9,7 @@ import pytest
 from avdb.evaluate.run import evaluate_run
 from avdb.evaluate.sweep import run_sweep
 from avdb.reports.context import run_summaries, sweeps
+from avdb.store.schema import SCHEMA_VERSION
 from avdb.store import open_store, runs_io
 
 
@@ -62,13 +63,13 @@ def test_migration_marks_old_sweep_runs(built_store, tmp_path):
     con.execute("ALTER TABLE synth_runs DROP COLUMN kind")
     con.execute("DROP TABLE perceptual")
     con.execute("DROP TABLE tuned_configs")
-    con.execute("DELETE FROM schema_version WHERE version = 3")
+    con.execute("DELETE FROM schema_version WHERE version >= 3")
     con.close()
     s = open_store(tmp_path / "old.duckdb")
     with s.connect() as conn:
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
         assert runs_io.run_row(conn)["name"] == mine
-        assert conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar() == 3
+        assert conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar() == SCHEMA_VERSION
     assert kinds.pop("sweep-alpha=1") == "sweep" and kinds["paper"] == "user"
     assert set(kinds.values()) == {"user"}
     s.close()
