@@ -238,7 +238,8 @@ def _labels(ctx: Context, it: BatchItem, wav):
     from avdb.featurize.mfcc import take_mfcc
 
     feats = features(take_mfcc(wav.samples, basis=ctx.basis)[1])
-    phones, _, mode = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {})
+    phones, _, mode = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {},
+                                     where=str(it.audio))
     return phones, mode
 
 
