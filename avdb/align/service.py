@@ -16,8 +16,7 @@ from avdb.align.decode import viterbi_graph
 from avdb.align.graphs import HOP_S, fill_words, force_align, loop_graph, segments, text_graph  # noqa: F401
 from avdb.align.lexicon import cmu_dict, words_of
 from avdb.align.model import PhoneHMM, features, train_hmm
-from avdb.config import AlignerConfig
-from avdb.config import SelfLabelConfig
+from avdb.config import AlignerConfig, SelfLabelConfig
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import normalise_phone
 from avdb.errors import AvdbError, StoreError
