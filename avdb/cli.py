@@ -11,8 +11,8 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, List, Optional
 
 import typer
 
@@ -59,7 +59,7 @@ def _emit(as_json: bool, data, text: str | Callable[[], str], *, warnings=()) ->
 
 
 @app.command(short_help="Create an empty store.")
-def init(db: Optional[Path] = DbOpt):
+def init(db: Path | None = DbOpt):
     """Create an empty store (idempotent).
 
     Example: avdb init --db corpus.duckdb
@@ -71,12 +71,12 @@ def init(db: Optional[Path] = DbOpt):
 
 
 @app.command("import", short_help="Validate and import sessions.")
-def import_(paths: List[Path] = typer.Argument(..., metavar="PATH...", help="Session folders, or corpus files/folders."),
+def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Session folders, or corpus files/folders."),
             fmt: str = typer.Option("auto", "--format", metavar="FORMAT", help="auto | session | hprc | mocha | xrmb"),
             replace: bool = typer.Option(False, "--replace", help="Swap in changed sessions atomically."),
             align: bool = typer.Option(False, "--align", help="Label takes without a TextGrid from their text in "
                                        "takes.tsv (CMUdict + the session's lexicon.txt)."),
-            db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+            db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Validate and import sessions, one transaction each (features computed on the way).
 
     Corpus files (HPRC .mat, MOCHA .ema, XRMB .txy) are grouped by speaker: one session each.
@@ -106,7 +106,7 @@ def import_(paths: List[Path] = typer.Argument(..., metavar="PATH...", help="Ses
 
 
 @app.command(short_help="Corpus statistics of the store.")
-def info(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+def info(db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Speakers, sessions, takes per split, phones, hours and frames.
 
     Example: avdb info --json
@@ -123,11 +123,11 @@ def info(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
 @app.command(short_help="Assign takes to train / validation / test.")
 def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
                                      help="paper: repetitions 1..R-1 train, R validation."),
-          test_sentences: Optional[int] = typer.Option(None, "--test-sentences", metavar="N",
+          test_sentences: int | None = typer.Option(None, "--test-sentences", metavar="N",
                                                        help="Whole sentences held out as test, in all (those "
                                                             "already marked test count) [default: keep as marked]."),
-          set_: List[str] = typer.Option([], "--set", metavar="TAKE=SPLIT", help="Set one take's split (repeatable)."),
-          db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+          set_: list[str] = typer.Option([], "--set", metavar="TAKE=SPLIT", help="Set one take's split (repeatable)."),
+          db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Assign takes to train / validation / test.
 
     Example: avdb split --scheme paper --test-sentences 9
@@ -143,7 +143,7 @@ def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
 
 @app.command(short_help="Remove a session and all derived from it.")
 def remove(session: str = typer.Argument(..., metavar="SESSION", help="Session name (see avdb info)."),
-           yes: bool = typer.Option(False, "--yes", help="Do not ask."), db: Optional[Path] = DbOpt):
+           yes: bool = typer.Option(False, "--yes", help="Do not ask."), db: Path | None = DbOpt):
     """Remove a session and everything derived from it, atomically.
 
     Example: avdb remove alice_01 --yes
@@ -162,8 +162,8 @@ def remove(session: str = typer.Argument(..., metavar="SESSION", help="Session n
 
 
 @app.command(short_help="Recompute features from the source files.")
-def featurize(take: List[str] = typer.Option([], "--take", metavar="TAKE", help="Only these takes' sessions."),
-              db: Optional[Path] = DbOpt):
+def featurize(take: list[str] = typer.Option([], "--take", metavar="TAKE", help="Only these takes' sessions."),
+              db: Path | None = DbOpt):
     """Recompute features from the sessions' source files (idempotent).
 
     Example: avdb featurize
@@ -177,29 +177,29 @@ def featurize(take: List[str] = typer.Option([], "--take", metavar="TAKE", help=
 
 
 @app.command(short_help="Animate speech: a recording, or a split.")
-def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A new recording (any rate)."),
-          labels: Optional[Path] = typer.Option(None, "--labels", metavar="TEXTGRID", help="Its phone TextGrid."),
-          out: Optional[Path] = typer.Option(None, "-o", "--out", metavar="FILE", help=OUT_HELP),
-          fps: Optional[float] = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
-          split_: Optional[str] = typer.Option(None, "--split", metavar="SPLIT",
+def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A new recording (any rate)."),
+          labels: Path | None = typer.Option(None, "--labels", metavar="TEXTGRID", help="Its phone TextGrid."),
+          out: Path | None = typer.Option(None, "-o", "--out", metavar="FILE", help=OUT_HELP),
+          fps: float | None = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
+          split_: str | None = typer.Option(None, "--split", metavar="SPLIT",
                                                help="validation | test: synthesize every take of the split."),
-          run: Optional[str] = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the method]."),
+          run: str | None = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the method]."),
           method: str = typer.Option("avdb", "--method", metavar="METHOD", help="avdb (improved) | paper (Eq. 2-4 only)."),
-          alpha: Optional[float] = typer.Option(None, "--alpha", metavar="A", show_default=False,
+          alpha: float | None = typer.Option(None, "--alpha", metavar="A", show_default=False,
                                                 help=f"Eq. 2 weight of the target cost [default: {_DEFAULT.alpha}]."),
-          candidates: Optional[int] = typer.Option(None, "--candidates", metavar="K", show_default=False,
+          candidates: int | None = typer.Option(None, "--candidates", metavar="K", show_default=False,
                                                    help=f"Candidates kept per target [default: {_DEFAULT.candidates}]."),
           tier: str = typer.Option("phones", "--tier", metavar="TIER", help="Phone tier name in --labels."),
-          text: Optional[str] = typer.Option(None, "--text", metavar="TEXT", help="Without --labels: align this text."),
-          fmt: Optional[str] = typer.Option(None, "--format", metavar="SUFFIXES",
+          text: str | None = typer.Option(None, "--text", metavar="TEXT", help="Without --labels: align this text."),
+          fmt: str | None = typer.Option(None, "--format", metavar="SUFFIXES",
                                             help="Folder/manifest input: output suffixes, e.g. fap,csv [default: fap]."),
           workers: int = typer.Option(1, "--workers", metavar="N", help="Folder/manifest input: local processes."),
-          dask: Optional[str] = typer.Option(None, "--dask", metavar="ADDRESS",
+          dask: str | None = typer.Option(None, "--dask", metavar="ADDRESS",
                                              help="Folder/manifest input: a Dask scheduler tcp://HOST:PORT, or local."),
-          speaker: Optional[str] = typer.Option(None, "--speaker", metavar="NAME",
+          speaker: str | None = typer.Option(None, "--speaker", metavar="NAME",
                                                 help="Units of NAME only, or all [default: a take's own speaker "
                                                      "for --split, every speaker for recordings]."),
-          db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+          db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Animate speech: one recording, a folder or TSV manifest of them, or every take of a split.
 
     Without --labels the corpus-trained aligner labels the audio (forced alignment with --text,
@@ -264,19 +264,19 @@ def synth(audio: Optional[Path] = typer.Argument(None, metavar="AUDIO", help="A 
 
 
 @app.command(short_help="Score a run per FAP beside the baselines.")
-def evaluate(run: Optional[str] = typer.Option(None, "--run", metavar="NAME",
+def evaluate(run: str | None = typer.Option(None, "--run", metavar="NAME",
                                                help="Run name [default: the newest run of your own]."),
-             sweep: Optional[str] = typer.Option(None, "--sweep", metavar="KEY=V1,V2",
+             sweep: str | None = typer.Option(None, "--sweep", metavar="KEY=V1,V2",
                                                  help="Sweep one setting, e.g. alpha=0,0.5,1 or candidates=10,30."),
              method: str = typer.Option("avdb", "--method", metavar="METHOD", help="Method for --sweep."),
              ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
              labels: bool = typer.Option(False, "--labels", help="Score the aligner (needs avdb train-aligner)."),
-             split_: Optional[str] = typer.Option(None, "--split", metavar="SPLIT",
+             split_: str | None = typer.Option(None, "--split", metavar="SPLIT",
                                                   help="Split for --labels [default: test; with --reference: all]."),
-             reference: Optional[Path] = typer.Option(None, "--reference", metavar="DIR",
+             reference: Path | None = typer.Option(None, "--reference", metavar="DIR",
                                                       help="With --labels: score the store's labels against these TextGrids."),
-             session: Optional[str] = typer.Option(None, "--session", metavar="NAME", help="With --reference: one session."),
-             db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+             session: str | None = typer.Option(None, "--session", metavar="NAME", help="With --reference: one session."),
+             db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (the paper's Eq. 5) and RMSE of a run and the baselines on validation and test.
 
     --sweep, --ablation and --labels score other things instead (see their help).
@@ -294,7 +294,7 @@ def evaluate(run: Optional[str] = typer.Option(None, "--run", metavar="NAME",
 
 @app.command(short_help="Tune the avdb method's levers on the validation split.")
 def tune(rounds: int = typer.Option(2, "--rounds", metavar="N", help="Coordinate-search rounds (each tries every lever)."),
-         db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+         db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Choose the avdb method's levers on the validation split only (the test split is never
     read); store them as this store's default avdb configuration, which `avdb synth` uses and
     `avdb report` shows. `--method paper` is never tuned.
@@ -313,7 +313,7 @@ def tune(rounds: int = typer.Option(2, "--rounds", metavar="N", help="Coordinate
 
 
 @app.command("train-aligner", short_help="Train the phone aligner on the training split.")
-def train_aligner_(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+def train_aligner_(db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Train the phone aligner/recognizer (3-state HMMs, GMM emissions) on the training split.
 
     Example: avdb train-aligner
@@ -330,9 +330,9 @@ def train_aligner_(db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
 @app.command(short_help="Label speech with phones (forced alignment).")
 def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (any rate)."),
           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help="OUT.TextGrid"),
-          text: Optional[str] = typer.Option(None, "--text", metavar="TEXT", help="What is said (forced alignment)."),
-          text_file: Optional[Path] = typer.Option(None, "--text-file", metavar="FILE", help="File holding the text."),
-          db: Optional[Path] = DbOpt):
+          text: str | None = typer.Option(None, "--text", metavar="TEXT", help="What is said (forced alignment)."),
+          text_file: Path | None = typer.Option(None, "--text-file", metavar="FILE", help="File holding the text."),
+          db: Path | None = DbOpt):
     """Label speech: forced alignment with text, free phone recognition without.
 
     Example: avdb align hello.wav --text "hello world" -o hello.TextGrid
@@ -347,9 +347,9 @@ def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (
 
 @app.command("export-labels", short_help="Write the stored labels as TextGrids.")
 def export_labels_(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder."),
-                   session: Optional[str] = typer.Option(None, "--session", metavar="NAME",
+                   session: str | None = typer.Option(None, "--session", metavar="NAME",
                                                          help="Only this session (files straight into DIR)."),
-                   db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+                   db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Write the stored phone and word labels as TextGrids (inspect in Praat, re-import with --replace).
 
     Example: avdb export-labels --session bob_01 -o bob_01/
@@ -365,9 +365,9 @@ def export_labels_(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", h
 
 @app.command(short_help="Write the HTML report with the lip player.")
 def report(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder."),
-           run: Optional[str] = typer.Option(None, "--run", metavar="NAME",
+           run: str | None = typer.Option(None, "--run", metavar="NAME",
                                              help="Run name [default: the newest run of your own]."),
-           db: Optional[Path] = DbOpt):
+           db: Path | None = DbOpt):
     """Write static HTML pages: corpus, CC tables, per-take plots and a lip player.
 
     Example: avdb report -o report/
@@ -381,11 +381,11 @@ def report(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Out
 
 @app.command(short_help="Write a stored run's takes in any export format.")
 def export(run: str = typer.Option(..., "--run", metavar="NAME", help="Stored run name."),
-           take: Optional[str] = typer.Option(None, "--take", metavar="TAKE",
+           take: str | None = typer.Option(None, "--take", metavar="TAKE",
                                               help="Only this take [default: every take of the run]."),
            out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help=OUT_HELP),
-           fps: Optional[float] = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
-           db: Optional[Path] = DbOpt, as_json: bool = JsonOpt):
+           fps: float | None = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
+           db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Write a stored run's takes as FAPs, ARKit weights, mouth cues, visemes, glTF or video.
 
     Without --take every take goes beside FILE as <stem>_<take><suffix>.
@@ -403,7 +403,7 @@ def export(run: str = typer.Option(..., "--run", metavar="NAME", help="Stored ru
 @app.command(short_help="Read-only SQL query of the store.")
 def sql(query: str = typer.Argument(..., metavar="QUERY", help="One SQL statement (DuckDB dialect)."),
         as_csv: bool = typer.Option(False, "--csv", help="Print CSV (header + rows)."),
-        db: Optional[Path] = DbOpt, as_json: bool = typer.Option(False, "--json", help="Print a list of row objects.")):
+        db: Path | None = DbOpt, as_json: bool = typer.Option(False, "--json", help="Print a list of row objects.")):
     """Query the store read-only; its tables are public (sessions, takes, phones, fap_frames, ...).
 
     Example: avdb sql "SELECT phone, count(*) AS n FROM phones GROUP BY 1 ORDER BY 2 DESC" --json
@@ -445,7 +445,7 @@ def demo(out: Path = typer.Option(Path("avdb-demo"), "--out", metavar="DIR", hel
 
 
 @app.command(short_help="Speed and scale benchmark.")
-def bench(sizes: Optional[str] = typer.Option(None, "--sizes", metavar="H1,H2", help="Corpus hours [default: 0.25,1,4]."),
+def bench(sizes: str | None = typer.Option(None, "--sizes", metavar="H1,H2", help="Corpus hours [default: 0.25,1,4]."),
           full: bool = typer.Option(False, "--full", help="Add the 8-hour corpus."),
           out: Path = typer.Option(Path("avdb-bench"), "--out", metavar="DIR", help="Work folder."),
           as_json: bool = JsonOpt):

@@ -31,7 +31,7 @@ class InputError(AvdbError):
         return _input_error, (self.path, self.problem, self.where, self.fix)
 
 
-def _input_error(path, problem, where, fix) -> "InputError":
+def _input_error(path, problem, where, fix) -> InputError:
     return InputError(path, problem, where=where, fix=fix)
 
 

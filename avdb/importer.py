@@ -15,20 +15,26 @@ A failure in any stage leaves the corpus exactly as it was.
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
-
-import json
 
 from avdb.config import ImportConfig, MfccConfig
 from avdb.corpus.adapters import FORMATS
 from avdb.errors import AvdbError, InputError
 from avdb.progress import Progress, report
-from avdb.wording import plural
-from avdb.store.corpus_io import (SessionRecord, TakeRecord, delete_session, log_import, replace_features,
-                                  session_row, write_session)
+from avdb.store.corpus_io import (
+    SessionRecord,
+    TakeRecord,
+    delete_session,
+    log_import,
+    replace_features,
+    session_row,
+    write_session,
+)
 from avdb.store.db import Store
+from avdb.wording import plural
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,8 @@ evaluate → report. Each step calls the same library function its CLI command d
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from avdb.errors import AvdbError
 from avdb.progress import Progress
@@ -23,9 +23,9 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
              say: Callable[[str], None] | None = print, progress: Progress | None = None) -> dict:
     """Run every step; ``say`` gets one line per step, ``progress`` the long steps' progress."""
     from avdb.corpus.demo import DemoConfig, generate_corpus
-    from avdb.importer import import_path
     from avdb.evaluate.run import evaluate_run
     from avdb.evaluate.tables import cc_table
+    from avdb.importer import import_path
     from avdb.reports.render import render_report
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split

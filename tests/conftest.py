@@ -24,8 +24,8 @@ def demo_corpus(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def built_store(tmp_path_factory, demo_corpus):
     """A store with the demo corpus imported, split, synthesized (paper) and evaluated."""
-    from avdb.importer import import_path
     from avdb.evaluate.run import evaluate_run
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
     from avdb.store import init_store

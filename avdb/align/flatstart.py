@@ -17,8 +17,8 @@ The step order is :class:`avdb.config.SelfLabelConfig`'s ``schedule``. Arrays in
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -91,7 +91,7 @@ class Accumulators:
     skipped: int = 0
 
     @classmethod
-    def zeros(cls, G: int, M: int, D: int) -> "Accumulators":
+    def zeros(cls, G: int, M: int, D: int) -> Accumulators:
         return cls(np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D)), np.zeros(G), np.zeros(G))
 
     def add(self, g: np.ndarray, post: np.ndarray, x: np.ndarray) -> None:

@@ -13,9 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from avdb.config import AlignerConfig
-
 from avdb.align.decode import Graph, viterbi_graph
+from avdb.config import AlignerConfig
 
 LOG_FLOOR = -1e30
 
@@ -85,7 +84,7 @@ class PhoneHMM:
         return buf.getvalue()
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "PhoneHMM":
+    def from_bytes(cls, data: bytes) -> PhoneHMM:
         z = np.load(io.BytesIO(data))
         meta = json.loads(bytes(z["meta"]).decode())
         return cls(meta["phones"], z["weights"], z["means"], z["variances"], z["loop"], z["step"], z["bigram"],
@@ -187,9 +186,9 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
 def bigram(seqs: list[list[int]], P: int) -> tuple[np.ndarray, np.ndarray]:
     """Add-one smoothed log bigram P(next | prev) [P, P] and log initial [P]."""
     C = np.ones((P, P))
-    I = np.ones(P)
+    first = np.ones(P)
     for s in seqs:
-        I[s[0]] += 1
+        first[s[0]] += 1
         for a, b in zip(s[:-1], s[1:]):
             C[a, b] += 1
-    return np.log(C / C.sum(1, keepdims=True)), np.log(I / I.sum())
+    return np.log(C / C.sum(1, keepdims=True)), np.log(first / first.sum())

@@ -4,8 +4,8 @@ store's own against reference TextGrids). Returns the JSON object and its text f
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from avdb.errors import AvdbError
 from avdb.store.db import Store

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -269,6 +270,8 @@ def current_version(conn: sa.Connection) -> int:
 
 def migrate(store: Store, migrations=None) -> int:
     """Apply pending migrations in order, each in its own transaction; returns the version."""
+    import sqlalchemy as sa
+
     from avdb.store import schema
 
     migrations = MIGRATIONS if migrations is None else migrations
@@ -277,11 +280,17 @@ def migrate(store: Store, migrations=None) -> int:
     for target, name, statements in migrations:
         if target <= version:
             continue
-        with store.begin() as conn:
-            for sql in statements:
-                conn.exec_driver_sql(sql)
-            conn.execute(schema.schema_version.insert().values(
-                version=target, migration=name, applied_at=_now()))
+        try:
+            with store.begin() as conn:
+                for sql in statements:
+                    conn.exec_driver_sql(sql)
+                conn.execute(schema.schema_version.insert().values(
+                    version=target, migration=name, applied_at=_now()))
+        except sa.exc.DBAPIError as exc:
+            first = str(getattr(exc, "orig", exc)).splitlines()[0]
+            raise StoreError(f"{store.path}: migration {name!r} (to version {target}) failed and was rolled back; "
+                             f"the store stays at version {version} ({first}) — keep this avdb's release "
+                             "for it, or restore the backup") from None
         version = target
     return version
 
@@ -299,9 +308,6 @@ def raw(conn: sa.Connection):
     duck = conn.connection.dbapi_connection
     duck.complete()
     return duck
-
-
-_counter = [0]
 
 
 def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray],
@@ -327,8 +333,7 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
         if v.dtype.kind == "f" and np.isinf(v).any():
             raise StoreError(f"refusing to write infinite values into {table}.{k} (a validation gap: "
                              "please report it with the input that caused it)")
-    _counter[0] += 1
-    name = f"avdb_src_{_counter[0]}"
+    name = f"avdb_src_{uuid.uuid4().hex}"     # unique per call: no module state, nothing to collide
     duck = raw(conn)
     duck.register(name, arrays)
     failed = False

@@ -98,8 +98,8 @@ def test_real_speech_end_to_end_with_a_tiny_corpus(tmp_path):
     from avdb.align.service import align_audio, train_aligner
     from avdb.corpus.adapters.hprc import hprc_audio, read_hprc
     from avdb.corpus.audio import write_wav
-    from avdb.importer import import_path
     from avdb.evaluate.labels import boundary_errors
+    from avdb.importer import import_path
     from avdb.store import init_store
     from tests.conftest import REAL
 

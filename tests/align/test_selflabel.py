@@ -12,8 +12,8 @@ import shutil
 import numpy as np
 import pytest
 
-from tests.cli_runner import run_avdb
 from avdb.errors import AvdbError, InputError
+from tests.cli_runner import run_avdb
 
 
 def _text_only(src, dest, *, keep_textgrids=()):
@@ -38,8 +38,8 @@ def _restrict_tsv(folder):
 @pytest.fixture(scope="module")
 def aligned(tmp_path_factory, demo_corpus):
     """The demo session imported with --align (no TextGrids), split, synthesized and evaluated."""
-    from avdb.importer import import_path
     from avdb.evaluate.run import evaluate_run
+    from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
     from avdb.store import init_store
@@ -140,9 +140,9 @@ def test_exported_textgrids_reimport_with_replace(aligned, tmp_path):
 
 
 def test_mixed_session_keeps_its_textgrids_and_aligns_the_rest(session_copy, demo_corpus, store):
-    from avdb.importer import import_path
     from avdb.corpus.labels import read_textgrid
     from avdb.evaluate.labels import evaluate_reference
+    from avdb.importer import import_path
     from avdb.store.corpus_ops import corpus_info
 
     takes = ("neutral", "s001_r1", "s001_r2", "s001_r3", "s002_r1", "s002_r2", "s003_r1", "s003_r2")
@@ -202,8 +202,8 @@ def _set_text(folder, take, text):
 
 def test_every_unknown_word_is_listed_in_one_error_and_lexicon_txt_fixes_it(session_copy, demo_corpus, store):
     from avdb.align.selflabel import plan_alignment
-    from avdb.importer import import_path
     from avdb.corpus.session import load_session
+    from avdb.importer import import_path
 
     folder = _broken(session_copy, demo_corpus, "oov")
     _set_text(folder, "s001_r1", "the zzxq went blorptastic")

@@ -7,9 +7,9 @@ import re
 import numpy as np
 import pytest
 
-from avdb.importer import import_path
 from avdb.corpus.mocap import read_trc, write_c3d, write_csv, write_trc
 from avdb.errors import InputError
+from avdb.importer import import_path
 from avdb.store import open_store
 from avdb.store.corpus_io import table_counts
 

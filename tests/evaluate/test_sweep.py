@@ -9,8 +9,8 @@ import pytest
 from avdb.evaluate.run import evaluate_run
 from avdb.evaluate.sweep import run_sweep
 from avdb.reports.context import run_summaries, sweeps
-from avdb.store.schema import SCHEMA_VERSION
 from avdb.store import open_store, runs_io
+from avdb.store.schema import SCHEMA_VERSION
 
 
 @pytest.fixture

@@ -67,10 +67,10 @@ def test_pages_and_table(report):
 
 def test_labels_are_text_not_markup(tmp_path, session_copy):
     """A TextGrid label that is HTML shows as text on every page."""
+    from avdb.evaluate.run import evaluate_run
     from avdb.importer import import_path
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
-    from avdb.evaluate.run import evaluate_run
     from avdb.store import init_store
 
     folder = session_copy(takes=("neutral", "s001_r1", "s001_r2", "s001_r3", "s002_r1", "s002_r2", "s002_r3"))

@@ -6,8 +6,8 @@ Plain, readable implementations of Eq. 3, Eq. 4 and the Viterbi search: the libr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -10,8 +10,7 @@ import pytest
 from avdb.select.concatenate import concatenate, warp_times
 from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.viterbi import viterbi
-from tests.select.oracles import (join_costs, target_costs_reference, viterbi_batch_reference,
-                                  viterbi_reference)
+from tests.select.oracles import join_costs, target_costs_reference, viterbi_batch_reference, viterbi_reference
 
 
 def _lattice(rng, lengths, k=5, n_units=12, d=3):

@@ -67,7 +67,8 @@ def test_failing_migration_rolls_back_and_stays_pending(tmp_path):
     s = init_store(tmp_path / "a.duckdb")
     bad = [(SCHEMA_VERSION + 1, "add column then fail",
             ["ALTER TABLE takes ADD COLUMN extra INTEGER", "SELECT * FROM no_such_table"])]
-    with pytest.raises(Exception):
+    with pytest.raises(StoreError, match=r"migration 'add column then fail' \(to version \d+\) failed and was "
+                                          r"rolled back; the store stays at version \d+"):
         migrate(s, bad)
     with s.connect() as conn:
         cols = [r[0] for r in conn.exec_driver_sql("DESCRIBE takes")]

@@ -15,7 +15,6 @@ from avdb.corpus.demo.phoneset import PHONES
 from avdb.corpus.labels import Interval, write_textgrid
 from avdb.corpus.mocap import Markers, write_trc
 
-
 GENERATOR_VERSION = 4   # bump when the generator's output changes (invalidates cached corpora)
 
 
