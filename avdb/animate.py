@@ -30,6 +30,9 @@ class Animated:
     warnings: tuple[str, ...] = ()   # e.g. a --text that plainly does not cover the speech
     unit_speakers: dict | None = None      # speaker → chosen units
 
+    def raise_for_failures(self) -> None:
+        return None
+
     def to_json(self) -> dict:
         return {"out": str(self.out), "format": self.format, "frames": self.frames, "fps": self.fps,
                 "targets": self.targets,
@@ -85,3 +88,68 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,
                     "labels" if labels is not None else labelled_by, lacking, w["format"], tuple(warnings),
                     r.unit_speakers)
+
+
+@dataclass(frozen=True)
+class SplitSynthesized:
+    """``avdb synth --split``: a stored run of every take of a split."""
+
+    result: object            # avdb.select.synth.SplitResult
+    split: str
+    warnings: tuple[str, ...] = ()
+
+    def to_json(self) -> dict:
+        from avdb import show
+
+        return show.synth_split_json(self.result, self.split)
+
+    def to_text(self) -> str:
+        from avdb import show
+
+        return show.synth_split(self.result, self.split)
+
+    def raise_for_failures(self) -> None:
+        return None
+
+
+def synthesize(store: Store, audio: Path | None = None, out: Path | None = None, *, labels: Path | None = None,
+               text: str | None = None, tier: str = "phones", split: str | None = None, run: str | None = None,
+               method: str = "avdb", alpha: float | None = None, candidates: int | None = None,
+               fps: float | None = None, formats: str | None = None, workers: int = 1, dask: str | None = None,
+               speaker: str | None = None, progress=None):
+    """``avdb synth``: every take of a ``split``, a folder or manifest of recordings (a batch), or one
+    recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
+    options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
+    from avdb.select.methods import store_config
+
+    if split:
+        if audio is not None:
+            raise AvdbError("give either AUDIO (with --labels) or --split, not both")
+        from avdb.select.synth import synth_split
+
+        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+        return SplitSynthesized(synth_split(store, split, run=run, cfg=cfg, speaker=speaker), split)
+    if audio is None:
+        raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
+    audio = Path(audio)
+    if audio.is_dir() or audio.suffix.lower() == ".tsv" or formats or workers > 1 or dask:
+        from avdb.select.batch import synth_batch
+
+        if out is None:
+            raise AvdbError("-o FOLDER is needed (outputs are FOLDER/<stem>.<suffix>, suffixes from --format)")
+        if labels is not None or text is not None:
+            what = f"{audio}: is a folder, not a file" if audio.is_dir() else f"{audio}: several recordings"
+            raise AvdbError(f"{what} — --labels/--text are for one recording; a folder is synthesized as a batch "
+                            "(-o FOLDER) with each WAV's <stem>.TextGrid or <stem>.txt beside it, a manifest with "
+                            "its labels or text column")
+        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+        return synth_batch(store, audio, out, cfg=cfg, formats=formats, tier=tier, speaker=speaker,
+                           workers=workers, dask=dask, progress=progress)
+    if not audio.exists():
+        raise AvdbError(f"{audio}: no such file")
+    if out is None:
+        from avdb.formats.suffixes import OUT_HELP
+
+        raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
+    cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+    return animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker)

@@ -8,6 +8,7 @@ that ``avdb --help`` starts fast. How results read as text is in :mod:`avdb.show
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -18,6 +19,7 @@ import typer
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError
+from avdb.formats.suffixes import FPS_HELP, OUT_HELP
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -27,10 +29,10 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=N
 DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", metavar="FILE", show_default=False,
                      help="Store file [default: ./avdb.duckdb, or $AVDB_DB].")
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of text.")
+RunOpt = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the newest run of your own].")
+FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP)
+DirOpt = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder.")
 _DEFAULT = SelectConfig()
-OUT_HELP = ("Output; its suffix picks the format: .fap, .csv, .json (FAPs), .arkit.csv (ARKit, Live Link Face), "
-            ".rhubarb.json, .rhubarb.tsv (mouth cues), .visemes.json (Oculus), .glb (glTF face), .mp4 (video).")
-FPS_HELP = "Frames per second of the output [default: 75; .arkit.csv 60, .mp4 30]."
 
 
 def _version(value: bool) -> None:
@@ -58,15 +60,33 @@ def _emit(as_json: bool, data, text: str | Callable[[], str], *, warnings=()) ->
         typer.echo(text() if callable(text) else text)
 
 
+def _store(db: Path | None, *, create: bool = False):
+    """The store at ``--db`` (made if ``create``); a context manager that closes it."""
+    from avdb.store import init_store, open_store
+
+    return init_store(db) if create else open_store(db)
+
+
+@contextlib.contextmanager
+def _bar(as_json: bool):
+    """A progress bar on a terminal (none with --json or a pipe), its line finished at the end."""
+    from avdb.progress import terminal_bar
+
+    bar = terminal_bar(quiet=as_json)
+    try:
+        yield bar
+    finally:
+        if bar:
+            bar.close()
+
+
 @app.command(short_help="Create an empty store.")
 def init(db: Path | None = DbOpt):
     """Create an empty store (idempotent).
 
     Example: avdb init --db corpus.duckdb
     """
-    from avdb.store import init_store
-
-    with init_store(db) as store:
+    with _store(db, create=True) as store:
         typer.echo(f"store ready: {store.path}")
 
 
@@ -84,25 +104,20 @@ def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Ses
     Example: avdb import sessions/alice_01 sessions/alice_02 ; avdb import sessions/bob_01 --align
     """
     from avdb.importer import import_paths
-    from avdb.progress import terminal_bar
-    from avdb.store import init_store
 
-    bar = terminal_bar(quiet=as_json)
     results = []
-    try:
-        with init_store(db) as store:
-            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align,
-                                  say=None if as_json else (lambda m: typer.echo(m, err=True))):
+    say = None if as_json else (lambda m: typer.echo(m, err=True))
+    with _bar(as_json) as bar, _store(db, create=True) as store:
+        try:
+            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align, say=say):
+                results.append(r)
                 if bar:
                     bar.close()
-                results.append(r)
                 if not as_json:
                     typer.echo(r.message)
-    finally:
-        if bar:
-            bar.close()
-        if as_json:
-            _emit(True, [r.__dict__ for r in results], "")
+        finally:
+            if as_json:
+                _emit(True, [r.__dict__ for r in results], "")
 
 
 @app.command(short_help="Corpus statistics of the store.")
@@ -112,10 +127,9 @@ def info(db: Path | None = DbOpt, as_json: bool = JsonOpt):
     Example: avdb info --json
     """
     from avdb import show
-    from avdb.store import open_store
     from avdb.store.summary import corpus_info
 
-    with open_store(db) as store, store.read() as duck:     # plain DuckDB: no SQLAlchemy
+    with _store(db) as store, store.read() as duck:     # plain DuckDB: no SQLAlchemy
         d = corpus_info(duck)
     _emit(as_json, {k: v for k, v in d.items() if k != "session_list"}, lambda: show.info(d, store.path))
 
@@ -124,8 +138,8 @@ def info(db: Path | None = DbOpt, as_json: bool = JsonOpt):
 def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
                                      help="paper: repetitions 1..R-1 train, R validation."),
           test_sentences: int | None = typer.Option(None, "--test-sentences", metavar="N",
-                                                       help="Whole sentences held out as test, in all (those "
-                                                            "already marked test count) [default: keep as marked]."),
+                                                    help="Whole sentences held out as test, in all (those already "
+                                                         "marked test count) [default: keep as marked]."),
           set_: list[str] = typer.Option([], "--set", metavar="TAKE=SPLIT", help="Set one take's split (repeatable)."),
           db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Assign takes to train / validation / test.
@@ -133,10 +147,9 @@ def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
     Example: avdb split --scheme paper --test-sentences 9
     """
     from avdb import show
-    from avdb.store import open_store
     from avdb.store.corpus_ops import assign_splits
 
-    with open_store(db) as store, store.begin() as conn:
+    with _store(db) as store, store.begin() as conn:
         counts = assign_splits(conn, scheme=scheme, test_sentences=test_sentences, assignments=set_)
     _emit(as_json, counts, lambda: show.split_counts(counts))
 
@@ -148,7 +161,6 @@ def remove(session: str = typer.Argument(..., metavar="SESSION", help="Session n
 
     Example: avdb remove alice_01 --yes
     """
-    from avdb.store import open_store
     from avdb.store.corpus_ops import remove_session
     from avdb.wording import plural
 
@@ -156,7 +168,7 @@ def remove(session: str = typer.Argument(..., metavar="SESSION", help="Session n
         if not sys.stdin.isatty():
             raise AvdbError(f"removing session {session!r} needs confirmation: pass --yes")
         typer.confirm(f"Remove session {session!r} and all its takes?", abort=True)
-    with open_store(db) as store, store.begin() as conn:
+    with _store(db) as store, store.begin() as conn:
         n = remove_session(conn, session)
     typer.echo(f"removed session {session!r} ({plural(n, 'take')})")
 
@@ -169,36 +181,33 @@ def featurize(take: list[str] = typer.Option([], "--take", metavar="TAKE", help=
     Example: avdb featurize
     """
     from avdb.importer import refresh_features
-    from avdb.store import open_store
 
-    with open_store(db) as store:
-        for line in refresh_features(store, takes=take or None):
-            typer.echo(line)
+    with _store(db) as store:
+        typer.echo("\n".join(refresh_features(store, takes=take or None)) or "no sessions to featurize")
 
 
 @app.command(short_help="Animate speech: a recording, or a split.")
-def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A new recording (any rate)."),
+def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A recording, a folder of them, or a TSV manifest."),
           labels: Path | None = typer.Option(None, "--labels", metavar="TEXTGRID", help="Its phone TextGrid."),
           out: Path | None = typer.Option(None, "-o", "--out", metavar="FILE", help=OUT_HELP),
-          fps: float | None = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
-          split_: str | None = typer.Option(None, "--split", metavar="SPLIT",
-                                               help="validation | test: synthesize every take of the split."),
+          fps: float | None = FpsOpt,
+          split_: str | None = typer.Option(None, "--split", metavar="SPLIT", help="validation | test: every take."),
           run: str | None = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the method]."),
           method: str = typer.Option("avdb", "--method", metavar="METHOD", help="avdb (improved) | paper (Eq. 2-4 only)."),
           alpha: float | None = typer.Option(None, "--alpha", metavar="A", show_default=False,
-                                                help=f"Eq. 2 weight of the target cost [default: {_DEFAULT.alpha}]."),
+                                             help=f"Eq. 2 weight of the target cost [default: {_DEFAULT.alpha}]."),
           candidates: int | None = typer.Option(None, "--candidates", metavar="K", show_default=False,
-                                                   help=f"Candidates kept per target [default: {_DEFAULT.candidates}]."),
+                                                help=f"Candidates kept per target [default: {_DEFAULT.candidates}]."),
           tier: str = typer.Option("phones", "--tier", metavar="TIER", help="Phone tier name in --labels."),
           text: str | None = typer.Option(None, "--text", metavar="TEXT", help="Without --labels: align this text."),
           fmt: str | None = typer.Option(None, "--format", metavar="SUFFIXES",
-                                            help="Folder/manifest input: output suffixes, e.g. fap,csv [default: fap]."),
+                                         help="Folder/manifest input: output suffixes, e.g. fap,csv [default: fap]."),
           workers: int = typer.Option(1, "--workers", metavar="N", help="Folder/manifest input: local processes."),
           dask: str | None = typer.Option(None, "--dask", metavar="ADDRESS",
-                                             help="Folder/manifest input: a Dask scheduler tcp://HOST:PORT, or local."),
+                                          help="Folder/manifest input: a Dask scheduler tcp://HOST:PORT, or local."),
           speaker: str | None = typer.Option(None, "--speaker", metavar="NAME",
-                                                help="Units of NAME only, or all [default: a take's own speaker "
-                                                     "for --split, every speaker for recordings]."),
+                                             help="Units of NAME only, or all [default: a take's own speaker "
+                                                  "for --split, every speaker for recordings]."),
           db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Animate speech: one recording, a folder or TSV manifest of them, or every take of a split.
 
@@ -211,70 +220,29 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A new
     """
     if "numpy" not in sys.modules:      # before numpy loads: idle OpenBLAS threads spin 0.2 s of a cold
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one-file synth (selection's matrices are small)
-    from avdb.select.methods import method_config, store_config
-    from avdb.store import open_store
+    from avdb.animate import synthesize
+    from avdb.select.methods import method_config
 
     method_config(method)      # an unknown --method fails before the store is opened
-    if split_:
-        if audio is not None:
-            raise AvdbError("give either AUDIO (with --labels) or --split, not both")
-        from avdb import show
-        from avdb.select.synth import synth_split
-
-        with open_store(db) as store:     # the store's default (``avdb tune``), then the options
-            cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-            r = synth_split(store, split_, run=run, cfg=cfg, speaker=speaker)
-        _emit(as_json, show.synth_split_json(r, split_), lambda: show.synth_split(r, split_))
-        return
-    if audio is None:
-        raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
-    if audio.is_dir() or audio.suffix.lower() == ".tsv" or fmt or workers > 1 or dask:
-        from avdb.progress import terminal_bar
-        from avdb.select.batch import synth_batch
-
-        if out is None:
-            raise AvdbError("-o FOLDER is needed (outputs are FOLDER/<stem>.<suffix>, suffixes from --format)")
-        if labels is not None or text is not None:
-            what = f"{audio}: is a folder, not a file" if audio.is_dir() else f"{audio}: several recordings"
-            raise AvdbError(f"{what} — --labels/--text are for one recording; a folder is synthesized as a batch "
-                            "(-o FOLDER) with each WAV's <stem>.TextGrid or <stem>.txt beside it, a manifest with "
-                            "its labels or text column")
-        bar = terminal_bar(quiet=as_json)
-        try:
-            with open_store(db) as store:
-                cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-                r = synth_batch(store, audio, out, cfg=cfg, formats=fmt, tier=tier, speaker=speaker,
-                                workers=workers, dask=dask, progress=bar)
-        finally:
-            if bar:
-                bar.close()
-        _emit(as_json, r.to_json(), r.to_text)
-        r.raise_for_failures()
-        return
-    if not audio.exists():
-        raise AvdbError(f"{audio}: no such file")
-    if out is None:
-        raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
-    from avdb.animate import animate_file
-
-    with open_store(db) as store:
-        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-        r = animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker)
+    with _bar(as_json) as bar, _store(db) as store:
+        r = synthesize(store, audio, out, labels=labels, text=text, tier=tier, split=split_, run=run, method=method,
+                       alpha=alpha, candidates=candidates, fps=fps, formats=fmt, workers=workers, dask=dask,
+                       speaker=speaker, progress=bar)
     _emit(as_json, r.to_json(), r.to_text, warnings=r.warnings)
+    r.raise_for_failures()
 
 
 @app.command(short_help="Score a run per FAP beside the baselines.")
-def evaluate(run: str | None = typer.Option(None, "--run", metavar="NAME",
-                                               help="Run name [default: the newest run of your own]."),
+def evaluate(run: str | None = RunOpt,
              sweep: str | None = typer.Option(None, "--sweep", metavar="KEY=V1,V2",
-                                                 help="Sweep one setting, e.g. alpha=0,0.5,1 or candidates=10,30."),
+                                              help="Sweep one setting, e.g. alpha=0,0.5,1 or candidates=10,30."),
              method: str = typer.Option("avdb", "--method", metavar="METHOD", help="Method for --sweep."),
              ablation: bool = typer.Option(False, "--ablation", help="Score each lever of the avdb method."),
              labels: bool = typer.Option(False, "--labels", help="Score the aligner (needs avdb train-aligner)."),
              split_: str | None = typer.Option(None, "--split", metavar="SPLIT",
-                                                  help="Split for --labels [default: test; with --reference: all]."),
+                                               help="Split for --labels [default: test; with --reference: all]."),
              reference: Path | None = typer.Option(None, "--reference", metavar="DIR",
-                                                      help="With --labels: score the store's labels against these TextGrids."),
+                                                   help="With --labels: score the store's labels against these TextGrids."),
              session: str | None = typer.Option(None, "--session", metavar="NAME", help="With --reference: one session."),
              db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Per-FAP CC (the paper's Eq. 5) and RMSE of a run and the baselines on validation and test.
@@ -284,9 +252,8 @@ def evaluate(run: str | None = typer.Option(None, "--run", metavar="NAME",
     Example: avdb evaluate --json ; avdb evaluate --sweep alpha=0,0.25,0.5,0.75,1
     """
     from avdb.evaluate.modes import evaluate as evaluate_mode
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         data, text = evaluate_mode(store, run=run, sweep=sweep, method=method, ablation=ablation, labels=labels,
                                    split=split_, reference=reference, session=session)
     _emit(as_json, data, text)
@@ -303,11 +270,10 @@ def tune(rounds: int = typer.Option(2, "--rounds", metavar="N", help="Coordinate
     """
     from avdb import show
     from avdb.evaluate.tune import tune as tune_store
-    from avdb.store import open_store
 
     if rounds < 1:
         raise AvdbError("--rounds must be at least 1")
-    with open_store(db) as store:
+    with _store(db) as store:
         res = tune_store(store, rounds=rounds)
     _emit(as_json, res, lambda: show.tune(res))
 
@@ -319,9 +285,8 @@ def train_aligner_(db: Path | None = DbOpt, as_json: bool = JsonOpt):
     Example: avdb train-aligner
     """
     from avdb.align.service import train_aligner
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         res = train_aligner(store)
     _emit(as_json, res, lambda: f"trained aligner {res['name']!r}: {res['phones']} phones from "
                                 f"{res['utterances']} utterances ({res['frames']} frames)")
@@ -338,17 +303,16 @@ def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (
     Example: avdb align hello.wav --text "hello world" -o hello.TextGrid
     """
     from avdb.align.service import align_to_textgrid
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         r = align_to_textgrid(store, audio, out, text=text, text_file=text_file)
     _emit(False, r, f"wrote {out}: {r['phones']} phones ({r['mode']})", warnings=r["warnings"])
 
 
 @app.command("export-labels", short_help="Write the stored labels as TextGrids.")
-def export_labels_(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder."),
+def export_labels_(out: Path = DirOpt,
                    session: str | None = typer.Option(None, "--session", metavar="NAME",
-                                                         help="Only this session (files straight into DIR)."),
+                                                      help="Only this session (files straight into DIR)."),
                    db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Write the stored phone and word labels as TextGrids (inspect in Praat, re-import with --replace).
 
@@ -356,35 +320,28 @@ def export_labels_(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", h
     """
     from avdb import show
     from avdb.align.export import export_labels
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         res = export_labels(store, out, session=session)
     _emit(as_json, res, lambda: show.exported_labels(res, out, session))
 
 
 @app.command(short_help="Write the HTML report with the lip player.")
-def report(out: Path = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder."),
-           run: str | None = typer.Option(None, "--run", metavar="NAME",
-                                             help="Run name [default: the newest run of your own]."),
-           db: Path | None = DbOpt):
+def report(out: Path = DirOpt, run: str | None = RunOpt, db: Path | None = DbOpt):
     """Write static HTML pages: corpus, CC tables, per-take plots and a lip player.
 
     Example: avdb report -o report/
     """
     from avdb.reports.render import render_report
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         typer.echo(f"report written: {render_report(store, out, run=run)}")
 
 
 @app.command(short_help="Write a stored run's takes in any export format.")
 def export(run: str = typer.Option(..., "--run", metavar="NAME", help="Stored run name."),
-           take: str | None = typer.Option(None, "--take", metavar="TAKE",
-                                              help="Only this take [default: every take of the run]."),
-           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help=OUT_HELP),
-           fps: float | None = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP),
+           take: str | None = typer.Option(None, "--take", metavar="TAKE", help="Only this take [default: every take]."),
+           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help=OUT_HELP), fps: float | None = FpsOpt,
            db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Write a stored run's takes as FAPs, ARKit weights, mouth cues, visemes, glTF or video.
 
@@ -393,9 +350,8 @@ def export(run: str = typer.Option(..., "--run", metavar="NAME", help="Stored ru
     Example: avdb export --run paper --take s001_r3 -o s001_r3.arkit.csv
     """
     from avdb.exports import export_run, export_text
-    from avdb.store import open_store
 
-    with open_store(db) as store:
+    with _store(db) as store:
         res = export_run(store, run, out, take=take, fps=fps)
     _emit(as_json, res, lambda: export_text(res))
 
@@ -414,14 +370,8 @@ def sql(query: str = typer.Argument(..., metavar="QUERY", help="One SQL statemen
     if as_csv and as_json:
         raise AvdbError("give --csv or --json, not both")
     columns, rows = read_only_query(db, query)
-    if as_csv:
-        import csv
-
-        w = csv.writer(sys.stdout, lineterminator="\n")
-        w.writerow(columns)
-        w.writerows(rows)
-        return
-    _emit(as_json, [dict(zip(columns, r)) for r in rows], lambda: show.sql_rows(columns, rows))
+    text = (lambda: show.sql_csv(columns, rows)) if as_csv else (lambda: show.sql_rows(columns, rows))
+    _emit(as_json, [dict(zip(columns, r)) for r in rows], text)
 
 
 @app.command(short_help="The whole pipeline on the demo talker.")
@@ -436,10 +386,10 @@ def demo(out: Path = typer.Option(Path("avdb-demo"), "--out", metavar="DIR", hel
     Example: avdb demo --out avdb-demo --sentences 10 --reps 3
     """
     from avdb.pipeline import run_demo
-    from avdb.progress import terminal_bar
 
-    res = run_demo(out, sentences=sentences, reps=reps, test_sentences=test_sentences, seed=seed,
-                   say=None if as_json else typer.echo, progress=terminal_bar(quiet=as_json))
+    with _bar(as_json) as bar:
+        res = run_demo(out, sentences=sentences, reps=reps, test_sentences=test_sentences, seed=seed,
+                       say=None if as_json else typer.echo, progress=bar)
     if as_json:
         _emit(True, res, "")
 

@@ -108,3 +108,15 @@ def exported_labels(res: dict, out, session: str | None) -> str:
 
     return "\n".join(f"wrote {plural(n, 'TextGrid')} of session {name!r} to {out if session else Path(out) / name}"
                      for name, n in res["sessions"].items())
+
+
+def sql_csv(columns: list[str], rows: list[tuple]) -> str:
+    """A query result as CSV: a header row, then the rows (NULL as an empty field)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    w.writerows(rows)
+    return buf.getvalue().rstrip("\n")

@@ -83,6 +83,8 @@ class BatchResult:
         lines += [f"failed: {f.error}" for f in self.failed]
         return "\n".join(lines)
 
+    warnings: tuple[str, ...] = ()
+
     def raise_for_failures(self) -> None:
         if self.failed:
             raise AvdbError(f"{len(self.failed)} of {len(self.items)} inputs failed (listed above: "
