@@ -2,8 +2,9 @@
 
 The one entry point is :func:`viterbi`. Its fast path is a compiled kernel
 (``avdb.select.kernels``) that computes the join cost of Eq. 4 in place, so even brute-force
-lattices of thousands of candidates per step need O(K) memory. The readable numpy search it is
-tested against lives in ``tests/select/oracles.py``.
+lattices of thousands of candidates per step need O(K) memory; small lattices take a numpy path
+(so a cold one-file synth never loads numba). Both are tested against exhaustive search and each
+other; a plain per-step dynamic programme is the oracle in ``tests/select/oracles.py``.
 """
 
 from __future__ import annotations

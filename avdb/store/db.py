@@ -94,24 +94,21 @@ class Store:
         """One transaction: committed on success, rolled back on any exception.
 
         A damaged file or a held lock found on the way is a :class:`StoreError`."""
-        import sqlalchemy as sa
-
-        try:
-            with self.engine.begin() as conn:
-                yield conn
-        except (sa.exc.DBAPIError, duckdb.Error) as exc:
-            err = store_error(self.path, exc)
-            if err is None:
-                raise
-            raise err from None
+        with self._store_errors(), self.engine.begin() as conn:
+            yield conn
 
     @contextmanager
     def connect(self) -> Iterator[sa.Connection]:
+        with self._store_errors(), self.engine.connect() as conn:
+            yield conn
+
+    @contextmanager
+    def _store_errors(self) -> Iterator[None]:
+        """DuckDB failures that mean a damaged file or a held lock become one :class:`StoreError`."""
         import sqlalchemy as sa
 
         try:
-            with self.engine.connect() as conn:
-                yield conn
+            yield
         except (sa.exc.DBAPIError, duckdb.Error) as exc:
             err = store_error(self.path, exc)
             if err is None:

@@ -6,7 +6,6 @@ Plain, readable implementations of Eq. 3, Eq. 4 and the Viterbi search: the libr
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,48 +93,16 @@ def viterbi_reference(target: list[np.ndarray], join: list[np.ndarray | None]) -
             raise ValueError(f"join[{j}].shape={None if join[j] is None else np.shape(join[j])} must be {want}")
     if any(len(t) == 0 for t in target):
         raise ValueError("every step needs at least one candidate")
-    n, k = len(target), max(len(t) for t in target)
-    tc = np.full((1, n, k), np.inf)
-    for j, t in enumerate(target):
-        tc[0, j, : len(t)] = t
-
-    def join_at(j: int) -> np.ndarray:
-        m = np.zeros((1, k, k))
-        a, b = np.shape(join[j])
-        m[0, :a, :b] = join[j]
-        return m
-
-    choice = viterbi_batch_reference(tc, join_at, np.array([n]))[0]
+    # plain dynamic programming, one step at a time: best[c] = cheapest path ending in candidate c
+    best, back = np.asarray(target[0], float), []
+    for j in range(1, len(target)):
+        total = best[:, None] + np.asarray(join[j], float)        # [K_{j-1}, K_j]
+        back.append(np.argmin(total, axis=0))
+        best = total[back[-1], np.arange(total.shape[1])] + target[j]
+    choice = [int(np.argmin(best))]
+    for arg in reversed(back):
+        choice.append(int(arg[choice[-1]]))
+    choice = np.array(choice[::-1])
     t = np.array([target[j][c] for j, c in enumerate(choice)])
     jn = np.array([0.0] + [join[j][choice[j - 1], c] for j, c in enumerate(choice) if j])
     return Path(choice, t, jn, float(t.sum() + jn.sum()))
-
-
-def viterbi_batch_reference(target: np.ndarray, join_at: Callable[[int], np.ndarray], lengths: np.ndarray):
-    """Lock-step Viterbi over U utterances.
-
-    target : [U, N, K] target costs, +inf for padding. join_at(j) : [U, K, K] join costs into step j
-    (j ≥ 1). lengths : [U] steps of each utterance (≥ 1).
-    Returns choice [U, N]: the chosen candidate per step (−1 past an utterance's end).
-    """
-    U, N, K = target.shape
-    lengths = np.asarray(lengths, dtype=np.int64)
-    best = target[:, 0].copy()
-    back = np.zeros((U, N, K), dtype=np.int64)
-    last = lengths - 1
-    final = np.zeros(U, dtype=np.int64)
-    done = last == 0
-    final[done] = np.argmin(best[done], axis=1)
-    for j in range(1, N):
-        total = best[:, :, None] + join_at(j)                    # [U, K_prev, K]
-        arg = np.argmin(total, axis=1)                           # [U, K]
-        back[:, j] = arg
-        best = np.take_along_axis(total, arg[:, None, :], axis=1)[:, 0, :] + target[:, j]
-        done = last == j
-        final[done] = np.argmin(best[done], axis=1)
-    choice = np.full((U, N), -1, dtype=np.int64)
-    choice[np.arange(U), last] = final
-    for j in range(N - 1, 0, -1):
-        live = last >= j
-        choice[live, j - 1] = back[live, j, choice[live, j]]
-    return choice

@@ -10,7 +10,7 @@ import pytest
 from avdb.select.concatenate import concatenate, warp_times
 from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.viterbi import viterbi
-from tests.select.oracles import join_costs, target_costs_reference, viterbi_batch_reference, viterbi_reference
+from tests.select.oracles import join_costs, target_costs_reference, viterbi_reference
 
 
 def _lattice(rng, lengths, k=5, n_units=12, d=3):
@@ -150,16 +150,16 @@ def test_compiled_kernels_match_their_numpy_oracles():
     T = rng.random((U, N, K))
     T[R < 0] = np.inf
 
-    def join_at(j):
-        prev, cur = np.maximum(R[:, j - 1], 0), np.maximum(R[:, j], 0)
-        dd = np.linalg.norm(last[prev][:, :, None, :] - first[cur][:, None, :, :], axis=-1) * 0.7
-        dd[next_row[prev][:, :, None] == R[:, j][:, None, :]] = 0.0
-        return dd
+    from avdb.select import kernels
+    from avdb.select.viterbi import _viterbi_small
 
-    ref = viterbi_batch_reference(T, join_at, lengths)
-    got = viterbi(R, T, last, first, next_row, w_join=0.7, lengths=lengths)
+    ref = _viterbi_small(R, T, last, first, next_row, 0.7, lengths)     # the numpy path (small lattices)
+    got = kernels.viterbi(R, T, last, first, next_row, 0.7, lengths)    # the compiled path (large ones)
     for u, n in enumerate(lengths):
         assert list(got[u, :n]) == list(ref[u, :n])
+        best = min(itertools.product(range(K - 1), repeat=int(n)),
+                   key=lambda p, u=u: _path_cost(R, T, last, first, next_row, 0.7, u, p))
+        assert tuple(got[u, :n]) == best
     a, b = rng.normal(size=(30, 4)).astype(np.float32), rng.normal(size=(10, 4)).astype(np.float32)
     rows, idx = rng.integers(0, 30, 50), rng.integers(0, 10, 50)
     np.testing.assert_allclose(row_distances(a, rows, b, idx), np.linalg.norm(a[rows] - b[idx], axis=1), rtol=1e-5)
