@@ -253,9 +253,9 @@ def evaluate(run: str | None = RunOpt,
     """
     from avdb.evaluate.modes import evaluate as evaluate_mode
 
-    with _store(db) as store:
+    with _bar(as_json) as bar, _store(db) as store:
         data, text = evaluate_mode(store, run=run, sweep=sweep, method=method, ablation=ablation, labels=labels,
-                                   split=split_, reference=reference, session=session)
+                                   split=split_, reference=reference, session=session, progress=bar)
     _emit(as_json, data, text)
 
 
@@ -286,8 +286,8 @@ def train_aligner_(db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """
     from avdb.align.service import train_aligner
 
-    with _store(db) as store:
-        res = train_aligner(store)
+    with _bar(as_json) as bar, _store(db) as store:
+        res = train_aligner(store, progress=bar)
     _emit(as_json, res, lambda: f"trained aligner {res['name']!r}: {res['phones']} phones from "
                                 f"{res['utterances']} utterances ({res['frames']} frames)")
 

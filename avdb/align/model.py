@@ -119,7 +119,9 @@ def flat_states(spans: list[tuple[int, int]], T: int) -> np.ndarray:
 
 def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *,
               cfg: AlignerConfig = AlignerConfig(), progress=None) -> PhoneHMM:
-    """Train from (features [T, 48], phones, frame spans) of every training utterance."""
+    """Train from (features [T, 48], phones, frame spans) of every training utterance.
+
+    ``progress(stage, done, total)`` hears each round's state fits (``avdb.progress``)."""
     from sklearn.mixture import GaussianMixture
 
     phones = sorted({p for _, ps, _ in utts for p in ps})
@@ -150,6 +152,8 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
         MU = np.zeros((3 * P, M, D))
         VAR = np.ones((3 * P, M, D))
         for s in range(3 * P):
+            if progress and s % 8 == 0:
+                progress(f"aligner round {rnd + 1} of {cfg.rounds + 1}: fitting states", s, 3 * P)
             data = np.vstack(frames[s]) if frames[s] else np.zeros((0, D))
             if len(data) < 2:
                 continue
@@ -175,8 +179,6 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
                 except ValueError:      # too few frames for the phones: keep the previous labels
                     new_labels.append(prev)
             labels = new_labels
-            if progress:
-                progress(rnd + 1)
     hmm.feat_mean, hmm.feat_std = mean, std
     hmm.config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
     hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": P}

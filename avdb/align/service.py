@@ -34,7 +34,8 @@ def frame_span(a: float, b: float, T: int) -> tuple[int, int]:
     return min(T - 1, int(round(a / HOP_S))), min(T, max(int(round(b / HOP_S)), int(round(a / HOP_S)) + 1))
 
 
-def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = AlignerConfig()) -> dict:
+def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = AlignerConfig(),
+                  progress=None) -> dict:
     """``avdb train-aligner``: HMMs from the training split's own labels, stored in the store."""
     with store.connect() as conn:
         feats = take_features(conn, "t.split = 'train'")
@@ -46,7 +47,7 @@ def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = A
         ph = labels.get(k, [])
         if ph and len(x) >= 3 * len(ph):
             utts.append((x, [p for p, _, _ in ph], [frame_span(a, b, len(x)) for _, a, b in ph]))
-    hmm = train_hmm(utts, cfg=cfg)
+    hmm = train_hmm(utts, cfg=cfg, progress=progress)
     with store.begin() as conn:
         conn.execute(s.aligner_models.delete().where(s.aligner_models.c.name == name))
         conn.execute(s.aligner_models.insert().values(

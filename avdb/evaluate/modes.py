@@ -13,7 +13,8 @@ from avdb.store.db import Store
 
 def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, method: str = "avdb",
              ablation: bool = False, labels: bool = False, split: str | None = None,
-             reference: Path | None = None, session: str | None = None) -> tuple[dict, Callable[[], str]]:
+             reference: Path | None = None, session: str | None = None,
+             progress=None) -> tuple[dict, Callable[[], str]]:
     """(result, text) of the mode the options ask for (DESIGN.md §6–§7, §12)."""
     from avdb import show
 
@@ -44,5 +45,5 @@ def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, 
     from avdb.evaluate.run import evaluate_run
     from avdb.evaluate.tables import cc_table
 
-    res = evaluate_run(store, run)
+    res = evaluate_run(store, run, progress=progress)
     return {k: v for k, v in res.items() if k != "config"}, lambda: cc_table(res)

@@ -176,10 +176,12 @@ def score(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray) -> dict:
 
 
 def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = EvalConfig(),
-                 baselines: bool = True) -> dict:
+                 baselines: bool = True, progress=None) -> dict:
     """Evaluate run ``run`` (default: the newest) on every split it synthesized; store and return.
 
-    ``baselines=False`` scores the run alone (sweeps and ablations)."""
+    ``baselines=False`` scores the run alone (sweeps and ablations). ``progress(stage, done,
+    total)`` hears the baselines' training and each split scored."""
+    from avdb.progress import report
     with store.begin() as conn:
         row = runs_io.run_row(conn, run)
         rid = int(row["id"])
@@ -188,12 +190,15 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
         if not per_split:
             raise StoreError(f"run {row['name']!r} has no validation or test frames — "
                              "run `avdb synth --split validation` (and test) first")
+        if baselines:
+            report(progress, "training the baselines", 0, 0)
         base = Baselines(conn, load_units(conn, split="train"), cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}
         runs_io.clear_evaluations(conn, rid)
-        for sp, fr in per_split.items():
+        for k, (sp, fr) in enumerate(per_split.items()):
+            report(progress, "scoring the run and the baselines", k, len(per_split))
             ph = split_phones(conn, sp)
             s = score(fr.synth, fr.recorded, fr.take)
             p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph)

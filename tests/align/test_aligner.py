@@ -33,7 +33,12 @@ def aligner_store(built_store):
     from avdb.align.service import train_aligner
 
     store, _ = built_store
-    train_aligner(store)
+    seen = []
+    train_aligner(store, progress=lambda stage, done, total: seen.append((stage, done, total)))
+    # a long step shows what it is doing: every round's state fits, counting up to their total
+    rounds = {stage for stage, _, _ in seen}
+    assert rounds == {f"aligner round {k} of 3: fitting states" for k in (1, 2, 3)}
+    assert all(0 <= done < total for _, done, total in seen)
     return store
 
 

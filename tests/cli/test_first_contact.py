@@ -117,3 +117,14 @@ def test_file_synthesis_names_backed_off_phones_and_source_takes(built_store, de
     with store.connect() as conn:
         train = {n for (n,) in conn.exec_driver_sql("SELECT name FROM takes WHERE split = 'train'")}
     assert units and all(u["source_take"] in train for u in units)
+
+
+def test_evaluate_reports_its_stages(built_store):
+    from avdb.evaluate.run import evaluate_run
+
+    store, _ = built_store
+    seen = []
+    evaluate_run(store, "paper", progress=lambda stage, done, total: seen.append((stage, done, total)))
+    assert [s for s, _, _ in seen] == ["training the baselines", "scoring the run and the baselines",
+                                      "scoring the run and the baselines"]
+    assert [d for _, d, _ in seen[1:]] == [0, 1]
