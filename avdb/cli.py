@@ -147,10 +147,10 @@ def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
     Example: avdb split --scheme paper --test-sentences 9
     """
     from avdb import show
-    from avdb.store.corpus_ops import assign_splits
+    from avdb.store.splits import assign_splits
 
-    with _store(db) as store, store.begin() as conn:
-        counts = assign_splits(conn, scheme=scheme, test_sentences=test_sentences, assignments=set_)
+    with _store(db) as store, store.write() as duck:      # plain DuckDB: no SQLAlchemy
+        counts = assign_splits(duck, scheme=scheme, test_sentences=test_sentences, assignments=set_)
     _emit(as_json, counts, lambda: show.split_counts(counts))
 
 

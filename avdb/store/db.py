@@ -90,6 +90,29 @@ class Store:
             con.close()
 
     @contextmanager
+    def write(self):
+        """A plain DuckDB connection in one transaction (no SQLAlchemy, for quick commands such as
+        ``avdb split``): committed on success, rolled back on any exception."""
+        import duckdb
+
+        if self._engine is not None:
+            with self.begin() as conn:
+                yield raw(conn)
+            return
+        with self._store_errors(with_engine=False):
+            con = duckdb.connect(str(self.path),
+                                 config={"memory_limit": os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT)})
+        try:
+            con.begin()
+            yield con
+            con.commit()
+        except BaseException:
+            con.rollback()
+            raise
+        finally:
+            con.close()
+
+    @contextmanager
     def begin(self) -> Iterator[sa.Connection]:
         """One transaction: committed on success, rolled back on any exception.
 
@@ -103,13 +126,16 @@ class Store:
             yield conn
 
     @contextmanager
-    def _store_errors(self) -> Iterator[None]:
+    def _store_errors(self, with_engine: bool = True) -> Iterator[None]:
         """DuckDB failures that mean a damaged file or a held lock become one :class:`StoreError`."""
-        import sqlalchemy as sa
+        errors: tuple = (duckdb.Error,)
+        if with_engine:                      # plain DuckDB work (``write``) needs no SQLAlchemy
+            import sqlalchemy as sa
 
+            errors += (sa.exc.DBAPIError,)
         try:
             yield
-        except (sa.exc.DBAPIError, duckdb.Error) as exc:
+        except errors as exc:
             err = store_error(self.path, exc)
             if err is None:
                 raise
