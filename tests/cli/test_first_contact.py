@@ -128,3 +128,26 @@ def test_evaluate_reports_its_stages(built_store):
     assert [s for s, _, _ in seen] == ["training the baselines", "scoring the run and the baselines",
                                       "scoring the run and the baselines"]
     assert [d for _, d, _ in seen[1:]] == [0, 1]
+
+
+def test_quick_commands_start_without_sqlalchemy(imported):
+    """``info``, ``split`` and ``sql`` work on plain DuckDB (their 0.5 s cold budget, DESIGN §9)."""
+    import subprocess
+    import sys
+
+    db, _ = imported
+    code = f"""
+import sys
+from avdb.cli import main
+for args in (["info", "--db", {str(db)!r}], ["split", "--scheme", "paper", "--db", {str(db)!r}],
+             ["sql", "SELECT count(*) FROM takes", "--db", {str(db)!r}]):
+    try:
+        main(args)
+    except SystemExit as exc:
+        assert not exc.code, exc.code
+print("sqlalchemy" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"
+    assert "takes: train" in out.stdout
