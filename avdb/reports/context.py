@@ -77,13 +77,14 @@ class TakePage:
     player: dict = field(default_factory=dict)
 
 
-def eval_table(conn, run_id: int) -> tuple[list[tuple[str, str]], list[ScoreRow], dict]:
+def eval_table(conn, run_id: int, run_name: str = "run") -> tuple[list[tuple[str, str]], list[ScoreRow], dict]:
+    """Per-FAP CC columns (``method:split`` keys; the run's own column labelled with its name)."""
     d = conn.execute(sa.text("SELECT split, method, fap, cc FROM evaluations WHERE run_id = :r"),
                      {"r": run_id}).all()
     # train_mean has no variance, so no CC: it is in the store for RMSE only
     methods = ["run"] + sorted({m for _, m, _, _ in d if m not in ("run", "train_mean")})
     splits = [s for s in ("validation", "test") if any(r[0] == s for r in d)]
-    columns = [(f"{m}:{s}", f"{m} {s}") for m in methods for s in splits]
+    columns = [(f"{m}:{s}", f"{run_name if m == 'run' else m} {s}") for m in methods for s in splits]
     val = {(s, m, f): c for s, m, f, c in d}
     table = []
     for f in FAP_IDS:

@@ -61,7 +61,7 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
         row = runs_io.run_row(conn, run)          # no run: nothing is written, not even a folder
         check_output_folder(out, subfolders=("audio",))   # a file in the way is one clear error
         rid = int(row["id"])
-        columns, table, means = ctx.eval_table(conn, rid)
+        columns, table, means = ctx.eval_table(conn, rid, row["name"])
         summaries = ctx.run_summaries(conn)
         split_pages = []
         for split in ("validation", "test"):

@@ -55,8 +55,9 @@ def test_pages_and_table(report):
     takes = sorted(report.glob("take-*.html"))
     assert len(takes) == 6                      # 4 validation + 2 test takes
     page = parse(report / "index.html")
-    headers = [d for d in page.text if "phone_mean" in d or "run validation" in d]
-    assert any("run validation" in h for h in headers) and any("phone_mean test" in h for h in headers)
+    headers = [d for d in page.text if "phone_mean" in d or "validation" in d]
+    assert any("paper validation" in h for h in headers) and any("phone_mean test" in h for h in headers)
+    assert not any(h.strip().startswith("run ") for h in headers)     # the run's column says its name
     assert sum(1 for t, _ in page.tags if t == "tr") >= 16
     take = parse(takes[0])
     svgs = [a for t, a in take.tags if t == "polyline"]
