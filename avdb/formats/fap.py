@@ -119,6 +119,6 @@ def read_fap(path: str | Path) -> FapStream:
                 pos += width
         frames.append(frame)
         values.append(row)
-    if nframes and len(frames) != nframes:
-        pass  # real files often misstate the count; the frames present are what counts
+    # the header's frame count is not checked: real files often misstate it, and the frames
+    # present are what counts
     return FapStream(name, fps, np.array(frames), np.array(values).reshape(-1, N_FAPS))
