@@ -45,14 +45,6 @@ def autotest(page: Path, tmp: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def demo_report(built_store, tmp_path_factory):
-    store, _ = built_store
-    out = tmp_path_factory.mktemp("player")
-    render_report(store, out, run="paper")
-    return out
-
-
-@pytest.fixture(scope="module")
 def mocha_report(tmp_path_factory, demo_corpus):
     if not MOCHA.is_dir():
         pytest.skip("../shared/data/real/mocha is not present")
@@ -76,8 +68,8 @@ def mocha_report(tmp_path_factory, demo_corpus):
     return out
 
 
-def test_demo_player_has_front_profile_and_inner_lips(demo_report):
-    page = sorted(demo_report.glob("take-*.html"))[0]
+def test_demo_player_has_front_profile_and_inner_lips(report):
+    page = sorted(report.glob("take-*.html"))[0]
     html = page.read_text(encoding="utf-8")
     for which in ("recorded", "synth"):
         for part in ("lip", "inner", "jaw", "upper", "lower"):
@@ -108,8 +100,8 @@ def test_mocha_take_is_drawn_as_what_was_captured(mocha_report):
 
 @pytest.mark.browser
 @pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed (apt-get install chromium)")
-def test_player_plays_front_and_profile_in_chromium(demo_report, tmp_path):
-    page = sorted(demo_report.glob("take-*.html"))[0]
+def test_player_plays_front_and_profile_in_chromium(report, tmp_path):
+    page = sorted(report.glob("take-*.html"))[0]
     state = autotest(page, tmp_path / "a")
     assert state["errors"] == "" and state["playing"] and state["t"] > 0 and not state["midsagittal"]
     assert state["first"].startswith("M") and state["first"].endswith("Z") and state["first"] != state["later"]

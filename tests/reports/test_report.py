@@ -41,14 +41,6 @@ def parse(path: Path) -> Page:
     return p
 
 
-@pytest.fixture(scope="module")
-def report(built_store, tmp_path_factory):
-    store, _ = built_store
-    out = tmp_path_factory.mktemp("report")
-    render_report(store, out, run="paper")
-    return out
-
-
 def test_pages_and_table(report):
     names = {p.name for p in report.iterdir()}
     assert {"index.html", "split-validation.html", "split-test.html", "audio"} <= names
