@@ -104,8 +104,10 @@ def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, tim
                 bounds[i] = max(bounds[i - 1] + min_cs, bounds[i] - ant)
         bounds[0] = 0
         bounds[-1] = end_cs
+        bounds = [min(b, end_cs) for b in np.maximum.accumulate(bounds)]   # anticipation never reorders
         for i, (shape, _, _) in enumerate(shapes):
-            cues.append([bounds[i], min(bounds[i + 1], end_cs), shape])
+            if bounds[i + 1] > bounds[i]:             # a phone shorter than the grid leaves no cue
+                cues.append([bounds[i], bounds[i + 1], shape])
         if cues[-1][1] < end_cs:
             cues.append([cues[-1][1], end_cs, "X"])
         cues = _merge(cues)
@@ -140,7 +142,7 @@ def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, tim
                     out.append([b - left, b + right, t])
                     c = [b + right, c[1], c[2]]
             out.append(c)
-        cues = _merge(out)
+        cues = _merge([c for c in out if c[1] > c[0]])
     return [(int(a), int(b), s) for a, b, s in cues]
 
 

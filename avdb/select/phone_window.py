@@ -38,44 +38,55 @@ class PhoneWindow:
         return (2 * self.context + 1) * (len(self.phones) + len(self.classes)) + POSITION_FEATURES
 
 
-def window_design(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarray, end_s: np.ndarray,
-                  times: np.ndarray, *, phones: dict[str, int], classes: dict[str, int], context: int = 7,
-                  fps: float = 75.0):
-    """Sparse design matrix [len(times), width] (scipy CSR, float32).
+def window_codes(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarray, end_s: np.ndarray,
+                 times: np.ndarray, *, phones: dict[str, int], classes: dict[str, int], context: int = 7,
+                 fps: float = 75.0) -> tuple[np.ndarray, np.ndarray]:
+    """The window of every output frame as (one-hot columns [n, 2·(2·context+1)], position
+    features [n, 3]): each frame's row of the design matrix has a 1 in every listed column.
 
     phone, phone_class : [S] labels of segments sorted by start (several utterances may share the
     axis if they are separated by gaps); start_s, end_s : [S] s; times : [n] output frame times (s).
     A window step outside every segment reads as the edge symbol; unknown labels map to the edge."""
-    from scipy import sparse
-
     phone, phone_class = np.asarray(phone).astype(str), np.asarray(phone_class).astype(str)
     start_s, end_s, times = (np.asarray(a, dtype=np.float64) for a in (start_s, end_s, times))
     n, S = len(times), len(start_s)
     P, C = len(phones), len(classes)
     pcode = np.array([phones.get(p, phones[EDGE]) for p in phone], dtype=np.int64)
     ccode = np.array([classes.get(c, classes[EDGE]) for c in phone_class], dtype=np.int64)
-    cols, rows = [], []
-    r = np.arange(n)
+    cols = []
     block = P + C
     for i, k in enumerate(range(-context, context + 1)):
         t = times + k / fps
         j = np.clip(np.searchsorted(start_s, t, side="right") - 1, 0, max(S - 1, 0))
         inside = (t >= start_s[j]) & (t < end_s[j]) if S else np.zeros(n, bool)
-        pc = np.where(inside, pcode[j], phones[EDGE])
-        cc = np.where(inside, ccode[j], classes[EDGE])
-        rows += [r, r]
-        cols += [i * block + pc, i * block + P + cc]
+        cols += [i * block + np.where(inside, pcode[j], phones[EDGE]),
+                 i * block + P + np.where(inside, ccode[j], classes[EDGE])]
     j = np.clip(np.searchsorted(start_s, times, side="right") - 1, 0, max(S - 1, 0))
     pos = np.clip((times - start_s[j]) / np.maximum(end_s[j] - start_s[j], 1e-9), 0.0, 1.0) if S else np.zeros(n)
-    base = (2 * context + 1) * block
-    data = [np.ones(2 * (2 * context + 1) * n, np.float32)]
-    for f, v in enumerate((pos, pos ** 2, np.sin(np.pi * pos))):
-        rows.append(r)
-        cols.append(np.full(n, base + f))
-        data.append(v.astype(np.float32))
-    X = sparse.csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(n, base + POSITION_FEATURES), dtype=np.float32)
-    return X
+    return np.stack(cols, axis=1), np.column_stack([pos, pos ** 2, np.sin(np.pi * pos)])
+
+
+def window_design(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarray, end_s: np.ndarray,
+                  times: np.ndarray, *, phones: dict[str, int], classes: dict[str, int], context: int = 7,
+                  fps: float = 75.0):
+    """Sparse design matrix [len(times), width] (scipy CSR, float32) of :func:`window_codes`
+    (for fitting; prediction gathers the same columns without scipy)."""
+    from scipy import sparse
+
+    cols, posf = window_codes(phone, phone_class, start_s, end_s, times, phones=phones, classes=classes,
+                              context=context, fps=fps)
+    n, k = cols.shape
+    base = (2 * context + 1) * (len(phones) + len(classes))
+    rows = np.concatenate([np.repeat(np.arange(n), k), np.tile(np.arange(n), POSITION_FEATURES)])
+    columns = np.concatenate([cols.reshape(-1), np.repeat(base + np.arange(POSITION_FEATURES), n)])
+    data = np.concatenate([np.ones(n * k, np.float32), posf.T.reshape(-1).astype(np.float32)])
+    return sparse.csr_matrix((data, (rows, columns)), shape=(n, base + POSITION_FEATURES), dtype=np.float32)
+
+
+def _design_times(cols: np.ndarray, posf: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``X @ W`` for the design rows given by ``cols``/``posf`` ([width, m] W), in numpy."""
+    base = W.shape[0] - POSITION_FEATURES
+    return W[cols].sum(axis=1) + posf.astype(np.float32).astype(np.float64) @ W[base:]
 
 
 def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray, *, context: int = 7,
@@ -130,13 +141,13 @@ def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray
 
 def predict_phone_window(model: PhoneWindow, phone, phone_class, start_s, end_s, times) -> np.ndarray:
     """[len(times), 15] FAPs (FAPU) predicted on ``times`` for the given segments."""
-    X = window_design(phone, phone_class, start_s, end_s, times, phones=model.phones, classes=model.classes,
-                      context=model.context, fps=model.fps)
+    cols, posf = window_codes(phone, phone_class, start_s, end_s, times, phones=model.phones,
+                              classes=model.classes, context=model.context, fps=model.fps)
     if model.kind == "ridge":
-        Z = X @ model.weights[:-1] + model.weights[-1]
+        Z = _design_times(cols, posf, model.weights[:-1]) + model.weights[-1]
     else:
         w1, b1, w2, b2 = model.layers
-        Z = np.maximum(np.asarray(X @ w1) + b1, 0.0) @ w2 + b2
+        Z = np.maximum(_design_times(cols, posf, w1) + b1, 0.0) @ w2 + b2
     out = Z * model.y_std + model.y_mean
     out[:, model.missing] = np.nan
     return out

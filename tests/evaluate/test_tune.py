@@ -73,7 +73,9 @@ def test_tuned_config_is_the_store_default_and_paper_is_untouched(tuned_pair):
         cfg = store_method_config(conn, "avdb")
         assert store_method_config(conn, "paper") == PAPER == method_config("paper")
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
-    assert cfg.guide_blend in SMALL_GRID["guide_blend"] and cfg.trajectory_smooth in SMALL_GRID["trajectory_smooth"]
+    # each lever ends on a value of its grid, or keeps the built-in value the search starts from
+    assert cfg.guide_blend in SMALL_GRID["guide_blend"] + (AVDB.guide_blend,)
+    assert cfg.trajectory_smooth in SMALL_GRID["trajectory_smooth"] + (AVDB.trajectory_smooth,)
     assert replace(cfg, guide_blend=0.0) is not None and cfg.method == "avdb"
     best = max((r for r in ra["search"]), key=lambda r: r["cc"])
     assert ra["validation"]["cc"] == pytest.approx(best["cc"])    # the best point tried is kept

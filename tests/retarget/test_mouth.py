@@ -115,7 +115,7 @@ def test_rhubarb_files_exactly_as_rhubarb_writes_them(takes, tmp_path):
 PHONES = st.sampled_from(["sil", "p", "b", "m", "aa", "ae", "iy", "uw", "ow", "f", "l", "s", "t", "er", "ao"])
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)   # the same examples in CI
 @given(st.lists(st.tuples(PHONES, st.floats(0.005, 0.4)), min_size=1, max_size=25),
        st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 0.3))
 def test_any_phone_sequence_gives_contiguous_cues(seq, jaw, pro, tail):

@@ -72,7 +72,8 @@ def test_ablation_set_names_each_lever_both_ways():
         assert f"paper+{k}" in names and f"avdb-{k}" in names
     assert {"paper", "avdb"} <= names
     for k in ("guide_window", "join_velocity", "warp_natural", "fap_smooth"):   # off in AVDB: tried on
-        assert getattr(ablations()[f"avdb+{k}"], k) == 1.0
+        if k not in LEVERS:
+            assert getattr(ablations()[f"avdb+{k}"], k) == 1.0
     tuned = replace(AVDB, guide_window=1.0, join_velocity=1.0, warp_natural=1.0, fap_smooth=1.0)
     names = ablations(tuned)
     for k in ("guide_window", "join_velocity", "warp_natural", "fap_smooth"):

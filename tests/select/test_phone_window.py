@@ -103,3 +103,19 @@ def test_model_round_trips_through_arrays():
         again = from_arrays(json.loads(json.dumps(to_arrays(m))))
         np.testing.assert_allclose(predict_phone_window(again, *test[:5]), predict_phone_window(m, *test[:5]),
                                    rtol=1e-9, atol=1e-9)
+
+
+def test_prediction_gathers_exactly_the_design_matrix_rows():
+    """Prediction needs no scipy (a cold synth): gathering the one-hot columns equals X @ W."""
+    from avdb.select.phone_window import _design_times, window_codes, window_design
+
+    rng = np.random.default_rng(3)
+    phones = {"<edge>": 0, "aa": 1, "b": 2, "s": 3}
+    classes = {"<edge>": 0, "open": 1, "stop": 2}
+    seg = (np.array(["aa", "b", "s", "zz"]), np.array(["open", "stop", "stop", "open"]),
+           np.array([0.0, 0.2, 0.35, 0.6]), np.array([0.2, 0.35, 0.6, 0.9]))
+    times = np.arange(0, 1.0, 1 / 75)
+    kw = {"phones": phones, "classes": classes, "context": 3, "fps": 75.0}
+    X = window_design(*seg, times, **kw)
+    W = rng.normal(size=(X.shape[1], 5))
+    np.testing.assert_allclose(_design_times(*window_codes(*seg, times, **kw), W), X @ W, rtol=1e-12)
