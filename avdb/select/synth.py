@@ -217,8 +217,10 @@ class Synthesizer:
         if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
             from avdb.select.trajectory import load_window_model, save_window_model
 
-            with self.store.begin() as conn:
-                if not load_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps):
+            with self.store.read() as duck:            # plain DuckDB: the stored model, if any
+                found = load_window_model(duck, sel.units, self.cfg.window_model, self.cfg.fps)
+            if not found:
+                with self.store.begin() as conn:
                     sel.guide                                              # noqa: B018 (fits it)
                     save_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps)
         self._selectors[scope] = sel

@@ -131,16 +131,17 @@ def window_key(units, kind: str, fps: float) -> tuple:
     return (units.state, len(units), kind, float(fps))
 
 
-def load_window_model(conn, units, kind: str, fps: float) -> bool:
+def load_window_model(duck, units, kind: str, fps: float) -> bool:
     """Warm the in-process cache from the store's statistics cache (fitted once per training
-    split, kept across processes). Returns whether a stored model was found."""
+    split, kept across processes; ``duck`` a plain DuckDB connection). Returns whether a stored
+    model was found."""
     from avdb.select.phone_window import from_arrays
-    from avdb.store import runs_io
+    from avdb.store.summary import read_cached_stat
 
     key = window_key(units, kind, fps)
     if key in _WINDOW_MODELS:
         return True
-    d = runs_io.cached_stat(conn, f"phone_window:{kind}:{float(fps):g}", units.state)
+    d = read_cached_stat(duck, f"phone_window:{kind}:{float(fps):g}", units.state)
     if d is None:
         return False
     _WINDOW_MODELS.clear()

@@ -61,33 +61,43 @@ def store_error(path: Path, exc: BaseException) -> StoreError | None:
 class Store:
     """An open store: a SQLAlchemy engine on one DuckDB file (created on first use)."""
 
-    def __init__(self, path: Path, engine: sa.Engine | None = None):
+    def __init__(self, path: Path, engine: sa.Engine | None = None, *, read_only=None):
         self.path = path
         self._engine = engine
+        self._read_only = read_only           # a read-only DuckDB connection kept for read()
 
     @property
     def engine(self) -> sa.Engine:
         if self._engine is None:
+            self._drop_read_only()            # DuckDB allows one configuration per file and process
             self._engine = _engine(self.path)
         return self._engine
+
+    def _drop_read_only(self) -> None:
+        if self._read_only is not None:
+            self._read_only.close()
+            self._read_only = None
 
     @contextmanager
     def read(self):
         """A plain DuckDB connection for reading (no SQLAlchemy): the engine's own connection once
-        there is an engine, else a read-only connection of its own, closed afterwards."""
+        there is an engine, else a cursor on the store's one read-only connection (opened once:
+        each open costs ≈ 20 ms of a cold synth's budget)."""
         if self._engine is not None:
             with self.engine.connect() as conn:
                 yield raw(conn)
             return
-        con = _read_only(self.path)
-        if con is None:                       # held by a writer, or unreadable: the engine says why
+        if self._read_only is None:
+            self._read_only = _read_only(self.path)
+        if self._read_only is None:           # held by a writer, or unreadable: the engine says why
             with self.engine.connect() as conn:
                 yield raw(conn)
             return
+        cur = self._read_only.cursor()
         try:
-            yield con
+            yield cur
         finally:
-            con.close()
+            cur.close()
 
     @contextmanager
     def write(self):
@@ -95,6 +105,7 @@ class Store:
         ``avdb split``): committed on success, rolled back on any exception."""
         import duckdb
 
+        self._drop_read_only()
         if self._engine is not None:
             with self.begin() as conn:
                 yield raw(conn)
@@ -142,6 +153,7 @@ class Store:
             raise err from None
 
     def close(self) -> None:
+        self._drop_read_only()
         if self._engine is not None:
             self._engine.dispose()
 
@@ -264,10 +276,9 @@ def open_store(path: str | os.PathLike | None = None) -> Store:
             whole = _whole(p, con.execute("PRAGMA database_size").fetchone())
         except Exception:                    # no such table, or not a DuckDB file: said below
             version, whole = None, False
-        finally:
-            con.close()
         if version == LATEST_VERSION and whole:
-            return Store(p)
+            return Store(p, read_only=con)   # kept for Store.read()
+        con.close()
     import sqlalchemy as sa
 
     from avdb.store import schema

@@ -15,6 +15,7 @@ from avdb.store.db import fetch_arrays, insert_arrays, next_id
 
 
 def cached_stat(conn, key: str, state: str):
+    """The cached statistic ``key`` if it was computed for ``state``, else None."""
     row = conn.execute(sa.select(s.stats_cache.c.state, s.stats_cache.c.value_json)
                        .where(s.stats_cache.c.key == key)).first()
     return json.loads(row[1]) if row and row[0] == state else None

@@ -1,4 +1,5 @@
-"""``avdb info``: what the store holds, in plain DuckDB SQL (no SQLAlchemy: the command starts fast)."""
+"""Plain DuckDB reads of the store (no SQLAlchemy, so the commands that need only them start fast):
+``avdb info``'s summary and cached statistics."""
 
 from __future__ import annotations
 
@@ -60,3 +61,12 @@ def labelling(conn) -> dict[str, str]:
         out[name] = next(iter(c)) if len(c) == 1 else "mixed (" + ", ".join(
             f"{n} {src}" for src, n in sorted(c.items())) + ")"
     return out
+
+
+def read_cached_stat(duck, key: str, state: str):
+    """:func:`avdb.store.runs_io.cached_stat` on a plain DuckDB connection (``Store.read()``), so a
+    cold path needs no SQLAlchemy: the statistic ``key`` if computed for ``state``, else None."""
+    import json
+
+    row = duck.execute("SELECT state, value_json FROM stats_cache WHERE key = ?", [key]).fetchone()
+    return json.loads(row[1]) if row and row[0] == state else None
