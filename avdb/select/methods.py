@@ -13,11 +13,11 @@ from avdb.config import SelectConfig, from_dict, replace
 from avdb.errors import ConfigError
 
 PAPER = SelectConfig(method="paper")
-# Chosen on the demo talker's validation split by ``avdb tune`` (README, "Fidelity"; validation CC
-# 0.851): the phone_window regressor as the trajectory guide, three quarters of every frame from it.
-LEVERS = {"trajectory_smooth": 25.0, "class_weight": 0.5, "guide_weight": 10.0, "guide_blend": 0.75,
-          "guide_window": 1.0}
-# Every lever of the avdb method (0 = off, as in ``paper``); the first five are on in AVDB.
+# Chosen on the demo talker's validation split (README, "Fidelity"). `avdb tune` does better per store
+# (on the demo talker with the phone_window guide: validation CC 0.851 against 0.838) but that guide
+# costs synthesis speed (1 h batch 16.9 s instead of 11.8 s), so it is the tuned default, not the built-in.
+LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, "guide_blend": 0.5}
+# Every lever of the avdb method (0 = off, as in ``paper``); the first four are on in AVDB.
 ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
               "join_velocity", "warp_natural", "fap_smooth", "lead_ms", "duration_weight")
 AVDB = replace(PAPER, method="avdb", **LEVERS)
