@@ -99,9 +99,10 @@ class SplitSynthesized:
     warnings: tuple[str, ...] = ()
 
     def to_json(self) -> dict:
-        from avdb import show
-
-        return show.synth_split_json(self.result, self.split)
+        r = self.result
+        return {"run": r.run, "split": self.split, "takes": r.takes, "speech_s": round(r.speech_s, 2),
+                "seconds": round(r.seconds, 3), "x_realtime": round(r.speech_s / max(r.seconds, 1e-9), 1),
+                "backoff_targets": r.backoff_targets}
 
     def to_text(self) -> str:
         from avdb import show

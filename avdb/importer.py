@@ -62,14 +62,13 @@ def plan_imports(paths: list[Path], fmt: str = "auto", *, align: bool = False) -
     across all ``paths`` (``F01_a.mat F01_b.mat M01_a.mat`` → sessions hprc-F01 and hprc-M01)."""
     from avdb.corpus import adapters
 
-    if align and fmt not in ("auto", "session"):
-        raise InputError(paths[0] if paths else ".", f"--align labels avdb session folders only, not {fmt} corpora",
-                         fix="import it without --align (its labels come with it)")
-
     jobs: list[ImportJob] = []
     by_format: dict[str, list[Path]] = {}
     for p in map(Path, paths):
         f = adapters.detect_format(p) if fmt == "auto" else fmt
+        if align and f != "session":
+            raise InputError(p, f"--align labels avdb session folders only, not {f} corpora",
+                             fix="import it without --align (its labels come with it)")
         if f == "session":
             jobs.append(ImportJob(p, "session"))
         else:
@@ -89,9 +88,6 @@ def load_job(job: ImportJob, cfg: ImportConfig, progress=None, *, require_labels
 
     if job.fmt == "session":
         return load_session(job.path, cfg, progress=progress, require_labels=require_labels), {}
-    if not require_labels:
-        raise InputError(job.path, f"--align labels avdb session folders only, not {job.fmt} corpora",
-                         fix="import it without --align (its labels come with it)")
     return adapters.load(list(job.files), job.fmt, cfg)
 
 

@@ -35,12 +35,6 @@ def synth_split(r, split: str) -> str:
             f"{plural(r.backoff_targets, 'target')} used back-off")
 
 
-def synth_split_json(r, split: str) -> dict:
-    return {"run": r.run, "split": split, "takes": r.takes, "speech_s": round(r.speech_s, 2),
-            "seconds": round(r.seconds, 3), "x_realtime": round(r.speech_s / max(r.seconds, 1e-9), 1),
-            "backoff_targets": r.backoff_targets}
-
-
 def ablation(res: dict) -> str:
     """Validation and test CC of each ablation point, with bilabial closure and lag per split."""
     lines = [f"{'method':<28} validation  test   closure val/test  lag val/test"]

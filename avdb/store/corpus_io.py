@@ -15,6 +15,7 @@ import sqlalchemy as sa
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
 from avdb.store import schema as s
 from avdb.store.db import fetch_arrays, insert_arrays, next_id
+from avdb.store.splits import invalidate_stats
 
 DERIVED_TABLES = ("units", "stats_cache")
 
@@ -50,9 +51,6 @@ def delete_session(conn: sa.Connection, session_id: int) -> int:
     conn.execute(s.sessions.delete().where(s.sessions.c.id == session_id))
     invalidate_stats(conn)
     return len(ids)
-
-
-from avdb.store.corpus_ops import invalidate_stats  # noqa: E402,F401  (re-exported)
 
 
 @dataclass(frozen=True)

@@ -15,10 +15,12 @@ from avdb.store.db import fetch_arrays, insert_arrays, next_id
 
 
 def cached_stat(conn, key: str, state: str):
-    """The cached statistic ``key`` if it was computed for ``state``, else None."""
-    row = conn.execute(sa.select(s.stats_cache.c.state, s.stats_cache.c.value_json)
-                       .where(s.stats_cache.c.key == key)).first()
-    return json.loads(row[1]) if row and row[0] == state else None
+    """The cached statistic ``key`` if it was computed for ``state``, else None (the same read as
+    :func:`avdb.store.summary.read_cached_stat`, inside this connection's transaction)."""
+    from avdb.store.db import raw
+    from avdb.store.summary import read_cached_stat
+
+    return read_cached_stat(raw(conn), key, state)
 
 
 def put_stat(conn, key: str, state: str, value) -> None:
