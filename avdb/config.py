@@ -46,6 +46,15 @@ class ImportConfig:
 
 
 @dataclass(frozen=True)
+class FapConfig:
+    """Marker → FAP extraction (DESIGN.md §4): the low-pass applied to every marker coordinate
+    before head motion is removed (``featurize/lowpass.py``)."""
+
+    lowpass_hz: float = 12.0     # zero-phase Butterworth cut-off (Hz); 0 = off; session.toml ``lowpass_hz``
+    lowpass_order: int = 2       # per pass (forward + backward: order 4 in all)
+
+
+@dataclass(frozen=True)
 class InputLimits:
     """Resource limits on input files (issue 19): each gives its own message when exceeded."""
 

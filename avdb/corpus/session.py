@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avdb.config import LIMITS, SPLITS, ImportConfig, InputLimits
+from avdb.config import LIMITS, SPLITS, FapConfig, ImportConfig, InputLimits
 from avdb.corpus.audio import Audio, read_wav
 from avdb.corpus.files import exists, read_text
 from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
@@ -28,7 +28,7 @@ from avdb.errors import InputError
 MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
 AXIS_NAMES = ("x", "y", "z")
 SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier",
-                "markers", "head", "fapu", "max_gap", "format"}
+                "markers", "head", "fapu", "max_gap", "lowpass_hz", "format"}
 # The FDPs of the paper's 15 FAPs (``featurize.fap.FAP_TABLE``; corpus may not import featurize).
 FAP_FDPS = ("2.1", "2.2", "2.3", "8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.7", "8.8")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
@@ -59,6 +59,7 @@ class SessionSpec:
     head: tuple[str, ...] = ()
     fapu: dict[str, float] = field(default_factory=dict)    # MNS0/MW0/ENS0/ES0 in `units`
     max_gap: int = ImportConfig.max_gap
+    lowpass_hz: float = FapConfig.lowpass_hz   # marker low-pass before FAP extraction (0 = off)
     format: str = "session"
     captured_axes: str = "xyz"   # MPEG-4 axes the capture measures ("yz" for midsagittal EMA)
     phone_map: str = ""          # a corpus symbol map applied before normalising ("mocha", "xrmb")
@@ -68,7 +69,7 @@ class SessionSpec:
         return {"name": self.name, "speaker": self.speaker, "units": self.units,
                 "axes": list(self.axes), "neutral": self.neutral, "phone_tier": self.phone_tier,
                 "markers": self.markers, "head": list(self.head), "fapu": self.fapu,
-                "max_gap": self.max_gap, "format": self.format, "captured_axes": self.captured_axes, "phone_map": self.phone_map}
+                "max_gap": self.max_gap, "lowpass_hz": self.lowpass_hz, "format": self.format, "captured_axes": self.captured_axes, "phone_map": self.phone_map}
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,14 @@ def _max_gap(data: dict, default: int, path, limits: InputLimits) -> int:
         raise InputError(path, f"max_gap = {v!r} is not a whole number of frames in 0…{limits.max_gap_frames}",
                          where="key 'max_gap'", fix="e.g. max_gap = 10")
     return v
+
+
+def _lowpass(data: dict, path) -> float:
+    v = data.get("lowpass_hz", FapConfig.lowpass_hz)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and 0 <= v <= 1000):
+        raise InputError(path, f"lowpass_hz = {v!r} is not a cut-off frequency in 0…1000 Hz",
+                         where="key 'lowpass_hz'", fix="e.g. lowpass_hz = 12, or 0 to keep the markers unfiltered")
+    return float(v)
 
 
 def read_spec(folder: Path, cfg: ImportConfig = ImportConfig(), limits: InputLimits = LIMITS) -> SessionSpec:
@@ -193,7 +202,8 @@ def read_spec(folder: Path, cfg: ImportConfig = ImportConfig(), limits: InputLim
         units=units, axes=parse_axes(data.get("axes", ["x", "y", "z"]), path),
         neutral=_str(data, "neutral", "silence", path), phone_tier=_str(data, "phone_tier", "phones", path),
         word_tier=_str(data, "word_tier", "words", path), markers={str(k): v for k, v in markers.items()},
-        head=tuple(head), fapu=fapu, max_gap=_max_gap(data, cfg.max_gap, path, limits), format=fmt)
+        head=tuple(head), fapu=fapu, max_gap=_max_gap(data, cfg.max_gap, path, limits),
+        lowpass_hz=_lowpass(data, path), format=fmt)
 
 
 def read_takes_tsv(folder: Path, limits: InputLimits = LIMITS) -> dict[str, dict]:

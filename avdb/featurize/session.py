@@ -8,10 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from avdb.config import MfccConfig
+from avdb.config import FapConfig, MfccConfig
 from avdb.corpus.session import SessionData, TakeData
 from avdb.featurize.fap import apply_axes, faps, fapu, upright_rotation
 from avdb.featurize.head_motion import remove_head_motion
+from avdb.featurize.lowpass import lowpass
 from avdb.featurize.mfcc import take_mfcc
 from avdb.featurize.units import unit_vectors
 
@@ -36,25 +37,26 @@ class SessionFeatures:
     neutral_source: str
 
 
-def corrected_markers(data: SessionData, pool=None) -> list[np.ndarray]:
-    """Per take [shape=(n_frames, n_markers, 3)]: MPEG-4 axes, head motion removed.
+def corrected_markers(data: SessionData, pool=None, *, fap_cfg: FapConfig = FapConfig()) -> list[np.ndarray]:
+    """Per take [shape=(n_frames, n_markers, 3)]: MPEG-4 axes, low-passed (the session's
+    ``lowpass_hz``), head motion removed.
 
-    The reference head pose is the head markers' first frame of the session's first take.
-    ``pool`` (an executor) spreads the takes over threads (the SVDs release the GIL)."""
+    The reference head pose is the head markers' first (filtered) frame of the session's first
+    take. ``pool`` (an executor) spreads the takes over threads (the SVDs release the GIL)."""
     spec = data.spec
-    reference = None
-    if spec.head:
-        first = data.takes[0]
-        idx0 = [first.markers.index(h) for h in spec.head]
-        reference = apply_axes(first.markers.xyz[:1], spec.axes)[0, idx0, :]
 
-    def one(take) -> np.ndarray:
-        xyz = apply_axes(take.markers.xyz, spec.axes)
-        if reference is not None:
-            xyz = remove_head_motion(xyz, [take.markers.index(h) for h in spec.head], reference)
+    def filtered(take) -> np.ndarray:
+        return lowpass(apply_axes(take.markers.xyz, spec.axes), take.markers.rate,
+                       cutoff_hz=spec.lowpass_hz, order=fap_cfg.lowpass_order)
+
+    mapper = pool.map if pool is not None else map
+    xyz = list(mapper(filtered, data.takes))
+    if not spec.head:
         return xyz
-
-    return list(pool.map(one, data.takes)) if pool is not None else [one(t) for t in data.takes]
+    first = data.takes[0]
+    reference = xyz[0][0, [first.markers.index(h) for h in spec.head], :]
+    return list(mapper(lambda args: remove_head_motion(args[0], [args[1].markers.index(h) for h in spec.head],
+                                                       reference), zip(xyz, data.takes)))
 
 
 def silence_mask(take: TakeData, phone_map: str = "") -> np.ndarray:

@@ -137,16 +137,24 @@ def test_turned_and_rolled_face_gives_the_same_faps(clean_corpus, tmp_path):
 
 
 def test_faps_recovered_from_markers_match_the_truth(clean_corpus):
-    """FAPs from markers (with head motion) match the generator's ground truth to 0.5 FAPU."""
+    """FAPs from noise-free markers (with head motion) match the generator's ground truth to
+    0.5 FAPU with the marker low-pass off, and to 1 FAPU RMS with it on (the truth's closures
+    carry a little energy above 12 Hz)."""
+    import dataclasses
+
     from avdb.corpus.demo.generate import read_truth
     from avdb.corpus.session import load_session
     from avdb.featurize.session import featurize_session
 
     data = load_session(clean_corpus)
-    feats = featurize_session(data)
-    for take, tf in zip(data.takes, feats.takes):
-        _, truth = read_truth(clean_corpus / f"{take.name}.faps.csv")
-        assert np.abs(tf.fap - truth).max() < 0.5, take.name
+    raw = dataclasses.replace(data, spec=dataclasses.replace(data.spec, lowpass_hz=0.0))
+    for d, bound in ((raw, None), (data, 1.0)):
+        for take, tf in zip(d.takes, featurize_session(d).takes):
+            _, truth = read_truth(clean_corpus / f"{take.name}.faps.csv")
+            if bound is None:
+                assert np.abs(tf.fap - truth).max() < 0.5, take.name
+            else:
+                assert np.sqrt(np.mean((tf.fap - truth) ** 2)) < bound, take.name
 
 
 def test_mfcc_frame_count_and_timing():
