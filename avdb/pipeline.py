@@ -1,6 +1,7 @@
 """``avdb demo``: the whole pipeline on the embedded demo talker, in order:
-generate → import → split (paper scheme) → synth validation + test (``avdb`` and ``paper``) →
-evaluate → report. Each step calls the same library function its CLI command does."""
+generate → import → split (paper scheme) → synth validation + test with ``paper`` → ``avdb tune``
+(validation only) → synth validation + test with the tuned ``avdb`` → evaluate → ablation and
+α sweep → report. Each step calls the same library function its CLI command does."""
 
 from __future__ import annotations
 
@@ -27,7 +28,9 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.evaluate.tables import cc_table
     from avdb.importer import import_path
     from avdb.reports.render import render_report
-    from avdb.select.methods import method_config
+    from avdb.evaluate.tune import tune
+    from avdb.select.methods import store_config
+    from avdb.show import tune_summary
     from avdb.select.synth import synth_split
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
@@ -52,7 +55,9 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     say("split (paper scheme): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     results = {}
     for method in ("paper", "avdb"):
-        cfg = method_config(method)
+        if method == "avdb":      # the store's own levers, chosen on validation only (issue 18)
+            say("tune: " + tune_summary(tune(store)))
+        cfg = store_config(store, method)      # paper: always the paper's
         for split in ("validation", "test"):
             s = synth_split(store, split, run=method, cfg=cfg)
             say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")

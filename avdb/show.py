@@ -50,12 +50,18 @@ def ablation(res: dict) -> str:
 def tune(res: dict) -> str:
     """``avdb tune``: the search table, then the chosen default."""
     from avdb.evaluate.tune import search_table
+
+    return search_table(res["search"]) + "\n" + tune_summary(res)
+
+
+def tune_summary(res: dict) -> str:
+    """One line: the configuration ``avdb tune`` chose and its validation CC."""
     from avdb.select.methods import ALL_LEVERS
 
     cfg = res["config"]
     on = ", ".join(f"{k}={cfg[k]:g}" for k in ("alpha", "candidates") + ALL_LEVERS
                    if k in ("alpha", "candidates") or cfg[k])
-    return (search_table(res["search"]) + f"\ndefault avdb configuration of this store (validation CC "
+    return (f"default avdb configuration of this store (validation CC "
             f"{_cc(res['validation']['cc']).strip()}): {on} ({res['seconds']:.0f} s)")
 
 

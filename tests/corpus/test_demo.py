@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import filecmp
 
+import json
+
 import numpy as np
 
 from avdb.corpus.demo import DemoConfig, generate_corpus
@@ -63,3 +65,11 @@ def test_small_demo_runs_end_to_end(tmp_path):
             assert np.isfinite(res["runs"][method][split])
     assert any("correlation coefficient" in ln for ln in lines)
     assert any(ln.startswith("report: ") for ln in lines)
+    # the demo's avdb run is the store's tuned default (chosen on validation), as `avdb synth` uses
+    from avdb.store import open_store
+
+    with open_store(tmp_path / "d" / "avdb.duckdb").read() as con:
+        tuned = con.execute("SELECT config_json FROM tuned_configs WHERE method = 'avdb'").fetchone()[0]
+        used = con.execute("SELECT config_json FROM synth_runs WHERE name = 'avdb'").fetchone()[0]
+    assert json.loads(tuned) == json.loads(used)
+    assert any(ln.startswith("tune: default avdb configuration") for ln in lines)
