@@ -26,12 +26,12 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.corpus.demo import DemoConfig, generate_corpus
     from avdb.evaluate.run import evaluate_run
     from avdb.evaluate.tables import cc_table
+    from avdb.evaluate.tune import tune
     from avdb.importer import import_path
     from avdb.reports.render import render_report
-    from avdb.evaluate.tune import tune
     from avdb.select.methods import store_config
-    from avdb.show import tune_summary
     from avdb.select.synth import synth_split
+    from avdb.show import tune_summary
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
 

@@ -8,7 +8,16 @@ delay is added: the filtered response is order ``2 · order``). Arrays in, array
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
+
+
+@lru_cache(maxsize=32)
+def _design(order: int, cutoff_hz: float, rate: float) -> np.ndarray:
+    from scipy.signal import butter
+
+    return butter(order, cutoff_hz, fs=rate, output="sos")
 
 
 def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int = 2) -> np.ndarray:
@@ -21,12 +30,14 @@ def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int
     x = np.asarray(xyz, float)
     if cutoff_hz <= 0 or rate <= 2.5 * cutoff_hz or len(x) < 2:
         return x
-    from scipy.signal import butter, sosfiltfilt
+    from scipy.signal import sosfiltfilt
 
-    sos = butter(order, cutoff_hz, fs=rate, output="sos")
+    sos = _design(int(order), float(cutoff_hz), float(rate))
     pad = 3 * (2 * len(sos) + 1)
     flat = x.reshape(len(x), -1)
     finite = np.isfinite(flat).all(axis=0)
+    if finite.all() and len(x) > pad:       # the common case: one call over every coordinate
+        return sosfiltfilt(sos, flat, axis=0).reshape(x.shape)
     out = flat.copy()
     if len(x) > pad and finite.any():
         out[:, finite] = sosfiltfilt(sos, flat[:, finite], axis=0)
