@@ -4,7 +4,7 @@
 ``paper``; switching every lever off restores ``paper`` exactly. The built-in lever values were
 chosen on the demo talker's validation split (see README, "Fidelity"); ``avdb tune`` chooses them
 per store on its validation split and stores them as that store's default ``avdb`` configuration
-(:func:`store_method_config`), which ``avdb synth`` uses. ``paper`` is never tuned.
+(:func:`store_config`), which ``avdb synth`` uses. ``paper`` is never tuned.
 """
 
 from __future__ import annotations
@@ -61,22 +61,10 @@ def method_config(name: str, **overrides) -> SelectConfig:
     return replace(METHODS[name], **changes) if changes else METHODS[name]
 
 
-def store_method_config(conn, name: str, **overrides) -> SelectConfig:
-    """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
-    else the built-in one (``paper`` is always the paper's); then ``overrides`` (``None`` = keep)."""
-    from avdb.store import runs_io
-
-    base = method_config(name)
-    t = runs_io.tuned(conn, "avdb") if name == "avdb" else None
-    if t is not None:
-        base = from_dict(SelectConfig, t["config"])
-    changes = {k: v for k, v in overrides.items() if v is not None}
-    return replace(base, **changes) if changes else base
-
-
 def store_config(store, name: str, **overrides) -> SelectConfig:
-    """:func:`store_method_config` on a store: one short read through plain DuckDB (a cold one-file
-    ``avdb synth`` loads no SQLAlchemy)."""
+    """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
+    else the built-in one (``paper`` is always the paper's); then ``overrides`` (``None`` = keep).
+    One short read through plain DuckDB (a cold one-file ``avdb synth`` loads no SQLAlchemy)."""
     import json
 
     base = method_config(name)

@@ -9,7 +9,7 @@ import pytest
 
 from avdb.config import replace
 from avdb.evaluate.tune import coordinate_search, search_table, tune
-from avdb.select.methods import AVDB, PAPER, method_config, store_method_config
+from avdb.select.methods import AVDB, PAPER, method_config, store_config
 from avdb.store import open_store
 
 SMALL_GRID = {"guide_blend": (0.0, 0.5), "trajectory_smooth": (0.0, 25.0)}
@@ -69,9 +69,9 @@ def test_tune_never_reads_the_test_split(tuned_pair):
 
 def test_tuned_config_is_the_store_default_and_paper_is_untouched(tuned_pair):
     a, _, ra, _, _ = tuned_pair
+    cfg = store_config(a, "avdb")
+    assert store_config(a, "paper") == PAPER == method_config("paper")
     with a.connect() as conn:
-        cfg = store_method_config(conn, "avdb")
-        assert store_method_config(conn, "paper") == PAPER == method_config("paper")
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
     # each lever ends on a value of its grid, or keeps the built-in value the search starts from
     assert cfg.guide_blend in SMALL_GRID["guide_blend"] + (AVDB.guide_blend,)
