@@ -86,7 +86,10 @@ def window_design(phone: np.ndarray, phone_class: np.ndarray, start_s: np.ndarra
 def _design_times(cols: np.ndarray, posf: np.ndarray, W: np.ndarray) -> np.ndarray:
     """``X @ W`` for the design rows given by ``cols``/``posf`` ([width, m] W), in numpy."""
     base = W.shape[0] - POSITION_FEATURES
-    return W[cols].sum(axis=1) + posf.astype(np.float32).astype(np.float64) @ W[base:]
+    out = posf.astype(np.float32).astype(np.float64) @ W[base:]
+    for i in range(cols.shape[1]):      # one gather per window column: no [n, k, m] temporary
+        out += W[cols[:, i]]
+    return out
 
 
 def fit_phone_window(phone, phone_class, start_s, end_s, times, faps: np.ndarray, *, context: int = 7,
