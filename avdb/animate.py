@@ -58,7 +58,7 @@ class Animated:
 
 def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = None, text: str | None = None,
                  tier: str = "phones", cfg: SelectConfig = SelectConfig(), fps: float | None = None,
-                 speaker: str | None = None) -> Animated:
+                 speaker: str | None = None, progress=None) -> Animated:
     """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate)."""
     from avdb.formats.animation import format_of
     from avdb.formats.outpath import check_output_file
@@ -81,7 +81,7 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
     elif text is not None:
         raise AvdbError("give --labels or --text, not both")
-    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker)
+    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker, progress=progress)
     names = r.take_names
     w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps)
     lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
@@ -129,7 +129,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         from avdb.select.synth import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-        return SplitSynthesized(synth_split(store, split, run=run, cfg=cfg, speaker=speaker), split)
+        return SplitSynthesized(synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress), split)
     if audio is None:
         raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
     audio = Path(audio)
@@ -153,4 +153,5 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
 
         raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
     cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-    return animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker)
+    return animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker,
+                        progress=progress)

@@ -15,7 +15,7 @@ from avdb.align.service import align_features, load_aligner, pronunciations, tak
 from avdb.config import FAP_COLUMNS
 from avdb.corpus.labels import Interval
 from avdb.evaluate.metrics import cc, nanmean
-from avdb.select.methods import method_config
+from avdb.select.methods import store_config
 from avdb.select.synth import Synthesizer, make_targets
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import mfcc_by_take, phones_by_take
@@ -40,7 +40,9 @@ def boundary_errors(aligned: list[Interval], true: list[tuple[str, float, float]
 
 
 def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") -> dict:
-    cfg = method_config(method)
+    """Boundary agreement, phone error rate and FAP CC from true / aligned / recognized labels of
+    ``split``, synthesized with the store's configuration of ``method`` (as ``avdb synth`` uses)."""
+    cfg = store_config(store, method)
     with store.connect() as conn:
         hmm = load_aligner(conn)
         feats = take_features(conn, "t.split = ?", (split,))

@@ -311,7 +311,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     if out.suffix and not out.is_dir():
         raise AvdbError(f"-o {out}: with several inputs -o is a folder (outputs are <stem>.<suffix>; "
                         "choose suffixes with --format)")
-    synth = Synthesizer(store, cfg, speaker=speaker)
+    synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     sel = synth.selector(synth.scope())
     from avdb.formats.animation import CALIBRATED_SUFFIXES
 

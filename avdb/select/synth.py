@@ -162,8 +162,9 @@ class Synthesizer:
     """
 
     def __init__(self, store: Store, cfg: SelectConfig = SelectConfig(), *, speaker: str | None = None,
-                 persist: bool = True):
+                 persist: bool = True, progress=None):
         self.store, self.cfg, self.speaker, self.persist = store, cfg, speaker, persist
+        self.progress = progress       # told of the one-time phone_window fit (avdb/progress.py)
         self._selectors: dict[str | None, Selector] = {}
         self._basis = None
         from avdb.store.units_io import train_takes, unit_speakers
@@ -220,6 +221,9 @@ class Synthesizer:
             with self.store.read() as duck:            # plain DuckDB: the stored model, if any
                 found = load_window_model(duck, sel.units, self.cfg.window_model, self.cfg.fps)
             if not found:
+                if self.progress is not None:
+                    self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
+                                  "(once per training split)", 0, 0)
                 with self.store.begin() as conn:
                     sel.guide                                              # noqa: B018 (fits it)
                     save_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps)
@@ -286,7 +290,7 @@ class Synthesizer:
         n = int(np.floor(wav.duration_s * self.cfg.fps)) + 1
         return targets, np.arange(n) / self.cfg.fps
 
-    def split(self, split: str, *, run: str | None = None, progress=None, kind: str = "user",
+    def split(self, split: str, *, run: str | None = None, kind: str = "user",
               log: dict | None = None) -> SplitResult:
         """Synthesize every take of ``split`` from training units; store it as run ``run``.
 
@@ -326,21 +330,19 @@ class Synthesizer:
             log = _merge_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
                                                     "speech_s": speech, "unit_speakers": used})
             runs_io.set_run_log(conn, run_id, log)
-        if progress:
-            progress(len(items))
         return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0, dict(sorted(used.items())))
 
 
 def synth_split(store: Store, split: str, *, run: str | None = None, cfg: SelectConfig = SelectConfig(),
                 speaker: str | None = None, progress=None, kind: str = "user", log: dict | None = None) -> SplitResult:
     """:meth:`Synthesizer.split` with a synthesizer of its own."""
-    return Synthesizer(store, cfg, speaker=speaker).split(split, run=run, progress=progress, kind=kind, log=log)
+    return Synthesizer(store, cfg, speaker=speaker, progress=progress).split(split, run=run, kind=kind, log=log)
 
 
 def synth_file(store: Store, audio: str | Path, labels: str | Path | None, *, cfg: SelectConfig = SelectConfig(),
-               tier: str = "phones", phones=None, speaker: str | None = None) -> FileResult:
+               tier: str = "phones", phones=None, speaker: str | None = None, progress=None) -> FileResult:
     """:meth:`Synthesizer.file` with a synthesizer of its own."""
-    return Synthesizer(store, cfg, speaker=speaker).file(audio, labels, tier=tier, phones=phones)
+    return Synthesizer(store, cfg, speaker=speaker, progress=progress).file(audio, labels, tier=tier, phones=phones)
 
 
 def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> int:
