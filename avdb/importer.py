@@ -201,14 +201,18 @@ def take_records(data, feats) -> list[TakeRecord]:
         for t, f in zip(data.takes, feats.takes)]
 
 
+def session_config_json(spec) -> str:
+    """The session's settings as stored in ``sessions.config_json``."""
+    return json.dumps({**spec.to_json_dict(), **({"files": list(spec.files)} if spec.files else {})})
+
+
 def session_record(data, feats, *, source_path: str) -> SessionRecord:
     spec = data.spec
     return SessionRecord(
         speaker=spec.speaker, name=spec.name, source_path=source_path, format=spec.format,
         mocap_rate=float(data.takes[0].markers.rate), fapu=feats.fapu, fapu_source=feats.fapu_source,
         neutral_json=json.dumps({"fdp": feats.neutral, "source": feats.neutral_source}),
-        config_json=json.dumps({**spec.to_json_dict(), **({"files": list(spec.files)} if spec.files else {})}),
-        content_hash=data.content_hash,
+        config_json=session_config_json(spec), content_hash=data.content_hash,
         takes=take_records(data, feats))
 
 
@@ -246,6 +250,7 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
                              fix="run `avdb import --replace` on it instead")
         feats = featurize_session(data, mfcc_cfg=mfcc_cfg, fapu_defaults=defaults)
         with store.begin() as conn:
-            n = replace_features(conn, row["id"], take_records(data, feats), feats.fapu, feats.fapu_source)
-        out.append(f"featurized session {row['name']!r}: {n} takes")
+            n = replace_features(conn, row["id"], take_records(data, feats), feats.fapu, feats.fapu_source,
+                                 session_config_json(data.spec))
+        out.append(f"featurized session {row['name']!r}: {plural(n, 'take')}")
     return out

@@ -127,8 +127,9 @@ def write_session(conn: sa.Connection, rec: SessionRecord) -> int:
 
 
 def replace_features(conn: sa.Connection, session_id: int, takes: list[TakeRecord],
-                     fapu: dict[str, float], fapu_source: str) -> int:
-    """``avdb featurize``: swap the frames and units of a stored session's takes (by name)."""
+                     fapu: dict[str, float], fapu_source: str, config_json: str | None = None) -> int:
+    """``avdb featurize``: swap the frames and units of a stored session's takes (by name), and
+    the session's recorded configuration when given (the settings they were computed with)."""
     ids = dict(conn.execute(sa.select(s.takes.c.name, s.takes.c.id)
                             .where(s.takes.c.session_id == session_id)).all())
     take_ids = [ids[t.name] for t in takes]
@@ -136,8 +137,8 @@ def replace_features(conn: sa.Connection, session_id: int, takes: list[TakeRecor
         conn.execute(table.delete().where(table.c.take_id.in_(take_ids)))
     write_frames(conn, take_ids, takes)
     write_units(conn, take_ids, [t.units for t in takes])
-    conn.execute(s.sessions.update().where(s.sessions.c.id == session_id)
-                 .values(**_fapu_values(fapu, fapu_source)))
+    values = _fapu_values(fapu, fapu_source) | ({"config_json": config_json} if config_json else {})
+    conn.execute(s.sessions.update().where(s.sessions.c.id == session_id).values(**values))
     invalidate_stats(conn)
     return len(take_ids)
 

@@ -85,3 +85,35 @@ def test_session_toml_lowpass_must_be_a_frequency(tmp_path):
     assert "lowpass_hz" in str(e.value) and "session.toml" in str(e.value)
     (tmp_path / "session.toml").write_text('speaker = "a"\nlowpass_hz = 0\n[markers]\n"8.1" = "L"\n')
     assert read_spec(tmp_path).lowpass_hz == 0.0
+
+
+def test_the_lowpass_is_a_featurize_setting_not_part_of_an_adapter_sessions_content(tmp_path):
+    """Stores imported before ``lowpass_hz`` existed keep their content hash (so ``avdb featurize``
+    and a re-import still recognise the same files)."""
+    from avdb.corpus.adapters.common import make_session
+    from avdb.corpus.session import SessionSpec
+
+    spec = SessionSpec(folder=tmp_path, name="hprc-M01", speaker="M01", format="hprc")
+    take = type("T", (), {"content_hash": "abc"})()
+    a = make_session(spec, [take], [])
+    b = make_session(dataclasses.replace(spec, lowpass_hz=0.0), [take], [])
+    assert a.content_hash == b.content_hash
+
+
+def test_featurize_records_the_lowpass_it_used(tmp_path):
+    import json
+
+    from avdb.corpus.demo import DemoConfig, generate_corpus
+    from avdb.importer import import_path, refresh_features
+    from avdb.store import init_store
+
+    folder = generate_corpus(tmp_path / "c", DemoConfig(sentences=1, reps=2, test_sentences=1, seed=2))
+    store = init_store(tmp_path / "s.duckdb")
+    import_path(store, folder)
+    with store.connect() as conn:
+        conn.exec_driver_sql("UPDATE sessions SET config_json = '{}'")   # as a store of an older avdb
+        conn.commit()
+    assert refresh_features(store) == ["featurized session 'demo': 4 takes"]
+    with store.read() as duck:
+        cfg = json.loads(duck.execute("SELECT config_json FROM sessions").fetchone()[0])
+    assert cfg["lowpass_hz"] == 12.0 and cfg["name"] == "demo"

@@ -59,7 +59,9 @@ def make_take(name: str, *, samples: np.ndarray, rate: int, audio_path: str, pho
 def make_session(spec: SessionSpec, takes: list[TakeData], warnings: list[str]) -> SessionData:
     if not takes:
         raise InputError(spec.folder, "no takes found", fix="pass the corpus files or their folder")
-    h = hashlib.sha256(repr(sorted(spec.to_json_dict().items())).encode())
+    # the adapter's reading of the files; featurize-only settings (the marker low-pass) are not
+    # part of what was imported, so adding one never makes stored sessions look changed
+    h = hashlib.sha256(repr(sorted((k, v) for k, v in spec.to_json_dict().items() if k != "lowpass_hz")).encode())
     for t in takes:
         h.update(t.content_hash.encode())
     return SessionData(spec, takes, h.hexdigest(), tuple(warnings))
