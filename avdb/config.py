@@ -112,6 +112,9 @@ class SelectConfig:
                                  # constant (training split); 0: one time constant for all
     lead_ms: float = 0.0         # the output at t shows the selected motion at t + lead_ms (lips lead
                                  # the sound: a talker's own audio-visual timing), ms
+    guide_evidence: float = 0.0  # k (units): the guide's weight (guide_weight, guide_blend) for a target
+                                 # × n/(n + k), n = training units of its phone (a guide of few units
+                                 # is trusted less); 0: full weight whatever n
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

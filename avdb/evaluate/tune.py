@@ -38,6 +38,7 @@ GRID: dict[str, tuple] = {
     "warp_natural": (0.0, 0.5, 1.0),
     "fap_smooth": (0.0, 1.0),
     "lead_ms": (-20.0, -10.0, 0.0, 10.0, 20.0, 30.0),
+    "guide_evidence": (0.0, 3.0, 10.0, 30.0),
     "alpha": (0.3, 0.5, 0.7),
     "candidates": (15, 30, 60),
 }

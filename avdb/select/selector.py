@@ -146,6 +146,7 @@ class Selector:
             self.first = np.hstack([self.first, self.cfg.join_velocity * v_first])
             self.last = np.hstack([self.last, self.cfg.join_velocity * v_last])
         self.phones_present = np.unique(self.phone_code)
+        self.phone_counts = np.bincount(self.phone_code)     # training units per phone code
         self.classes_present = np.unique(self.class_code)
         self._fap_tau = None
         self._duck = None
@@ -324,8 +325,17 @@ class Selector:
             cost = cost + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3)
                                                                       / np.maximum(b.duration[q], 1e-3)))
         if cfg.guide_weight:
-            cost = cost + cfg.guide_weight * d_med * self.guide.cost(b, q, row)
+            cost = cost + cfg.guide_weight * d_med * self.guide.cost(b, q, row) * self.guide_trust(b)[q]
         return cost
+
+    def guide_trust(self, b: Batch) -> np.ndarray:
+        """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k):
+        n / (n + k), n = training units of the target's phone; 1 everywhere when k = 0."""
+        k = self.cfg.guide_evidence
+        if not k:
+            return np.ones(len(b.phone))
+        n = self.phone_counts[np.clip(b.phone, 0, len(self.phone_counts) - 1)] * (b.phone < len(self.phone_counts))
+        return n / (n + k)
 
     def lattice(self, b: Batch, c: Candidates) -> Candidates:
         """Candidates per target after cost ranking and successors, with their target costs."""
@@ -408,8 +418,12 @@ class Selector:
                              u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
                              natural_speed=self.cfg.warp_natural)
         if self.cfg.guide_blend > 0:
-            target = self.guide.trajectory(b, np.concatenate(tstart), np.concatenate(tend), np.concatenate(t_all))
+            starts, t_frames = np.concatenate(tstart), np.concatenate(t_all)
+            target = self.guide.trajectory(b, starts, np.concatenate(tend), t_frames)
             w = self.cfg.guide_blend
+            if self.cfg.guide_evidence:      # each frame by the trust of the target it falls in
+                of = np.clip(np.searchsorted(starts, t_frames, side="right") - 1, 0, len(starts) - 1)
+                w = (w * self.guide_trust(b)[of])[:, None]
             frames = np.where(np.isnan(frames), frames, (1 - w) * frames + w * np.where(np.isnan(frames), 0, target))
         if self.cfg.trajectory_smooth > 0:
             frames = frames.copy()

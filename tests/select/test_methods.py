@@ -85,7 +85,8 @@ def test_ablation_set_names_each_lever_both_ways():
 
 NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5}, "join_velocity": {"join_velocity": 3.0},
               "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0},
-              "lead_ms": {"lead_ms": 20.0}}
+              "lead_ms": {"lead_ms": 20.0},
+              "guide_evidence": {"guide_evidence": 50.0, "guide_weight": 10.0, "guide_blend": 0.5}}
 
 
 def test_every_lever_is_off_in_paper():
@@ -129,3 +130,19 @@ def test_lead_shifts_the_output_by_whole_frames(built_store, take):
     a, b = led.selection.frames, base.selection.frames
     np.testing.assert_allclose(a[5:-5], b[7:-3], atol=1e-6)
     assert lag_frames(a, b, np.zeros(len(a)))["lag"] == -2
+
+
+def test_guide_evidence_trusts_a_guide_by_its_units(built_store, take):
+    """guide_evidence = k weighs the guide n / (n + k) for a target whose phone has n training units:
+    a k far above every n is the guide switched off; a k far below is the full guide."""
+    store, _ = built_store
+    guided = replace(PAPER, method="avdb", guide_weight=10.0, guide_blend=0.5, trajectory_smooth=25.0)
+    unguided = replace(guided, guide_weight=0.0, guide_blend=0.0)
+    frames = lambda cfg: synth_file(store, *take, cfg=cfg).selection.frames  # noqa: E731
+    np.testing.assert_allclose(frames(replace(guided, guide_evidence=1e-9)), frames(guided), atol=1e-4)
+    np.testing.assert_allclose(frames(replace(guided, guide_evidence=1e12)), frames(unguided), atol=1e-4)
+    with store.connect() as conn:
+        sel = build_selector(conn, replace(guided, guide_evidence=5.0))
+    b = sel.stack([synth_file(store, *take, cfg=guided).targets])
+    n = sel.phone_counts[b.phone]
+    np.testing.assert_allclose(sel.guide_trust(b), n / (n + 5.0))
