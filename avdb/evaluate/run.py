@@ -89,15 +89,25 @@ _WINDOW_FITS: dict = {}
 def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
     """phone_window fitted on the training units' frames; with ``window_model='auto'`` both a
     ridge and an MLP, keeping the one with the higher validation CC (recorded validation frames
-    only). Returns (model, {"model": kind, "validation_cc": {kind: cc}}). Cached in-process per
-    training split and validation frames (a demo or sweep evaluates several runs)."""
+    only). Returns (model, {"model": kind, "validation_cc": {kind: cc}}). Fitted once per training
+    split and validation frames: kept in the store's statistics cache (a later ``avdb evaluate``
+    reads it instead of refitting, ~10 s on the demo) and in-process (a demo evaluates several runs)."""
+    from avdb.select.phone_window import from_arrays, to_arrays
     from avdb.store.units_io import training_state
 
-    key = (str(conn.engine.url), str(units.state), training_state(conn, "validation"), cfg.window_context,
-           cfg.window_model, cfg.window_lambda)
+    valid = training_state(conn, "validation")
+    key = (str(conn.engine.url), str(units.state), valid, cfg.window_context, cfg.window_model, cfg.window_lambda)
     if key not in _WINDOW_FITS:
+        stat = f"phone_window_baseline:{cfg.window_context}:{cfg.window_model}:{cfg.window_lambda:g}"
+        state = f"{units.state}|{valid}"
+        stored = runs_io.cached_stat(conn, stat, state)
+        if stored is not None:
+            fit = from_arrays(stored["model"]), stored["info"]
+        else:
+            fit = _fit_window_baseline(conn, units, cfg)
+            runs_io.put_stat(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
         _WINDOW_FITS.clear()
-        _WINDOW_FITS[key] = _fit_window_baseline(conn, units, cfg)
+        _WINDOW_FITS[key] = fit
     return _WINDOW_FITS[key]
 
 

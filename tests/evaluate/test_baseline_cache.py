@@ -1,0 +1,32 @@
+"""The phone_window baseline is fitted once per training split and kept in the store, so a later
+``avdb evaluate`` (a new process) reads it instead of refitting — with the same scores."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def test_a_later_evaluate_reads_the_stored_phone_window_model(built_store, monkeypatch):
+    from avdb.evaluate import run
+
+    store, first = built_store            # evaluated once: the fitted model is in stats_cache
+    run._WINDOW_FITS.clear()              # as in a new process
+    monkeypatch.setattr(run, "_fit_window_baseline", lambda *a, **k: pytest.fail("phone_window refitted"))
+    again = run.evaluate_run(store, "paper")
+    assert again["baselines"]["phone_window"] == first["baselines"]["phone_window"]
+    assert again["baseline_models"] == first["baseline_models"]
+
+
+def test_a_stored_model_of_another_training_split_is_refitted(built_store, monkeypatch):
+    from avdb.evaluate import run
+
+    store, first = built_store
+    with store.begin() as conn:           # as if the training split had changed since the fit
+        conn.exec_driver_sql("UPDATE stats_cache SET state = 'stale' WHERE key LIKE 'phone_window_baseline:%'")
+    run._WINDOW_FITS.clear()
+    fits = []
+    real = run._fit_window_baseline
+    monkeypatch.setattr(run, "_fit_window_baseline", lambda *a, **k: fits.append(1) or real(*a, **k))
+    again = run.evaluate_run(store, "paper")
+    assert fits == [1]
+    assert again["baselines"]["phone_window"] == first["baselines"]["phone_window"]
