@@ -83,32 +83,30 @@ def predict_window(model, ph: dict, take: np.ndarray, t_s: np.ndarray) -> np.nda
     return out
 
 
-_WINDOW_FITS: dict = {}
-
-
-def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
+def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig, memo: dict | None = None):
     """phone_window fitted on the training units' frames; with ``window_model='auto'`` both a
     ridge and an MLP, keeping the one with the higher validation CC (recorded validation frames
     only). Returns (model, {"model": kind, "validation_cc": {kind: cc}}). Fitted once per training
     split and validation frames: kept in the store's statistics cache (a later ``avdb evaluate``
-    reads it instead of refitting, ~10 s on the demo) and in-process (a demo evaluates several runs)."""
+    reads it instead of refitting, ~10 s on the demo) and in ``memo`` (the store's in-process memo:
+    a demo evaluates several runs)."""
     from avdb.select.phone_window import from_arrays, to_arrays
     from avdb.store.units_io import training_state
 
-    valid = training_state(conn, "validation")
-    key = (str(conn.engine.url), str(units.state), valid, cfg.window_context, cfg.window_model, cfg.window_lambda)
-    if key not in _WINDOW_FITS:
-        stat = f"phone_window_baseline:{cfg.window_context}:{cfg.window_model}:{cfg.window_lambda:g}"
-        state = f"{units.state}|{valid}"
+    memo = {} if memo is None else memo
+    stat = f"phone_window_baseline:{cfg.window_context}:{cfg.window_model}:{cfg.window_lambda:g}"
+    state = f"{units.state}|{training_state(conn, 'validation')}"
+    if (stat, state) not in memo:
         stored = runs_io.cached_stat(conn, stat, state)
         if stored is not None:
             fit = from_arrays(stored["model"]), stored["info"]
         else:
             fit = _fit_window_baseline(conn, units, cfg)
             runs_io.put_stat(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
-        _WINDOW_FITS.clear()
-        _WINDOW_FITS[key] = fit
-    return _WINDOW_FITS[key]
+        for old in [k for k in memo if k[0] == stat]:      # one training split at a time
+            del memo[old]
+        memo[(stat, state)] = fit
+    return memo[(stat, state)]
 
 
 def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
@@ -135,12 +133,12 @@ def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
 class Baselines:
     """The baselines, fitted once on the training split."""
 
-    def __init__(self, conn, units: UnitTable, cfg: EvalConfig):
+    def __init__(self, conn, units: UnitTable, cfg: EvalConfig, memo: dict | None = None):
         from avdb.select.concatenate import sample_bank
 
         self.cfg = cfg
-        self.window, self.window_info = (fit_window_baseline(conn, units, cfg) if "phone_window" in cfg.baselines
-                                         else (None, {}))
+        self.window, self.window_info = (fit_window_baseline(conn, units, cfg, memo)
+                                         if "phone_window" in cfg.baselines else (None, {}))
         kt = bl.knot_times(units.start_s, units.end_s)
         glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
         traj = sample_bank(units.bank_t, units.bank, glob.reshape(-1)).reshape(len(units), bl.KNOTS, -1)
@@ -202,7 +200,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                              "run `avdb synth --split validation` (and test) first")
         if baselines:
             report(progress, "training the baselines", 0, 0)
-        base = Baselines(conn, load_units(conn, split="train"), cfg) if baselines else None
+        base = Baselines(conn, load_units(conn, split="train"), cfg, store.memo) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}

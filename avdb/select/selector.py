@@ -20,7 +20,14 @@ from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
-from avdb.select.trajectory import TrajectoryGuide, WindowGuide, fap_time_constants, min_acceleration, unit_velocities
+from avdb.select.trajectory import (
+    TrajectoryGuide,
+    WindowGuide,
+    fap_time_constants,
+    fit_window_model,
+    min_acceleration,
+    unit_velocities,
+)
 from avdb.select.viterbi import viterbi
 from avdb.store.units_io import UnitTable
 
@@ -119,6 +126,7 @@ class Selector:
         self._tiers = None
         self._guide = None
         self._means_guide = None
+        self.window_fit = None       # the fitted phone_window model of guide_window (None: fit on use)
         self._finish()
 
     def _derive(self) -> None:
@@ -164,8 +172,12 @@ class Selector:
         if self._means_guide is None:
             self._means_guide = TrajectoryGuide.fit(self)
         if self._guide is None:
-            self._guide = (WindowGuide.fit(self, self._means_guide, kind=self.cfg.window_model)
-                           if self.cfg.guide_window else self._means_guide)
+            if self.cfg.guide_window:
+                if self.window_fit is None:         # the Synthesizer gives a stored one when it has it
+                    self.window_fit = fit_window_model(self, self.cfg.window_model)
+                self._guide = WindowGuide.fit(self, self._means_guide, self.window_fit)
+            else:
+                self._guide = self._means_guide
         return self._guide
 
     @property
@@ -234,6 +246,7 @@ class Selector:
                                                                    "hrank")}}
                        for t in TIERS}
         self._guide = None
+        self.window_fit = None
         self._means_guide = TrajectoryGuide(a["guide_vis"],
                                       {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
                                       dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),

@@ -216,19 +216,37 @@ class Synthesizer:
                           "basis_hop": np.array(b.hop)}
                 save_arrays(self.store.path, key, fp, arrays)
         if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
-            from avdb.select.trajectory import load_window_model, save_window_model
+            sel.window_fit = self.window_fit(sel)
+        self._selectors[scope] = sel
+        return sel
 
+    def window_fit(self, sel: Selector):
+        """The phone_window model of ``sel``'s training units: from this process's memo, else from
+        the store's statistics cache, else fitted (once per training split) and stored."""
+        from avdb.select.phone_window import from_arrays, to_arrays
+        from avdb.select.trajectory import fit_window_model, window_stat_key
+        from avdb.store.summary import read_cached_stat
+
+        kind, stat = self.cfg.window_model, window_stat_key(self.cfg.window_model, self.cfg.fps)
+        key = (stat, str(sel.units.state), len(sel.units))
+        if key not in self.store.memo:
             with self.store.read() as duck:            # plain DuckDB: the stored model, if any
-                found = load_window_model(duck, sel.units, self.cfg.window_model, self.cfg.fps)
-            if not found:
+                stored = read_cached_stat(duck, stat, str(sel.units.state))
+            if stored is not None:
+                model = from_arrays(stored)
+            else:
                 if self.progress is not None:
                     self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
                                   "(once per training split)", 0, 0)
+                model = fit_window_model(sel, kind)
+                from avdb.store import runs_io
+
                 with self.store.begin() as conn:
-                    sel.guide                                              # noqa: B018 (fits it)
-                    save_window_model(conn, sel.units, self.cfg.window_model, self.cfg.fps)
-        self._selectors[scope] = sel
-        return sel
+                    runs_io.put_stat(conn, stat, str(sel.units.state), to_arrays(model))
+            for old in [k for k in self.store.memo if k[0] == stat]:    # one training split at a time
+                del self.store.memo[old]
+            self.store.memo[key] = model
+        return self.store.memo[key]
 
     def _basis_from(self, arrays) -> None:
         from avdb.featurize.mfcc import AnalysisBasis

@@ -124,39 +124,19 @@ def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
     return out
 
 
-_WINDOW_MODELS: dict = {}
+def window_stat_key(kind: str, fps: float) -> str:
+    """The statistics-cache key of the guide's fitted phone_window model (per training split)."""
+    return f"phone_window:{kind}:{float(fps):g}"
 
 
-def window_key(units, kind: str, fps: float) -> tuple:
-    return (units.state, len(units), kind, float(fps))
+def fit_window_model(sel: Selector, kind: str = "mlp"):
+    """The phone_window regressor fitted on ``sel``'s training units' frames (≈ 26 s at 1 h: the
+    synthesizer keeps it in the store's statistics cache, so it is fitted once per training split)."""
+    from avdb.select.phone_window import fit_phone_window
 
-
-def load_window_model(duck, units, kind: str, fps: float) -> bool:
-    """Warm the in-process cache from the store's statistics cache (fitted once per training
-    split, kept across processes; ``duck`` a plain DuckDB connection). Returns whether a stored
-    model was found."""
-    from avdb.select.phone_window import from_arrays
-    from avdb.store.summary import read_cached_stat
-
-    key = window_key(units, kind, fps)
-    if key in _WINDOW_MODELS:
-        return True
-    d = read_cached_stat(duck, f"phone_window:{kind}:{float(fps):g}", units.state)
-    if d is None:
-        return False
-    _WINDOW_MODELS.clear()
-    _WINDOW_MODELS[key] = from_arrays(d)
-    return True
-
-
-def save_window_model(conn, units, kind: str, fps: float) -> None:
-    """Store the in-process model of this training split in the statistics cache."""
-    from avdb.select.phone_window import to_arrays
-    from avdb.store import runs_io
-
-    model = _WINDOW_MODELS.get(window_key(units, kind, fps))
-    if model is not None:
-        runs_io.put_stat(conn, f"phone_window:{kind}:{float(fps):g}", units.state, to_arrays(model))
+    u, off = sel.units, sel.offsets
+    return fit_phone_window(u.phone, u.phone_class, u.start_s + off, u.end_s + off, u.bank_t, u.bank,
+                            kind=kind, fps=sel.cfg.fps)
 
 
 @dataclass
@@ -172,19 +152,8 @@ class WindowGuide:
     _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def fit(cls, sel: Selector, base: TrajectoryGuide, *, kind: str = "mlp") -> WindowGuide:
-        """Fit the regressor on the training units' frames; ``base`` gives the units' knots."""
-        from avdb.select.phone_window import fit_phone_window
-
-        u = sel.units
-        key = window_key(u, kind, sel.cfg.fps)
-        model = _WINDOW_MODELS.get(key)
-        if model is None:                # one fit per training split (tune tries many configs)
-            off = sel.offsets
-            model = fit_phone_window(u.phone, u.phone_class, u.start_s + off, u.end_s + off, u.bank_t, u.bank,
-                                     kind=kind, fps=sel.cfg.fps)
-            _WINDOW_MODELS.clear()
-            _WINDOW_MODELS[key] = model
+    def fit(cls, sel: Selector, base: TrajectoryGuide, model) -> WindowGuide:
+        """The guide of a fitted ``model`` (:func:`fit_window_model`); ``base`` gives the units' knots."""
         return cls(base.vis, base.scale, model, sel.vocab)
 
     def _segments(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray):

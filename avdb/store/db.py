@@ -65,6 +65,10 @@ class Store:
         self.path = path
         self._engine = engine
         self._read_only = read_only           # a read-only DuckDB connection kept for read()
+        # models fitted from this store in this process, keyed by the content state they were
+        # fitted on (so a later command of the same process, e.g. every point of `avdb tune`,
+        # does not read or fit them again); never a substitute for the store's statistics cache
+        self.memo: dict = {}
 
     @property
     def engine(self) -> sa.Engine:
