@@ -9,6 +9,16 @@ from __future__ import annotations
 from avdb.wording import plural
 
 
+def _lowpass(session: dict) -> str:
+    """How a session's markers were filtered before its FAPs were computed."""
+    hz = session.get("lowpass_hz")
+    if hz is None:
+        return "markers unfiltered (stored before avdb low-passed them: `avdb featurize` does)"
+    if not hz or session["mocap_rate"] <= 2.5 * hz:
+        return "markers unfiltered"
+    return f"markers low-passed at {hz:g} Hz"
+
+
 def info(d: dict, store_path) -> str:
     t = d["takes"]
     lines = [f"store {store_path}",
@@ -19,7 +29,7 @@ def info(d: dict, store_path) -> str:
              f"{plural(d['phones'], 'phone')}, {d['mfcc_frames']} MFCC frames, {d['fap_frames']} FAP frames"]
     for s in d["session_list"]:
         lines.append(f"  session {s['name']} (speaker {s['speaker']}, {s['format']}, {plural(s['takes'], 'take')}, "
-                     f"{s['mocap_rate']:g} Hz, FAPU: {s['fapu_source']}, labels: {s['labels']})")
+                     f"{s['mocap_rate']:g} Hz, {_lowpass(s)}, FAPU: {s['fapu_source']}, labels: {s['labels']})")
     if d["phone_inventory"]:
         lines.append("phone inventory: " + " ".join(f"{p}:{n}" for p, n in d["phone_inventory"].items()))
     return "\n".join(lines)

@@ -26,14 +26,16 @@ def corpus_info(conn) -> dict:
     takes["total"] = sum(takes[sp] for sp in SPLITS)
     inv = {p: int(n) for p, n in rows("SELECT phone, count(*) FROM phones GROUP BY phone "
                                       "ORDER BY count(*) DESC, phone")}
-    cols = ("name", "speaker", "format", "mocap_rate", "fapu_source", "takes")
+    cols = ("name", "speaker", "format", "mocap_rate", "fapu_source", "takes", "config_json")
     sessions = [dict(zip(cols, r)) for r in rows(
         "SELECT s.name, sp.name AS speaker, s.format, s.mocap_rate, s.fapu_source, "
-        "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes "
+        "(SELECT count(*) FROM takes t WHERE t.session_id = s.id) AS takes, s.config_json "
         "FROM sessions s JOIN speakers sp ON sp.id = s.speaker_id ORDER BY s.id")]
     labelled = labelling(conn)
     for row in sessions:
         row["labels"] = labelled.get(row["name"], "none")
+        # the marker low-pass its FAPs were computed with (None: stored before avdb had one)
+        row["lowpass_hz"] = _json_field(row.pop("config_json"), "lowpass_hz")
     return {"speakers": int(q("SELECT count(*) FROM speakers")), "sessions": int(q("SELECT count(*) FROM sessions")),
             "sentences": int(q("SELECT count(*) FROM sentences")), "takes": takes,
             "phones": int(q("SELECT count(*) FROM phones")),
@@ -42,6 +44,15 @@ def corpus_info(conn) -> dict:
             "fap_frames": int(q("SELECT count(*) FROM fap_frames")), "phone_inventory": inv,
             "labels": labelled,
             "session_list": sessions}
+
+
+def _json_field(text: str | None, key: str):
+    import json
+
+    try:
+        return json.loads(text or "{}").get(key)
+    except (ValueError, AttributeError):
+        return None
 
 
 def labelling(conn) -> dict[str, str]:

@@ -105,7 +105,8 @@ def test_featurize_records_the_lowpass_it_used(tmp_path):
 
     from avdb.corpus.demo import DemoConfig, generate_corpus
     from avdb.importer import import_path, refresh_features
-    from avdb.store import init_store
+    from avdb.store import init_store, open_store
+    from tests.cli_runner import run_avdb
 
     folder = generate_corpus(tmp_path / "c", DemoConfig(sentences=1, reps=2, test_sentences=1, seed=2))
     store = init_store(tmp_path / "s.duckdb")
@@ -113,7 +114,13 @@ def test_featurize_records_the_lowpass_it_used(tmp_path):
     with store.connect() as conn:
         conn.exec_driver_sql("UPDATE sessions SET config_json = '{}'")   # as a store of an older avdb
         conn.commit()
+    store.close()
+    info = run_avdb("info", "--db", str(tmp_path / "s.duckdb"))
+    assert "markers unfiltered (stored before avdb low-passed them: `avdb featurize` does)" in info.stdout
+    store = open_store(tmp_path / "s.duckdb")
     assert refresh_features(store) == ["featurized session 'demo': 4 takes"]
     with store.read() as duck:
         cfg = json.loads(duck.execute("SELECT config_json FROM sessions").fetchone()[0])
     assert cfg["lowpass_hz"] == 12.0 and cfg["name"] == "demo"
+    store.close()
+    assert "75 Hz, markers low-passed at 12 Hz" in run_avdb("info", "--db", str(tmp_path / "s.duckdb")).stdout
