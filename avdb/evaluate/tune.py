@@ -23,6 +23,7 @@ from avdb.config import FAP_COLUMNS, SelectConfig, replace, to_dict, to_json
 from avdb.errors import StoreError
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.evaluate.perceptual import perceptual
+from avdb.evaluate.run import evaluate_run
 from avdb.store import runs_io
 from avdb.store.db import Store
 
@@ -144,6 +145,7 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
     with store.begin() as conn:
         runs_io.put_tuned(conn, "avdb", json.dumps(to_dict(best), sort_keys=True), table, state)
     synth_split(store, SPLIT, run="tune", cfg=best, kind="tune", log={"tune": {"rounds": rounds}})
+    evaluate_run(store, "tune", baselines=False)      # its validation CC, for the report's run list
     return {"config": to_dict(best), "start": to_dict(start), "search": table,
             "validation": best_score,
             "seconds": time.perf_counter() - t0}

@@ -73,10 +73,15 @@ def test_tuned_config_is_the_store_default_and_paper_is_untouched(tuned_pair):
     assert store_config(a, "paper") == PAPER == method_config("paper")
     with a.connect() as conn:
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
+        # the tune run is scored on validation (for the report's run list), never on test
+        scored = dict(conn.exec_driver_sql(
+            "SELECT e.split, count(*) FROM evaluations e JOIN synth_runs r ON r.id = e.run_id "
+            "WHERE r.kind = 'tune' GROUP BY 1").fetchall())
     # each lever ends on a value of its grid, or keeps the built-in value the search starts from
     assert cfg.guide_blend in SMALL_GRID["guide_blend"] + (AVDB.guide_blend,)
     assert cfg.trajectory_smooth in SMALL_GRID["trajectory_smooth"] + (AVDB.trajectory_smooth,)
     assert replace(cfg, guide_blend=0.0) is not None and cfg.method == "avdb"
+    assert set(scored) == {"validation"}
     best = max((r for r in ra["search"]), key=lambda r: r["cc"])
     assert ra["validation"]["cc"] == pytest.approx(best["cc"])    # the best point tried is kept
     assert kinds["tune"] == "tune"
