@@ -37,7 +37,7 @@ def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int
     flat = x.reshape(len(x), -1)
     finite = np.isfinite(flat).all(axis=0)
     if finite.all() and len(x) > pad:       # the common case: one call over every coordinate
-        return sosfiltfilt(sos, flat, axis=0).reshape(x.shape)
+        return np.ascontiguousarray(sosfiltfilt(sos, flat, axis=0)).reshape(x.shape)   # (it returns a reversed view)
     out = flat.copy()
     if len(x) > pad and finite.any():
         out[:, finite] = sosfiltfilt(sos, flat[:, finite], axis=0)
@@ -47,4 +47,4 @@ def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int
         for a, b in zip(edges[::2], edges[1::2]):
             if b - a > pad:
                 out[a:b, j] = sosfiltfilt(sos, flat[a:b, j])
-    return out.reshape(x.shape)
+    return np.ascontiguousarray(out).reshape(x.shape)
