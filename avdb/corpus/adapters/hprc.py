@@ -33,34 +33,19 @@ def _loadmat(path: str) -> dict:
     return scipy.io.loadmat(path, squeeze_me=True, struct_as_record=False)
 
 
-_POOL: list = []
-
-
-def _shutdown() -> None:
-    while _POOL:
-        _POOL.pop().shutdown(wait=True)
-
-
 def isolated(path: Path, fn, *args):
     """``fn(*args)`` in a child process, for C readers that some damaged files crash (scipy's
     ``loadmat`` can die of a segmentation fault): a crash is an :class:`InputError` naming
     ``path``, not the end of avdb. One child serves every file of the run; a crashed one is
     replaced."""
-    from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
-    from multiprocessing import get_context
 
-    if not _POOL:
-        import atexit
+    from avdb.corpus.workers import drop, reader_pool
 
-        ctx = get_context("forkserver")     # children forked from a clean server: fast after a crash
-        ctx.set_forkserver_preload(["scipy.io", __name__])
-        _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=ctx))
-        atexit.register(_shutdown)
     try:
-        return _POOL[0].submit(fn, *args).result()
+        return reader_pool("hprc", workers=1, preload=("scipy.io", __name__)).submit(fn, *args).result()
     except BrokenProcessPool:
-        _POOL.pop().shutdown(wait=False)
+        drop("hprc")
         raise InputError(path, "the file reader crashed on this file: it is damaged",
                          fix="download or export it again") from None
 
