@@ -193,6 +193,7 @@ def sane_audio(a) -> None:
 def sane_spec(s) -> None:
     assert all(math.isfinite(v) and 0 < v <= 10_000 for v in s.fapu.values())
     assert isinstance(s.max_gap, int) and 0 <= s.max_gap <= LIMITS.max_gap_frames
+    assert isinstance(s.lowpass_hz, float) and 0 <= s.lowpass_hz <= 1000
     assert s.format == "session" and s.units in ("mm", "cm", "m", "um", "µm") or s.units.strip().lower()
     assert len(s.head) <= LIMITS.max_markers and all(isinstance(h, str) for h in s.head)
 
@@ -291,7 +292,7 @@ values = st.recursive(scalars, lambda inner: st.one_of(st.lists(inner, max_size=
                                                        st.dictionaries(st.text(max_size=6), inner, max_size=3)),
                       max_leaves=8)
 KEYS = ["speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier", "markers", "head", "fapu",
-        "max_gap", "format"]
+        "max_gap", "lowpass_hz", "format"]
 
 
 @st.composite
