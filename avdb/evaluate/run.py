@@ -83,30 +83,28 @@ def predict_window(model, ph: dict, take: np.ndarray, t_s: np.ndarray) -> np.nda
     return out
 
 
-def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig, memo: dict | None = None):
+def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig, store: Store | None = None):
     """phone_window fitted on the training units' frames; with ``window_model='auto'`` both a
     ridge and an MLP, keeping the one with the higher validation CC (recorded validation frames
     only). Returns (model, {"model": kind, "validation_cc": {kind: cc}}). Fitted once per training
     split and validation frames: kept in the store's statistics cache (a later ``avdb evaluate``
-    reads it instead of refitting, ~10 s on the demo) and in ``memo`` (the store's in-process memo:
-    a demo evaluates several runs)."""
+    reads it instead of refitting, ~10 s on the demo) and memoised on ``store`` (a demo evaluates
+    several runs)."""
     from avdb.select.phone_window import from_arrays, to_arrays
     from avdb.store.units_io import training_state
 
-    memo = {} if memo is None else memo
     stat = f"phone_window_baseline:{cfg.window_context}:{cfg.window_model}:{cfg.window_lambda:g}"
     state = f"{units.state}|{training_state(conn, 'validation')}"
-    if (stat, state) not in memo:
+
+    def load_or_fit():
         stored = runs_io.cached_stat(conn, stat, state)
         if stored is not None:
-            fit = from_arrays(stored["model"]), stored["info"]
-        else:
-            fit = _fit_window_baseline(conn, units, cfg)
-            runs_io.put_stat(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
-        for old in [k for k in memo if k[0] == stat]:      # one training split at a time
-            del memo[old]
-        memo[(stat, state)] = fit
-    return memo[(stat, state)]
+            return from_arrays(stored["model"]), stored["info"]
+        fit = _fit_window_baseline(conn, units, cfg)
+        runs_io.put_stat(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
+        return fit
+
+    return store.memoised(stat, state, load_or_fit) if store is not None else load_or_fit()
 
 
 def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
@@ -133,11 +131,11 @@ def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
 class Baselines:
     """The baselines, fitted once on the training split."""
 
-    def __init__(self, conn, units: UnitTable, cfg: EvalConfig, memo: dict | None = None):
+    def __init__(self, conn, units: UnitTable, cfg: EvalConfig, store: Store | None = None):
         from avdb.select.concatenate import sample_bank
 
         self.cfg = cfg
-        self.window, self.window_info = (fit_window_baseline(conn, units, cfg, memo)
+        self.window, self.window_info = (fit_window_baseline(conn, units, cfg, store)
                                          if "phone_window" in cfg.baselines else (None, {}))
         kt = bl.knot_times(units.start_s, units.end_s)
         glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
@@ -200,7 +198,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                              "run `avdb synth --split validation` (and test) first")
         if baselines:
             report(progress, "training the baselines", 0, 0)
-        base = Baselines(conn, load_units(conn, split="train"), cfg, store.memo) if baselines else None
+        base = Baselines(conn, load_units(conn, split="train"), cfg, store) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}

@@ -227,26 +227,24 @@ class Synthesizer:
         from avdb.select.trajectory import fit_window_model, window_stat_key
         from avdb.store.summary import read_cached_stat
 
-        kind, stat = self.cfg.window_model, window_stat_key(self.cfg.window_model, self.cfg.fps)
-        key = (stat, str(sel.units.state), len(sel.units))
-        if key not in self.store.memo:
-            with self.store.read() as duck:            # plain DuckDB: the stored model, if any
-                stored = read_cached_stat(duck, stat, str(sel.units.state))
-            if stored is not None:
-                model = from_arrays(stored)
-            else:
-                if self.progress is not None:
-                    self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
-                                  "(once per training split)", 0, 0)
-                model = fit_window_model(sel, kind)
-                from avdb.store import runs_io
+        stat, state = window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state)
 
-                with self.store.begin() as conn:
-                    runs_io.put_stat(conn, stat, str(sel.units.state), to_arrays(model))
-            for old in [k for k in self.store.memo if k[0] == stat]:    # one training split at a time
-                del self.store.memo[old]
-            self.store.memo[key] = model
-        return self.store.memo[key]
+        def load_or_fit():
+            with self.store.read() as duck:            # plain DuckDB: the stored model, if any
+                stored = read_cached_stat(duck, stat, state)
+            if stored is not None:
+                return from_arrays(stored)
+            if self.progress is not None:
+                self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
+                              "(once per training split)", 0, 0)
+            model = fit_window_model(sel, self.cfg.window_model)
+            from avdb.store import runs_io
+
+            with self.store.begin() as conn:
+                runs_io.put_stat(conn, stat, state, to_arrays(model))
+            return model
+
+        return self.store.memoised(stat, f"{state}|{len(sel.units)}", load_or_fit)
 
     def _basis_from(self, arrays) -> None:
         from avdb.featurize.mfcc import AnalysisBasis

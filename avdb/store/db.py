@@ -65,10 +65,16 @@ class Store:
         self.path = path
         self._engine = engine
         self._read_only = read_only           # a read-only DuckDB connection kept for read()
-        # models fitted from this store in this process, keyed by the content state they were
-        # fitted on (so a later command of the same process, e.g. every point of `avdb tune`,
-        # does not read or fit them again); never a substitute for the store's statistics cache
-        self.memo: dict = {}
+        self._memo: dict[str, tuple[str, object]] = {}   # see memoised()
+
+    def memoised(self, key: str, state: str, make):
+        """``make()`` once per ``key`` and content ``state`` in this process (a model fitted from
+        this store: every point of ``avdb tune`` reuses it); a new state of ``key`` replaces the old.
+        Never a substitute for the store's statistics cache, which ``make`` may read and fill."""
+        held = self._memo.get(key)
+        if held is None or held[0] != state:
+            self._memo[key] = held = (state, make())
+        return held[1]
 
     @property
     def engine(self) -> sa.Engine:

@@ -10,7 +10,7 @@ def test_a_later_evaluate_reads_the_stored_phone_window_model(built_store, monke
     from avdb.evaluate import run
 
     store, first = built_store            # evaluated once: the fitted model is in stats_cache
-    store.memo.clear()                    # as in a new process
+    store._memo.clear()                   # as in a new process (nothing memoised)
     monkeypatch.setattr(run, "_fit_window_baseline", lambda *a, **k: pytest.fail("phone_window refitted"))
     again = run.evaluate_run(store, "paper")
     assert again["baselines"]["phone_window"] == first["baselines"]["phone_window"]
@@ -23,7 +23,7 @@ def test_a_stored_model_of_another_training_split_is_refitted(built_store, monke
     store, first = built_store
     with store.begin() as conn:           # as if the training split had changed since the fit
         conn.exec_driver_sql("UPDATE stats_cache SET state = 'stale' WHERE key LIKE 'phone_window_baseline:%'")
-    store.memo.clear()
+    store._memo.clear()
     fits = []
     real = run._fit_window_baseline
     monkeypatch.setattr(run, "_fit_window_baseline", lambda *a, **k: fits.append(1) or real(*a, **k))
