@@ -11,10 +11,12 @@ from avdb.wording import plural
 
 def _lowpass(session: dict) -> str:
     """How a session's markers were filtered before its FAPs were computed."""
+    from avdb.featurize.lowpass import filters
+
     hz = session.get("lowpass_hz")
     if hz is None:
         return "markers unfiltered (stored before avdb low-passed them: `avdb featurize` does)"
-    if not hz or session["mocap_rate"] <= 2.5 * hz:
+    if not filters(session["mocap_rate"], hz):
         return "markers unfiltered"
     return f"markers low-passed at {hz:g} Hz"
 

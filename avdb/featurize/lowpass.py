@@ -20,6 +20,12 @@ def _design(order: int, cutoff_hz: float, rate: float) -> np.ndarray:
     return butter(order, cutoff_hz, fs=rate, output="sos")
 
 
+def filters(rate: float, cutoff_hz: float) -> bool:
+    """Whether :func:`lowpass` changes a capture at ``rate`` (frames/s): it is on (cut-off > 0) and
+    the capture is fast enough to carry motion above the cut-off (rate > 2.5 × cut-off)."""
+    return cutoff_hz > 0 and rate > 2.5 * cutoff_hz
+
+
 def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int = 2) -> np.ndarray:
     """Zero-phase low-pass of frames along axis 0 (any trailing shape), ``rate`` in frames/s.
 
@@ -28,7 +34,7 @@ def lowpass(xyz: np.ndarray, rate: float, *, cutoff_hz: float = 12.0, order: int
     runs too short to filter (≤ 3 × (2·order + 1) frames) are kept as they are.
     """
     x = np.asarray(xyz, float)
-    if cutoff_hz <= 0 or rate <= 2.5 * cutoff_hz or len(x) < 2:
+    if not filters(rate, cutoff_hz) or len(x) < 2:
         return x
     from scipy.signal import sosfiltfilt
 
