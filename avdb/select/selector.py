@@ -338,15 +338,16 @@ class Selector:
             cost = cost + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3)
                                                                       / np.maximum(b.duration[q], 1e-3)))
         if cfg.guide_weight:
-            cost = cost + cfg.guide_weight * d_med * self.guide.cost(b, q, row) * self.guide_trust(b)[q]
+            guide = self.guide.cost(b, q, row)
+            if cfg.guide_evidence:
+                guide = guide * self.guide_trust(b)[q]
+            cost = cost + cfg.guide_weight * d_med * guide
         return cost
 
     def guide_trust(self, b: Batch) -> np.ndarray:
-        """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k):
-        n / (n + k), n = training units of the target's phone; 1 everywhere when k = 0."""
+        """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k > 0):
+        n / (n + k), n = training units of the target's phone."""
         k = self.cfg.guide_evidence
-        if not k:
-            return np.ones(len(b.phone))
         n = self.phone_counts[np.clip(b.phone, 0, len(self.phone_counts) - 1)] * (b.phone < len(self.phone_counts))
         return n / (n + k)
 
