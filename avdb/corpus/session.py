@@ -29,6 +29,9 @@ MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
 AXIS_NAMES = ("x", "y", "z")
 SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "word_tier",
                 "markers", "head", "fapu", "max_gap", "lowpass_hz", "format"}
+# session.toml keys that say how features are computed, not what the files hold: an adapter
+# session's content hash leaves them out (adding one never makes a stored session look changed)
+FEATURIZE_KEYS = ("lowpass_hz",)
 # The FDPs of the paper's 15 FAPs (``featurize.fap.FAP_TABLE``; corpus may not import featurize).
 FAP_FDPS = ("2.1", "2.2", "2.3", "8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.7", "8.8")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")

@@ -12,7 +12,15 @@ from avdb.corpus.audio import TARGET_RATE, Audio, check_audio, read_samples, res
 from avdb.corpus.files import check_file
 from avdb.corpus.labels import Interval, check_times, validate_tier
 from avdb.corpus.mocap import Markers, check_rate, checked
-from avdb.corpus.session import SessionData, SessionSpec, TakeData, check_mocap_length, check_name, fill_gaps
+from avdb.corpus.session import (
+    FEATURIZE_KEYS,
+    SessionData,
+    SessionSpec,
+    TakeData,
+    check_mocap_length,
+    check_name,
+    fill_gaps,
+)
 from avdb.errors import InputError
 
 
@@ -59,9 +67,8 @@ def make_take(name: str, *, samples: np.ndarray, rate: int, audio_path: str, pho
 def make_session(spec: SessionSpec, takes: list[TakeData], warnings: list[str]) -> SessionData:
     if not takes:
         raise InputError(spec.folder, "no takes found", fix="pass the corpus files or their folder")
-    # the adapter's reading of the files; featurize-only settings (the marker low-pass) are not
-    # part of what was imported, so adding one never makes stored sessions look changed
-    h = hashlib.sha256(repr(sorted((k, v) for k, v in spec.to_json_dict().items() if k != "lowpass_hz")).encode())
+    read = {k: v for k, v in spec.to_json_dict().items() if k not in FEATURIZE_KEYS}   # what the files hold
+    h = hashlib.sha256(repr(sorted(read.items())).encode())
     for t in takes:
         h.update(t.content_hash.encode())
     return SessionData(spec, takes, h.hexdigest(), tuple(warnings))
