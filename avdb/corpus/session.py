@@ -387,8 +387,8 @@ def read_takes(spec: SessionSpec, names: list[str], listed: dict, cfg: ImportCon
     """Every take of ``names``, in order; the first problem in that order is the one raised.
 
     Parsing holds the GIL, so a session of :data:`PARALLEL_TAKES` takes or more is read by up to
-    two worker processes (``corpus/workers.py``; 1.4 s → 0.9 s for 207 takes); a crashed worker
-    means the takes are read here instead."""
+    two worker processes (``corpus/workers.py``; 1.4 s → 0.9 s for 207 takes); a crashed worker,
+    or a system where none can start, means the takes are read here instead."""
     from concurrent.futures.process import BrokenProcessPool
 
     from avdb.corpus.workers import cores, drop, reader_pool
@@ -404,7 +404,7 @@ def read_takes(spec: SessionSpec, names: list[str], listed: dict, cfg: ImportCon
                 if progress:
                     progress(len(takes), len(jobs))
             return takes
-        except BrokenProcessPool:
+        except (BrokenProcessPool, OSError):    # a worker died, or none could start (no forkserver)
             drop("takes")
             takes = []
     for job in jobs:

@@ -39,14 +39,15 @@ def test_the_first_broken_take_in_order_is_the_one_named(session_copy, monkeypat
     assert "s001_r2.TextGrid" in str(e.value)
 
 
-def test_a_crashed_worker_means_the_takes_are_read_here(demo_corpus, monkeypatch):
+@pytest.mark.parametrize("failure", ["crashed", "cannot start"])
+def test_a_crashed_worker_means_the_takes_are_read_here(demo_corpus, monkeypatch, failure):
     from concurrent.futures.process import BrokenProcessPool
 
     from avdb.corpus import workers
 
     class Broken:
         def map(self, *a, **k):
-            raise BrokenProcessPool("a reader died")
+            raise BrokenProcessPool("a reader died") if failure == "crashed" else OSError("no forkserver")
 
     here = cs.load_session(demo_corpus)
     used = []
