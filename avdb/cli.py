@@ -409,6 +409,65 @@ def bench(sizes: str | None = typer.Option(None, "--sizes", metavar="H1,H2", hel
     _emit(as_json, res, lambda: format_table(res))
 
 
+# ---- live: online synthesis (DESIGN §14) ---------------------------------------------------------
+
+@app.command(short_help="Lip sync while the audio arrives, into JSON lines, VMC or Live Link.")
+def stream(input_: str = typer.Argument(..., metavar="INPUT",
+                                        help="A WAV, - for 16 kHz s16le PCM on standard input, or mic[:DEVICE]."),
+           to: str = typer.Option(..., "--to", metavar="TARGET",
+                                  help="jsonl:PATH | jsonl:- | osc://HOST:PORT (VMC) | livelink://HOST:PORT."),
+           lookahead_ms: float = typer.Option(100.0, "--lookahead-ms", metavar="MS",
+                                              help="Audio heard after a frame before it is decided."),
+           fps: float = typer.Option(60.0, "--fps", metavar="N", help="Frames per second of audio."),
+           no_pace: bool = typer.Option(False, "--no-pace", help="Read a WAV as fast as possible, not at real time."),
+           subject: str = typer.Option("avdb", "--subject", metavar="NAME", help="Live Link subject name."),
+           aligner: str = typer.Option("auto", "--aligner", metavar="KIND",
+                                       help="auto | corpus (the store's aligner) | generic (pocketsphinx)."),
+           method: str = typer.Option("avdb", "--method", metavar="METHOD", help="avdb (improved) | paper."),
+           db: Path | None = DbOpt, as_json: bool = JsonOpt):
+    """Synthesize while the audio arrives: each frame is decided once --lookahead-ms of later audio is in,
+    and sent at --fps; the stream ends with latency percentiles, dropped frames and the real-time factor.
+
+    Examples: avdb stream hello.wav --to osc://127.0.0.1:39539
+              arecord -r 16000 -f S16_LE -c 1 -t raw | avdb stream - --to livelink://127.0.0.1:11111
+              avdb stream hello.wav --to jsonl:hello.jsonl --no-pace
+    """
+    from avdb.live.stream import stream as run
+    from avdb.select.methods import method_config
+
+    method_config(method)
+    to_stdout = to.strip() == "jsonl:-"
+    say = (lambda m: typer.echo(m, err=True))
+    with _store(db) as store:
+        r = run(store, input_, to, lookahead_ms=lookahead_ms, fps=fps, pace=not no_pace, subject=subject,
+                aligner=aligner, method=method, say=say)
+    if as_json:
+        typer.echo(json.dumps(r.to_json(), indent=2), err=to_stdout)
+    else:
+        typer.echo(r.to_text(), err=to_stdout)
+
+
+@app.command(short_help="Serve the live page: the microphone animates a face in the browser.")
+def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of the page and its WebSocket."),
+         host: str = typer.Option("127.0.0.1", "--host", metavar="HOST",
+                                  help="Address to listen on (another than 127.0.0.1 only when you mean it)."),
+         lookahead_ms: float = typer.Option(100.0, "--lookahead-ms", metavar="MS",
+                                            help="Audio heard after a frame before it is decided."),
+         fps: float = typer.Option(60.0, "--fps", metavar="N", help="Frames per second of audio."),
+         aligner: str = typer.Option("auto", "--aligner", metavar="KIND", help="auto | corpus | generic."),
+         db: Path | None = DbOpt):
+    """Serve one page and one WebSocket endpoint: the page sends the microphone as 16 kHz s16le PCM and
+    draws the face from the frames the server answers, with the latency shown. Ctrl-C stops it.
+
+    Example: avdb live --db corpus.duckdb   (then open http://127.0.0.1:8765/)
+    """
+    from avdb.live.server import serve
+
+    with _store(db) as store:
+        serve(store, host=host, port=port, lookahead_ms=lookahead_ms, fps=fps, aligner=aligner,
+              say=lambda m: typer.echo(m, err=True))
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: one clear line on stderr and exit 1 for user errors."""
     from typer.exceptions import Abort, Exit, TyperException

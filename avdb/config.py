@@ -195,6 +195,33 @@ class SelfLabelConfig:
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
 
 
+@dataclass(frozen=True)
+class LiveConfig:
+    """Online synthesis (``avdb stream``, ``avdb live``, DESIGN.md §14)."""
+
+    lookahead_ms: float = 100.0   # a frame (and a phone's unit) is decided once this much later audio is in
+    fps: float = 60.0             # frames out per second of audio
+    chunk_ms: float = 20.0        # audio handed to the synthesizer at a time (a WAV read at real time)
+    drop_margin_ms: float = 50.0  # a frame sent later than look-ahead + this after its audio time is dropped
+    cms_prior_frames: float = 300.0  # weight (frames) of the training audio's mean cepstrum in the running CMS mean
+    expect_duration: bool = True  # the phone still being heard lasts its training median (at least to now)
+    decide_s: float = 1.0         # --aligner auto: seconds of audio both front ends hear before one is chosen
+    max_message_bytes: int = 1 << 20   # one WebSocket message (1 MiB)
+    max_sessions: int = 8         # live sessions served at once; more connections are refused (1013)
+    send_queue_s: float = 2.0     # a client this many seconds of frames behind is too slow: its session ends
+    idle_timeout_s: float = 30.0  # a live session that sends nothing this long is closed
+
+    def __post_init__(self):
+        if not 0.0 <= self.lookahead_ms <= 5000.0:
+            raise ConfigError(f"--lookahead-ms {self.lookahead_ms:g}: must be between 0 and 5000")
+        if not 0.0 < self.fps <= 240.0:
+            raise ConfigError(f"--fps {self.fps:g}: must be more than 0 and at most 240")
+        if not 1.0 <= self.chunk_ms <= 1000.0:
+            raise ConfigError(f"chunk_ms={self.chunk_ms:g} must be between 1 and 1000")
+        if self.max_sessions < 1 or self.max_message_bytes < 1024:
+            raise ConfigError("max_sessions must be at least 1 and max_message_bytes at least 1024")
+
+
 T = TypeVar("T")
 
 

@@ -1,0 +1,88 @@
+"""Incremental phone decoding behind one small interface (:class:`PhoneFrontEnd`).
+
+A front end hears the stream's audio (and its MFCC frames, :class:`avdb.live.features.OnlineMfcc`)
+and says, at any moment, what it believes was said so far: phone segments in time order, the last
+one still open at its ``frontier_s``. Its belief about the recent past may change; the engine
+decides (and never changes) what is older than its look-ahead.
+
+Front ends:
+- :class:`LabelFrontEnd` — given phone labels, revealed as the audio reaches them (true labels:
+  the ceiling, and the exact-equivalence test with ``avdb synth --labels``);
+- :class:`avdb.live.corpus_frontend.CorpusFrontEnd` — the store's own phone HMMs
+  (``avdb train-aligner``), free phone recognition by a frame-synchronous Viterbi;
+- :class:`avdb.live.generic_frontend.GenericFrontEnd` — pocketsphinx's en-us phone decoder
+  (any English voice), through its streaming API.
+:func:`make_front_end` builds the one ``--aligner`` asks for (``auto``: see :func:`choose_front_end`).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+Segment = tuple[str, float, float]       # (normalised phone, start s, end s)
+
+
+class PhoneFrontEnd(Protocol):
+    name: str                            # "labels" | "corpus" | "generic"
+
+    def accept(self, samples: np.ndarray, mfcc) -> None:
+        """New audio (16 kHz mono float32) — its MFCC frames are already in ``mfcc``."""
+
+    def finish(self, mfcc) -> None:
+        """The stream has ended (``mfcc`` is finished too)."""
+
+    @property
+    def frontier_s(self) -> float:
+        """The audio time the current hypothesis reaches."""
+
+    def segments(self, since_s: float) -> list[Segment]:
+        """The current hypothesis from the segment holding ``since_s`` on, ending at ``frontier_s``."""
+
+    def release(self, before_s: float) -> None:
+        """Nothing before ``before_s`` will be asked for again (history may be dropped)."""
+
+
+class LabelFrontEnd:
+    """Known phone intervals, revealed as the audio reaches them (a phone is known from its start)."""
+
+    name = "labels"
+
+    def __init__(self, phones: list[Segment]):
+        self.phones = [(str(p), float(a), float(b)) for p, a, b in phones]
+        self._audio = 0.0
+        self._ended = False
+
+    def accept(self, samples: np.ndarray, mfcc) -> None:
+        self._audio = mfcc.audio_s
+
+    def finish(self, mfcc) -> None:
+        self._audio, self._ended = mfcc.audio_s, True
+
+    @property
+    def frontier_s(self) -> float:
+        return self._audio
+
+    def segments(self, since_s: float) -> list[Segment]:
+        out = [(p, a, b if self._ended else min(b, self._audio)) for p, a, b in self.phones
+               if b > since_s and a < self._audio]
+        return [s for s in out if s[2] > s[1]]
+
+    def release(self, before_s: float) -> None:
+        return None
+
+
+def make_front_end(kind: str, *, hmm=None, label_phones: list[Segment] | None = None, cfg=None) -> PhoneFrontEnd:
+    """The front end ``kind`` (labels | corpus | generic); ``hmm`` is the store's aligner for corpus."""
+    if kind == "labels":
+        return LabelFrontEnd(label_phones or [])
+    if kind == "corpus":
+        from avdb.live.corpus_frontend import CorpusFrontEnd
+
+        return CorpusFrontEnd(hmm, cfg=cfg)
+    if kind == "generic":
+        from avdb.live.generic_frontend import GenericFrontEnd
+
+        return GenericFrontEnd()
+    raise ValueError(f"unknown front end {kind!r}")

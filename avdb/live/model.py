@@ -1,0 +1,104 @@
+"""What every stream of one store shares, built once: the warm selector, the ARKit calibration,
+the MFCC bases, the corpus aligner (when trained) and the memo of pre-filtered candidates.
+
+:func:`load_live_model` reads the store once; :meth:`LiveModel.stream` then starts a stream's
+:class:`avdb.live.engine.OnlineSynthesizer` with the front end ``--aligner`` asks for. The model is
+read-only after it is built except for the candidate memo, so streams served by one thread share
+it freely.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avdb.config import LiveConfig, SelectConfig
+from avdb.errors import AvdbError, StoreError
+
+ALIGNERS = ("auto", "corpus", "generic")
+
+
+@dataclass
+class LiveModel:
+    selector: object                  # avdb.select.selector.Selector (warm)
+    calibration: dict                 # the store's ARKit calibration
+    basis: object                     # avdb.featurize.mfcc.AnalysisBasis
+    select_cfg: SelectConfig
+    hmm: object | None = None         # the store's corpus aligner (PhoneHMM), if trained
+    prior_mean: np.ndarray | None = None   # [16] mean raw cepstrum of training audio (running CMS start)
+    candidates: object = None        # avdb.live.engine.CandidateMemo shared by the streams (made on first use)
+    speakers: tuple[str, ...] = ()
+
+    def stream(self, *, aligner: str = "auto", cfg: LiveConfig = LiveConfig(), labels=None):
+        """A new stream's synthesizer. aligner : auto | corpus | generic; ``labels`` (phone
+        intervals) replaces the front end with known labels."""
+        from avdb.live.engine import CandidateMemo, OnlineSynthesizer
+        from avdb.live.frontend import make_front_end
+
+        if self.candidates is None:
+            self.candidates = CandidateMemo()
+        if labels is not None:
+            front = make_front_end("labels", label_phones=labels)
+        else:
+            front = make_front_end(self.front_end_kind(aligner), hmm=self.hmm)
+        return OnlineSynthesizer(self.selector, front, calibration=self.calibration, basis=self.basis, cfg=cfg,
+                                 prior_mean=self.prior_mean, candidates=self.candidates)
+
+    def front_end_kind(self, aligner: str) -> str:
+        """corpus | generic for ``--aligner``: ``auto`` takes the corpus aligner when the store has
+        one (a corpus speaker's voice), the generic front end otherwise."""
+        if aligner not in ALIGNERS:
+            raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(ALIGNERS)}")
+        if aligner == "corpus" and self.hmm is None:
+            raise StoreError("--aligner corpus: the store has no trained aligner — run `avdb train-aligner` first, "
+                             "or use --aligner generic")
+        if aligner == "auto":
+            return "corpus" if self.hmm is not None else "generic"
+        return aligner
+
+
+def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, progress=None) -> LiveModel:
+    """The shared parts of streaming from ``store`` with ``method``'s configuration (the store's
+    tuned one for ``avdb``, as ``avdb synth`` uses)."""
+    from avdb.retarget.calibration import arkit_calibration
+    from avdb.select.methods import store_config
+    from avdb.select.synth import Synthesizer
+
+    cfg = store_config(store, method)
+    synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
+    sel = synth.selector(synth.scope())
+    _ = sel.duck, sel.tiers, sel.guide        # built now, not inside the first stream's first update
+    calibration = arkit_calibration(store)
+    hmm = _aligner(store)
+    return LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
+                     speakers=tuple(synth.speakers))
+
+
+def _aligner(store):
+    from avdb.align.service import load_aligner
+
+    try:
+        with store.connect() as conn:
+            return load_aligner(conn)
+    except StoreError:
+        return None
+
+
+def training_cepstrum(store, basis, *, takes: int = 12) -> np.ndarray | None:
+    """[16] the mean raw cepstrum (before mean subtraction) of a few training takes' audio, the
+    prior a stream's running mean starts from (None when their audio is not at hand)."""
+    from avdb.corpus.audio import read_wav
+    from avdb.errors import InputError
+    from avdb.featurize.mfcc import mfcc
+    from avdb.store.live_io import training_audio
+
+    with store.read() as duck:
+        paths = training_audio(duck, takes)
+    means = []
+    for p in paths:
+        try:
+            means.append(mfcc(read_wav(p).samples, basis=basis)[1].mean(axis=0))
+        except (InputError, OSError):
+            continue
+    return np.mean(means, axis=0) if means else None

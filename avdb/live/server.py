@@ -1,0 +1,322 @@
+"""``avdb live``: one page and one WebSocket endpoint (``websockets``), on 127.0.0.1 unless asked.
+
+- ``GET /`` — the live page (``page/live.html``, ``live.js``; ``GET /worklet.js`` its AudioWorklet):
+  it takes the microphone, resamples it to 16 kHz mono and draws the face from the frames it gets
+  back, with the latency shown;
+- ``/ws`` — a session: binary messages of s16le PCM at 16 kHz (20–100 ms each, in order), then
+  the text message ``{"end": true}``. The server answers one text message per frame, the JSON
+  lines shape ``{"t", "phone", "latency_ms", "weights"}`` plus ``"faps"`` (the 15 FAPs the page
+  draws), and after the last frame ``{"end": true, "summary": {…}}``.
+
+Sessions are synthesized one chunk at a time on one worker thread (they share the store's warm
+model). At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
+with code 1013 ("try again later"). A session ends with one log line, and the server goes on
+serving the others, when its client disconnects, sends a malformed message (a text message that
+is not ``{"end": true}``, an odd-length binary one) or one over ``max_message_bytes`` (1009), goes
+quiet for ``idle_timeout_s``, or reads too slowly (more than ``send_queue_s`` of frames waiting:
+1008). A frame later than look-ahead + ``drop_margin_ms`` is dropped (not sent).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import socket
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avdb.config import FAP_IDS, LiveConfig
+from avdb.live.targets import frame_object
+
+PAGE = Path(__file__).with_name("page")
+RATE = 16000
+
+
+class SessionEnd(Exception):
+    """Ends one session: ``code`` is the WebSocket close code, the message its log line."""
+
+    def __init__(self, message: str, code: int = 1000):
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass
+class SessionStats:
+    sid: int
+    peer: str
+    audio_s: float = 0.0
+    frames: int = 0
+    sent: int = 0
+    dropped: int = 0
+    latencies_ms: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        lat = np.asarray(self.latencies_ms)
+        q = np.percentile(lat, [50, 95]) if len(lat) else [None, None]
+        return {"audio_s": round(self.audio_s, 3), "frames": self.frames, "sent": self.sent, "dropped": self.dropped,
+                "latency_ms": None if not len(lat) else {"p50": round(float(q[0]), 1), "p95": round(float(q[1]), 1),
+                                                          "max": round(float(lat.max()), 1)}}
+
+    def line(self, how: str) -> str:
+        s = self.summary()
+        lat = f", latency p95 {s['latency_ms']['p95']} ms" if s["latency_ms"] else ""
+        return (f"session {self.sid} ({self.peer}): {how} after {self.audio_s:.2f} s of audio, {self.frames} frames, "
+                f"{self.dropped} dropped{lat}")
+
+
+def page_html(cfg: LiveConfig) -> str:
+    """The live page, its data (the player's face geometry, avdb/render/face.py) inline."""
+    import jinja2
+
+    from avdb.featurize.fap import FAP_TABLE
+    from avdb.render.face import player_geometry
+    from avdb.reports.render import TEMPLATES
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(PAGE)), autoescape=True,
+                             undefined=jinja2.StrictUndefined)
+    data = {"geometry": player_geometry(), "table": {str(k): list(v) for k, v in FAP_TABLE.items()},
+            "fap_ids": list(FAP_IDS), "lookahead_ms": cfg.lookahead_ms, "fps": cfg.fps,
+            "chunk_ms": cfg.chunk_ms}
+    return env.get_template("live.html").render(
+        data=data, style=(TEMPLATES / "style.css").read_text(encoding="utf-8"),
+        script=(PAGE / "live.js").read_text(encoding="utf-8"))
+
+
+class LiveServer:
+    """The page and the sessions of one store's :class:`avdb.live.model.LiveModel`."""
+
+    def __init__(self, model, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None):
+        self.model, self.cfg, self.aligner = model, cfg, aligner
+        self.say = say or (lambda _m: None)
+        self.active = 0
+        self.served = 0
+        self.refused = 0
+        self._next = 1
+        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
+        self.page = page_html(cfg).encode("utf-8")
+        self.worklet = (PAGE / "worklet.js").read_bytes()
+        self.log: list[str] = []
+
+    def _say(self, line: str) -> None:
+        self.log.append(line)
+        self.say(line)
+
+    # -- HTTP: the page ------------------------------------------------------------------------------
+    def process_request(self, connection, request):
+        from websockets.datastructures import Headers
+        from websockets.http11 import Response
+
+        path = request.path.split("?", 1)[0]
+        if path == "/ws":
+            return None
+        body = {"/": (self.page, "text/html; charset=utf-8"), "/index.html": (self.page, "text/html; charset=utf-8"),
+                "/worklet.js": (self.worklet, "text/javascript; charset=utf-8")}.get(path)
+        if body is None:
+            return connection.respond(404, "not found: the live page is at /, its WebSocket at /ws\n")
+        headers = Headers([("Content-Type", body[1]), ("Content-Length", str(len(body[0]))),
+                           ("Cache-Control", "no-store")])
+        return Response(200, "OK", headers, body[0])
+
+    # -- WebSocket: one session ---------------------------------------------------------------------
+    async def handler(self, ws) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        sid, self._next = self._next, self._next + 1
+        peer = "{}:{}".format(*ws.remote_address[:2]) if ws.remote_address else "?"
+        if self.active >= self.cfg.max_sessions:
+            self.refused += 1
+            self._say(f"session {sid} ({peer}): refused, {self.active} sessions already running "
+                      f"(at most {self.cfg.max_sessions})")
+            await ws.close(1013, f"busy: {self.active} live sessions already (try again later)")
+            return
+        self.active += 1
+        self.served += 1
+        stats = SessionStats(sid, peer)
+        _small_send_buffer(ws)
+        loop = asyncio.get_running_loop()
+        engine = await loop.run_in_executor(self.executor, lambda: self.model.stream(aligner=self.aligner,
+                                                                                      cfg=self.cfg))
+        out: asyncio.Queue = asyncio.Queue()
+        origin: list[float] = []
+        sender = asyncio.create_task(self._send_frames(ws, out, stats))
+        how, code = "ended by the client", 1000
+        try:
+            while True:
+                try:
+                    msg = await asyncio.wait_for(ws.recv(), timeout=self.cfg.idle_timeout_s)
+                except asyncio.TimeoutError:
+                    raise SessionEnd(f"closed: nothing received for {self.cfg.idle_timeout_s:g} s", 1000) from None
+                if isinstance(msg, (bytes, bytearray)):
+                    x = _pcm(msg)
+                    if not origin:
+                        origin.append(time.perf_counter() - len(x) / RATE)
+                    stats.audio_s += len(x) / RATE
+                    frames = await loop.run_in_executor(self.executor, engine.feed, x)
+                    self._queue(frames, out, origin[0])
+                    if out.qsize() > self.cfg.send_queue_s * self.cfg.fps:
+                        raise SessionEnd(f"ended: the client reads too slowly ({out.qsize()} frames waiting)", 1008)
+                    continue
+                if not _is_end(msg):
+                    raise SessionEnd("ended: malformed message (text messages must be {\"end\": true}; audio goes "
+                                     "in binary messages of s16le PCM)", 1003)
+                frames = await loop.run_in_executor(self.executor, engine.finish)
+                self._queue(frames, out, origin[0] if origin else time.perf_counter())
+                out.put_nowait({"end": True})
+                await asyncio.wait_for(sender, timeout=max(5.0, self.cfg.send_queue_s * 2))
+                how = "finished"
+                await ws.close(1000, "done")
+                break
+        except SessionEnd as exc:
+            how, code = str(exc), exc.code
+        except ConnectionClosed as exc:
+            rcvd = exc.rcvd
+            if exc.sent is not None and exc.sent.code == 1009:
+                how = f"ended: a message over {self.cfg.max_message_bytes} bytes (1 MiB)"
+            elif rcvd is not None and rcvd.code in (1000, 1001):
+                how = "ended: the client closed the connection"
+            else:
+                how = "ended: the client disconnected"
+            code = None
+        except asyncio.TimeoutError:
+            how, code = "ended: the client stopped reading its frames", 1008
+        finally:
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await sender
+            if code is not None and code != 1000 or how.startswith("closed"):
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(ws.close(code or 1000, how[:120]), timeout=2.0)
+            self.active -= 1
+            self._say(stats.line(how))
+
+    def _queue(self, frames, out: asyncio.Queue, origin: float) -> None:
+        for i in range(len(frames)):
+            out.put_nowait((float(frames.t[i]), frames.phone[i], frames.weights[i], frames.faps[i], origin))
+
+    async def _send_frames(self, ws, out: asyncio.Queue, stats: SessionStats) -> None:
+        deadline = (self.cfg.lookahead_ms + self.cfg.drop_margin_ms) / 1000.0
+        while True:
+            item = await out.get()
+            if isinstance(item, dict):
+                await ws.send(json.dumps({**item, "summary": stats.summary()}))
+                return
+            t, phone, weights, faps, origin = item
+            stats.frames += 1
+            late = time.perf_counter() - (origin + t)
+            stats.latencies_ms.append(1000.0 * late)
+            if late > deadline:
+                stats.dropped += 1
+                continue
+            msg = frame_object(t, phone, 1000.0 * late, weights)
+            msg["faps"] = [None if not np.isfinite(v) else round(float(v), 2) for v in faps]
+            await ws.send(json.dumps(msg, separators=(",", ":")))
+            stats.sent += 1
+
+    # -- running -----------------------------------------------------------------------------------
+    async def run(self, host: str, port: int, *, ready=None, stop: asyncio.Event | None = None) -> None:
+        from websockets.asyncio.server import serve
+
+        async with serve(self.handler, host, port, process_request=self.process_request,
+                         max_size=self.cfg.max_message_bytes, max_queue=8, ping_interval=20, ping_timeout=20,
+                         compression=None) as server:
+            bound = server.sockets[0].getsockname()[1]
+            if ready is not None:
+                ready(bound)
+            if stop is None:
+                await asyncio.Future()
+            else:
+                await stop.wait()
+
+
+def _pcm(msg: bytes) -> np.ndarray:
+    if len(msg) % 2:
+        raise SessionEnd(f"ended: malformed message (a binary message of {len(msg)} bytes is not s16le PCM)", 1007)
+    return np.frombuffer(bytes(msg), dtype="<i2").astype(np.float32) / 32768.0
+
+
+def _is_end(msg: str) -> bool:
+    try:
+        obj = json.loads(msg)
+    except (json.JSONDecodeError, TypeError):
+        return False
+    return isinstance(obj, dict) and obj.get("end") is True
+
+
+def _small_send_buffer(ws, size: int = 1 << 16) -> None:
+    """A small kernel send buffer, so a client that stops reading shows up within seconds."""
+    sock = ws.transport.get_extra_info("socket") if ws.transport is not None else None
+    if sock is not None:
+        with contextlib.suppress(OSError):
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, size)
+
+
+class ServerThread:
+    """A :class:`LiveServer` on its own event loop thread (tests, ``avdb bench``): ``port`` once
+    started, :meth:`stop` to end it."""
+
+    def __init__(self, server: LiveServer, host: str = "127.0.0.1", port: int = 0):
+        self.server = server
+        self._ready = threading.Event()
+        self.port: int | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+        self._thread = threading.Thread(target=self._main, args=(host, port), daemon=True)
+        self._error: BaseException | None = None
+        self._thread.start()
+        if not self._ready.wait(30) or self._error is not None:
+            raise RuntimeError(f"the live server did not start: {self._error}")
+
+    def _main(self, host: str, port: int) -> None:
+        self._loop = asyncio.new_event_loop()
+        self._stop = asyncio.Event()
+
+        def ready(p: int) -> None:
+            self.port = p
+            self._ready.set()
+
+        try:
+            self._loop.run_until_complete(self.server.run(host, port, ready=ready, stop=self._stop))
+        except BaseException as exc:          # noqa: BLE001 — reported to the starting thread
+            self._error = exc
+            self._ready.set()
+        finally:
+            self._loop.close()
+
+    def stop(self) -> None:
+        if self._loop is not None and self._stop is not None and not self._loop.is_closed():
+            self._loop.call_soon_threadsafe(self._stop.set)
+        self._thread.join(10)
+
+
+def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: float = 100.0, fps: float = 60.0,
+          aligner: str = "auto", say=None) -> None:
+    """``avdb live``: load the store's live model and serve until Ctrl-C."""
+    from avdb.errors import AvdbError
+    from avdb.live.model import load_live_model
+
+    cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps)
+    if not 0 < port < 65536:
+        raise AvdbError(f"--port {port}: must be 1…65535")
+    model = load_live_model(store)
+    kind = model.front_end_kind(aligner)
+    server = LiveServer(model, cfg=cfg, aligner=aligner, say=say)
+    say = say or print
+    where = f"http://{host if ':' not in host else '[' + host + ']'}:{port}/"
+    say(f"avdb live: open {where} (front end {kind}, look-ahead {lookahead_ms:g} ms, {fps:g} fps; "
+        f"at most {cfg.max_sessions} sessions at once) — Ctrl-C stops")
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        say(f"note: listening on {host}, not only this machine; browsers allow the microphone on http:// pages "
+            "from 127.0.0.1 / localhost only")
+    try:
+        asyncio.run(server.run(host, port))
+    except OSError as exc:
+        raise AvdbError(f"--host {host} --port {port}: cannot listen there ({exc.strerror}) — is another server "
+                        "using the port? try --port 0 or another") from None
+    except KeyboardInterrupt:
+        say("avdb live: stopped")

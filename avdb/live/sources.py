@@ -1,0 +1,127 @@
+"""Audio into ``avdb stream``: a WAV (read at real time, or as fast as possible with ``--no-pace``),
+raw 16 kHz s16le PCM on standard input (``-``), or a microphone (``mic``, ``mic:DEVICE``; the
+optional extra ``avdb[mic]`` installs ``sounddevice``).
+
+Every source yields float32 chunks (16 kHz mono, full scale 1) and sets ``origin``, the wall clock
+(``time.perf_counter``) at which audio time 0 arrived: a frame's latency is measured from
+``origin + t``, so large chunks cannot hide it.
+"""
+
+from __future__ import annotations
+
+import queue
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from avdb.errors import AvdbError
+
+RATE = 16000
+
+
+class WavSource:
+    """A recording, resampled to 16 kHz mono; ``pace``: each chunk is handed over when its last
+    sample would have been heard (real time), else all at once as fast as they are taken."""
+
+    def __init__(self, path: str | Path, *, chunk_s: float = 0.02, pace: bool = True):
+        from avdb.corpus.audio import read_wav
+
+        self.name = str(path)
+        self.samples = read_wav(path).samples
+        self.chunk = max(1, int(round(chunk_s * RATE)))
+        self.paced = pace
+        self.origin: float | None = None
+        self.duration_s = len(self.samples) / RATE
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        self.origin = time.perf_counter()
+        for a in range(0, len(self.samples), self.chunk):
+            b = min(a + self.chunk, len(self.samples))
+            if self.paced:
+                wait = self.origin + b / RATE - time.perf_counter()
+                if wait > 0:
+                    time.sleep(wait)
+            yield self.samples[a:b]
+
+
+class PcmSource:
+    """Raw signed 16-bit little-endian mono PCM at 16 kHz from a binary stream (standard input).
+    The producer sets the pace; ``origin`` is when the first chunk arrived, less its duration."""
+
+    def __init__(self, stream=None, *, chunk_s: float = 0.02, name: str = "standard input"):
+        self.stream = stream if stream is not None else sys.stdin.buffer
+        self.name = name
+        self.chunk_bytes = 2 * max(1, int(round(chunk_s * RATE)))
+        self.paced = True
+        self.origin: float | None = None
+        self.duration_s = None
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        rest = b""
+        while True:
+            data = self.stream.read(self.chunk_bytes - len(rest))
+            if not data:
+                break
+            data = rest + data
+            n = len(data) // 2 * 2
+            data, rest = data[:n], data[n:]
+            if not n:
+                continue
+            x = np.frombuffer(data, dtype="<i2").astype(np.float32) / 32768.0
+            if self.origin is None:
+                self.origin = time.perf_counter() - len(x) / RATE
+            yield x
+
+
+class MicSource:
+    """The default (or a named) input device through ``sounddevice`` at 16 kHz mono, until Ctrl-C."""
+
+    def __init__(self, device: str | None = None, *, chunk_s: float = 0.02):
+        try:
+            import sounddevice  # noqa: F401
+        except (ImportError, OSError) as exc:
+            raise AvdbError(f"microphone input needs sounddevice and PortAudio ({exc}) — "
+                            "pip install 'avdb[mic]', or stream a WAV or standard input (-)") from None
+        self.device = int(device) if device and device.isdigit() else (device or None)
+        self.name = f"microphone {device or '(default)'}"
+        self.block = max(1, int(round(chunk_s * RATE)))
+        self.paced = True
+        self.origin: float | None = None
+        self.duration_s = None
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        import sounddevice as sd
+
+        q: queue.Queue = queue.Queue()
+
+        def heard(indata, frames, when, status):           # PortAudio's thread
+            q.put(indata[:, 0].copy())
+
+        try:
+            with sd.InputStream(samplerate=RATE, channels=1, dtype="float32", blocksize=self.block,
+                                device=self.device, callback=heard):
+                while True:
+                    x = q.get()
+                    if self.origin is None:
+                        self.origin = time.perf_counter() - len(x) / RATE
+                    yield x
+        except sd.PortAudioError as exc:
+            raise AvdbError(f"{self.name}: cannot record ({exc}) — check the device (python -m sounddevice lists them)") \
+                from None
+        except KeyboardInterrupt:
+            return
+
+
+def open_source(spec: str, *, chunk_s: float = 0.02, pace: bool = True):
+    """``INPUT`` → a source: ``-`` standard input, ``mic`` / ``mic:DEVICE`` a microphone, else a WAV."""
+    if spec == "-":
+        return PcmSource(chunk_s=chunk_s)
+    if (spec == "mic" or spec.startswith("mic:")) and not Path(spec).exists():
+        return MicSource(spec[4:] or None, chunk_s=chunk_s)
+    p = Path(spec)
+    if not p.exists():
+        raise AvdbError(f"{spec}: no such file (give a WAV, - for 16 kHz s16le PCM on standard input, or mic)")
+    return WavSource(p, chunk_s=chunk_s, pace=pace)
