@@ -205,6 +205,8 @@ class LiveConfig:
     drop_margin_ms: float = 50.0  # a frame sent later than look-ahead + this after its audio time is dropped
     cms_prior_frames: float = 300.0  # weight (frames) of the training audio's mean cepstrum in the running CMS mean
     expect_duration: bool = True  # the phone still being heard lasts its training median (at least to now)
+    research_ms: float = 20.0     # the units are searched again when a phone boundary moves more than this
+                                  # (or a phone appears, goes or changes)
     decide_s: float = 1.0         # --aligner auto: seconds of audio both front ends hear before one is chosen
     max_message_bytes: int = 1 << 20   # one WebSocket message (1 MiB)
     max_sessions: int = 8         # live sessions served at once; more connections are refused (1013)

@@ -154,33 +154,26 @@ class CorpusFrontEnd:
 
     def accept(self, samples: np.ndarray, mfcc) -> None:
         self._decode(mfcc, mfcc.n_frames - DELTA_CONTEXT)
-        self.ahead = self._provisional(mfcc)
 
     def finish(self, mfcc) -> None:
         self.ended, self.duration_s = True, mfcc.audio_s
         self._decode(mfcc, mfcc.n_frames)
 
     def _decode(self, mfcc, ready: int) -> None:
-        """Decode frames done … ready−1 (their Δ windows are complete, or the stream has ended)."""
+        """Decode frames done … ready−1 for good (their Δ windows are complete, or the stream has
+        ended), and keep the emissions of the newer frames, their Δ windows edge-padded at the newest
+        frame as if the stream ended there (``ahead``): the hypothesis reaches the newest frame, and
+        the next update scores those frames again with their full windows."""
         n = mfcc.n_frames
-        if ready <= self.done or (not self.ended and n < 2 * DELTA_CONTEXT + 1):
+        if n <= self.done or (not self.ended and n < 2 * DELTA_CONTEXT + 1):
             return
-        a = max(0, self.done - DELTA_CONTEXT)
-        b = min(n, ready + DELTA_CONTEXT)
-        feats = features(mfcc.cms(a, b))[self.done - a: ready - a]
-        for e in self.hmm.emissions(feats):
-            self.decoder.step(e)
-        self.done = ready
-
-    def _provisional(self, mfcc) -> np.ndarray:
-        """Emissions of the frames after the decoded ones, their Δ windows edge-padded at the newest
-        frame (as if the stream ended there): the hypothesis reaches the newest frame, and the
-        next update scores these frames again with their full windows."""
-        n = mfcc.n_frames
-        if self.ended or n <= self.done or not self.done:
-            return np.zeros((0, len(self.hmm.phones), 3))
+        ready = max(ready, self.done)
         a = max(0, self.done - 2 * DELTA_CONTEXT)
-        return self.hmm.emissions(features(mfcc.cms(a, n))[self.done - a:])
+        emit = self.hmm.emissions(features(mfcc.cms(a, n))[self.done - a:])     # frames done … n−1
+        for e in emit[: ready - self.done]:
+            self.decoder.step(e)
+        self.ahead = emit[ready - self.done:] if not self.ended else emit[:0]
+        self.done = ready
 
     @property
     def frontier_s(self) -> float:
@@ -209,3 +202,6 @@ class CorpusFrontEnd:
 
     def release(self, before_s: float) -> None:
         self.decoder.release(int(np.floor(before_s / HOP_S)) - 2)
+
+    def close(self) -> None:
+        return None

@@ -103,7 +103,7 @@ class OnlineSynthesizer:
         self.ended = False
         self.update_seconds: list[float] = []  # wall time of each update that decided frames
         self._durations: dict[str, float] | None = None
-        self._chosen: tuple | None = None       # the last search: (hypothesis key, rows, back-off, batch)
+        self._chosen: tuple | None = None       # the last search: (window start, phones, starts, rows, back-off, batch)
         self.searches = 0
 
     # -- the stream ------------------------------------------------------------------------------
@@ -126,6 +126,10 @@ class OnlineSynthesizer:
         self.ended = True
         return out
 
+    def close(self) -> None:
+        """The stream is over (finished or abandoned): its front end gives back what it holds."""
+        self.front.close()
+
     @property
     def now(self) -> float:
         return self.mfcc.audio_s
@@ -141,11 +145,10 @@ class OnlineSynthesizer:
         n_c = len(self.phones)
         decide = len(names) if final else n_c + decided_count(ends[n_c:], now, self.lag)
         w = self._window_start(names, starts, n_c)
-        key = (n_c, w, tuple(names[w:]), tuple(starts[w:]), tuple(ends[w:-1]))
-        if decide > n_c or final or self._chosen is None or self._chosen[0] != key:
-            self._chosen = (key, *self._choose(names[w:], starts[w:], ends[w:], n_c - w))
+        if final or not self._still_stands(names, starts, w):
+            self._chosen = (w, names[w:], np.asarray(starts[w:]), *self._choose(names[w:], starts[w:], ends[w:], n_c - w))
             self.searches += 1
-        _, rows, backoff, b = self._chosen
+        w, _, _, rows, backoff, b = self._chosen
         horizon = int(np.floor(now * self.fps + 1e-9))
         k = np.arange(self.sent, max(horizon, last_k) + 1)
         y = self._render(b, np.asarray(starts[w:]), np.asarray(ends[w:]), rows, k / self.fps)
@@ -167,6 +170,17 @@ class OnlineSynthesizer:
         out = Frames(k, t, [names[i] for i in at], x, arkit_weights(x, self.calibration), now)
         self.update_seconds.append(time.perf_counter() - t0)
         return out
+
+    def _still_stands(self, names: list[str], starts: list[float], w: int) -> bool:
+        """Whether the last search still stands for this hypothesis: the same phones from its window's
+        first on, no boundary moved more than ``LiveConfig.research_ms``, and its window still starts
+        early enough (then its path is the one a new search would decide on, up to those moves)."""
+        if self._chosen is None:
+            return False
+        w0, names0, starts0 = self._chosen[:3]
+        if w0 > w or len(names) != w0 + len(names0) or names[w0:] != names0:
+            return False
+        return float(np.max(np.abs(np.asarray(starts[w0:]) - starts0))) <= self.cfg.research_ms / 1000.0
 
     def _none(self, now: float) -> Frames:
         return Frames(np.zeros(0, np.int64), np.zeros(0), [], np.zeros((0, len(FAP_IDS))),

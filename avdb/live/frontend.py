@@ -43,6 +43,9 @@ class PhoneFrontEnd(Protocol):
     def release(self, before_s: float) -> None:
         """Nothing before ``before_s`` will be asked for again (history may be dropped)."""
 
+    def close(self) -> None:
+        """The stream is over: give back what it holds (a pocketsphinx decoder)."""
+
 
 class LabelFrontEnd:
     """Known phone intervals, revealed as the audio reaches them (a phone is known from its start)."""
@@ -72,9 +75,14 @@ class LabelFrontEnd:
     def release(self, before_s: float) -> None:
         return None
 
+    def close(self) -> None:
+        return None
 
-def make_front_end(kind: str, *, hmm=None, label_phones: list[Segment] | None = None, cfg=None) -> PhoneFrontEnd:
-    """The front end ``kind`` (labels | corpus | generic); ``hmm`` is the store's aligner for corpus."""
+
+def make_front_end(kind: str, *, hmm=None, label_phones: list[Segment] | None = None, cfg=None,
+                   decoders=None) -> PhoneFrontEnd:
+    """The front end ``kind`` (labels | corpus | generic); ``hmm`` is the store's aligner for corpus,
+    ``decoders`` a :class:`avdb.live.generic_frontend.DecoderPool` for generic (else a new decoder)."""
     if kind == "labels":
         return LabelFrontEnd(label_phones or [])
     if kind == "corpus":
@@ -84,5 +92,5 @@ def make_front_end(kind: str, *, hmm=None, label_phones: list[Segment] | None = 
     if kind == "generic":
         from avdb.live.generic_frontend import GenericFrontEnd
 
-        return GenericFrontEnd()
+        return GenericFrontEnd(pool=decoders)
     raise ValueError(f"unknown front end {kind!r}")

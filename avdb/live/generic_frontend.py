@@ -10,6 +10,8 @@ cepstra with its own live mean, so it needs nothing but the samples. Phones beco
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from avdb.corpus.phones import normalise_phone
@@ -38,13 +40,33 @@ def pcm16(samples: np.ndarray) -> bytes:
     return (np.clip(np.nan_to_num(x), -1.0, 1.0) * 32767).astype("<i2").tobytes()
 
 
+class DecoderPool:
+    """pocketsphinx decoders kept for reuse (building one reads the model: ≈ 0.2 s); a stream takes
+    one for its utterance and gives it back when it closes."""
+
+    def __init__(self):
+        self._free: list = []
+        self._lock = threading.Lock()
+
+    def take(self):
+        with self._lock:
+            if self._free:
+                return self._free.pop()
+        return phone_decoder()
+
+    def give(self, decoder) -> None:
+        with self._lock:
+            self._free.append(decoder)
+
+
 class GenericFrontEnd:
     """Streaming phone recognition by pocketsphinx (one decoder, one utterance per stream)."""
 
     name = "generic"
 
-    def __init__(self, decoder=None):
-        self.decoder = decoder or phone_decoder()
+    def __init__(self, decoder=None, *, pool: DecoderPool | None = None):
+        self.pool = pool
+        self.decoder = decoder or (pool.take() if pool is not None else phone_decoder())
         self.decoder.start_utt()
         self.samples = 0
         self.ended = False
@@ -86,6 +108,17 @@ class GenericFrontEnd:
 
     def release(self, before_s: float) -> None:
         return None
+
+    def close(self) -> None:
+        """End the utterance (if the stream did not) and give the decoder back to its pool."""
+        if self.decoder is None:
+            return
+        if not self.ended:
+            self.decoder.end_utt()
+            self.ended = True
+        if self.pool is not None:
+            self.pool.give(self.decoder)
+        self.decoder = None
 
 
 def _merge_silences(segs: list[tuple[str, float, float]]) -> list[tuple[str, float, float]]:

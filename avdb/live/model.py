@@ -29,6 +29,23 @@ class LiveModel:
     prior_mean: np.ndarray | None = None   # [16] mean raw cepstrum of training audio (running CMS start)
     candidates: object = None        # avdb.live.engine.CandidateMemo shared by the streams (made on first use)
     speakers: tuple[str, ...] = ()
+    decoders: object = None          # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
+
+    def warm_up(self, kinds: tuple[str, ...] | None = None) -> None:
+        """Stream half a second of quiet noise through each front end once, so that a session's first
+        chunk does not pay for imports, compiled kernels and the pocketsphinx model."""
+        from avdb.live.generic_frontend import DecoderPool
+
+        if self.decoders is None:
+            self.decoders = DecoderPool()
+        kinds = kinds or (("corpus", "generic") if self.hmm is not None else ("generic",))
+        x = (0.003 * np.random.default_rng(0).standard_normal(8000)).astype(np.float32)
+        for kind in kinds:
+            engine = self.stream(aligner=kind, cfg=LiveConfig(lookahead_ms=40.0))
+            for a in range(0, len(x), 320):
+                engine.feed(x[a:a + 320])
+            engine.finish()
+            engine.close()
 
     def stream(self, *, aligner: str = "auto", cfg: LiveConfig = LiveConfig(), labels=None):
         """A new stream's synthesizer. aligner : auto | corpus | generic; ``labels`` (phone
@@ -41,7 +58,8 @@ class LiveModel:
         if labels is not None:
             front = make_front_end("labels", label_phones=labels)
         else:
-            front = make_front_end(self.front_end_kind(aligner), hmm=self.hmm)
+            kind = self.front_end_kind(aligner)
+            front = make_front_end(kind, hmm=self.hmm, decoders=self.decoders if kind == "generic" else None)
         return OnlineSynthesizer(self.selector, front, calibration=self.calibration, basis=self.basis, cfg=cfg,
                                  prior_mean=self.prior_mean, candidates=self.candidates)
 
@@ -58,9 +76,10 @@ class LiveModel:
         return aligner
 
 
-def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, progress=None) -> LiveModel:
+def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, progress=None,
+                    warm: bool = True) -> LiveModel:
     """The shared parts of streaming from ``store`` with ``method``'s configuration (the store's
-    tuned one for ``avdb``, as ``avdb synth`` uses)."""
+    tuned one for ``avdb``, as ``avdb synth`` uses); ``warm``: run :meth:`LiveModel.warm_up`."""
     from avdb.retarget.calibration import arkit_calibration
     from avdb.select.methods import store_config
     from avdb.select.synth import Synthesizer
@@ -71,8 +90,11 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
     _ = sel.duck, sel.tiers, sel.guide        # built now, not inside the first stream's first update
     calibration = arkit_calibration(store)
     hmm = _aligner(store)
-    return LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
-                     speakers=tuple(synth.speakers))
+    model = LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
+                      speakers=tuple(synth.speakers))
+    if warm:
+        model.warm_up()
+    return model
 
 
 def _aligner(store):

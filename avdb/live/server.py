@@ -150,7 +150,7 @@ class LiveServer:
             while True:
                 try:
                     msg = await asyncio.wait_for(ws.recv(), timeout=self.cfg.idle_timeout_s)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     raise SessionEnd(f"closed: nothing received for {self.cfg.idle_timeout_s:g} s", 1000) from None
                 if isinstance(msg, (bytes, bytearray)):
                     x = _pcm(msg)
@@ -183,17 +183,18 @@ class LiveServer:
             else:
                 how = "ended: the client disconnected"
             code = None
-        except asyncio.TimeoutError:
+        except TimeoutError:
             how, code = "ended: the client stopped reading its frames", 1008
         finally:
+            await loop.run_in_executor(self.executor, engine.close)
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await sender
             if code is not None and code != 1000 or how.startswith("closed"):
                 with contextlib.suppress(Exception):
                     await asyncio.wait_for(ws.close(code or 1000, how[:120]), timeout=2.0)
-            self.active -= 1
             self._say(stats.line(how))
+            self.active -= 1
 
     def _queue(self, frames, out: asyncio.Queue, origin: float) -> None:
         for i in range(len(frames)):

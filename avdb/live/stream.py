@@ -116,6 +116,7 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
         emit(engine.finish())
         compute += time.perf_counter() - c0
     finally:
+        engine.close()
         target.close()
     wall = time.perf_counter() - t_start
     return StreamResult(getattr(source, "name", "input"), target_name or "target", front, cfg.lookahead_ms, cfg.fps,

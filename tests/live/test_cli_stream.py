@@ -1,0 +1,67 @@
+"""``avdb stream`` and ``avdb live`` as a user runs them: files, standard input, errors in one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from tests.cli_runner import run_avdb as avdb
+
+
+def test_stream_a_wav_to_json_lines(live_store, test_take, tmp_path):
+    wav, _ = test_take
+    out = tmp_path / "a.jsonl"
+    r = avdb("stream", wav, "--to", f"jsonl:{out}", "--no-pace", "--aligner", "corpus", "--db", live_store.path)
+    assert r.returncode == 0, r.stderr
+    import soundfile as sf
+
+    n = int(np.floor(sf.info(str(wav)).duration * 60)) + 1
+    lines = out.read_text().splitlines()
+    assert len(lines) == n and f"{n} frames at 60 fps, {n} sent, 0 dropped" in r.stdout
+    assert "not measured" in r.stdout and "real-time factor" in r.stdout
+    assert json.loads(lines[0])["latency_ms"] is None          # unpaced: no clock to be late against
+
+
+def test_stream_to_standard_output_keeps_the_summary_on_stderr(live_store, test_take):
+    wav, _ = test_take
+    r = avdb("stream", wav, "--to", "jsonl:-", "--no-pace", "--fps", "30", "--json", "--db", live_store.path)
+    assert r.returncode == 0, r.stderr
+    frames = [json.loads(ln) for ln in r.stdout.splitlines()]
+    summary = json.loads(r.stderr[r.stderr.index("{"):])
+    assert len(frames) == summary["sent"] == summary["frames"] and summary["fps"] == 30
+    assert summary["front_end"] == "corpus"                       # auto: the store has an aligner
+    assert abs(frames[1]["t"] - frames[0]["t"] - 1 / 30) < 1e-3
+
+
+def test_stream_errors_are_one_line(live_store, test_take, tmp_path):
+    wav, _ = test_take
+    for args, says in [((wav, "--to", "udp://x"), "not a target"),
+                       ((tmp_path / "none.wav", "--to", "jsonl:-"), "no such file"),
+                       ((wav, "--to", "jsonl:-", "--aligner", "psychic"), "--aligner 'psychic'"),
+                       ((wav, "--to", "jsonl:-", "--lookahead-ms", "-5"), "--lookahead-ms"),
+                       ((wav, "--to", f"jsonl:{tmp_path}/no/such/dir/x.jsonl"), "does not exist")]:
+        r = avdb("stream", *args, "--db", live_store.path)
+        assert r.returncode == 1 and r.stderr.count("\n") == 1 and says in r.stderr, (args, r.stderr)
+
+
+def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test_take, tmp_path):
+    from avdb.corpus.audio import read_wav
+
+    wav, _ = test_take
+    pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
+    out = tmp_path / "stdin.jsonl"
+    live_store.close()                               # another process opens it (reopened on next use here)
+    r = subprocess.run([sys.executable, "-m", "avdb", "stream", "-", "--to", f"jsonl:{out}", "--json",
+                        "--db", str(live_store.path)], input=pcm, capture_output=True, timeout=300)
+    assert r.returncode == 0, r.stderr.decode()
+    summary = json.loads(r.stdout)
+    assert summary["source"] == "standard input" and summary["audio_s"] == round(len(pcm) / 2 / 16000, 3)
+    assert len(out.read_text().splitlines()) == summary["sent"] and summary["latency_ms"] is not None
+
+
+def test_live_refuses_a_port_it_cannot_use(live_store):
+    r = avdb("live", "--port", "70000", "--db", live_store.path)
+    assert r.returncode == 1 and "--port 70000" in r.stderr
