@@ -260,15 +260,39 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
             f"{size['batch_aligned_x_realtime']}x")
         sizes.append(size)
     last = out / f"bench-{hours[-1]:g}h.duckdb"
+    live = out / f"bench-{min(hours, key=lambda h: abs(h - 1.0)):g}h.duckdb"     # the size nearest 1 h
     return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
             "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
-            "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
+            **stream_metrics(live, say=say), "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
+
+
+def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dict:
+    """Live streaming (DESIGN §14) on one store: the test take nearest 4 s streamed at real time at
+    the default 100 ms look-ahead (latency p95, dropped frames, × real time of the computing), then
+    how many such paced streams run at once, one process each, without dropping a frame."""
+    from avdb.live.measure import paced_stream, sustained_streams
+    from avdb.live.model import load_live_model
+    from avdb.store import open_store
+
+    with open_store(db) as store:
+        wav, _ = _one_test_take(store)
+        model = load_live_model(store)
+    one = paced_stream(model, wav)
+    del model
+    many = sustained_streams(db, wav, say=say)
+    if say:
+        say(f"stream: latency p95 {one['latency_ms']['p95']} ms, {one['dropped']} dropped, {one['x_realtime']}x "
+            f"real time; {many['streams_sustained']} paced streams at once without a dropped frame")
+    return {"stream_latency_p95_ms": one["latency_ms"]["p95"], "stream_dropped": one["dropped"],
+            "stream_x_realtime": one["x_realtime"], "streams_sustained": many["streams_sustained"],
+            "stream_runs": many["runs"]}
 
 
 TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
            "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
            "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
-           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5"}
+           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5", "stream_latency_p95_ms": "<= 150 (100 ms look-ahead)",
+           "streams_sustained": ">= 4"}
 
 
 def machine() -> str:
@@ -287,6 +311,9 @@ def format_table(res: dict) -> str:
         lines.append("  ".join(f"{s[c]:>12}" for c in cols))
     lines.append(f"avdb --help: {res['cli_help_s']} s; cold avdb info {res.get('cold_info_s')} s, "
                  f"split {res.get('cold_split_s')} s (on the largest store)")
+    if "stream_latency_p95_ms" in res:
+        lines.append(f"avdb stream: latency p95 {res['stream_latency_p95_ms']} ms at 100 ms look-ahead, "
+                     f"{res['stream_x_realtime']}x real time, {res['streams_sustained']} paced streams at once")
     return "\n".join(lines)
 
 

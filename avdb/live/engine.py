@@ -48,22 +48,67 @@ class CandidateMemo:
     def __init__(self):
         self._rows: dict[tuple, np.ndarray] = {}
         self._lock = threading.Lock()
+        self._next_phones: list[tuple[int, int]] | None = None
 
     def rows(self, sel, keys: list[tuple]) -> list[np.ndarray]:
+        missing = list(dict.fromkeys(k for k in keys if k not in self._rows))
+        if missing:                    # with their siblings: the same phone after the same one, any next
+            self._ask(sel, missing + [k for m in missing for k in self._siblings(sel, m)])
+        return [self._rows[k] for k in keys]
+
+    def _siblings(self, sel, key: tuple) -> list[tuple]:
+        """``key`` with every next phone of the training units (and none): the recognizer's next
+        phone changes while a phone is heard, and a new context is asked for in one query."""
+        if self._next_phones is None:
+            _, first = np.unique(sel.phone_code, return_index=True)
+            self._next_phones = [(int(sel.phone_code[i]), int(sel.class_code[i])) for i in first] + [(-1, -1)]
+        p, cls, prev, _, prevc, _, level = key
+        return [(p, cls, prev, q, prevc, qc, level) for q, qc in self._next_phones]
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def to_arrays(self, n_codes: int) -> dict[str, np.ndarray]:
+        """The memo as arrays (keys whose codes are all below ``n_codes``: the stored vocabulary's)."""
+        with self._lock:
+            items = [(k, r) for k, r in self._rows.items() if max(k[:6]) < n_codes]
+        keys = np.array([k for k, _ in items], dtype=np.int64).reshape(-1, len(KEY_COLUMNS))
+        sizes = np.array([len(r) for _, r in items], dtype=np.int64)
+        rows = np.concatenate([r for _, r in items]).astype(np.int32) if items else np.zeros(0, np.int32)
+        return {"keys": keys, "offsets": np.r_[0, np.cumsum(sizes)].astype(np.int64), "rows": rows}
+
+    def load(self, arrays: dict[str, np.ndarray]) -> None:
+        """Add the keys of :meth:`to_arrays`' arrays (those not asked yet)."""
+        keys, off, rows = arrays["keys"], arrays["offsets"], arrays["rows"]
+        with self._lock:
+            for i, k in enumerate(keys.tolist()):
+                self._rows.setdefault(tuple(k), rows[off[i]:off[i + 1]].astype(np.int64))
+
+    def prefill(self, sel, *, most: int = 20_000) -> int:
+        """Ask at once for the contexts a stream meets most: every training unit's own context, and the
+        same with no next phone (the phone still being heard); at most ``most`` keys. Returns the count."""
+        c = sel.coded
+        keys = np.stack([c.phone, c.cls, c.prev, c.next, c.prevc, c.nextc, np.zeros_like(c.phone)], 1)
+        open_ = keys.copy()
+        open_[:, 3] = open_[:, 5] = -1
+        keys = np.unique(np.vstack([keys, open_]), axis=0)[:most]
+        self._ask(sel, [tuple(int(v) for v in k) for k in keys])
+        return len(keys)
+
+    def _ask(self, sel, keys: list[tuple]) -> None:
         from avdb.select.prefilter import prefilter
 
-        missing = list(dict.fromkeys(k for k in keys if k not in self._rows))
-        if missing:
-            with self._lock:
-                missing = [k for k in missing if k not in self._rows]
-                if missing:
-                    table = {c: np.array([m[i] for m in missing], dtype=np.int64) for i, c in enumerate(KEY_COLUMNS)}
-                    table["q"] = np.arange(len(missing), dtype=np.int64)
-                    res = prefilter(sel.duck, table, limit=sel.cfg.prefilter)
-                    rq, rr = res["q"].astype(np.int64), res["row"].astype(np.int64)
-                    for i, key in enumerate(missing):
-                        self._rows[key] = rr[rq == i]
-        return [self._rows[k] for k in keys]
+        with self._lock:
+            keys = [k for k in keys if k not in self._rows]
+            if not keys:
+                return
+            table = {c: np.array([m[i] for m in keys], dtype=np.int64) for i, c in enumerate(KEY_COLUMNS)}
+            table["q"] = np.arange(len(keys), dtype=np.int64)
+            res = prefilter(sel.duck, table, limit=sel.cfg.prefilter)
+            rq, rr = res["q"].astype(np.int64), res["row"].astype(np.int64)
+            bounds = np.searchsorted(rq, np.arange(len(keys) + 1))          # the result is ordered by q
+            for i, key in enumerate(keys):
+                self._rows[key] = rr[bounds[i]:bounds[i + 1]]
 
 
 @dataclass(frozen=True)

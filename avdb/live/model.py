@@ -17,6 +17,7 @@ from avdb.config import LiveConfig, SelectConfig
 from avdb.errors import AvdbError, StoreError
 
 ALIGNERS = ("auto", "corpus", "generic")
+MEMO_VERSION = 1          # bump when the candidate memo's arrays change meaning
 
 
 @dataclass
@@ -30,14 +31,30 @@ class LiveModel:
     candidates: object = None        # avdb.live.engine.CandidateMemo shared by the streams (made on first use)
     speakers: tuple[str, ...] = ()
     decoders: object = None          # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
+    store_path: str | None = None    # where the candidate memo is kept between processes
+    n_codes: int = 0                 # the selector's vocabulary size as built (codes a memo key may hold)
+    _remembered: int = 0
 
     def warm_up(self, kinds: tuple[str, ...] | None = None) -> None:
         """Stream half a second of quiet noise through each front end once, so that a session's first
         chunk does not pay for imports, compiled kernels and the pocketsphinx model."""
         from avdb.live.generic_frontend import DecoderPool
 
+        from avdb.live.engine import CandidateMemo
+
         if self.decoders is None:
             self.decoders = DecoderPool()
+        if self.candidates is None:
+            self.candidates = CandidateMemo()
+        stored = self._memo_key()
+        if stored is not None:
+            from avdb.store.cache_io import load_arrays
+
+            arrays = load_arrays(self.store_path, *stored)
+            if arrays is not None:
+                self.candidates.load(arrays)
+        self.candidates.prefill(self.selector)
+        self._remembered = len(self.candidates)
         kinds = kinds or (("corpus", "generic") if self.hmm is not None else ("generic",))
         x = (0.003 * np.random.default_rng(0).standard_normal(8000)).astype(np.float32)
         for kind in kinds:
@@ -62,6 +79,26 @@ class LiveModel:
             front = make_front_end(kind, hmm=self.hmm, decoders=self.decoders if kind == "generic" else None)
         return OnlineSynthesizer(self.selector, front, calibration=self.calibration, basis=self.basis, cfg=cfg,
                                  prior_mean=self.prior_mean, candidates=self.candidates)
+
+    def _memo_key(self) -> tuple[str, str] | None:
+        """(cache key, fingerprint) of the candidate memo beside the store (None: no store path)."""
+        if not self.store_path:
+            return None
+        import json
+
+        return ("live-candidates:" + json.dumps([MEMO_VERSION, self.select_cfg.prefilter, self.n_codes]),
+                str(self.selector.units.state))
+
+    def remember(self) -> None:
+        """Keep the candidate memo beside the store (``<store>.cache/``) when streams have added to it:
+        the next process starts with every context asked for so far (derived data, safe to delete)."""
+        stored = self._memo_key()
+        if stored is None or self.candidates is None or len(self.candidates) <= self._remembered:
+            return
+        from avdb.store.cache_io import save_arrays
+
+        save_arrays(self.store_path, *stored, self.candidates.to_arrays(self.n_codes))
+        self._remembered = len(self.candidates)
 
     def front_end_kind(self, aligner: str) -> str:
         """corpus | generic for ``--aligner``: ``auto`` takes the corpus aligner when the store has
@@ -91,7 +128,7 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
     calibration = arkit_calibration(store)
     hmm = _aligner(store)
     model = LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
-                      speakers=tuple(synth.speakers))
+                      speakers=tuple(synth.speakers), store_path=str(store.path), n_codes=len(sel.vocab))
     if warm:
         model.warm_up()
     return model

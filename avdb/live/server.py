@@ -187,6 +187,7 @@ class LiveServer:
             how, code = "ended: the client stopped reading its frames", 1008
         finally:
             await loop.run_in_executor(self.executor, engine.close)
+            await loop.run_in_executor(self.executor, self.model.remember)
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await sender

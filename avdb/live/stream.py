@@ -118,6 +118,7 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
     finally:
         engine.close()
         target.close()
+        model.remember()
     wall = time.perf_counter() - t_start
     return StreamResult(getattr(source, "name", "input"), target_name or "target", front, cfg.lookahead_ms, cfg.fps,
                         engine.now, wall, compute, counts["frames"], counts["sent"], counts["dropped"],
@@ -140,6 +141,7 @@ def stream(store, input_spec: str, to: str, *, lookahead_ms: float = 100.0, fps:
         raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(ALIGNERS)}")
     source = open_source(input_spec, chunk_s=cfg.chunk_ms / 1000.0, pace=pace)
     model = load_live_model(store, method=method)
+    store.close()                                      # streaming needs no store: others may open it
     model.front_end_kind(aligner)                      # a missing aligner fails before anything is sent
     target = open_target(spec, subject=subject, fps=fps)
     return run_stream(model, source, target, cfg=cfg, aligner=aligner, say=say, target_name=spec.describe())

@@ -1,0 +1,253 @@
+"""Measurements of streaming (DESIGN §14, issue 28): what ``avdb bench`` reports and the look-ahead
+sweep of the README.
+
+- :func:`paced_stream` — one take streamed at real time into a target that discards: latency
+  percentiles, dropped frames, real-time factor;
+- :func:`sustained_streams` — how many paced streams of the take run at once (one process each, as
+  that many users of ``avdb stream`` would) without dropping a frame;
+- :func:`split_quality` — the FAP CC (paper Eq. 5) and bilabial closure of a split streamed at each
+  look-ahead, beside ``avdb synth`` of the same audio with the same front end (recognized labels)
+  and with the true labels.
+
+``python -m avdb.live.measure sweep --db STORE`` prints the sweep; ``child`` is the worker of
+:func:`sustained_streams`.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from avdb.config import LiveConfig
+
+
+class NullTarget:
+    """A target that sends nowhere (what is measured is the synthesis)."""
+
+    notice = None
+
+    def send(self, k, t, phone, latency_ms, weights) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+def paced_stream(model, wav: str | Path, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto") -> dict:
+    """Stream ``wav`` at real time; the :class:`avdb.live.stream.StreamResult` as JSON."""
+    from avdb.live.sources import WavSource
+    from avdb.live.stream import run_stream
+
+    r = run_stream(model, WavSource(wav, chunk_s=cfg.chunk_ms / 1000.0, pace=True), NullTarget(), cfg=cfg,
+                   aligner=aligner, target_name="nowhere")
+    return r.to_json()
+
+
+def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligner: str = "auto",
+                      cfg: LiveConfig = LiveConfig(), say=None) -> dict:
+    """The most paced streams of ``wav`` that run at once, one process each, with no frame dropped.
+
+    Workers load the store one after another (the store is then closed), and start together;
+    n = 1, 2, 3, 4, 6, 8, … ``most`` at once until one drops a frame."""
+    say = say or (lambda _m: None)
+    steps = [n for n in (1, 2, 3, 4, 6, 8, 10, 12, 16, 20) if n <= most]
+    spec = json.dumps({"db": str(db), "wav": str(wav), "aligner": aligner, "lookahead_ms": cfg.lookahead_ms,
+                       "fps": cfg.fps})
+    workers = []
+    runs = []
+    best = 0
+    try:
+        for _ in range(max(steps)):
+            p = subprocess.Popen([sys.executable, "-m", "avdb.live.measure", "child", spec], stdin=subprocess.PIPE,
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
+            line = p.stdout.readline().strip()            # each loads (and closes) the store in turn
+            if line != "ready":
+                raise RuntimeError(f"a stream worker did not start: {line} {p.stderr.read()[-2000:]}")
+            workers.append(p)
+        for n in steps:
+            start = time.time() + 0.5
+            for p in workers[:n]:
+                p.stdin.write(f"go {start}\n")
+                p.stdin.flush()
+            results = [json.loads(p.stdout.readline()) for p in workers[:n]]
+            dropped = sum(r["dropped"] for r in results)
+            p95 = max(r["latency_ms"]["p95"] for r in results)
+            runs.append({"streams": n, "dropped": dropped, "worst_p95_ms": p95})
+            say(f"{n} paced streams at once: {dropped} frames dropped, worst latency p95 {p95} ms")
+            if dropped:
+                break
+            best = n
+    finally:
+        for p in workers:
+            try:
+                p.stdin.write("quit\n")
+                p.stdin.flush()
+            except (BrokenPipeError, ValueError):
+                pass
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    return {"streams_sustained": best, "runs": runs}
+
+
+def _child(spec: dict) -> None:
+    """Worker of :func:`sustained_streams`: load, say ``ready``; on ``go T`` stream at wall time T."""
+    from avdb.live.model import load_live_model
+    from avdb.store import open_store
+
+    store = open_store(spec["db"])
+    model = load_live_model(store)
+    store.close()
+    cfg = LiveConfig(lookahead_ms=spec["lookahead_ms"], fps=spec["fps"])
+    print("ready", flush=True)
+    for line in sys.stdin:
+        cmd = line.split()
+        if not cmd or cmd[0] == "quit":
+            return
+        wait = float(cmd[1]) - time.time()
+        if wait > 0:
+            time.sleep(wait)
+        print(json.dumps(paced_stream(model, spec["wav"], cfg=cfg, aligner=spec["aligner"])), flush=True)
+
+
+# ---- quality: a split streamed against offline synthesis ------------------------------------------------
+
+def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100, 150, 200, 300),
+                  aligner: str = "corpus", fps: float | None = None, paced: bool = True, say=None) -> dict:
+    """FAP CC (pooled over the split's frames, Eq. 5) and bilabial closure of ``split`` streamed at
+    each look-ahead (ms, unpaced), with ``avdb synth`` of the same audio beside it: recognized by the
+    same front end (offline), and from the true labels. Streams run at ``fps`` (default the
+    selection's, the recorded rate) and are read at the recorded frame times. ``paced``: also the
+    latency of the split's take nearest 4 s streamed at real time (60 fps) at each look-ahead."""
+    from avdb.store.frames_io import phones_by_take
+    from avdb.store.live_io import recorded_faps, split_takes
+
+    say = say or (lambda _m: None)
+    with store.connect() as conn:
+        takes = split_takes(conn, split)
+        rec = recorded_faps(conn, split)
+        true = phones_by_take(conn, "t.split = ?", (split,))
+    fps = fps or model.select_cfg.fps
+    out = {"split": split, "takes": len(takes), "front_end": model.front_end_kind(aligner), "fps": fps,
+           "offline": {}, "streamed": []}
+    for kind in ("recognized", "true"):
+        frames = _offline(model, takes, rec, true, kind=kind, aligner=aligner)
+        out["offline"][kind] = _score(frames, takes, rec, true)
+        say(f"offline ({kind} labels): {out['offline'][kind]}")
+    for L in lookaheads:
+        cfg = LiveConfig(lookahead_ms=float(L), fps=fps)
+        frames = {}
+        for k in takes:
+            t, x = _stream_take(model, k["audio_path"], cfg, aligner)
+            frames[k["id"]] = _interp(t, x, rec[k["id"]][0])
+        row = {"lookahead_ms": L, **_score(frames, takes, rec, true)}
+        if paced:
+            one = min(takes, key=lambda k: abs(k["duration_s"] - 4.0))
+            r = paced_stream(model, one["audio_path"], cfg=LiveConfig(lookahead_ms=float(L)), aligner=aligner)
+            row.update(latency_ms=r["latency_ms"], dropped=r["dropped"], x_realtime=r["x_realtime"])
+        out["streamed"].append(row)
+        say(f"streamed at {L} ms: {row}")
+    return out
+
+
+def _stream_take(model, path, cfg: LiveConfig, aligner: str):
+    from avdb.corpus.audio import read_wav
+
+    x = read_wav(path).samples
+    engine = model.stream(aligner=aligner, cfg=cfg)
+    step = int(cfg.chunk_ms * 16)
+    parts = [engine.feed(x[a:a + step]) for a in range(0, len(x), step)] + [engine.finish()]
+    engine.close()
+    return np.concatenate([p.t for p in parts]), np.vstack([p.faps for p in parts])
+
+
+def _offline(model, takes, rec, true, *, kind: str, aligner: str) -> dict:
+    """``avdb synth`` of each take's audio on its recorded frame times: labels recognized by the
+    front end (offline recognition of the whole take), or its true labels."""
+    from avdb.corpus.audio import read_wav
+    from avdb.featurize.mfcc import take_mfcc
+    from avdb.select.synth import make_targets, select_batch
+
+    targets, times = [], []
+    for k in takes:
+        wav = read_wav(k["audio_path"])
+        mt, mc = take_mfcc(wav.samples, basis=model.basis)
+        ph = true[k["id"]] if kind == "true" else recognized_phones(model, wav, mc, aligner)
+        targets.append(make_targets([p for p, _, _ in ph], [a for _, a, _ in ph], [b for _, _, b in ph], mt, mc))
+        times.append(rec[k["id"]][0])
+    return {k["id"]: r.frames for k, r in zip(takes, select_batch(model.selector, targets, times))}
+
+
+def recognized_phones(model, wav, cms_mfcc, aligner: str) -> list[tuple[str, float, float]]:
+    """Offline recognition of a whole recording by the front end ``aligner`` stands for."""
+    kind = model.front_end_kind(aligner)
+    if kind == "corpus":
+        from avdb.align.model import features
+        from avdb.align.service import align_features
+
+        lab = align_features(model.hmm, features(cms_mfcc), wav.duration_s, text=None, corpus_prons={})
+        return [(iv.label, iv.start_s, iv.end_s) for iv in lab.phones]
+    from avdb.live.generic_frontend import GenericFrontEnd
+
+    fe = GenericFrontEnd(pool=model.decoders)
+    fe.accept(wav.samples, None)
+    fe.finish(None)
+    segs = fe.segments(0.0)
+    fe.close()
+    return segs or [("sil", 0.0, wav.duration_s)]
+
+
+def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t, t_src, x[:, j]) if np.isfinite(x[:, j]).all() else np.full(len(t), np.nan)
+                            for j in range(x.shape[1])])
+
+
+def _score(frames: dict, takes, rec, true) -> dict:
+    from avdb.evaluate.metrics import cc, nanmean
+    from avdb.evaluate.perceptual import bilabial_closure
+
+    ids = [k["id"] for k in takes]
+    S = np.vstack([frames[i] for i in ids])
+    R = np.vstack([rec[i][1] for i in ids])
+    take = np.concatenate([np.full(len(rec[i][0]), i) for i in ids])
+    t_s = np.concatenate([rec[i][0] for i in ids])
+    P = [(i, p, a, b) for i in ids for p, a, b in true[i]]
+    cl = bilabial_closure(S, R, take, t_s, np.array([p[0] for p in P]), np.array([p[1] for p in P]),
+                          np.array([p[2] for p in P]), np.array([p[3] for p in P]))
+    return {"cc": round(nanmean(cc(S, R)), 4), "bilabial_closure": None if cl["share"] is None else round(cl["share"], 3)}
+
+
+def main(argv: list[str]) -> None:
+    if argv[:1] == ["child"]:
+        _child(json.loads(argv[1]))
+        return
+    if argv[:1] == ["sweep"]:
+        import argparse
+
+        ap = argparse.ArgumentParser(prog="python -m avdb.live.measure sweep")
+        ap.add_argument("--db", required=True)
+        ap.add_argument("--aligner", default="corpus")
+        ap.add_argument("--split", default="test")
+        ap.add_argument("--lookaheads", default="40,70,100,150,200,300")
+        a = ap.parse_args(argv[1:])
+        from avdb.live.model import load_live_model
+        from avdb.store import open_store
+
+        with open_store(a.db) as store:
+            model = load_live_model(store)
+            res = split_quality(store, model, split=a.split, aligner=a.aligner,
+                                lookaheads=[int(x) for x in a.lookaheads.split(",")],
+                                say=lambda m: print(m, file=sys.stderr))
+        print(json.dumps(res, indent=2))
+        return
+    raise SystemExit("usage: python -m avdb.live.measure sweep --db STORE | child SPEC")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
