@@ -38,9 +38,8 @@ class LiveModel:
     def warm_up(self, kinds: tuple[str, ...] | None = None) -> None:
         """Stream half a second of quiet noise through each front end once, so that a session's first
         chunk does not pay for imports, compiled kernels and the pocketsphinx model."""
-        from avdb.live.generic_frontend import DecoderPool
-
         from avdb.live.engine import CandidateMemo
+        from avdb.live.generic_frontend import DecoderPool
 
         if self.decoders is None:
             self.decoders = DecoderPool()
