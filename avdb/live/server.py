@@ -13,7 +13,7 @@ model). At most ``LiveConfig.max_sessions`` run at once; more connections are cl
 with code 1013 ("try again later"). A session ends with one log line, and the server goes on
 serving the others, when its client disconnects, sends a malformed message (a text message that
 is not ``{"end": true}``, an odd-length binary one) or one over ``max_message_bytes`` (1009), goes
-quiet for ``idle_timeout_s``, or reads too slowly (more than ``send_queue_s`` of frames waiting:
+quiet for ``idle_timeout_s``, or reads too slowly (frames waiting and none taken for ``send_queue_s``:
 1008). A frame later than look-ahead + ``drop_margin_ms`` is dropped (not sent).
 """
 
@@ -36,6 +36,7 @@ from avdb.live.targets import frame_object
 
 PAGE = Path(__file__).with_name("page")
 RATE = 16000
+MAX_PENDING_S = 20.0          # audio waiting to be synthesized; more ends the session (it outruns real time)
 
 
 class SessionEnd(Exception):
@@ -55,6 +56,7 @@ class SessionStats:
     sent: int = 0
     dropped: int = 0
     latencies_ms: list[float] = field(default_factory=list)
+    progress: float = field(default_factory=time.perf_counter)   # when a frame last went out (or was dropped)
 
     def summary(self) -> dict:
         lat = np.asarray(self.latencies_ms)
@@ -143,26 +145,39 @@ class LiveServer:
         engine = await loop.run_in_executor(self.executor, lambda: self.model.stream(aligner=self.aligner,
                                                                                       cfg=self.cfg))
         out: asyncio.Queue = asyncio.Queue()
+        inbox = Inbox()
         origin: list[float] = []
         sender = asyncio.create_task(self._send_frames(ws, out, stats))
+        reader = asyncio.create_task(inbox.read(ws))
         how, code = "ended by the client", 1000
         try:
             while True:
                 try:
-                    msg = await asyncio.wait_for(ws.recv(), timeout=self.cfg.idle_timeout_s)
+                    item = await inbox.get(self.cfg.idle_timeout_s)
                 except TimeoutError:
                     raise SessionEnd(f"closed: nothing received for {self.cfg.idle_timeout_s:g} s", 1000) from None
-                if isinstance(msg, (bytes, bytearray)):
-                    x = _pcm(msg)
+                audio, item = inbox.take_audio(item)          # every audio message already in, at once
+                if audio:
+                    x = np.concatenate([_pcm(m) for m in audio])
                     if not origin:
-                        origin.append(time.perf_counter() - len(x) / RATE)
+                        origin.append(time.perf_counter() - len(_pcm(audio[0])) / RATE)
                     stats.audio_s += len(x) / RATE
                     frames = await loop.run_in_executor(self.executor, engine.feed, x)
+                    if out.empty():                  # a sender with nothing to send is not stalled
+                        stats.progress = time.perf_counter()
                     self._queue(frames, out, origin[0])
-                    if out.qsize() > self.cfg.send_queue_s * self.cfg.fps:
-                        raise SessionEnd(f"ended: the client reads too slowly ({out.qsize()} frames waiting)", 1008)
+                    stalled = time.perf_counter() - stats.progress
+                    if out.qsize() and stalled > self.cfg.send_queue_s:
+                        raise SessionEnd(f"ended: the client reads too slowly ({out.qsize()} frames waiting, none "
+                                         f"taken for {stalled:.1f} s)", 1008)
+                    if inbox.pending_s > MAX_PENDING_S:
+                        raise SessionEnd(f"ended: the client sends audio faster than real time (over {MAX_PENDING_S:g} s "
+                                         "waiting)", 1008)
+                if item is None:
                     continue
-                if not _is_end(msg):
+                if isinstance(item, BaseException):
+                    raise item
+                if not _is_end(item):
                     raise SessionEnd("ended: malformed message (text messages must be {\"end\": true}; audio goes "
                                      "in binary messages of s16le PCM)", 1003)
                 frames = await loop.run_in_executor(self.executor, engine.finish)
@@ -188,9 +203,10 @@ class LiveServer:
         finally:
             await loop.run_in_executor(self.executor, engine.close)
             await loop.run_in_executor(self.executor, self.model.remember)
-            sender.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await sender
+            for task in (sender, reader):
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await task
             if code is not None and code != 1000 or how.startswith("closed"):
                 with contextlib.suppress(Exception):
                     await asyncio.wait_for(ws.close(code or 1000, how[:120]), timeout=2.0)
@@ -214,11 +230,13 @@ class LiveServer:
             stats.latencies_ms.append(1000.0 * late)
             if late > deadline:
                 stats.dropped += 1
+                stats.progress = time.perf_counter()
                 continue
             msg = frame_object(t, phone, 1000.0 * late, weights)
             msg["faps"] = [None if not np.isfinite(v) else round(float(v), 2) for v in faps]
             await ws.send(json.dumps(msg, separators=(",", ":")))
             stats.sent += 1
+            stats.progress = time.perf_counter()
 
     # -- running -----------------------------------------------------------------------------------
     async def run(self, host: str, port: int, *, ready=None, stop: asyncio.Event | None = None) -> None:
@@ -234,6 +252,48 @@ class LiveServer:
                 await asyncio.Future()
             else:
                 await stop.wait()
+
+
+class Inbox:
+    """A session's received messages, in order, with the bytes of audio still waiting."""
+
+    def __init__(self):
+        self.queue: asyncio.Queue = asyncio.Queue()
+        self.audio_bytes = 0
+
+    async def read(self, ws) -> None:
+        """Every message of the session, then the exception that ended the connection."""
+        try:
+            while True:
+                msg = await ws.recv()
+                if isinstance(msg, (bytes, bytearray)):
+                    self.audio_bytes += len(msg)
+                self.queue.put_nowait(msg)
+        except Exception as exc:     # noqa: BLE001 — ConnectionClosed above all: the session handles it
+            self.queue.put_nowait(exc)
+
+    async def get(self, timeout: float):
+        return self._took(await asyncio.wait_for(self.queue.get(), timeout=timeout))
+
+    def _took(self, item):
+        if isinstance(item, (bytes, bytearray)):
+            self.audio_bytes -= len(item)
+        return item
+
+    def take_audio(self, item) -> tuple[list[bytes], object]:
+        """(the audio messages from ``item`` on that are already in, the next other item or None):
+        the synthesizer catches up on audio that waited in one update, as a microphone's buffer is read."""
+        audio = []
+        while isinstance(item, (bytes, bytearray)):
+            audio.append(item)
+            if self.queue.empty():
+                return audio, None
+            item = self._took(self.queue.get_nowait())
+        return audio, item
+
+    @property
+    def pending_s(self) -> float:
+        return self.audio_bytes / 2 / RATE
 
 
 def _pcm(msg: bytes) -> np.ndarray:

@@ -23,8 +23,10 @@ RATE = 16000
 
 
 class WavSource:
-    """A recording, resampled to 16 kHz mono; ``pace``: each chunk is handed over when its last
-    sample would have been heard (real time), else all at once as fast as they are taken."""
+    """A recording, resampled to 16 kHz mono; ``pace``: audio is handed over as it would have been
+    heard (real time) — every ``chunk_s``, all the samples heard since the last hand-over (more than
+    a chunk when the reader fell behind, as a microphone's buffer would hold) — else in chunks as
+    fast as they are taken."""
 
     def __init__(self, path: str | Path, *, chunk_s: float = 0.02, pace: bool = True):
         from avdb.corpus.audio import read_wav
@@ -38,13 +40,17 @@ class WavSource:
 
     def chunks(self) -> Iterator[np.ndarray]:
         self.origin = time.perf_counter()
-        for a in range(0, len(self.samples), self.chunk):
-            b = min(a + self.chunk, len(self.samples))
+        n, a = len(self.samples), 0
+        while a < n:
+            b = min(a + self.chunk, n)
             if self.paced:
                 wait = self.origin + b / RATE - time.perf_counter()
                 if wait > 0:
                     time.sleep(wait)
+                heard = int((time.perf_counter() - self.origin) * RATE) // self.chunk * self.chunk
+                b = min(max(b, heard), n)
             yield self.samples[a:b]
+            a = b
 
 
 class PcmSource:

@@ -153,6 +153,7 @@ def test_a_client_that_does_not_read_is_ended_as_too_slow(server, pcm):
             try:
                 for c in chunks(pcm):
                     ws.send(c)
+                    time.sleep(0.005)               # 40 ms of audio every 5 ms: faster than real time, not a flood
             except Exception:                       # the server has closed it
                 break
         sock.close()
