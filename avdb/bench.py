@@ -73,10 +73,11 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     closed, cold one-file synth and batch synthesis as the user runs them (fresh processes)."""
     from avdb.config import replace
     from avdb.importer import import_path
+    from avdb.select.lockstep import select_batch
     from avdb.select.methods import method_config
-    from avdb.select.synth import Synthesizer, select_batch, split_items
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
+    from avdb.synthesis.synthesizer import Synthesizer, split_items
 
     warm = init_store(work / "warmup.duckdb")
     import_path(warm, sessions[0], replace=True)

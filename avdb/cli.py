@@ -220,8 +220,8 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A rec
     """
     if "numpy" not in sys.modules:      # before numpy loads: idle OpenBLAS threads spin 0.2 s of a cold
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one-file synth (selection's matrices are small)
-    from avdb.animate import synthesize
     from avdb.select.methods import method_config
+    from avdb.synthesis.command import synthesize
 
     method_config(method)      # an unknown --method fails before the store is opened
     with _bar(as_json) as bar, _store(db) as store:

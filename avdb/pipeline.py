@@ -30,10 +30,10 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.importer import import_path
     from avdb.reports.render import render_report
     from avdb.select.methods import store_config
-    from avdb.select.synth import synth_split
     from avdb.show import tune_summary
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
+    from avdb.synthesis.synthesizer import synth_split
 
     if sentences < 1 or reps < 2:
         raise AvdbError("--sentences must be >= 1 and --reps >= 2 (one repetition is kept for validation)")

@@ -27,9 +27,9 @@ def built_store(tmp_path_factory, demo_corpus):
     from avdb.evaluate.run import evaluate_run
     from avdb.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
+    from avdb.synthesis.synthesizer import synth_split
 
     store = init_store(tmp_path_factory.mktemp("store") / "avdb.duckdb")
     import_path(store, demo_corpus)

@@ -16,9 +16,10 @@ from avdb.config import FAP_COLUMNS
 from avdb.corpus.labels import Interval
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.select.methods import store_config
-from avdb.select.synth import Synthesizer, make_targets
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import mfcc_by_take, phones_by_take
+from avdb.synthesis.synthesizer import Synthesizer
+from avdb.synthesis.targets import make_targets
 
 
 def edit_distance(a: list[str], b: list[str]) -> int:
@@ -81,7 +82,7 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
            "recognizer_x_realtime": round(speech / max(t_recog, 1e-9), 1),
            "cc": {}}
     recorded = np.column_stack([rec[c] for c in FAP_COLUMNS])
-    synthesizer = Synthesizer(store, cfg, speaker="all")
+    synthesizer = Synthesizer(store, cfg, speaker="all", writes=True)
     for kind, per_take in labels.items():
         targets, times = [], []
         for k, ph in zip(ids, per_take):

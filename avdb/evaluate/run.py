@@ -17,7 +17,7 @@ from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
 from avdb.evaluate.perceptual import perceptual
-from avdb.store import runs_io
+from avdb.store import runs_io, stats
 from avdb.store.db import Store, fetch_arrays, insert_arrays
 from avdb.store.frames_io import mfcc_by_take
 from avdb.store.units_io import UnitTable, load_units
@@ -97,11 +97,11 @@ def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig, store: Store | 
     state = f"{units.state}|{training_state(conn, 'validation')}"
 
     def load_or_fit():
-        stored = runs_io.cached_stat(conn, stat, state)
+        stored = stats.get(conn, stat, state)
         if stored is not None:
             return from_arrays(stored["model"]), stored["info"]
         fit = _fit_window_baseline(conn, units, cfg)
-        runs_io.put_stat(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
+        stats.put(conn, stat, state, {"model": to_arrays(fit[0]), "info": fit[1]})
         return fit
 
     return store.memoised(stat, state, load_or_fit) if store is not None else load_or_fit()

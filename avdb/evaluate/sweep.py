@@ -12,8 +12,8 @@ from avdb.config import SelectConfig, replace
 from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
 from avdb.select.methods import ablations, store_config
-from avdb.select.synth import synth_split
 from avdb.store.db import Store
+from avdb.synthesis.synthesizer import synth_split
 
 SWEEPABLE = {"alpha": float, "candidates": int, "prefilter": int, "trajectory_smooth": float,
              "class_weight": float, "guide_weight": float, "guide_blend": float, "duration_weight": float,

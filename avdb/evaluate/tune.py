@@ -61,7 +61,7 @@ class ValidationData:
 def validation_data(conn) -> ValidationData:
     """Read the validation split (and nothing else held out)."""
     from avdb.evaluate.run import split_phones
-    from avdb.select.synth import split_items
+    from avdb.synthesis.synthesizer import split_items
 
     items = split_items(conn, SPLIT)
     rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = ?)", (SPLIT,))
@@ -72,9 +72,9 @@ def validation_data(conn) -> ValidationData:
 
 def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -> dict:
     """Synthesize every validation take with ``cfg`` (in memory) and score it."""
-    from avdb.select.synth import Synthesizer
+    from avdb.synthesis.synthesizer import Synthesizer
 
-    res = Synthesizer(store, cfg, speaker="all").select(data.targets, data.times)
+    res = Synthesizer(store, cfg, speaker="all", writes=True).select(data.targets, data.times)
     synth = np.vstack([r.frames for r in res])
     p = perceptual(synth, data.recorded, data.take, data.t_s, data.phones)
     return {"cc": nanmean(cc(synth, data.recorded)), "bilabial_closure": p["bilabial_closure"],
@@ -123,8 +123,8 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
 
     Returns {"config", "start", "search" (the table), "validation" (the best's scores), "seconds"}."""
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store.units_io import training_state
+    from avdb.synthesis.synthesizer import synth_split
 
     t0 = time.perf_counter()
     grid = GRID if grid is None else grid

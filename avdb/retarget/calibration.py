@@ -8,7 +8,7 @@ import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS
 from avdb.errors import StoreError
-from avdb.store import runs_io
+from avdb.store import stats
 from avdb.store.units_io import training_state
 
 KEY = "arkit_calibration"
@@ -32,10 +32,10 @@ def arkit_calibration(store) -> dict[str, list[float | None]]:
     """The store's calibration, from the cache or computed (and cached) now."""
     with store.connect() as conn:
         state = training_state(conn)
-        cal = runs_io.cached_stat(conn, KEY, state)
+        cal = stats.get(conn, KEY, state)
     if cal is not None:
         return cal
     with store.begin() as conn:
         cal = fap_percentiles(conn)
-        runs_io.put_stat(conn, KEY, state, cal)
+        stats.put(conn, KEY, state, cal)
     return cal

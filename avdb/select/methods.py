@@ -65,13 +65,13 @@ def store_config(store, name: str, **overrides) -> SelectConfig:
     """Method ``name``'s configuration for this store: for ``avdb`` the one ``avdb tune`` stored,
     else the built-in one (``paper`` is always the paper's); then ``overrides`` (``None`` = keep).
     One short read through plain DuckDB (a cold one-file ``avdb synth`` loads no SQLAlchemy)."""
-    import json
+    from avdb.store.summary import tuned_config
 
     base = method_config(name)
     if name == "avdb":
         with store.read() as duck:
-            row = duck.execute("SELECT config_json FROM tuned_configs WHERE method = 'avdb'").fetchone()
-        if row is not None:
-            base = from_dict(SelectConfig, json.loads(row[0]))
+            stored = tuned_config(duck, "avdb")
+        if stored is not None:
+            base = from_dict(SelectConfig, stored)
     changes = {k: v for k, v in overrides.items() if v is not None}
     return replace(base, **changes) if changes else base

@@ -5,7 +5,7 @@ context agreement (same previous / next phone count 2 each, same previous / next
 ties broken by a hash of the unit id. A target whose phone the training split lacks backs off to
 units of the same phone class (backoff 1), then to any unit (backoff 2).
 
-The query runs over the training units as integer-coded numpy arrays registered with DuckDB
+The query (its SQL in :mod:`avdb.store.prefilter_io`) runs over the training units as integer-coded numpy arrays registered with DuckDB
 (zero copy). To keep its cost independent of the corpus size, each context tier — (phone, prev,
 next), (phone, prev), (phone, next), (phone, prev class, next class), (phone), (class), (any) —
 contributes at most ``prefilter`` units per key, chosen by the same hash.
@@ -17,27 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-TIERS: dict[str, tuple[str, ...]] = {
-    "ppn": ("phone", "prev", "next"), "pp": ("phone", "prev"), "pn": ("phone", "next"),
-    "pcc": ("phone", "prevc", "nextc"), "p": ("phone",), "c": ("cls",), "any": (),
-}
-LEVEL_OF_TIER = {"ppn": 0, "pp": 0, "pn": 0, "pcc": 0, "p": 0, "c": 1, "any": 2}
-
-# Tiers are made disjoint by their conditions, so no unit reaches a target twice; each target
-# keeps its top ``limit`` by (context score, hash rank) with DuckDB's top-N ``max_by``.
-DISJOINT = {"ppn": "", "pp": " AND x.next <> t.next", "pn": " AND x.prev <> t.prev",
-            "pcc": " AND x.prev <> t.prev AND x.next <> t.next",
-            "p": " AND x.prev <> t.prev AND x.next <> t.next AND NOT (x.prevc = t.prevc AND x.nextc = t.nextc)",
-            "c": "", "any": ""}
-SCORE = ("2 * (x.prev = t.prev)::BIGINT + 2 * (x.next = t.next)::BIGINT"
-         " + (x.prevc = t.prevc)::BIGINT + (x.nextc = t.nextc)::BIGINT")
-PREFILTER_SQL = """
-WITH cand AS (
-{unions}
-)
-SELECT q, unnest(max_by("row", score * 4294967296 - hrank, {limit})) AS "row"
-FROM cand GROUP BY q ORDER BY q
-"""
+from avdb.store.prefilter_io import TIERS
 
 
 @dataclass(frozen=True)
@@ -87,31 +67,3 @@ def tier_tables(units: CodedUnits, limit: int) -> dict[str, dict[str, np.ndarray
         out[name] = {"row": keep.astype(np.int64),
                      **{k: cols[k][keep] for k in ("phone", "cls", "prev", "next", "prevc", "nextc", "hrank")}}
     return out
-
-
-def register_tiers(duck, tiers: dict[str, dict[str, np.ndarray]]) -> None:
-    """Register the tier tables with a DuckDB connection once (zero copy); see :func:`prefilter`."""
-    for tier in TIERS:
-        duck.register(f"avdb_pf_tier_{tier}", tiers[tier])
-
-
-def prefilter(duck, targets: dict[str, np.ndarray], *, limit: int) -> dict[str, np.ndarray]:
-    """Candidates for a batch of targets, on a DuckDB connection holding :func:`register_tiers`.
-
-    targets : integer columns ``q`` (a target's number in the batch), ``phone``, ``cls``, ``prev``,
-    ``next``, ``prevc``, ``nextc`` (−1 at utterance edges) and ``level`` (0 phone, 1 class, 2 any:
-    the back-off the training split forces).
-    Returns columns ``q`` and ``row`` (unit row), ordered by ``q``.
-    """
-    unions = []
-    for tier, keys in TIERS.items():
-        on = " AND ".join(f"x.{k} = t.{k}" for k in keys) or "TRUE"
-        unions.append(f'    SELECT t.q, x."row", {SCORE} AS score, x.hrank FROM avdb_pf_targets t '
-                      f"JOIN avdb_pf_tier_{tier} x ON {on}{DISJOINT[tier]} WHERE t.level = {LEVEL_OF_TIER[tier]}")
-    duck.register("avdb_pf_targets", targets)
-    try:
-        sql = PREFILTER_SQL.format(unions="\n    UNION ALL\n".join(unions), limit=int(limit))
-        res = duck.execute(sql).fetchnumpy()
-        return {k: np.asarray(v) for k, v in res.items()}
-    finally:
-        duck.unregister("avdb_pf_targets")

@@ -109,7 +109,7 @@ class Candidates:
 class Selector:
     """Everything selection needs that does not depend on the input: the training units, their
     cost scales, integer codes, the pre-filter's tier tables and the trajectory guide. Build it
-    once (:meth:`avdb.select.synth.Synthesizer`), or load it from its :meth:`to_arrays`."""
+    once (:class:`avdb.synthesis.synthesizer.Synthesizer`), or load it from its :meth:`to_arrays`."""
 
     units: UnitTable
     scales: Scales
@@ -158,6 +158,12 @@ class Selector:
         self.classes_present = np.unique(self.class_code)
         self._fap_tau = None
         self._duck = None
+
+    @property
+    def phone_names(self) -> set[str]:
+        """The phones the training units have."""
+        codes = set(self.phones_present.tolist())
+        return {k for k, v in self.vocab.items() if v in codes}
 
     def code(self, names) -> np.ndarray:
         """Integer codes of phone / class names (one vocabulary, grown as needed)."""
@@ -225,7 +231,7 @@ class Selector:
     @classmethod
     def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> Selector:
         """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
-        from avdb.select.prefilter import TIERS
+        from avdb.store.prefilter_io import TIERS
 
         self = cls.__new__(cls)
         takes = a["take_ids"].tolist()
@@ -267,7 +273,7 @@ class Selector:
         if self._duck is None:
             import duckdb
 
-            from avdb.select.prefilter import register_tiers
+            from avdb.store.prefilter_io import register_tiers
 
             self._duck = duckdb.connect(":memory:")
             register_tiers(self._duck, self.tiers)
@@ -276,7 +282,7 @@ class Selector:
     def candidates(self, b: Batch) -> Candidates:
         """Pre-filtered candidates of a stacked batch, ordered by q: one SQL query for the whole
         batch; with ``brute_force`` every same-phone unit instead."""
-        from avdb.select.prefilter import prefilter
+        from avdb.store.prefilter_io import prefilter
 
         if self.cfg.brute_force:
             return self.all_candidates(b)

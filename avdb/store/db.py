@@ -343,6 +343,13 @@ def _now() -> _dt.datetime:
     return _dt.datetime.now().replace(microsecond=0)
 
 
+def duck(conn):
+    """The one connection adaptor: the DuckDB connection of ``conn``, which is either a plain
+    DuckDB connection (:meth:`Store.read` / :meth:`Store.write`, returned as it is) or a SQLAlchemy
+    connection of the store (its DuckDB connection, inside the caller's transaction)."""
+    return raw(conn) if hasattr(conn, "exec_driver_sql") else conn
+
+
 def raw(conn: sa.Connection):
     """The DuckDB connection under a SQLAlchemy connection (same transaction).
 

@@ -36,3 +36,17 @@ def phones_by_take(conn: sa.Connection, where: str, params=()) -> dict[int, list
                      f"ON t.id = p.take_id WHERE {where} ORDER BY p.take_id, p.idx", params)
     return {k: list(zip(map(str, d["phone"][sl]), map(float, d["start_s"][sl]), map(float, d["end_s"][sl])))
             for k, sl in split_by_take(d["take_id"])}
+
+
+def split_takes(conn, split: str) -> dict[str, np.ndarray]:
+    """The takes of ``split`` in id order: columns ``id``, ``name``, ``speaker``."""
+    return fetch_arrays(conn, "SELECT t.id, t.name, sp.name AS speaker FROM takes t JOIN sessions s "
+                        "ON s.id = t.session_id JOIN speakers sp ON sp.id = s.speaker_id "
+                        "WHERE t.split = ? ORDER BY t.id", (split,))
+
+
+def fap_times_by_take(conn, split: str) -> dict[str, np.ndarray]:
+    """The recorded motion frame times of the takes of ``split``: columns ``take_id``, ``t_s``
+    (ordered by take, then frame)."""
+    return fetch_arrays(conn, "SELECT f.take_id, f.t_s FROM fap_frames f JOIN takes t ON t.id = f.take_id "
+                        "WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))

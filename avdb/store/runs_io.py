@@ -13,21 +13,6 @@ from avdb.errors import StoreError
 from avdb.store import schema as s
 from avdb.store.db import fetch_arrays, insert_arrays, next_id
 
-
-def cached_stat(conn, key: str, state: str):
-    """The cached statistic ``key`` if it was computed for ``state``, else None (the same read as
-    :func:`avdb.store.summary.read_cached_stat`, inside this connection's transaction)."""
-    from avdb.store.db import raw
-    from avdb.store.summary import read_cached_stat
-
-    return read_cached_stat(raw(conn), key, state)
-
-
-def put_stat(conn, key: str, state: str, value) -> None:
-    conn.execute(s.stats_cache.delete().where(s.stats_cache.c.key == key))
-    conn.execute(s.stats_cache.insert().values(key=key, state=state, value_json=json.dumps(value)))
-
-
 RUN_KINDS = ("user", "sweep", "ablation", "tune")
 
 
@@ -74,6 +59,14 @@ def delete_run(conn, run_id: int) -> None:
     for t in (s.synth_units, s.synth_frames, s.evaluations, s.perceptual):
         conn.execute(t.delete().where(t.c.run_id == run_id))
     conn.execute(s.synth_runs.delete().where(s.synth_runs.c.id == run_id))
+
+
+def merge_split_log(conn, run_id: int, split: str, entry: dict) -> dict:
+    """Run ``run_id``'s log with ``entry`` as the log of ``split`` (the other splits kept)."""
+    row = conn.execute(sa.select(s.synth_runs.c.log_json).where(s.synth_runs.c.id == run_id)).first()
+    log = json.loads((row[0] if row else None) or "{}")
+    log.setdefault("splits", {})[split] = entry
+    return log
 
 
 def set_run_log(conn, run_id: int, log: dict) -> None:

@@ -8,15 +8,8 @@ from __future__ import annotations
 
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
-
-
-def _duck(conn):
-    """The DuckDB connection under ``conn`` (itself when it is one)."""
-    if hasattr(conn, "exec_driver_sql"):          # a SQLAlchemy connection
-        from avdb.store.db import raw
-
-        return raw(conn)
-    return conn
+from avdb.store.db import duck as _duck
+from avdb.store.stats import invalidate as invalidate_stats
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
@@ -92,7 +85,3 @@ def set_split(conn, take: str, split: str) -> None:
     duck.execute("UPDATE takes SET split = ? WHERE name = ?", [split, take])
     invalidate_stats(duck)
 
-
-def invalidate_stats(conn) -> None:
-    """Forget derived statistics (cost medians …): splits or features changed."""
-    _duck(conn).execute("DELETE FROM stats_cache")

@@ -4,15 +4,13 @@
 from __future__ import annotations
 
 from avdb.config import SPLITS
+from avdb.store.db import duck
 
 
 def corpus_info(conn) -> dict:
     """The numbers of ``avdb info --json`` (DESIGN.md §7). ``conn``: a DuckDB connection
     (:meth:`Store.read`) or a SQLAlchemy one."""
-    if hasattr(conn, "exec_driver_sql"):
-        from avdb.store.db import raw
-
-        conn = raw(conn)
+    conn = duck(conn)
 
     def rows(sql: str) -> list[tuple]:
         return conn.execute(sql).fetchall()
@@ -58,26 +56,23 @@ def _json_field(text: str | None, key: str):
 def labelling(conn) -> dict[str, str]:
     """Session → how its takes were labelled: 'textgrid', 'aligned', or 'mixed (N aligned, M textgrid)'.
     ``conn``: a DuckDB connection or a SQLAlchemy one."""
-    if hasattr(conn, "exec_driver_sql"):
-        from avdb.store.db import raw
-
-        conn = raw(conn)
+    conn = duck(conn)
     per: dict[str, dict[str, int]] = {}
     for name, source, n in conn.execute(
             "SELECT s.name, coalesce(p.source, 'textgrid'), count(DISTINCT t.id) FROM phones p "
-            "JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id GROUP BY ALL").fetchall():
+            "JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id GROUP BY ALL ORDER BY 1, 2").fetchall():
         per.setdefault(name, {})[source] = int(n)
     out = {}
-    for name, c in per.items():
+    for name, c in sorted(per.items()):
         out[name] = next(iter(c)) if len(c) == 1 else "mixed (" + ", ".join(
             f"{n} {src}" for src, n in sorted(c.items())) + ")"
     return out
 
 
-def read_cached_stat(duck, key: str, state: str):
-    """:func:`avdb.store.runs_io.cached_stat` on a plain DuckDB connection (``Store.read()``), so a
-    cold path needs no SQLAlchemy: the statistic ``key`` if computed for ``state``, else None."""
+def tuned_config(conn, method: str) -> dict | None:
+    """The configuration ``avdb tune`` stored for ``method`` (a dict of SelectConfig fields), or None.
+    A plain DuckDB read, so a cold one-file ``avdb synth`` loads no SQLAlchemy."""
     import json
 
-    row = duck.execute("SELECT state, value_json FROM stats_cache WHERE key = ?", [key]).fetchone()
-    return json.loads(row[1]) if row and row[0] == state else None
+    row = duck(conn).execute("SELECT config_json FROM tuned_configs WHERE method = ?", [method]).fetchone()
+    return None if row is None else json.loads(row[0])

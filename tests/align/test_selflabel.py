@@ -41,9 +41,9 @@ def aligned(tmp_path_factory, demo_corpus):
     from avdb.evaluate.run import evaluate_run
     from avdb.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
+    from avdb.synthesis.synthesizer import synth_split
 
     folder = _text_only(demo_corpus, tmp_path_factory.mktemp("textonly") / "demo")
     store = init_store(tmp_path_factory.mktemp("aligned") / "avdb.duckdb")

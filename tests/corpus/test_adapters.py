@@ -96,8 +96,8 @@ def test_synth_of_an_imported_take_reproduces_it(real_store, tmp_path):
     from avdb.corpus.labels import Interval, write_textgrid
     from avdb.evaluate.metrics import cc
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_file
     from avdb.store.corpus_ops import paper_split
+    from avdb.synthesis.synthesizer import synth_file
 
     store, _ = real_store
     with store.begin() as conn:

@@ -50,9 +50,9 @@ def mocha_report(tmp_path_factory, demo_corpus):
         pytest.skip("../shared/data/real/mocha is not present")
     from avdb.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split, set_split
+    from avdb.synthesis.synthesizer import synth_split
 
     store = init_store(tmp_path_factory.mktemp("mocha") / "m.duckdb")
     import_path(store, demo_corpus)

@@ -63,8 +63,8 @@ def test_labels_are_text_not_markup(tmp_path, session_copy):
     from avdb.evaluate.run import evaluate_run
     from avdb.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store import init_store
+    from avdb.synthesis.synthesizer import synth_split
 
     folder = session_copy(takes=("neutral", "s001_r1", "s001_r2", "s001_r3", "s002_r1", "s002_r2", "s002_r3"))
     evil = "<script>alert(1)</script>"
@@ -126,7 +126,7 @@ def test_pages_load_without_errors_and_play_moves_the_lips(report, tmp_path):
 
 def test_a_run_not_yet_evaluated_says_so(built_store, tmp_path):
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
+    from avdb.synthesis.synthesizer import synth_split
 
     store, _ = built_store
     synth_split(store, "test", run="not-evaluated", cfg=method_config("paper"))

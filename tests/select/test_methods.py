@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from avdb.config import replace
+from avdb.select.lockstep import build_selector
 from avdb.select.methods import ALL_LEVERS, AVDB, LEVERS, PAPER, ablations
-from avdb.select.synth import build_selector, synth_file
 from avdb.store.cache_io import cache_dir
+from avdb.synthesis.synthesizer import synth_file
 from tests.select.oracles import join_costs, target_costs_reference, viterbi_reference
 
 

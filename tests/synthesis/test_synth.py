@@ -8,8 +8,9 @@ import pytest
 from avdb.config import FAP_COLUMNS, replace
 from avdb.errors import InputError, StoreError
 from avdb.evaluate.metrics import cc
+from avdb.select.lockstep import build_selector
 from avdb.select.methods import method_config
-from avdb.select.synth import build_selector, synth_file, synth_split
+from avdb.synthesis.synthesizer import synth_file, synth_split
 
 PAPER = method_config("paper")
 

@@ -16,77 +16,39 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from avdb.config import ImportConfig, SelectConfig, to_dict
-from avdb.corpus.phones import is_vowel, normalise_phone, phone_class
-from avdb.errors import AvdbError, InputError, StoreError
-from avdb.featurize.units import acoustic_vectors
-from avdb.select.scales import cost_scales
-from avdb.select.selector import Scales, Selection, Selector, Targets
-from avdb.store.db import fetch_arrays
+from avdb.config import SelectConfig, to_dict
+from avdb.errors import AvdbError, StoreError
+from avdb.select.lockstep import NO_UNITS, build_selector, select_batch
+from avdb.select.selector import Selection, Selector, Targets
+from avdb.synthesis.labels import check_phones, read_input_labels
+from avdb.synthesis.targets import make_targets, prepare_targets
 
 if TYPE_CHECKING:                     # SQLAlchemy loads only where a command writes (not one-file synth)
-    import sqlalchemy as sa
-
     from avdb.store.db import Store
+    from avdb.store.units_io import UnitTable
 
-CHUNK = 48        # utterances per lock-step batch (one pre-filter query, one search)
-NO_UNITS = ("the store has no training units — import sessions and run `avdb split` "
-            "(or mark takes 'train' in takes.tsv) first")
 CACHE_VERSION = 3  # bump when the selector's stored arrays change meaning
 
 
-def make_targets(phones: list[str], start_s, end_s, mfcc_t: np.ndarray, mfcc: np.ndarray) -> Targets:
-    """Targets from normalised phones, their intervals and the input's CMS MFCCs."""
-    start_s, end_s = np.asarray(start_s, float), np.asarray(end_s, float)
-    return Targets(np.array(phones, dtype=object), np.array([phone_class(p) for p in phones], dtype=object),
-                   np.array([is_vowel(p) for p in phones], bool), start_s, end_s,
-                   acoustic_vectors(mfcc_t, mfcc, start_s, end_s))
+def unit_scope(speaker: str | None, own: str | None, speakers: dict[str, int]) -> str | None:
+    """The speaker rule: whose units an utterance of speaker ``own`` is built from (a name, or None
+    for everyone's). ``speaker`` is the user's choice: None (a take's own speaker when that speaker
+    has training units and the store has several, else everyone), ``"all"``, or a name."""
+    if speaker == "all":
+        return None
+    if speaker is not None:
+        return speaker
+    return own if own in speakers and len(speakers) > 1 else None
 
 
-def build_selector(conn: sa.Connection, cfg: SelectConfig, *, speaker: str | None = None,
-                   state: str | None = None) -> Selector:
-    """Training units (of one speaker, or all) and cost scales, built from the store's tables."""
-    from avdb.store.units_io import load_units
-
-    units = load_units(conn, split="train", speaker=speaker, state=state)
-    if len(units) == 0:
-        who = f" of speaker {speaker!r}" if speaker else ""
-        raise StoreError(NO_UNITS.replace("training units", f"training units{who}"))
-    sc = cost_scales(units, cfg)
-    return Selector(units, Scales(sc["s_a"], sc["s_v"], sc["d_med"]), cfg)
-
-
-def select_batch(sel: Selector, targets: list[Targets], times: list[np.ndarray], *,
-                 exclude_takes: list[int | None] | None = None, chunk: int = CHUNK) -> list[Selection]:
-    """Select units for many utterances: one pre-filter query and one lock-step search per chunk of
-    ``chunk`` utterances (in order, so the chunks — and the numbers — never depend on who runs them).
-
-    exclude_takes : per utterance, a take whose own units must not be candidates (or None).
-    Brute force runs one utterance at a time (its lattices are large)."""
-    size = 1 if sel.cfg.brute_force else chunk
-    out: list[Selection] = []
-    with one_blas_thread():
-        _select_chunks(sel, targets, times, exclude_takes, size, out)
-    return out
-
-
-def one_blas_thread():
-    """BLAS on one thread: selection's matrices are small, and OpenBLAS threads competing with
-    DuckDB's (and other processes') cost a 271-frame solve 0.3 s instead of 1 ms (measured)."""
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(1, user_api="blas")
-
-
-def _select_chunks(sel: Selector, targets, times, exclude_takes, size: int, out: list) -> None:
-    for a in range(0, len(targets), size):
-        part = targets[a:a + size]
-        b = sel.stack(part)
-        c = sel.candidates(b)
-        if exclude_takes is not None:
-            own = np.array([-1 if t is None else t for t in exclude_takes[a:a + size]])
-            c = c.take(sel.units.take_id[c.row] != own[b.utt[c.q]])
-        out.extend(sel.select(part, c, times[a:a + size], stacked=b))
+def count_speakers(take_ids: np.ndarray, take_speaker: dict[int, str]) -> dict[str, int]:
+    """Speaker → number of chosen units, from the chosen units' source takes."""
+    ids, n = np.unique(np.asarray(take_ids, dtype=np.int64), return_counts=True)
+    out: dict[str, int] = {}
+    for t, k in zip(ids.tolist(), n.tolist()):
+        name = take_speaker.get(int(t), "?")
+        out[name] = out.get(name, 0) + int(k)
+    return dict(sorted(out.items()))
 
 
 @dataclass(frozen=True)
@@ -118,24 +80,21 @@ class FileResult:
     targets: Targets
     backoff_targets: int
     source_rate: int
-    units: object
+    units: UnitTable
     unit_speakers: dict[str, int]     # speaker → chosen units
     take_names: dict[int, str] | None = None   # training take id → name
 
 
 def split_items(conn, split: str) -> list[SplitItem]:
     """Every take of ``split`` with its targets and recorded frame times."""
-    from avdb.store.frames_io import mfcc_by_take, phones_by_take
+    from avdb.store.frames_io import fap_times_by_take, mfcc_by_take, phones_by_take, split_takes
 
-    takes = fetch_arrays(conn, "SELECT t.id, t.name, sp.name AS speaker FROM takes t JOIN sessions s "
-                         "ON s.id = t.session_id JOIN speakers sp ON sp.id = s.speaker_id "
-                         "WHERE t.split = ? ORDER BY t.id", (split,))
+    takes = split_takes(conn, split)
     if not len(takes["id"]):
         raise StoreError(f"no takes in split {split!r} — run `avdb split` first")
     phones = phones_by_take(conn, "t.split = ?", (split,))
     mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
-    fr = fetch_arrays(conn, "SELECT f.take_id, f.t_s FROM fap_frames f JOIN takes t ON t.id = f.take_id "
-                      "WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))
+    fr = fap_times_by_take(conn, split)
     bounds = np.searchsorted(fr["take_id"], np.r_[takes["id"], np.inf])
     out = []
     for k, (tid, name, spk) in enumerate(zip(takes["id"].astype(int), takes["name"], takes["speaker"])):
@@ -159,11 +118,13 @@ class Synthesizer:
     training units (else everyone's), file synthesis everyone's; ``"all"`` — everyone's; a name —
     that speaker's only.
     persist : save a selector built here in the store's selector cache (a later process loads it).
+    writes : this command may write derived statistics into the store (a split synthesis, tune);
+    otherwise they are kept in the cache folder and the store file is left as it was.
     """
 
     def __init__(self, store: Store, cfg: SelectConfig = SelectConfig(), *, speaker: str | None = None,
-                 persist: bool = True, progress=None):
-        self.store, self.cfg, self.speaker, self.persist = store, cfg, speaker, persist
+                 persist: bool = True, progress=None, writes: bool = False):
+        self.store, self.cfg, self.speaker, self.persist, self.writes = store, cfg, speaker, persist, writes
         self.progress = progress       # told of the one-time phone_window fit (avdb/progress.py)
         self._selectors: dict[str | None, Selector] = {}
         self._basis = None
@@ -180,12 +141,8 @@ class Synthesizer:
 
     # -- selectors -------------------------------------------------------------------------------
     def scope(self, own: str | None = None) -> str | None:
-        """The units an utterance of speaker ``own`` is built from: a speaker name, or None (all)."""
-        if self.speaker == "all":
-            return None
-        if self.speaker is not None:
-            return self.speaker
-        return own if own in self.speakers and len(self.speakers) > 1 else None
+        """The units an utterance of speaker ``own`` is built from (:func:`unit_scope`)."""
+        return unit_scope(self.speaker, own, self.speakers)
 
     def selector(self, scope: str | None = None) -> Selector:
         """The selector of ``scope`` (None: every speaker), loaded from the cache or built (and saved)."""
@@ -222,26 +179,43 @@ class Synthesizer:
 
     def window_fit(self, sel: Selector):
         """The phone_window model of ``sel``'s training units: from this process's memo, else from
-        the store's statistics cache, else fitted (once per training split) and stored."""
+        the store's statistics, else from the cache folder, else fitted (once per training split).
+
+        A fitted model is stored in the store when this synthesizer may write it (``writes``: a
+        split synthesis, tune), else kept in the cache folder, so reading commands leave the store
+        file as it was."""
         from avdb.select.phone_window import from_arrays, to_arrays
         from avdb.select.trajectory import fit_window_model, window_stat_key
-        from avdb.store.summary import read_cached_stat
+        from avdb.store import stats
+        from avdb.store.cache_io import load_arrays, save_arrays
 
         stat, state = window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state)
 
         def load_or_fit():
             with self.store.read() as duck:            # plain DuckDB: the stored model, if any
-                stored = read_cached_stat(duck, stat, state)
+                stored = stats.get(duck, stat, state)
+            if stored is None and not self.writes:
+                cached = load_arrays(self.store.path, stat, state)
+                if cached is not None and "json" in cached:
+                    try:
+                        stored = json.loads(cached["json"].tobytes().decode("utf-8"))
+                    except (UnicodeDecodeError, ValueError):
+                        stored = None
             if stored is not None:
-                return from_arrays(stored)
+                try:
+                    return from_arrays(stored)
+                except (KeyError, TypeError, ValueError):
+                    pass                                # another layout: fit it again
             if self.progress is not None:
                 self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
                               "(once per training split)", 0, 0)
             model = fit_window_model(sel, self.cfg.window_model)
-            from avdb.store import runs_io
-
-            with self.store.begin() as conn:
-                runs_io.put_stat(conn, stat, state, to_arrays(model))
+            if self.writes:
+                with self.store.begin() as conn:
+                    stats.put(conn, stat, state, to_arrays(model))
+            else:
+                blob = np.frombuffer(json.dumps(to_arrays(model)).encode("utf-8"), dtype=np.uint8)
+                save_arrays(self.store.path, stat, state, {"json": blob})
             return model
 
         return self.store.memoised(stat, f"{state}|{len(sel.units)}", load_or_fit)
@@ -266,13 +240,7 @@ class Synthesizer:
         """Speaker → number of chosen units, over ``selections``."""
         if not selections:
             return {}
-        takes = sel.units.take_id[np.concatenate([s.rows for s in selections])]
-        ids, n = np.unique(takes, return_counts=True)
-        out: dict[str, int] = {}
-        for t, k in zip(ids.tolist(), n.tolist()):
-            name = self.take_speaker.get(int(t), "?")
-            out[name] = out.get(name, 0) + int(k)
-        return dict(sorted(out.items()))
+        return count_speakers(sel.units.take_id[np.concatenate([s.rows for s in selections])], self.take_speaker)
 
     # -- utterances --------------------------------------------------------------------------------
     def select(self, targets: list[Targets], times: list[np.ndarray], *, scope: str | None = None,
@@ -282,11 +250,14 @@ class Synthesizer:
 
     def file(self, audio: str | Path, labels: str | Path | None = None, *, tier: str = "phones",
              phones=None) -> FileResult:
-        """Animate one new recording (any sample rate: it is resampled to 16 kHz)."""
+        """Animate one new recording (any sample rate: it is resampled to 16 kHz) from its phone
+        intervals ``phones``, or from the TextGrid ``labels``."""
         from avdb.corpus.audio import read_wav
 
         wav = read_wav(audio)
         if phones is None:
+            if labels is None:
+                raise AvdbError(f"{audio}: no labels — give --labels TEXTGRID, or --text / nothing to align")
             phones = read_input_labels(labels, wav.duration_s, tier=tier)
         sel = self.selector(self.scope())
         targets, times = self.prepare(wav, phones, labels=labels, tier=tier, selector=sel)
@@ -295,16 +266,10 @@ class Synthesizer:
                           self.used_speakers(sel, [result]), self.take_names)
 
     def prepare(self, wav, phones, *, labels=None, tier: str = "phones", selector: Selector | None = None):
-        """(targets, output frame times) of a recording and its phone intervals."""
-        from avdb.featurize.mfcc import take_mfcc
-
-        names = [normalise_phone(iv.label) for iv in phones]
+        """(targets, output frame times) of a recording and its phone intervals, checked against
+        the phones of the corpus."""
         sel = selector or self.selector(self.scope())
-        check_phones(names, sel, labels=labels, tier=tier)
-        mt, mc = take_mfcc(wav.samples, basis=self.basis)
-        targets = make_targets(names, [iv.start_s for iv in phones], [iv.end_s for iv in phones], mt, mc)
-        n = int(np.floor(wav.duration_s * self.cfg.fps)) + 1
-        return targets, np.arange(n) / self.cfg.fps
+        return prepare_checked(wav, phones, sel, basis=self.basis, fps=self.cfg.fps, labels=labels, tier=tier)
 
     def split(self, split: str, *, run: str | None = None, kind: str = "user",
               log: dict | None = None) -> SplitResult:
@@ -343,7 +308,7 @@ class Synthesizer:
             run_id = _run_for(conn, run, split, self.cfg, kind=kind, log=log)
             runs_io.save_takes(conn, run_id, [it.take_id for it in items], results, [it.times for it in items],
                                [it.targets for it in items])
-            log = _merge_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
+            log = runs_io.merge_split_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
                                                     "speech_s": speech, "unit_speakers": used})
             runs_io.set_run_log(conn, run_id, log)
         return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0, dict(sorted(used.items())))
@@ -352,7 +317,8 @@ class Synthesizer:
 def synth_split(store: Store, split: str, *, run: str | None = None, cfg: SelectConfig = SelectConfig(),
                 speaker: str | None = None, progress=None, kind: str = "user", log: dict | None = None) -> SplitResult:
     """:meth:`Synthesizer.split` with a synthesizer of its own."""
-    return Synthesizer(store, cfg, speaker=speaker, progress=progress).split(split, run=run, kind=kind, log=log)
+    return Synthesizer(store, cfg, speaker=speaker, progress=progress, writes=True).split(split, run=run, kind=kind,
+                                                                                          log=log)
 
 
 def synth_file(store: Store, audio: str | Path, labels: str | Path | None, *, cfg: SelectConfig = SelectConfig(),
@@ -369,46 +335,10 @@ def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user
                                        log=log)
 
 
-def _merge_log(conn, run_id: int, split: str, entry: dict) -> dict:
-    import sqlalchemy as sa
+def prepare_checked(wav, phones, sel: Selector, *, basis, fps: float, labels=None, tier: str = "phones"):
+    """:func:`avdb.synthesis.targets.prepare_targets` after refusing labels that are not phones of
+    the corpus of ``sel`` (:func:`avdb.synthesis.labels.check_phones`)."""
+    from avdb.phones import normalise_phone
 
-    row = conn.execute(sa.text("SELECT log_json FROM synth_runs WHERE id = :r"), {"r": run_id}).first()
-    log = json.loads(row[0] or "{}")
-    log.setdefault("splits", {})[split] = entry
-    return log
-
-
-def read_input_labels(labels: str | Path, duration_s: float, *, tier: str = "phones",
-                      cfg: ImportConfig = ImportConfig()):
-    from avdb.corpus.labels import read_textgrid, validate_tier
-
-    lf = read_textgrid(labels)
-    # a file with a single interval tier needs no tier name; otherwise the tier is looked up by name
-    name = next(iter(lf.tiers)) if len(lf.tiers) == 1 and lf.tier(tier, required=False) is None else tier
-    phones = lf.tier(name)
-    validate_tier(str(labels), name, phones, tolerance_s=cfg.tolerance_s)
-    if phones[0].start_s > cfg.label_overrun_s or phones[-1].end_s < duration_s - cfg.label_overrun_s \
-            or phones[-1].end_s > duration_s + cfg.label_overrun_s:
-        raise InputError(labels, f"phones cover {phones[0].start_s:.3f}–{phones[-1].end_s:.3f} s but the "
-                         f"audio lasts {duration_s:.3f} s", where=f"tier {name!r}",
-                         fix="label the whole recording (silences as 'sil') with this audio")
-    return phones
-
-
-MAX_UNKNOWN_SHARE = 0.5   # labels with more unknown symbols than this are not phones of the corpus
-
-
-def check_phones(names: list[str], sel: Selector, *, labels=None, tier: str = "phones") -> None:
-    """Refuse labels that plainly are not phones of the corpus (e.g. a word tier given as ``--tier``):
-    more than half of the intervals (silences aside) carry a label no training unit has."""
-    speech = [n for n in names if n != "sil"]
-    if not speech:
-        return
-    codes = set(sel.phones_present.tolist())
-    present = {k for k, v in sel.vocab.items() if v in codes}
-    unknown = [n for n in speech if n not in present]
-    if len(unknown) > MAX_UNKNOWN_SHARE * len(speech):
-        sample = ", ".join(sorted(set(unknown))[:6])
-        raise InputError(labels or "labels", f"{len(unknown)} of {len(speech)} labels are not phones of the "
-                         f"corpus ({sample}…)", where=f"tier {tier!r}",
-                         fix="pass the phone tier with --tier (see the tiers the file holds)")
+    check_phones([normalise_phone(iv.label) for iv in phones], sel.phone_names, labels=labels, tier=tier)
+    return prepare_targets(wav, phones, basis=basis, fps=fps)

@@ -1,6 +1,6 @@
 """Batch synthesis (DESIGN.md §11): ``avdb synth INPUT -o OUT`` for a WAV, a folder or a TSV manifest.
 
-One :class:`~avdb.select.synth.Synthesizer` (one selector) serves every input. Inputs go in order
+One :class:`~avdb.synthesis.synthesizer.Synthesizer` (one selector) serves every input. Inputs go in order
 in chunks of :data:`CHUNK`; each chunk is one task: read and label its recordings, then one
 pre-filter query and one lock-step search over all of them, then write their outputs. The tasks
 run in this process, in ``workers`` local processes, or on a Dask cluster (``dask``); the chunks
@@ -23,7 +23,9 @@ import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError, InputError, StoreError
-from avdb.select.synth import CHUNK, FileResult, Synthesizer, read_input_labels, select_batch
+from avdb.select.lockstep import CHUNK, one_blas_thread, select_batch
+from avdb.synthesis.labels import read_input_labels
+from avdb.synthesis.synthesizer import FileResult, Synthesizer, count_speakers, prepare_checked
 
 MANIFEST_COLUMNS = ("audio", "labels", "text", "out")
 DEFAULT_FORMATS = ("fap",)
@@ -181,15 +183,13 @@ class Context:
 
 def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
     """Label, select (one lock-step batch) and write the outputs of ``items``."""
-    from avdb.select.synth import one_blas_thread
-
     with one_blas_thread():
         return _run_chunk(ctx, items)
 
 
 def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
     from avdb.corpus.audio import read_wav
-    from avdb.select.output import write_stream
+    from avdb.synthesis.output import write_stream
 
     prepared, results = [], {}
     for it in items:
@@ -223,9 +223,8 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
                 continue
             results[it.name] = ItemResult(it.name, tuple(outs), wav.duration_s, len(times), mode,
                                           r.backoff_targets, fap=s.frames if ctx.keep_frames else None)
-            for t in sel.units.take_id[s.rows].tolist():
-                name = ctx.take_speaker.get(int(t), "?")
-                used[name] = used.get(name, 0) + 1
+            for name, n in count_speakers(sel.units.take_id[s.rows], ctx.take_speaker).items():
+                used[name] = used.get(name, 0) + n
     return [results[it.name] for it in items], used
 
 
@@ -246,16 +245,8 @@ def _labels(ctx: Context, it: BatchItem, wav):
 
 
 def _prepare(ctx: Context, wav, phones, it: BatchItem):
-    from avdb.corpus.phones import normalise_phone
-    from avdb.featurize.mfcc import take_mfcc
-    from avdb.select.synth import check_phones, make_targets
-
-    names = [normalise_phone(iv.label) for iv in phones]
-    check_phones(names, ctx.selector, labels=it.labels or it.audio, tier=ctx.tier)
-    mt, mc = take_mfcc(wav.samples, basis=ctx.basis)
-    targets = make_targets(names, [iv.start_s for iv in phones], [iv.end_s for iv in phones], mt, mc)
-    n = int(np.floor(wav.duration_s * ctx.cfg.fps)) + 1
-    return targets, np.arange(n) / ctx.cfg.fps
+    return prepare_checked(wav, phones, ctx.selector, basis=ctx.basis, fps=ctx.cfg.fps, labels=it.labels or it.audio,
+                           tier=ctx.tier)
 
 
 def _outputs(ctx: Context, it: BatchItem) -> list[Path]:

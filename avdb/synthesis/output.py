@@ -8,7 +8,7 @@ from avdb.config import SelectConfig, to_dict
 
 
 def chosen_units(result, take_names: dict[int, str] | None = None) -> list[dict]:
-    """The chosen units of a :class:`avdb.select.synth.FileResult` with source and costs."""
+    """The chosen units of a :class:`avdb.synthesis.synthesizer.FileResult` with source and costs."""
     u, sel, t = result.units, result.selection, result.targets
     names = take_names or {}
     return [{"target_idx": j, "phone": str(t.phone[j]), "start_s": round(float(t.start_s[j]), 4),

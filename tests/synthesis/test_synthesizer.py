@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from avdb.errors import InputError, StoreError
-from avdb.select import synth as synth_mod
 from avdb.select.methods import AVDB, PAPER
-from avdb.select.synth import Synthesizer, cache_key
 from avdb.store.cache_io import cache_dir, cache_file
 from avdb.store.db import raw
 from avdb.store.units_io import content_fingerprint
+from avdb.synthesis import synthesizer as synth_mod
+from avdb.synthesis.synthesizer import Synthesizer, cache_key
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -103,8 +103,8 @@ def test_a_damaged_cache_file_is_rebuilt(own_store):
 
 def test_split_synthesis_uses_the_takes_own_speaker(tmp_path, session_copy):
     from avdb.importer import import_path
-    from avdb.select.synth import synth_file, synth_split
     from avdb.store import init_store
+    from avdb.synthesis.synthesizer import synth_file, synth_split
 
     store = init_store(tmp_path / "two.duckdb")
     a = session_copy(takes=TAKES, name="alice")
@@ -143,9 +143,9 @@ def test_cold_synth_of_one_file_loads_neither_librosa_nor_numba_nor_scipy(built_
     Synthesizer(store, AVDB).selector()                  # the cache exists
     code = f"""
 import sys
-from avdb.select.output import write_stream
+from avdb.synthesis.output import write_stream
 from avdb.select.methods import AVDB
-from avdb.select.synth import synth_file
+from avdb.synthesis.synthesizer import synth_file
 from avdb.store import open_store
 r = synth_file(open_store({str(store.path)!r}), {str(demo_corpus / 't001_r1.wav')!r},
                {str(demo_corpus / 't001_r1.TextGrid')!r}, cfg=AVDB)

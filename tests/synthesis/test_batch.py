@@ -10,9 +10,9 @@ import pytest
 
 from avdb.errors import InputError
 from avdb.formats.fap import read_fap
-from avdb.select.batch import gather_inputs, synth_batch
 from avdb.select.methods import AVDB, PAPER
-from avdb.select.synth import synth_file
+from avdb.synthesis.batch import gather_inputs, synth_batch
+from avdb.synthesis.synthesizer import synth_file
 
 
 @pytest.fixture

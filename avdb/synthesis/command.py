@@ -1,8 +1,8 @@
-"""``avdb synth AUDIO``: one new recording to a written animation file.
+"""``avdb synth``: the command's three modes — every take of a split (a stored run), a batch of
+recordings (:mod:`avdb.synthesis.batch`), or one recording to a written animation file.
 
-The orchestration of label → select → write for a single file: labels from ``--labels``, or,
-without them, from the corpus-trained aligner (forced alignment with ``--text``, phone
-recognition without). Like ``importer.py`` it sits above the layers it joins.
+For one recording: labels from ``--labels``, or, without them, from an aligner (forced alignment
+with ``--text``, phone recognition without), then select, then write.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate)."""
     from avdb.formats.animation import format_of
     from avdb.formats.outpath import check_output_file
-    from avdb.select.output import write_stream
-    from avdb.select.synth import synth_file
+    from avdb.synthesis.output import write_stream
+    from avdb.synthesis.synthesizer import synth_file
 
     format_of(out)                      # a wrong suffix fails before any work is done
     check_output_file(out, suffixes=None)   # so does a missing or unwritable folder
@@ -94,7 +94,7 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
 class SplitSynthesized:
     """``avdb synth --split``: a stored run of every take of a split."""
 
-    result: object            # avdb.select.synth.SplitResult
+    result: object            # avdb.synthesis.synthesizer.SplitResult
     split: str
     warnings: tuple[str, ...] = ()
 
@@ -126,7 +126,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     if split:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
-        from avdb.select.synth import synth_split
+        from avdb.synthesis.synthesizer import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
         return SplitSynthesized(synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress), split)
@@ -134,7 +134,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
     audio = Path(audio)
     if audio.is_dir() or audio.suffix.lower() == ".tsv" or formats or workers > 1 or dask:
-        from avdb.select.batch import synth_batch
+        from avdb.synthesis.batch import synth_batch
 
         if out is None:
             raise AvdbError("-o FOLDER is needed (outputs are FOLDER/<stem>.<suffix>, suffixes from --format)")
