@@ -115,6 +115,10 @@ class SelectConfig:
     guide_evidence: float = 0.0  # k (units): the guide's weight (guide_weight, guide_blend) for a target
                                  # × n/(n + k), n = training units of its phone (a guide of few units
                                  # is trusted less); 0: full weight whatever n
+    mfcc_normalise: float = 0.0  # 1: the spectral part of Eq. 3 compares MFCCs normalised per speaker
+                                 # (store units: cepstral mean and variance of each speaker's units) and
+                                 # per utterance (the input), so another person's voice meets the units
+                                 # on one scale (DESIGN §13); 0: as recorded (CMS per take only)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

@@ -18,7 +18,7 @@ from avdb.synthesis.synthesizer import synth_split
 SWEEPABLE = {"alpha": float, "candidates": int, "prefilter": int, "trajectory_smooth": float,
              "class_weight": float, "guide_weight": float, "guide_blend": float, "duration_weight": float,
              "guide_window": float, "join_velocity": float, "warp_natural": float, "fap_smooth": float,
-             "lead_ms": float, "guide_evidence": float}
+             "lead_ms": float, "guide_evidence": float, "mfcc_normalise": float}
 
 
 def parse_sweep(text: str) -> tuple[str, list]:

@@ -40,6 +40,7 @@ GRID: dict[str, tuple] = {
     "fap_smooth": (0.0, 1.0),
     "lead_ms": (-20.0, -10.0, 0.0, 10.0, 20.0, 30.0),
     "guide_evidence": (0.0, 3.0, 10.0, 30.0),
+    "mfcc_normalise": (0.0, 1.0),
     "alpha": (0.3, 0.5, 0.7),
     "candidates": (15, 30, 60),
 }

@@ -19,11 +19,11 @@ PAPER = SelectConfig(method="paper")
 LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, "guide_blend": 0.5}
 # Every lever of the avdb method (0 = off, as in ``paper``); the first four are on in AVDB.
 ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
-              "join_velocity", "warp_natural", "fap_smooth", "lead_ms", "guide_evidence", "duration_weight")
+              "join_velocity", "warp_natural", "fap_smooth", "lead_ms", "guide_evidence", "duration_weight", "mfcc_normalise")
 AVDB = replace(PAPER, method="avdb", **LEVERS)
 # The value each lever takes when the ablation switches it on (``avdb+X``) while it is off.
 ON_VALUES = {**LEVERS, "guide_window": 1.0, "join_velocity": 1.0, "warp_natural": 1.0, "fap_smooth": 1.0,
-             "lead_ms": 10.0, "guide_evidence": 5.0}
+             "lead_ms": 10.0, "guide_evidence": 5.0, "mfcc_normalise": 1.0}
 
 METHODS = {"paper": PAPER, "avdb": AVDB}
 

@@ -127,6 +127,7 @@ class Selector:
         self._guide = None
         self._means_guide = None
         self.window_fit = None       # the fitted phone_window model of guide_window (None: fit on use)
+        self.unit_speaker = None     # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
         self._finish()
 
     def _derive(self) -> None:
@@ -158,6 +159,33 @@ class Selector:
         self.classes_present = np.unique(self.class_code)
         self._fap_tau = None
         self._duck = None
+        self._unit_norm = None
+
+    def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
+        """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
+        names = sorted(set(speaker_of_take.values()))
+        code = {n: i for i, n in enumerate(names)}
+        self.unit_speaker = np.array([code.get(speaker_of_take.get(int(t), ""), -1) for t in self.units.take_id],
+                                     dtype=np.int64)
+        self._unit_norm = None
+
+    @property
+    def unit_norm(self) -> np.ndarray:
+        """[N, 48] the units' acoustic vectors as Eq. 3 compares them: std-normalised, and with
+        ``mfcc_normalise`` mapped per speaker onto the corpus's distribution (avdb/select/normalise.py)."""
+        if not self.cfg.mfcc_normalise:
+            return self.norm
+        if self._unit_norm is None:
+            from avdb.select.normalise import cmvn_map, group_stats
+
+            u = self.units
+            speech = u.phone.astype(str) != "sil"
+            ref_mean, ref_std, _ = group_stats(u.acoustic, speech)
+            groups = self.unit_speaker if self.unit_speaker is not None else np.zeros(len(u), dtype=np.int64)
+            self._unit_norm = (cmvn_map(u.acoustic, groups, speech, ref_mean=ref_mean, ref_std=ref_std, shrink=0.0)
+                               / np.tile(u.mfcc_std, 3)).astype(np.float32)
+            self._ref = (ref_mean, ref_std)
+        return self._unit_norm
 
     @property
     def phone_names(self) -> set[str]:
@@ -253,6 +281,7 @@ class Selector:
                        for t in TIERS}
         self._guide = None
         self.window_fit = None
+        self.unit_speaker = None
         self._means_guide = TrajectoryGuide(a["guide_vis"],
                                       {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
                                       dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),
@@ -297,7 +326,14 @@ class Selector:
         phone = self.code(np.concatenate([t.phone for t in batch]))
         cls = self.code(np.concatenate([t.phone_class for t in batch]))
         level = np.where(np.isin(phone, self.phones_present), 0, np.where(np.isin(cls, self.classes_present), 1, 2))
-        norm = (np.vstack([t.acoustic for t in batch]) / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
+        acoustic = np.vstack([t.acoustic for t in batch])
+        if self.cfg.mfcc_normalise:           # each input utterance onto the units' distribution
+            from avdb.select.normalise import cmvn_map
+
+            self.unit_norm                    # noqa: B018  (computes the reference statistics)
+            speech = np.concatenate([t.phone.astype(str) != "sil" for t in batch])
+            acoustic = cmvn_map(acoustic, utt, speech, ref_mean=self._ref[0], ref_std=self._ref[1])
+        norm = (acoustic / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
         first, last = pos == 0, pos == lengths[utt] - 1
         prevc = np.where(first, -1, np.roll(cls, 1))
         nextc = np.where(last, -1, np.roll(cls, -1))
@@ -333,7 +369,7 @@ class Selector:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
         q, row, backoff = c.q, c.row, c.backoff
-        cost = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table, weights=cfg.context_weights,
+        cost = target_costs(b.norm, b.is_vowel, q, row, self.unit_norm, self.neighbour_table, weights=cfg.context_weights,
                             edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
         cost = cost + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import csv
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,9 @@ class BatchItem:
     labels: Path | None = None  # a phone TextGrid
     text: str | None = None     # a transcript (forced alignment); neither → recognition
     out: Path | None = None     # explicit output path (manifest ``out``), else OUT/<name>.<suffix>
+    row: str = ""               # where it came from, for messages ("lines.tsv line 3", or the WAV)
+    paths: tuple[Path, ...] = ()  # the output files (:func:`plan_outputs`), set before any work
+    index: int = 0              # position in the batch (results come back in this order)
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,8 @@ class ItemResult:
     labels: str = ""            # "labels" | "aligned" | "recognized"
     backoff_targets: int = 0
     error: str | None = None
+    warnings: tuple[str, ...] = ()   # e.g. a text that plainly does not cover the speech
+    index: int = 0
     fap: np.ndarray | None = field(default=None, repr=False)   # [n_frames, 15] with keep_frames
 
 
@@ -85,7 +90,10 @@ class BatchResult:
         lines += [f"failed: {f.error}" for f in self.failed]
         return "\n".join(lines)
 
-    warnings: tuple[str, ...] = ()
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """Every input's warnings, each naming its input."""
+        return tuple(f"{r.name}: {w}" for r in self.items for w in r.warnings)
 
     def raise_for_failures(self) -> None:
         if self.failed:
@@ -110,23 +118,19 @@ def gather_inputs(paths: list[Path] | Path) -> list[BatchItem]:
             items.append(_beside(p))
         else:
             raise InputError(p, "does not exist", fix="check the path")
-    seen: dict[str, BatchItem] = {}
-    for it in items:
-        key = str(it.out) if it.out else it.name
-        if key in seen:
-            raise InputError(it.audio, f"gives the same output name {key!r} as {seen[key].audio}",
-                             fix="rename one, or set the manifest's out column")
-        seen[key] = it
     return items
 
 
 def _beside(wav: Path) -> BatchItem:
     tg, txt = wav.with_suffix(".TextGrid"), wav.with_suffix(".txt")
     if tg.exists():
-        return BatchItem(wav.stem, wav, labels=tg)
+        return BatchItem(wav.stem, wav, labels=tg, row=str(wav))
     if txt.exists():
-        return BatchItem(wav.stem, wav, text=txt.read_text(encoding="utf-8").strip())
-    return BatchItem(wav.stem, wav)
+        from avdb.corpus.files import read_text
+
+        text = read_text(txt, limit=1 << 20, what="transcript", fix="give the words of this recording only")
+        return BatchItem(wav.stem, wav, text=text.strip(), row=str(wav))
+    return BatchItem(wav.stem, wav, row=str(wav))
 
 
 def read_manifest(path: Path) -> list[BatchItem]:
@@ -153,12 +157,69 @@ def read_manifest(path: Path) -> list[BatchItem]:
             raise InputError(path, f"{len(row)} fields, the header has {len(head)}", where=f"line {n}")
         d = {h: (row[i].strip() if i < len(row) else "") for i, h in enumerate(head)}
         if not d["audio"]:
-            raise InputError(path, "the audio field is empty", where=f"line {n}")
+            raise InputError(path, "the audio field is empty", where=f"line {n}", fix="name the recording")
         audio = base / d["audio"]
         o = Path(d["out"]) if d.get("out") else None
-        out.append(BatchItem(o.stem if o else audio.stem, audio, labels=base / d["labels"] if d.get("labels") else None,
-                             text=d.get("text") or None, out=o))
+        labels = base / d["labels"] if d.get("labels") else None
+        text = d.get("text") or None
+        if labels is None and text is None and ("labels" in head or "text" in head):
+            empty = " and ".join(f"the {h} field" for h in ("labels", "text") if h in head)
+            raise InputError(path, f"{empty} {'are' if ' and ' in empty else 'is'} empty", where=f"line {n}",
+                             fix="give a phone TextGrid or the words said (or drop the column for recognition)")
+        out.append(BatchItem(_stem(o) if o else audio.stem, audio, labels=labels, text=text, out=o,
+                             row=f"{path} line {n}"))
     return out
+
+
+def _stem(p: Path) -> str:
+    """The output stem of a manifest ``out`` (its export suffix, if any, removed)."""
+    from avdb.formats.animation import SUFFIXES
+
+    name = p.name
+    for sfx in SUFFIXES:
+        if name.lower().endswith(sfx) and len(name) > len(sfx):
+            return name[:-len(sfx)]
+    return p.stem if p.suffix else name
+
+
+def plan_outputs(items: list[BatchItem], out: Path, formats: tuple[str, ...]) -> list[BatchItem]:
+    """Every input's output files, checked before any work (issue 29): each resolves inside ``out``
+    (no ``..``, no absolute path, no symlink leading out), no existing symlink is written through,
+    and no two inputs end on the same file. Raises InputError naming the row(s)."""
+    root = out.resolve()
+    plans: list[BatchItem] = []
+    owner: dict[Path, BatchItem] = {}
+    for it in items:
+        if it.out is not None:
+            o = it.out
+            if o.is_absolute() or ".." in o.parts:
+                raise InputError(it.row or it.audio, f"out {str(o)!r} leaves the output folder {str(out)!r}",
+                                 fix="give a file name inside it (no '..', no absolute path)")
+            o = out / o
+            paths = [o] if _has_suffix(o) else [o.with_name(f"{o.name}.{f}") for f in formats]
+        else:
+            paths = [out / f"{it.name}.{f}" for f in formats]
+        for p in paths:
+            if p.is_symlink():
+                raise InputError(it.row or it.audio, f"the output {str(p)!r} is a symbolic link",
+                                 fix="remove the link; avdb never writes through one")
+            real = p.resolve()
+            if real != root and root not in real.parents:
+                raise InputError(it.row or it.audio, f"the output {str(p)!r} resolves to {str(real)!r}, outside "
+                                 f"the output folder", fix="remove the symbolic link in the path")
+            if real in owner:
+                other = owner[real]
+                raise InputError(it.row or it.audio, f"writes the same file {str(p)!r} as {other.row or other.audio}",
+                                 fix="rename one, or set the manifest's out column")
+            owner[real] = it
+        plans.append(replace(it, paths=tuple(paths)))
+    return plans
+
+
+def _has_suffix(p: Path) -> bool:
+    from avdb.formats.animation import SUFFIXES
+
+    return any(p.name.lower().endswith(s) and len(p.name) > len(s) for s in SUFFIXES) or bool(p.suffix)
 
 
 # -- one task: a chunk of inputs -------------------------------------------------------------------
@@ -179,6 +240,7 @@ class Context:
     take_speaker: dict = field(default_factory=dict)
     take_names: dict = field(default_factory=dict)
     calibration: object = None      # ARKit calibration, when a calibrated format is asked for
+    fps: float | None = None        # --fps of every stream output (None: each format's default)
 
 
 def run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], dict[str, int]]:
@@ -191,46 +253,48 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
     from avdb.corpus.audio import read_wav
     from avdb.synthesis.output import write_stream
 
-    prepared, results = [], {}
-    for it in items:
+    prepared: list[tuple] = []
+    results: list[ItemResult | None] = [None] * len(items)
+    for k, it in enumerate(items):
         try:
             if not it.audio.is_file():
                 raise InputError(it.audio, "no such file", fix="check the path (manifest paths are relative "
                                  "to the manifest's folder)")
             wav = read_wav(it.audio)
-            phones, mode = _labels(ctx, it, wav)
+            phones, mode, warns = _labels(ctx, it, wav)
             targets, times = _prepare(ctx, wav, phones, it)
-            prepared.append((it, wav, mode, targets, times))
+            prepared.append((k, it, wav, mode, warns, targets, times))
         except AvdbError as exc:
-            results[it.name] = ItemResult(it.name, error=str(exc))
+            results[k] = ItemResult(it.name, error=str(exc), index=it.index)
         except Exception as exc:  # noqa: BLE001 — one unreadable input must not stop the batch
-            results[it.name] = ItemResult(it.name, error=f"{it.audio}: {type(exc).__name__}: {exc}")
+            results[k] = ItemResult(it.name, error=f"{it.audio}: {type(exc).__name__}: {exc}", index=it.index)
     used: dict[str, int] = {}
     if prepared:
         sel = ctx.selector
-        sels = select_batch(sel, [p[3] for p in prepared], [p[4] for p in prepared], chunk=CHUNK)
-        for (it, wav, mode, targets, times), s in zip(prepared, sels):
+        sels = select_batch(sel, [p[5] for p in prepared], [p[6] for p in prepared], chunk=CHUNK)
+        for (k, it, wav, mode, warns, targets, times), s in zip(prepared, sels):
             r = FileResult(times, s, targets, int((s.backoff > 0).sum()), wav.source_rate, sel.units, {})
+            outs: list[str] = []
             try:
-                outs = []
-                for path in _outputs(ctx, it):
+                for path in it.paths:
                     path.parent.mkdir(parents=True, exist_ok=True)
                     write_stream(path, r, ctx.cfg, name=it.name, take_names=ctx.take_names, audio=it.audio,
-                                 calibration=ctx.calibration)
+                                 calibration=ctx.calibration, fps=ctx.fps)
                     outs.append(str(path))
             except (AvdbError, OSError) as exc:
-                results[it.name] = ItemResult(it.name, error=f"{it.name}: cannot write ({exc})")
+                results[k] = ItemResult(it.name, error=f"{it.name}: cannot write ({exc})", index=it.index)
                 continue
-            results[it.name] = ItemResult(it.name, tuple(outs), wav.duration_s, len(times), mode,
-                                          r.backoff_targets, fap=s.frames if ctx.keep_frames else None)
+            results[k] = ItemResult(it.name, tuple(outs), wav.duration_s, len(times), mode, r.backoff_targets,
+                                    fap=s.frames if ctx.keep_frames else None, warnings=tuple(warns),
+                                    index=it.index)
             for name, n in count_speakers(sel.units.take_id[s.rows], ctx.take_speaker).items():
                 used[name] = used.get(name, 0) + n
-    return [results[it.name] for it in items], used
+    return [r for r in results if r is not None], used
 
 
 def _labels(ctx: Context, it: BatchItem, wav):
     if it.labels is not None:
-        return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels"
+        return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", ()
     if ctx.aligner is None:
         raise StoreError(f"{it.audio}: no labels (no {it.audio.stem}.TextGrid beside it) and "
                          f"{ctx.aligner_error or 'no aligner'} — add labels, or run `avdb train-aligner`")
@@ -239,21 +303,14 @@ def _labels(ctx: Context, it: BatchItem, wav):
     from avdb.featurize.mfcc import take_mfcc
 
     feats = features(take_mfcc(wav.samples, basis=ctx.basis)[1])
-    phones, _, mode = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {},
-                                     where=str(it.audio))
-    return phones, mode
+    res = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {},
+                         where=str(it.audio))
+    return res.phones, res.mode, res.warnings
 
 
 def _prepare(ctx: Context, wav, phones, it: BatchItem):
     return prepare_checked(wav, phones, ctx.selector, basis=ctx.basis, fps=ctx.cfg.fps, labels=it.labels or it.audio,
                            tier=ctx.tier)
-
-
-def _outputs(ctx: Context, it: BatchItem) -> list[Path]:
-    if it.out is not None:
-        o = it.out if it.out.is_absolute() else ctx.out / it.out
-        return [o] if o.suffix else [o.with_name(f"{o.name}.{s}") for s in ctx.formats]
-    return [ctx.out / f"{it.name}.{s}" for s in ctx.formats]
 
 
 # -- running the tasks ------------------------------------------------------------------------------
@@ -285,7 +342,7 @@ def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[st
 
 
 def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectConfig(),
-                formats=None, tier: str = "phones", speaker: str | None = None, workers: int = 1,
+                formats=None, fps: float | None = None, tier: str = "phones", speaker: str | None = None, workers: int = 1,
                 dask: str | None = None, chunk: int = CHUNK, keep_frames: bool = False,
                 progress: Callable[[str, int, int], None] | None = None) -> BatchResult:
     """Synthesize every input recording into ``out`` (a folder): ``out/<stem>.<suffix>`` per format.
@@ -293,6 +350,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     inputs : a WAV, a folder of WAVs, a TSV manifest, or a list of them (see :func:`gather_inputs`).
     workers : local processes (1 = this process). dask : a scheduler address, or ``"local"`` for a
     Dask ``LocalCluster`` of ``workers`` processes. progress(done, total) is called as inputs finish.
+    fps : the frame rate of every stream output (None: each format's default).
     keep_frames : also return each input's FAP frames (tests, bench)."""
     t0 = time.perf_counter()
     items = inputs if isinstance(inputs, list) and inputs and isinstance(inputs[0], BatchItem) \
@@ -302,18 +360,28 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     if out.suffix and not out.is_dir():
         raise AvdbError(f"-o {out}: with several inputs -o is a folder (outputs are <stem>.<suffix>; "
                         "choose suffixes with --format)")
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "exists and is not a folder", fix="pass a folder for the outputs")
+    from avdb.formats.animation import CALIBRATED_SUFFIXES, format_of
+
+    items = plan_outputs([replace(it, index=k) for k, it in enumerate(items)], out, fmts)
+    for it in items:                   # every output's suffix is known before any work
+        for p in it.paths:
+            try:
+                format_of(p)
+            except AvdbError as exc:
+                raise InputError(it.row or it.audio, f"out {p.name!r}: {str(exc).split(': ', 1)[-1]}",
+                                 fix="or leave out empty and choose suffixes with --format") from None
     synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     sel = synth.selector(synth.scope())
-    from avdb.formats.animation import CALIBRATED_SUFFIXES
-
     names = synth.take_names
     calibration = None
-    if any(f".{f}" in CALIBRATED_SUFFIXES for f in fmts):
+    if any(format_of(p) in CALIBRATED_SUFFIXES for it in items for p in it.paths):
         from avdb.retarget.calibration import arkit_calibration
 
         calibration = arkit_calibration(store)
     ctx = Context(sel, synth.basis, cfg, out, fmts, tier=tier, keep_frames=keep_frames,
-                  take_speaker=synth.take_speaker, take_names=names, calibration=calibration)
+                  take_speaker=synth.take_speaker, take_names=names, calibration=calibration, fps=fps)
     if any(it.labels is None for it in items):
         _attach_aligner(store, ctx, need_prons=any(it.text for it in items if it.labels is None))
     chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
@@ -337,8 +405,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
         engine = "in-process"
         for c in chunks:
             collect(run_chunk(ctx, c))
-    order = {it.name: k for k, it in enumerate(items)}
-    results.sort(key=lambda r: order[r.name])
+    results.sort(key=lambda r: r.index)
     return BatchResult(results, time.perf_counter() - t0, engine, dict(sorted(used.items())))
 
 

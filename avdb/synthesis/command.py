@@ -144,7 +144,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
                             "(-o FOLDER) with each WAV's <stem>.TextGrid or <stem>.txt beside it, a manifest with "
                             "its labels or text column")
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-        return synth_batch(store, audio, out, cfg=cfg, formats=formats, tier=tier, speaker=speaker,
+        return synth_batch(store, audio, out, cfg=cfg, formats=formats, fps=fps, tier=tier, speaker=speaker,
                            workers=workers, dask=dask, progress=progress)
     if not audio.exists():
         raise AvdbError(f"{audio}: no such file")

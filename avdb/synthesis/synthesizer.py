@@ -172,6 +172,8 @@ class Synthesizer:
                 arrays = {**sel.to_arrays(), "basis_window": b.window, "basis_mel": b.mel, "basis_dct": b.dct,
                           "basis_hop": np.array(b.hop)}
                 save_arrays(self.store.path, key, fp, arrays)
+        if self.cfg.mfcc_normalise:     # whose voice each unit is: per-speaker cepstral normalisation
+            sel.set_unit_speakers(self.take_speaker)
         if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
             sel.window_fit = self.window_fit(sel)
         self._selectors[scope] = sel
