@@ -180,47 +180,21 @@ class Synthesizer:
         return sel
 
     def window_fit(self, sel: Selector):
-        """The phone_window model of ``sel``'s training units: from this process's memo, else from
-        the store's statistics, else from the cache folder, else fitted (once per training split).
-
-        A fitted model is stored in the store when this synthesizer may write it (``writes``: a
-        split synthesis, tune), else kept in the cache folder, so reading commands leave the store
-        file as it was."""
+        """The phone_window model of ``sel``'s training units, fitted once per training split and
+        kept by :func:`avdb.synthesis.derived.derived` (in the store when this synthesizer
+        ``writes``, else in the cache folder)."""
         from avdb.select.phone_window import from_arrays, to_arrays
         from avdb.select.trajectory import fit_window_model, window_stat_key
-        from avdb.store import stats
-        from avdb.store.cache_io import load_arrays, save_arrays
+        from avdb.synthesis.derived import derived
 
-        stat, state = window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state)
-
-        def load_or_fit():
-            with self.store.read() as duck:            # plain DuckDB: the stored model, if any
-                stored = stats.get(duck, stat, state)
-            if stored is None and not self.writes:
-                cached = load_arrays(self.store.path, stat, state)
-                if cached is not None and "json" in cached:
-                    try:
-                        stored = json.loads(cached["json"].tobytes().decode("utf-8"))
-                    except (UnicodeDecodeError, ValueError):
-                        stored = None
-            if stored is not None:
-                try:
-                    return from_arrays(stored)
-                except (KeyError, TypeError, ValueError):
-                    pass                                # another layout: fit it again
+        def fit():
             if self.progress is not None:
                 self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
                               "(once per training split)", 0, 0)
-            model = fit_window_model(sel, self.cfg.window_model)
-            if self.writes:
-                with self.store.begin() as conn:
-                    stats.put(conn, stat, state, to_arrays(model))
-            else:
-                blob = np.frombuffer(json.dumps(to_arrays(model)).encode("utf-8"), dtype=np.uint8)
-                save_arrays(self.store.path, stat, state, {"json": blob})
-            return model
+            return fit_window_model(sel, self.cfg.window_model)
 
-        return self.store.memoised(stat, f"{state}|{len(sel.units)}", load_or_fit)
+        return derived(self.store, window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state), fit,
+                       writes=self.writes, to_json=to_arrays, from_json=from_arrays, memo=str(len(sel.units)))
 
     def _basis_from(self, arrays) -> None:
         from avdb.featurize.mfcc import AnalysisBasis

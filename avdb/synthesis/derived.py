@@ -1,0 +1,55 @@
+"""Derived statistics a command needs (a fitted guide model, the speaker model of ``--aligner
+auto``, …), found where they are kept or computed now, by one rule (issue 29):
+
+1. this process's memo of the store (:meth:`Store.memoised`);
+2. the store's statistics (``stats_cache``, written by the writing commands);
+3. the cache folder beside the store (``<store>.cache/``), where a reading command keeps what it
+   had to compute, so the store file stays byte-identical;
+4. computed now, then kept in the store (``writes``) or in the cache folder.
+
+Values travel as JSON-able dicts (no pickle anywhere).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import TypeVar
+
+import numpy as np
+
+T = TypeVar("T")
+
+
+def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
+            to_json: Callable[[T], dict], from_json: Callable[[dict], T], memo: str = "") -> T:
+    """The statistic ``key`` of content ``state`` (see the module doc). ``make`` computes it;
+    ``to_json`` / ``from_json`` convert it; ``memo`` extends the process memo's key."""
+    from avdb.store import stats
+    from avdb.store.cache_io import load_arrays, save_arrays
+
+    def load_or_make():
+        with store.read() as duck:
+            stored = stats.get(duck, key, state)
+        if stored is None and not writes:
+            cached = load_arrays(store.path, key, state)
+            if cached is not None and "json" in cached:
+                try:
+                    stored = json.loads(cached["json"].tobytes().decode("utf-8"))
+                except (UnicodeDecodeError, ValueError):
+                    stored = None
+        if stored is not None:
+            try:
+                return from_json(stored)
+            except (KeyError, TypeError, ValueError, IndexError):
+                pass                                  # another layout: compute it again
+        value = make()
+        if writes:
+            with store.begin() as conn:
+                stats.put(conn, key, state, to_json(value))
+        else:
+            blob = np.frombuffer(json.dumps(to_json(value)).encode("utf-8"), dtype=np.uint8)
+            save_arrays(store.path, key, state, {"json": blob})
+        return value
+
+    return store.memoised(key, f"{state}|{memo}", load_or_make)
