@@ -30,6 +30,12 @@ DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", metavar="FILE", show_defaul
                      help="Store file [default: ./avdb.duckdb, or $AVDB_DB].")
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of text.")
 RunOpt = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the newest run of your own].")
+AlignerOpt = typer.Option("auto", "--aligner", metavar="FRONT_END",
+                          help="auto (the corpus aligner for the store's speakers, generic otherwise) | corpus | "
+                               "generic (any English voice).")
+LexiconOpt = typer.Option(None, "--lexicon", metavar="FILE",
+                          help="Pronunciations for words the dictionaries lack: lines 'WORD PH1 PH2 ...' (ARPAbet).")
+ForceOpt = typer.Option(False, "--force", help="Write labels the front end cannot vouch for (with a warning).")
 FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP)
 DirOpt = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder.")
 _DEFAULT = SelectConfig()
@@ -208,11 +214,13 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A rec
           speaker: str | None = typer.Option(None, "--speaker", metavar="NAME",
                                              help="Units of NAME only, or all [default: a take's own speaker "
                                                   "for --split, every speaker for recordings]."),
+          aligner: str = AlignerOpt, lexicon: Path | None = LexiconOpt, force: bool = ForceOpt,
           db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Animate speech: one recording, a folder or TSV manifest of them, or every take of a split.
 
-    Without --labels the corpus-trained aligner labels the audio (forced alignment with --text,
-    phone recognition without).
+    Without --labels a front end labels the audio (forced alignment with --text, recognition
+    without): the corpus aligner for the store's own speakers, the generic English one for any
+    other voice (--aligner auto). Labels it cannot vouch for are refused (--force writes them).
 
     Examples: avdb synth hello.wav --labels hello.TextGrid -o hello.fap
               avdb synth recordings/ -o animations/ --format fap,csv --workers 2
@@ -227,7 +235,7 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A rec
     with _bar(as_json) as bar, _store(db) as store:
         r = synthesize(store, audio, out, labels=labels, text=text, tier=tier, split=split_, run=run, method=method,
                        alpha=alpha, candidates=candidates, fps=fps, formats=fmt, workers=workers, dask=dask,
-                       speaker=speaker, progress=bar)
+                       speaker=speaker, progress=bar, aligner=aligner, lexicon=lexicon, force=force)
     _emit(as_json, r.to_json(), r.to_text, warnings=r.warnings)
     r.raise_for_failures()
 
@@ -297,16 +305,21 @@ def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (
           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help="OUT.TextGrid"),
           text: str | None = typer.Option(None, "--text", metavar="TEXT", help="What is said (forced alignment)."),
           text_file: Path | None = typer.Option(None, "--text-file", metavar="FILE", help="File holding the text."),
-          db: Path | None = DbOpt):
-    """Label speech: forced alignment with text, free phone recognition without.
+          aligner: str = AlignerOpt, lexicon: Path | None = LexiconOpt, force: bool = ForceOpt,
+          db: Path | None = DbOpt, as_json: bool = JsonOpt):
+    """Label speech: forced alignment with text, recognition without.
+
+    The corpus aligner labels the store's own speakers, the generic English front end any other
+    voice (--aligner auto); labels it cannot vouch for are refused (--force writes them).
 
     Example: avdb align hello.wav --text "hello world" -o hello.TextGrid
     """
-    from avdb.align.service import align_to_textgrid
+    from avdb.synthesis.labelling import label_to_textgrid
 
     with _store(db) as store:
-        r = align_to_textgrid(store, audio, out, text=text, text_file=text_file)
-    _emit(False, r, f"wrote {out}: {r['phones']} phones ({r['mode']})", warnings=r["warnings"])
+        r = label_to_textgrid(store, audio, out, text=text, text_file=text_file, choice=aligner, lexicon=lexicon,
+                              force=force)
+    _emit(as_json, r, f"wrote {out}: {r['phones']} phones; {r['text']}", warnings=r["warnings"])
 
 
 @app.command("export-labels", short_help="Write the stored labels as TextGrids.")

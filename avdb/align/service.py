@@ -143,21 +143,3 @@ def align_audio(store: Store, audio: str | Path, *, text: str | None = None, nam
         hmm = load_aligner(conn, name)
         prons = pronunciations(conn) if text is not None else {}
     return align_features(hmm, feats, wav.duration_s, text=text, corpus_prons=prons, where=str(audio))
-
-
-def align_to_textgrid(store: Store, audio: str | Path, out: str | Path, *, text: str | None = None,
-                      text_file: str | Path | None = None, name: str = "default") -> dict:
-    """``avdb align``: label ``audio`` and write the phones (and words) as a TextGrid."""
-    from avdb.corpus.audio import read_wav
-    from avdb.corpus.files import read_text
-    from avdb.corpus.labels import write_textgrid
-
-    if text is not None and text_file is not None:
-        raise AvdbError("give --text or --text-file, not both")
-    if text_file is not None:
-        text = read_text(text_file, limit=1 << 20, what="text file", fix="give the words of this recording only")
-    labelled = align_audio(store, audio, text=text, name=name)
-    write_textgrid(out, {"phones": labelled.phones, **({"words": labelled.words} if labelled.words else {})},
-                   xmax=read_wav(audio).duration_s)
-    return {"out": str(out), "phones": len(labelled.phones), "words": len(labelled.words), "mode": labelled.mode,
-            "warnings": list(labelled.warnings)}

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import SelectConfig
-from avdb.errors import AvdbError, InputError, StoreError
+from avdb.errors import AvdbError, InputError
 from avdb.select.lockstep import CHUNK, one_blas_thread, select_batch
 from avdb.synthesis.labels import read_input_labels
 from avdb.synthesis.synthesizer import FileResult, Synthesizer, count_speakers, prepare_checked
@@ -233,9 +233,7 @@ class Context:
     out: Path
     formats: tuple[str, ...]
     tier: str = "phones"
-    aligner: object = None          # PhoneHMM, when some input needs alignment or recognition
-    prons: dict | None = None       # corpus pronunciations, when some input has a transcript
-    aligner_error: str | None = None
+    front: object = None            # avdb.synthesis.labelling.FrontEnds, when some input has no labels
     keep_frames: bool = False
     take_speaker: dict = field(default_factory=dict)
     take_names: dict = field(default_factory=dict)
@@ -293,19 +291,11 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
 
 
 def _labels(ctx: Context, it: BatchItem, wav):
+    """(phone intervals, how they were made, warnings) of one input."""
     if it.labels is not None:
         return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", ()
-    if ctx.aligner is None:
-        raise StoreError(f"{it.audio}: no labels (no {it.audio.stem}.TextGrid beside it) and "
-                         f"{ctx.aligner_error or 'no aligner'} — add labels, or run `avdb train-aligner`")
-    from avdb.align.model import features
-    from avdb.align.service import align_features
-    from avdb.featurize.mfcc import take_mfcc
-
-    feats = features(take_mfcc(wav.samples, basis=ctx.basis)[1])
-    res = align_features(ctx.aligner, feats, wav.duration_s, text=it.text, corpus_prons=ctx.prons or {},
-                         where=str(it.audio))
-    return res.phones, res.mode, res.warnings
+    lab = ctx.front.label(wav, text=it.text, where=str(it.audio))
+    return lab.phones, f"{lab.mode} ({lab.front_end})", lab.warnings
 
 
 def _prepare(ctx: Context, wav, phones, it: BatchItem):
@@ -343,7 +333,8 @@ def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[st
 
 def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectConfig(),
                 formats=None, fps: float | None = None, tier: str = "phones", speaker: str | None = None, workers: int = 1,
-                dask: str | None = None, chunk: int = CHUNK, keep_frames: bool = False,
+                dask: str | None = None, chunk: int = CHUNK, keep_frames: bool = False, aligner: str = "auto",
+                lexicon: Path | None = None, force: bool = False,
                 progress: Callable[[str, int, int], None] | None = None) -> BatchResult:
     """Synthesize every input recording into ``out`` (a folder): ``out/<stem>.<suffix>`` per format.
 
@@ -351,6 +342,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     workers : local processes (1 = this process). dask : a scheduler address, or ``"local"`` for a
     Dask ``LocalCluster`` of ``workers`` processes. progress(done, total) is called as inputs finish.
     fps : the frame rate of every stream output (None: each format's default).
+    aligner, lexicon, force : how inputs without a TextGrid are labelled (:mod:`avdb.synthesis.labelling`).
     keep_frames : also return each input's FAP frames (tests, bench)."""
     t0 = time.perf_counter()
     items = inputs if isinstance(inputs, list) and inputs and isinstance(inputs[0], BatchItem) \
@@ -383,7 +375,10 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     ctx = Context(sel, synth.basis, cfg, out, fmts, tier=tier, keep_frames=keep_frames,
                   take_speaker=synth.take_speaker, take_names=names, calibration=calibration, fps=fps)
     if any(it.labels is None for it in items):
-        _attach_aligner(store, ctx, need_prons=any(it.text for it in items if it.labels is None))
+        from avdb.synthesis.labelling import front_ends
+
+        ctx.front = front_ends(store, choice=aligner, force=force, lexicon=lexicon, basis=synth.basis,
+                               need_prons=any(it.text for it in items if it.labels is None))
     chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
     done, results, used = 0, [], {}
 
@@ -407,17 +402,6 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
             collect(run_chunk(ctx, c))
     results.sort(key=lambda r: r.index)
     return BatchResult(results, time.perf_counter() - t0, engine, dict(sorted(used.items())))
-
-
-def _attach_aligner(store, ctx: Context, *, need_prons: bool) -> None:
-    from avdb.align.service import load_aligner, pronunciations
-
-    try:
-        with store.connect() as conn:
-            ctx.aligner = load_aligner(conn)
-            ctx.prons = pronunciations(conn) if need_prons else {}
-    except StoreError as exc:
-        ctx.aligner_error = str(exc).split(" — ")[0]
 
 
 def _run_local(ctx: Context, chunks, workers: int, collect) -> str:

@@ -29,6 +29,7 @@ class Animated:
     format: str = ".fap"      # the export suffix written (see avdb.formats.animation)
     warnings: tuple[str, ...] = ()   # e.g. a --text that plainly does not cover the speech
     unit_speakers: dict | None = None      # speaker → chosen units
+    labelling: dict | None = None          # which front end labelled the audio, why, how confident
 
     def raise_for_failures(self) -> None:
         return None
@@ -37,14 +38,13 @@ class Animated:
         return {"out": str(self.out), "format": self.format, "frames": self.frames, "fps": self.fps,
                 "targets": self.targets,
                 "backoff_targets": self.backoff_targets, "backoff_phones": list(self.backoff_phones),
-                "labelled_by": self.labelled_by, "unit_speakers": self.unit_speakers,
+                "labelled_by": self.labelled_by, "labelling": self.labelling, "unit_speakers": self.unit_speakers,
                 "resampled_from": self.source_rate if self.source_rate != 16000 else None}
 
     def to_text(self) -> str:
         lines = []
-        if self.labelled_by != "labels":
-            how = "forced-aligned the --text" if self.labelled_by == "aligned" else "recognized the phones"
-            lines.append(f"no --labels: {how} with the corpus-trained aligner ({plural(self.targets, 'phone')})")
+        if self.labelled_by != "labels" and self.labelling:
+            lines.append(f"no --labels: {self.labelling['text']} ({plural(self.targets, 'phone')})")
         note = f" (audio resampled from {self.source_rate} Hz)" if self.source_rate != 16000 else ""
         lacks = f" ({listing(self.backoff_phones)})" if self.backoff_phones else ""
         unit = "cue" if "rhubarb" in self.format else "frame"
@@ -58,8 +58,13 @@ class Animated:
 
 def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = None, text: str | None = None,
                  tier: str = "phones", cfg: SelectConfig = SelectConfig(), fps: float | None = None,
-                 speaker: str | None = None, progress=None) -> Animated:
-    """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate)."""
+                 speaker: str | None = None, progress=None, aligner: str = "auto", lexicon: Path | None = None,
+                 force: bool = False) -> Animated:
+    """Synthesize ``audio`` and write ``out`` (its suffix picks the format, ``fps`` its frame rate).
+
+    Without ``labels`` a front end labels the audio (:mod:`avdb.synthesis.labelling`: ``aligner``
+    auto | corpus | generic, ``lexicon`` for words its dictionary lacks, ``force`` to write labels
+    below the confidence threshold)."""
     from avdb.formats.animation import format_of
     from avdb.formats.outpath import check_output_file
     from avdb.synthesis.output import write_stream
@@ -70,24 +75,31 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     if fps is not None and fps <= 0:
         raise AvdbError(f"--fps {fps:g}: must be positive")
 
-    phones, labelled_by, warnings = None, "labels", ()
+    phones, labelled_by, warnings, labelling = None, "labels", (), None
     if labels is None:
-        from avdb.align.service import align_audio
+        from avdb.corpus.audio import read_wav
+        from avdb.synthesis.labelling import front_ends
 
         try:
-            labelled = align_audio(store, audio, text=text)
-            phones, labelled_by, warnings = labelled.phones, labelled.mode, labelled.warnings
+            fe = front_ends(store, choice=aligner, force=force, lexicon=lexicon, need_prons=text is not None)
+            labelled = fe.label(read_wav(audio), text=text, where=str(audio))
         except StoreError as exc:
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
+        phones, labelled_by, warnings = labelled.phones, labelled.mode, labelled.warnings
+        labelling = {**labelled.to_json(), "text": labelled.describe()}
     elif text is not None:
         raise AvdbError("give --labels or --text, not both")
+    else:
+        labelling = {"front_end": "file", "mode": "labels", "reason": f"--labels {labels}", "confidence": None,
+                     "recognized": None}
     r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker, progress=progress)
     names = r.take_names
-    w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps)
+    w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps,
+                     labelling={k: v for k, v in labelling.items() if k != "text"})
     lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
     return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,
                     "labels" if labels is not None else labelled_by, lacking, w["format"], tuple(warnings),
-                    r.unit_speakers)
+                    r.unit_speakers, labelling)
 
 
 @dataclass(frozen=True)
@@ -117,7 +129,8 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
                text: str | None = None, tier: str = "phones", split: str | None = None, run: str | None = None,
                method: str = "avdb", alpha: float | None = None, candidates: int | None = None,
                fps: float | None = None, formats: str | None = None, workers: int = 1, dask: str | None = None,
-               speaker: str | None = None, progress=None):
+               speaker: str | None = None, progress=None, aligner: str = "auto", lexicon: Path | None = None,
+               force: bool = False):
     """``avdb synth``: every take of a ``split``, a folder or manifest of recordings (a batch), or one
     recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
@@ -145,6 +158,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
                             "its labels or text column")
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
         return synth_batch(store, audio, out, cfg=cfg, formats=formats, fps=fps, tier=tier, speaker=speaker,
+                           aligner=aligner, lexicon=lexicon, force=force,
                            workers=workers, dask=dask, progress=progress)
     if not audio.exists():
         raise AvdbError(f"{audio}: no such file")
@@ -154,4 +168,4 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
     cfg = store_config(store, method, alpha=alpha, candidates=candidates)
     return animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker,
-                        progress=progress)
+                        progress=progress, aligner=aligner, lexicon=lexicon, force=force)

@@ -20,10 +20,12 @@ def chosen_units(result, take_names: dict[int, str] | None = None) -> list[dict]
 
 
 def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict[int, str] | None = None,
-                 audio: str | Path | None = None, store=None, fps: float | None = None, calibration=None) -> dict:
+                 audio: str | Path | None = None, store=None, fps: float | None = None, calibration=None,
+                 labelling: dict | None = None) -> dict:
     """Write a synthesized recording by the suffix of ``path`` (see :mod:`avdb.formats.animation`);
     ``audio`` is the input recording (its length is the animation's), ``store`` calibrates ARKit
-    (or ``calibration``, computed once for many files)."""
+    (or ``calibration``, computed once for many files); ``labelling`` says which front end labelled the
+    audio (kept in the ``.json`` output's meta)."""
     import soundfile as sf
 
     from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
@@ -44,5 +46,6 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
                      [(str(p), float(a), float(b)) for p, a, b in zip(t.phone, t.start_s, t.end_s)], duration,
                      audio_path=str(audio) if audio is not None else None, calibration=calibration,
                      units=chosen_units(result, take_names), fps=cfg.fps,
-                     meta={"config": to_dict(cfg), "backoff_targets": result.backoff_targets})
+                     meta={"config": to_dict(cfg), "backoff_targets": result.backoff_targets,
+                           **({"labelling": labelling} if labelling else {})})
     return write_animation(path, anim, fps=fps)
