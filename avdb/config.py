@@ -227,3 +227,47 @@ def replace(cfg: T, **changes) -> T:
     return from_dict(type(cfg), {**to_dict(cfg), **changes})
 
 
+
+
+@dataclass(frozen=True)
+class GenericConfig:
+    """The generic English front end for voices outside the corpus (``--aligner generic``, DESIGN.md
+    §13, ``align/generic.py``): pocketsphinx's en-us model, and the confidence that refuses labels it
+    cannot vouch for (``align/confidence.py``; each threshold below was set on generated cases, see
+    issue 23's notes)."""
+
+    # pocketsphinx search (alignment of one known text is a small search: wide beams cost little and
+    # keep fast speech from being pruned away; pocketsphinx's own defaults are 1e-48 / 7e-29)
+    beam: float = 1e-100          # every frame, and phone transitions
+    word_beam: float = 1e-80      # word exits
+    silence_prob: float = 0.005   # probability of a pause between two words (pocketsphinx ``silprob``)
+    phone_pass: bool = True       # False: skip pocketsphinx's phone pass, split phones within words
+    # speech detector (loud, voiced frames of the audio itself, for the share of speech explained)
+    vad_window_s: float = 0.04    # analysis window (two periods of a 50 Hz voice)
+    vad_hop_s: float = 0.010      # hop
+    vad_floor_percentile: float = 10.0  # the noise floor: this percentile of the frame energies (dB)
+    vad_margin_db: float = 12.0   # a frame is speech when its energy is this far above the floor …
+    vad_range_db: float = 35.0    # … and no further than this below the loudest frames (99th percentile)
+    vad_highpass_hz: float = 70.0  # the detector hears the audio above this (rumble and thumps are not speech)
+    vad_voicing: float = 0.5      # … and voiced: normalised autocorrelation at the pitch period (noise ≈ 0.2)
+    # confidence: labels are refused (``Confidence.ok`` false) when any check fails
+    min_explained: float = 0.85   # share of the speech frames inside non-silence phones
+    max_implausible: float = 0.15  # share of the phones' speech time in phones longer than their limit
+    min_fit: float = -3.0         # mean log-likelihood per speech frame of the aligned phones, nats below
+                                  # the best-scoring model state of that frame (right texts ≈ −1.5)
+    min_agreement: float = 0.5    # recognition against a given text: 1 − word error rate
+    # the longest plausible phone per phone class (avdb/corpus/phones.py), s
+    max_phone_s: tuple[tuple[str, float], ...] = (
+        ("rounded_vowel", 0.6), ("open_vowel", 0.6), ("front_vowel", 0.6), ("central_vowel", 0.6),
+        ("bilabial", 0.4), ("labiodental", 0.4), ("dental", 0.3), ("alveolar", 0.45),
+        ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
+    max_other_s: float = 0.4      # a phone of no class above
+
+    def __post_init__(self):
+        for k in ("min_explained", "max_implausible", "min_agreement"):
+            if not 0.0 <= getattr(self, k) <= 1.0:
+                raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")
+        if self.min_fit >= 0:
+            raise ConfigError(f"min_fit={self.min_fit} must be negative (nats per frame below the best state)")
+        if not 0 < self.beam < 1 or not 0 < self.word_beam < 1:
+            raise ConfigError("beam and word_beam must be between 0 and 1 (pocketsphinx beam widths)")
