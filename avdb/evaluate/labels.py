@@ -13,7 +13,7 @@ import numpy as np
 
 from avdb.align.service import align_features, load_aligner, pronunciations, take_features
 from avdb.config import FAP_COLUMNS
-from avdb.corpus.labels import Interval
+from avdb.evaluate import boundaries
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.select.methods import store_config
 from avdb.select.synth import Synthesizer, make_targets
@@ -30,13 +30,10 @@ def edit_distance(a: list[str], b: list[str]) -> int:
     return int(d[-1])
 
 
-def boundary_errors(aligned: list[Interval], true: list[tuple[str, float, float]]) -> np.ndarray:
-    """|Δt| of every speech-phone boundary (start and end), matched in order (s)."""
-    a = [iv for iv in aligned if iv.label != "sil"]
-    t = [q for q in true if q[0] != "sil"]
-    if len(a) != len(t):
-        return np.full(2 * len(t), np.inf)
-    return np.abs(np.array([[iv.start_s - q[1], iv.end_s - q[2]] for iv, q in zip(a, t)]).reshape(-1))
+def boundary_errors(aligned, true) -> np.ndarray:
+    """|Δt| (s) of the start and end of every speech phone of ``true``, to the nearest boundary of
+    ``aligned`` (the one rule of ``evaluate/boundaries.py``)."""
+    return boundaries.boundary_errors(aligned, true)[0]
 
 
 def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") -> dict:
@@ -97,31 +94,18 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
 
 
 def matched_boundary_errors(labels: list[tuple[str, float, float]], reference: list[tuple[str, float, float]]):
-    """|Δt| (s) of the start and end of every speech phone of ``reference`` that ``labels`` has
-    too, matched by sequence alignment of the phone strings (silences left out); and the number of
-    reference speech phones without a match."""
-    import difflib
-
-    a = [q for q in labels if q[0] != "sil"]
-    r = [q for q in reference if q[0] != "sil"]
-    sm = difflib.SequenceMatcher(a=[q[0] for q in a], b=[q[0] for q in r], autojunk=False)
-    err = []
-    for blk in sm.get_matching_blocks():
-        for i in range(blk.size):
-            x, y = a[blk.a + i], r[blk.b + i]
-            err += [abs(x[1] - y[1]), abs(x[2] - y[2])]
-    matched = sum(b.size for b in sm.get_matching_blocks())
-    return np.array(err, float), len(r) - matched
+    """|Δt| (s) of the start and end of every speech phone of ``reference`` to the nearest boundary
+    of ``labels`` (``evaluate/boundaries.py``); and the number of reference speech phones that
+    ``labels`` leaves in silence (no speech phone of ``labels`` overlaps them)."""
+    speech = [(a, b) for p, a, b in boundaries.normalise_labels(labels) if p != "sil"]
+    ref = [(a, b) for p, a, b in boundaries.normalise_labels(reference) if p != "sil"]
+    unmatched = sum(not any(min(b, d) > max(a, c) for c, d in speech) for a, b in ref)
+    return boundaries.boundary_errors(labels, reference)[0], unmatched
 
 
 def boundary_summary(errors_s: np.ndarray) -> dict:
     """Share of boundaries within 20 and 50 ms and the mean |error| (ms) of |Δt| values (s)."""
-    e = np.asarray(errors_s, float)
-    if not len(e):
-        return {"boundaries": 0, "within_20ms": None, "within_50ms": None, "mean_ms": None, "median_ms": None}
-    return {"boundaries": int(len(e)), "within_20ms": round(float(np.mean(e <= 0.02)), 4),
-            "within_50ms": round(float(np.mean(e <= 0.05)), 4), "mean_ms": round(1000 * float(e.mean()), 2),
-            "median_ms": round(1000 * float(np.median(e)), 2)}
+    return boundaries.summary(errors_s)
 
 
 def evaluate_reference(store: Store, reference, *, split: str | None = None, session: str | None = None,
