@@ -250,11 +250,13 @@ class GenericConfig:
     vad_range_db: float = 35.0    # … and no further than this below the loudest frames (99th percentile)
     vad_highpass_hz: float = 70.0  # the detector hears the audio above this (rumble and thumps are not speech)
     vad_voicing: float = 0.5      # … and voiced: normalised autocorrelation at the pitch period (noise ≈ 0.2)
-    # confidence: labels are refused (``Confidence.ok`` false) when any check fails
-    min_explained: float = 0.85   # share of the speech frames inside non-silence phones
+    # confidence: labels are refused (``Confidence.ok`` false) when any check fails; set on the
+    # generated cases of tools/measure_generic.py (flite and espeak-ng voices, noise)
+    min_explained: float = 0.80   # share of the speech frames inside non-silence phones (right texts ≥ 0.855)
     max_implausible: float = 0.15  # share of the phones' speech time in phones longer than their limit
-    min_fit: float = -3.0         # mean log-likelihood per speech frame of the aligned phones, nats below
-                                  # the best-scoring model state of that frame (right texts ≈ −1.5)
+    min_fit: float = -3.9         # mean log-likelihood per speech frame of the aligned phones, nats below
+                                  # the best-scoring model state of that frame (generated right texts
+                                  # −0.8 … −3.8, another sentence's text −4.0 … −8.0)
     min_agreement: float = 0.5    # recognition against a given text: 1 − word error rate
     # the longest plausible phone per phone class (avdb/corpus/phones.py), s
     max_phone_s: tuple[tuple[str, float], ...] = (
@@ -262,6 +264,12 @@ class GenericConfig:
         ("bilabial", 0.4), ("labiodental", 0.4), ("dental", 0.3), ("alveolar", 0.45),
         ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
     max_other_s: float = 0.4      # a phone of no class above
+    # speaker detection for --aligner auto (align/speaker.py): one diagonal GMM per store speaker
+    speaker_components: int = 16  # Gaussians per speaker (fewer for a speaker of few frames)
+    speaker_max_frames: int = 20000  # frames per speaker the mixtures are fitted on (a seeded sample)
+    speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
+    speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
+    speaker_min_spread: float = 0.5  # … the spread taken as at least this (nats per frame)
 
     def __post_init__(self):
         for k in ("min_explained", "max_implausible", "min_agreement"):
@@ -269,5 +277,7 @@ class GenericConfig:
                 raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")
         if self.min_fit >= 0:
             raise ConfigError(f"min_fit={self.min_fit} must be negative (nats per frame below the best state)")
+        if self.speaker_components < 1 or self.speaker_holdout < 2 or self.speaker_max_frames < 100:
+            raise ConfigError("speaker_components ≥ 1, speaker_holdout ≥ 2 and speaker_max_frames ≥ 100 are needed")
         if not 0 < self.beam < 1 or not 0 < self.word_beam < 1:
             raise ConfigError("beam and word_beam must be between 0 and 1 (pocketsphinx beam widths)")
