@@ -274,6 +274,11 @@ class GenericConfig:
     speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
     speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
     speaker_min_spread: float = 0.5  # … the spread taken as at least this (nats per frame)
+    speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
+
+    @property
+    def speaker_segment_frames(self) -> int:
+        return max(10, int(round(self.speaker_segment_s / 0.01)))
 
     def __post_init__(self):
         for k in ("min_explained", "max_implausible", "min_agreement"):

@@ -8,8 +8,9 @@ Quatieri & Dunn 2000, without the background model, which a one-speaker store ca
   per-take cepstral mean subtracted, as the store keeps them);
 - an utterance's score for a speaker is the mean log-likelihood of its frames (nats per frame);
 - each speaker's acceptance threshold is calibrated on held-out takes of that same speaker (every
-  ``speaker_holdout``-th take is left out of a first fit and scored by it; foreign voices are never
-  used): the lowest held-out score minus ``speaker_margin`` times the spread of those scores;
+  ``speaker_holdout``-th take is left out of a first fit and scored by it, in stretches of
+  ``speaker_segment_s``, as short as an input may be; foreign voices are never used): the lowest
+  held-out score minus ``speaker_margin`` times the spread of those scores;
 - :func:`identify` picks the best-scoring speaker and accepts it only at or above its threshold.
 
 The fitted model is plain numpy arrays (:meth:`SpeakerModel.to_arrays` / :meth:`from_arrays`), to
@@ -103,6 +104,17 @@ def scores(model: SpeakerModel, mfcc: np.ndarray) -> np.ndarray:
                      for s in range(len(model.speakers))])
 
 
+def _segment_scores(frame_scores: list[np.ndarray], frames: int) -> np.ndarray:
+    """Mean score of every stretch of ``frames`` frames (a short input's length) of each held-out
+    array: a short recording scores more variably than a long one, so the threshold is set on
+    stretches as short as the inputs it must accept, not on whole sentences."""
+    out = []
+    for f in frame_scores:
+        n = max(1, len(f) // frames)
+        out.extend(part.mean() for part in np.array_split(f, n) if len(part))
+    return np.array(out)
+
+
 def _frames(mfcc: np.ndarray, dim: int) -> np.ndarray:
     x = np.asarray(mfcc, np.float64)
     if x.ndim != 2 or x.shape[1] != dim or len(x) == 0:
@@ -127,7 +139,7 @@ def fit_speakers(takes: dict[str, list[np.ndarray]], *, cfg: GenericConfig = Gen
         kept = [a for a in arrays if all(a is not h for h in held)] or arrays
         if held and kept is not arrays:
             first = _gmm(_subsample(np.vstack(kept), cfg.speaker_max_frames, i), cfg.speaker_components, i)
-            s = np.array([frame_loglik(*first, a).mean() for a in held])
+            s = _segment_scores([frame_loglik(*first, a) for a in held], cfg.speaker_segment_frames)
         else:
             w, m, v = _gmm(_subsample(np.vstack(arrays), cfg.speaker_max_frames, i), cfg.speaker_components, i)
             s = np.array([frame_loglik(w, m, v, a).mean() for a in arrays])

@@ -104,6 +104,12 @@ def train_takes(duck, *, split: str = "train") -> dict[int, tuple[str, str]]:
         "JOIN speakers sp ON sp.id = s.speaker_id WHERE t.split = ?", [split]).fetchall()}
 
 
+def take_sentences(duck, *, split: str = "train") -> dict[int, int | None]:
+    """Take id → sentence id (None: no sentence) of the ``split`` takes (``duck``: a DuckDB connection)."""
+    return {int(i): (None if se is None else int(se)) for i, se in duck.execute(
+        "SELECT id, sentence_id FROM takes WHERE split = ? ORDER BY id", [split]).fetchall()}
+
+
 def load_units(conn: sa.Connection, *, split: str = "train", speaker: str | None = None,
                state: str | None = None) -> UnitTable:
     """All units of ``split`` takes (of one ``speaker``, or all) with their FAP frames (bulk numpy scans)."""

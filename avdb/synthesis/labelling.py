@@ -23,7 +23,7 @@ import numpy as np
 from avdb.errors import AvdbError, StoreError
 
 FRONT_ENDS = ("auto", "corpus", "generic")
-SPEAKER_KEY = "speaker_model"
+SPEAKER_KEY = "speaker_model:v2"
 
 
 @dataclass(frozen=True)
@@ -83,8 +83,8 @@ class FrontEnds:
         conf = lab.confidence or {}
         if conf and not conf.get("ok", True):
             what = "; ".join(conf.get("problems") or ()) or "the labels look wrong"
-            hint = ("check the text, or try --aligner corpus" if front == "generic"
-                    else "check the text, or try --aligner generic")
+            hint = ("check the text, or give phone labels with --labels" if front == "generic"
+                    else "check the text, or try --aligner generic if the voice is not the store's speaker")
             msg = f"{where}: the {front} front end's labels cannot be trusted: {what}"
             if not self.force:
                 raise AvdbError(f"{msg} — {hint}; --force writes them anyway")
@@ -166,23 +166,27 @@ def speaker_model(store, *, writes: bool = False):
     None when the store has no training takes."""
     from avdb.align.speaker import SpeakerModel, fit_speakers
     from avdb.store.frames_io import mfcc_by_take
-    from avdb.store.units_io import content_fingerprint, train_takes
+    from avdb.store.units_io import content_fingerprint, take_sentences, train_takes
     from avdb.synthesis.derived import derived
 
     with store.read() as duck:
         state = content_fingerprint(duck)
         takes = train_takes(duck)
+        sentence = take_sentences(duck)
     if not takes:
         return None
 
     def fit():
+        # One array per sentence (its repetitions together), so the held-out part that calibrates a
+        # speaker's threshold is sentences the first fit never heard, as a new recording's is.
         with store.connect() as conn:
             mfcc = mfcc_by_take(conn, "t.split = 'train'")
-        by_speaker: dict[str, list[np.ndarray]] = {}
+        groups: dict[str, dict[object, list[np.ndarray]]] = {}
         for k in sorted(mfcc):
             if k in takes:
-                by_speaker.setdefault(takes[k][1], []).append(mfcc[k][1])
-        return fit_speakers(by_speaker)
+                key = sentence.get(k) if sentence.get(k) is not None else f"take {k}"
+                groups.setdefault(takes[k][1], {}).setdefault(key, []).append(mfcc[k][1])
+        return fit_speakers({spk: [np.vstack(parts) for parts in by.values()] for spk, by in groups.items()})
 
     def to_json(m: SpeakerModel) -> dict:
         return {k: np.asarray(v).tolist() for k, v in m.to_arrays().items()}
