@@ -284,8 +284,12 @@ class Synthesizer:
             run_id = _run_for(conn, run, split, self.cfg, kind=kind, log=log)
             runs_io.save_takes(conn, run_id, [it.take_id for it in items], results, [it.times for it in items],
                                [it.targets for it in items])
+            from avdb.store.summary import labelling
+
+            # the takes' own stored labels: per session, a TextGrid's or the self-labelling aligner's
             log = runs_io.merge_split_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
-                                                    "speech_s": speech, "unit_speakers": used})
+                                                    "speech_s": speech, "unit_speakers": used,
+                                                    "labelling": {"front_end": "store", "sessions": labelling(conn)}})
             runs_io.set_run_log(conn, run_id, log)
         return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0, dict(sorted(used.items())))
 
