@@ -265,11 +265,11 @@ class GenericConfig:
         ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
     max_other_s: float = 0.4      # a phone of no class above
     # speaker detection for --aligner auto (align/speaker.py): one diagonal GMM per store speaker
-    speaker_components: int = 16  # Gaussians per speaker (fewer for a speaker of few frames)
+    speaker_components: int = 8   # Gaussians per speaker (fewer for a speaker of few frames)
     speaker_max_frames: int = 20000  # frames per speaker the mixtures are fitted on (a seeded sample)
     speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
     speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
-    speaker_min_spread: float = 0.5  # … the spread taken as at least this (nats per frame)
+    speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
 
     def __post_init__(self):
         for k in ("min_explained", "max_implausible", "min_agreement"):

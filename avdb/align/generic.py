@@ -137,7 +137,6 @@ def _pcm(samples: np.ndarray) -> bytes:
 def _run(decoder, pcm: bytes) -> bool:
     """One pass over the whole utterance; False when pocketsphinx gives up."""
     try:
-        decoder.start_stream()          # fresh noise statistics: a call never depends on the one before
         decoder.start_utt()
         decoder.process_raw(pcm, full_utt=True)
         decoder.end_utt()
