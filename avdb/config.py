@@ -272,6 +272,8 @@ class GenericConfig:
     speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
 
     def __post_init__(self):
+        # a config read back from JSON holds lists: keep the pairs hashable
+        object.__setattr__(self, "max_phone_s", tuple((str(c), float(v)) for c, v in self.max_phone_s))
         for k in ("min_explained", "max_implausible", "min_agreement"):
             if not 0.0 <= getattr(self, k) <= 1.0:
                 raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")
