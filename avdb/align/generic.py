@@ -28,6 +28,7 @@ import math
 import re
 import time
 import unicodedata
+import warnings
 import zlib
 from dataclasses import dataclass, field
 
@@ -137,6 +138,9 @@ def _pcm(samples: np.ndarray) -> bytes:
 def _run(decoder, pcm: bytes) -> bool:
     """One pass over the whole utterance; False when pocketsphinx gives up."""
     try:
+        with warnings.catch_warnings():   # "deprecated and unnecessary", says pocketsphinx 5.1; it is not:
+            warnings.simplefilter("ignore", DeprecationWarning)   # without it a decoder's first utterance
+            decoder.start_stream()        # differs from its later ones (noise statistics carried over)
         decoder.start_utt()
         decoder.process_raw(pcm, full_utt=True)
         decoder.end_utt()

@@ -181,4 +181,4 @@ def test_a_generated_voice_is_accepted_with_its_text_and_refused_with_another(tm
     right = align_text(x, "The boy was there when the sun rose.")
     wrong = align_text(x, "Glue the sheet to the dark blue background.")
     assert right.confidence.ok and not wrong.confidence.ok
-    assert align_text(x, "The boy was there when the sun rose.").phones == right.phones   # deterministic
+    assert align_text(x, "The boy was there when the sun rose.").phones == right.phones   # whatever came before
