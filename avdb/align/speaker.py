@@ -69,7 +69,7 @@ class Identification:
     reason: str
 
 
-def _gmm(frames: np.ndarray, components: int, seed: int):
+def _gmm(frames: np.ndarray, components: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from sklearn.mixture import GaussianMixture
 
     k = int(max(1, min(components, len(frames) // 20)))
@@ -140,8 +140,8 @@ def fit_speakers(takes: dict[str, list[np.ndarray]], *, cfg: GenericConfig = Gen
     K = max(len(w) for w, _, _ in fitted)
     D = fitted[0][1].shape[1]
     W, M, V = np.full((len(names), K), 1e-300), np.zeros((len(names), K, D)), np.ones((len(names), K, D))
-    for s, (w, m, v) in enumerate(fitted):
-        W[s, :len(w)], M[s, :len(w)], V[s, :len(w)] = w, m, v
+    for k, (w, m, v) in enumerate(fitted):
+        W[k, :len(w)], M[k, :len(w)], V[k, :len(w)] = w, m, v
     return SpeakerModel(names, W, M, V, np.array(thresholds), np.array(lows), np.array(medians))
 
 
