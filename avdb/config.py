@@ -269,11 +269,11 @@ class GenericConfig:
         ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
     max_other_s: float = 0.4      # a phone of no class above
     # speaker detection for --aligner auto (align/speaker.py): one diagonal GMM per store speaker
-    speaker_components: int = 16  # Gaussians per speaker (fewer for a speaker of few frames)
+    speaker_components: int = 8   # Gaussians per speaker (fewer for a speaker of few frames)
     speaker_max_frames: int = 20000  # frames per speaker the mixtures are fitted on (a seeded sample)
     speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
     speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
-    speaker_min_spread: float = 0.5  # … the spread taken as at least this (nats per frame)
+    speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
     speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
 
     @property
@@ -281,6 +281,8 @@ class GenericConfig:
         return max(10, int(round(self.speaker_segment_s / 0.01)))
 
     def __post_init__(self):
+        # a config read back from JSON holds lists: keep the pairs hashable
+        object.__setattr__(self, "max_phone_s", tuple((str(c), float(v)) for c, v in self.max_phone_s))
         for k in ("min_explained", "max_implausible", "min_agreement"):
             if not 0.0 <= getattr(self, k) <= 1.0:
                 raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")

@@ -23,7 +23,7 @@ import numpy as np
 from avdb.errors import AvdbError, StoreError
 
 FRONT_ENDS = ("auto", "corpus", "generic")
-SPEAKER_KEY = "speaker_model:v2"
+SPEAKER_KEY = "speaker_model:v3"
 
 
 @dataclass(frozen=True)
