@@ -275,6 +275,8 @@ class GenericConfig:
     speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
     speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
     speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
+    speaker_max_spread: float = 0.3  # |mean log(cepstral std / the speaker's)| a recording of the speaker may
+                                     # show (held-out demo takes: within ±0.06; white noise −0.57)
 
     @property
     def speaker_segment_frames(self) -> int:

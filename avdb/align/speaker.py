@@ -157,14 +157,30 @@ def fit_speakers(takes: dict[str, list[np.ndarray]], *, cfg: GenericConfig = Gen
     return SpeakerModel(names, W, M, V, np.array(thresholds), np.array(lows), np.array(medians))
 
 
-def identify(model: SpeakerModel, mfcc: np.ndarray) -> Identification:
+def cepstral_spread(model: SpeakerModel, mfcc: np.ndarray) -> np.ndarray:
+    """[S] mean over dimensions of log(std of ``mfcc`` / std of speaker s's mixture): about 0 for
+    the speaker's own recordings; far below 0 for stationary noise, whose per-take CMS cepstra sit
+    still at the mixture's centre (where a mean log-likelihood alone would score it well)."""
+    x = _frames(mfcc, model.means.shape[2])
+    w, mu, var = model.weights[:, :, None], model.means, model.variances
+    mean = (w * mu).sum(axis=1)
+    total = np.maximum((w * (var + mu * mu)).sum(axis=1) - mean * mean, 1e-12)      # [S, D]
+    return np.log(np.maximum(x.std(axis=0), 1e-9)[None, :] / np.sqrt(total)).mean(axis=1)
+
+
+def identify(model: SpeakerModel, mfcc: np.ndarray, *, cfg: GenericConfig = GenericConfig()) -> Identification:
     """Which of the store's speakers ``mfcc`` [n_frames, D] (per-take CMS MFCCs of the whole
-    recording) comes from, or None (see the module docstring)."""
+    recording) comes from, or None (see the module docstring): the best-scoring speaker, when its
+    score reaches its threshold and the recording's cepstra spread as that speaker's do
+    (:func:`cepstral_spread` within ``cfg.speaker_max_spread`` of 0)."""
     sc = scores(model, mfcc)
     best = int(np.argmax(sc))
     name, score, thr = model.speakers[best], float(sc[best]), float(model.thresholds[best])
-    if score >= thr:
+    spread = float(cepstral_spread(model, mfcc)[best])
+    if score >= thr and abs(spread) <= cfg.speaker_max_spread:
         return Identification(name, name, score, thr, f"the voice matches the store's speaker {name!r} "
                               f"(score {score:.1f} ≥ its threshold {thr:.1f} nats per frame)")
+    why = (f"score {score:.1f} < its threshold {thr:.1f} nats per frame" if score < thr else
+           f"its cepstra spread {np.exp(spread):.2f}× as much as the speaker's")
     return Identification(None, name, score, thr, f"the voice is none of the store's speakers (closest: {name!r}, "
-                          f"score {score:.1f} < its threshold {thr:.1f} nats per frame)")
+                          f"{why})")
