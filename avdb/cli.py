@@ -19,7 +19,7 @@ import typer
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError
-from avdb.formats.suffixes import FPS_HELP, OUT_HELP
+from avdb.formats.suffixes import FPS_HELP, OUT_HELP, fps_option
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -30,7 +30,7 @@ DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", metavar="FILE", show_defaul
                      help="Store file [default: ./avdb.duckdb, or $AVDB_DB].")
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of text.")
 RunOpt = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the newest run of your own].")
-FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP)
+FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP, callback=fps_option)
 DirOpt = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder.")
 _DEFAULT = SelectConfig()
 

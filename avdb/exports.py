@@ -14,8 +14,10 @@ import numpy as np
 import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, ExportConfig
-from avdb.errors import AvdbError, StoreError
+from avdb.errors import StoreError
 from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
+from avdb.formats.outpath import check_output_file, check_output_parent
+from avdb.formats.suffixes import check_fps
 from avdb.store import runs_io
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import phones_by_take
@@ -78,19 +80,22 @@ def export_run(store: Store, run: str, out: str | Path, *, take: str | None = No
     beside ``out`` as ``<stem>_<take><suffix>``. Returns one ``{"take", "out", "format", "fps",
     "frames"}`` per file."""
     suffix = format_of(out)
-    if fps is not None and fps <= 0:
-        raise AvdbError(f"--fps {fps:g}: must be positive")
+    if fps is not None:
+        fps = check_fps(fps)
+    out = Path(out)               # the checks of `synth -o`, before any work (the folder; then each file)
+    if take is not None:
+        check_output_file(out, suffixes=None)
+    else:
+        check_output_parent(out)
     anims = run_animations(store, run, take=take, calibrate=suffix in CALIBRATED_SUFFIXES)
-    out = Path(out)
-    results = []
+    paths = []
     for a in anims:
         if take is not None:
-            path = out
+            paths.append(out)
         else:
             stem = out.name[: -len(suffix)]
-            path = out.with_name(f"{stem}_{safe_name(a.name)}{suffix}")
-        results.append({"take": a.name, **write_animation(path, a, fps=fps, cfg=cfg)})
-    return results
+            paths.append(check_output_file(out.with_name(f"{stem}_{safe_name(a.name)}{suffix}"), suffixes=None))
+    return [{"take": a.name, **write_animation(path, a, fps=fps, cfg=cfg)} for a, path in zip(anims, paths)]
 
 
 def export_text(results: list[dict]) -> str:

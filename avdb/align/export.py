@@ -13,6 +13,7 @@ from pathlib import Path
 
 from avdb.corpus.labels import Interval, write_textgrid
 from avdb.errors import StoreError
+from avdb.formats.outpath import check_output_folder
 from avdb.store.db import Store, fetch_arrays
 from avdb.store.frames_io import split_by_take
 
@@ -42,7 +43,7 @@ def export_labels(store: Store, out: str | Path, *, session: str | None = None) 
                     tiers[k][tier] = [Interval(float(a), float(b), str(lab))
                                       for lab, a, b in zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
             folder = out if session is not None else out / name
-            folder.mkdir(parents=True, exist_ok=True)
+            check_output_folder(folder)            # a file in the way is one clear error
             n = 0
             for k, take, dur in zip(takes["id"], takes["name"], takes["duration_s"]):
                 t = tiers[int(k)]

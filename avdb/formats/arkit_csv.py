@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ExportConfig
+from avdb.formats.outpath import write_text
 from avdb.retarget.arkit import ARKIT_NAMES
 
 ROTATIONS: tuple[str, ...] = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",
@@ -50,4 +51,4 @@ def write_arkit_csv(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig(
     from avdb.formats.animation import mouth_channels
 
     W = mouth_channels(anim)["arkit"]
-    Path(path).write_text(arkit_rows(anim.times, W, timecode_fps=cfg.timecode_fps), encoding="utf-8")
+    write_text(path, arkit_rows(anim.times, W, timecode_fps=cfg.timecode_fps), encoding="utf-8")

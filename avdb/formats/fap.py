@@ -17,6 +17,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS
 from avdb.errors import InputError
+from avdb.formats.outpath import write_text
 
 N_FAPS = 68
 MULTI_TOKEN = {1: 4, 2: 6}
@@ -58,7 +59,7 @@ def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "av
         lines.append(masks[key])
         vals = [row[j] for j in kept] if same else [v for v, o in zip(row, ok) if o]
         lines.append(" ".join(map(str, [k, *vals])))
-    Path(path).write_text("\n".join(lines) + "\n", encoding="ascii")
+    write_text(path, "\n".join(lines) + "\n", encoding="ascii")
 
 
 def read_fap(path: str | Path) -> FapStream:

@@ -16,6 +16,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS
 from avdb.featurize.fap import FAP_NAMES
+from avdb.formats.outpath import atomic_output
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 FLOAT, UNSIGNED_SHORT = 5126, 5123
@@ -82,4 +83,5 @@ def write_glb(path: str | Path, anim) -> None:
     extras = {"duration_s": round(float(anim.duration_s), 6), "fps": anim.fps,
               "sound_file": Path(anim.audio_path).name if anim.audio_path else None,
               "weights_unit": "FAPU (morph target k = 1 FAPU of FAP k, template face)"}
-    glb_document(anim.times, anim.faps, name=anim.name, extras=extras).save_binary(str(path))
+    with atomic_output(path) as tmp:
+        glb_document(anim.times, anim.faps, name=anim.name, extras=extras).save_binary(str(tmp))

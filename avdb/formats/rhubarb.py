@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 from avdb.config import ExportConfig
+from avdb.formats.outpath import write_text
 
 
 def _t(cs: int) -> str:
@@ -59,5 +60,5 @@ def write_rhubarb(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig())
     else:
         sound = str(Path(anim.audio_path).resolve()) if anim.audio_path else ""
         text = rhubarb_json(cues, sound_file=sound, duration_cs=duration_cs)
-    Path(path).write_text(text, encoding="utf-8")
+    write_text(path, text, encoding="utf-8")
     return len(cues)

@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import FAP_COLUMNS
+from avdb.formats.outpath import write_text
 
 
 def write_csv(path: str | Path, times: np.ndarray, faps: np.ndarray) -> None:
     """``t_s, fap3 … fap60`` (FAPU); empty fields where a FAP is not captured."""
     buf = io.StringIO()
     np.savetxt(buf, np.column_stack([times, faps]), fmt=["%.4f"] + ["%.3f"] * faps.shape[1], delimiter=",")
-    Path(path).write_text("t_s," + ",".join(FAP_COLUMNS) + "\n" + buf.getvalue().replace("nan", ""),
-                          encoding="utf-8")
+    write_text(path, "t_s," + ",".join(FAP_COLUMNS) + "\n" + buf.getvalue().replace("nan", ""),
+               encoding="utf-8")
 
 
 def write_json(path: str | Path, times: np.ndarray, faps: np.ndarray, units: list[dict], meta: dict) -> None:
@@ -27,7 +28,7 @@ def write_json(path: str | Path, times: np.ndarray, faps: np.ndarray, units: lis
     doc = {**meta, "fps": meta.get("fps"), "faps": list(FAP_COLUMNS),
            "frames": [{"t_s": round(float(t), 4), "fap": [clean(v) for v in row]} for t, row in zip(times, faps)],
            "units": units}
-    Path(path).write_text(json.dumps(doc, indent=1), encoding="utf-8")
+    write_text(path, json.dumps(doc, indent=1), encoding="utf-8")
 
 
 def write_stream(path: str | Path, times: np.ndarray, faps: np.ndarray, *, fps: float, name: str,

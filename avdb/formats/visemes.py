@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ExportConfig
+from avdb.formats.outpath import write_text
 from avdb.retarget.mouth import OCULUS_VISEMES
 
 
@@ -25,4 +26,4 @@ def write_visemes(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig())
     V = visemes_of(anim, cfg)
     doc = {"fps": anim.fps, "visemes": list(OCULUS_VISEMES),
            "frames": [[round(float(v), 4) for v in row] for row in V]}
-    Path(path).write_text(json.dumps(doc, separators=(",", ":")), encoding="utf-8")
+    write_text(path, json.dumps(doc, separators=(",", ":")), encoding="utf-8")

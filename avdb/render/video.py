@@ -14,6 +14,7 @@ import numpy as np
 
 from avdb.config import ExportConfig
 from avdb.errors import AvdbError, InputError
+from avdb.formats.outpath import atomic_output
 from avdb.render.face import FRONT, PROFILE, control_displacements, is_midsagittal, pose, speaker_scale
 from avdb.render.raster import Canvas
 
@@ -104,8 +105,6 @@ def write_mp4(path: str | Path, anim, *, fps: float, cfg: ExportConfig = ExportC
 
     Frame k shows time k / fps; there are round(duration · fps) frames, and the audio is padded or
     cut to the same duration."""
-    import av
-
     n = max(1, int(round(anim.duration_s * fps)))
     faps = anim.faps[:n]
     if len(faps) < n:
@@ -113,8 +112,20 @@ def write_mp4(path: str | Path, anim, *, fps: float, cfg: ExportConfig = ExportC
     w, h = (int(v) // 2 * 2 for v in cfg.video_size)
     audio = load_audio(anim.audio_path)
     rate = Fraction(fps).limit_denominator(1001)
+    with atomic_output(path) as tmp:
+        _encode(tmp, anim, faps, audio, rate=rate, size=(w, h), path=path)
+    return n
+
+
+def _encode(tmp: Path, anim, faps: np.ndarray, audio, *, rate: Fraction, size: tuple[int, int], path) -> None:
+    """Encode into the temporary file ``tmp`` (of output ``path``)."""
+    import av
+
+    w, h = size
     try:
-        container = av.open(str(path), mode="w")
+        container = av.open(str(tmp), mode="w", format="mp4")
+    except OSError:
+        raise                    # (atomic_output says it in one line, naming -o)
     except Exception as exc:
         raise AvdbError(f"-o {path}: cannot write ({exc})") from None
     with container:
@@ -149,4 +160,3 @@ def write_mp4(path: str | Path, anim, *, fps: float, cfg: ExportConfig = ExportC
                     container.mux(p)
             for p in as_.encode():
                 container.mux(p)
-    return n
