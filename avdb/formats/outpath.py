@@ -93,6 +93,9 @@ def write_error(path: Path, exc: OSError) -> InputError:
     code = exc.errno
     if code in (errno.ENOSPC, errno.EDQUOT):
         return InputError(path, "cannot be written: the disk is full", fix="free some space, or write elsewhere")
+    if code == errno.EFBIG:
+        return InputError(path, "cannot be written: the file is larger than the disk or a file-size limit allows",
+                          fix="free some space, or write elsewhere")
     if code in (errno.EACCES, errno.EPERM, errno.EROFS):
         return InputError(path, f"cannot be written: the folder {parent!r} is not writable", fix="write elsewhere")
     if code == errno.EISDIR:
