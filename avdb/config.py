@@ -193,6 +193,7 @@ class SelfLabelConfig:
     var_floor: float = 0.01          # variance floor, × the global variance of each feature
     min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
+    silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
 
 
 T = TypeVar("T")

@@ -27,9 +27,13 @@ class Coverage:
     speech_s: float
     unexplained_s: float
     spans: list[tuple[float, float]]      # unexplained stretches, s
+    of: str = "speech"                    # "take": a silence text, measured against the whole take
 
     def describe(self) -> str:
         where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.spans[:4]) + (" …" if len(self.spans) > 4 else "")
+        if self.of == "take":
+            return (f"{100 * self.share:.0f}% of the take is as loud as the session's speech "
+                    f"({self.unexplained_s:.2f} of {self.speech_s:.2f} s: {where})")
         return (f"the text leaves {100 * self.share:.0f}% of the speech unexplained "
                 f"({self.unexplained_s:.2f} of {self.speech_s:.2f} s: {where})")
 
@@ -56,3 +60,42 @@ def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s
             spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
     n_speech = int(speech.sum())
     return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * hop_s, float(bad.sum() * hop_s), spans)
+
+
+
+
+def session_levels(takes_samples, *, rate: int = 16000, quantiles: tuple[float, float] = (0.05, 0.95)
+                   ) -> tuple[float, float] | None:
+    """(pause level, speech level) of a session, dB: the medians over its takes of speech (their
+    samples) of each take's low and high ``quantiles`` of frame energy
+    (:func:`avdb.align.selflabel.frame_energy_db`); None without a take of speech."""
+    from avdb.align.selflabel import frame_energy_db
+
+    qs = [np.quantile(frame_energy_db(x, rate=rate), quantiles) for x in takes_samples if len(x)]
+    if not qs:
+        return None
+    lo, hi = np.median(np.array(qs), axis=0)
+    return float(lo), float(hi)
+
+
+def silence_coverage(energy_db: np.ndarray, *, levels: tuple[float, float], min_span_s: float = 0.1,
+                     hop_s: float = HOP_S) -> Coverage:
+    """How much of a take whose text says only silence (``sil``) sounds like speech: its frames of
+    energy ``energy_db`` [T] (dB) nearer the session's speech level than its pause level
+    (``levels``, :func:`session_levels`), in stretches of at least ``min_span_s``; ``share`` is their
+    part of the take.
+
+    Absolute levels, not the aligner's models: those see every take relative to its own loudest
+    frame (energy, the log-mel floor, CMS), so a silent take's room noise looks like a fricative."""
+    pause_db, speech_db = levels
+    loud = np.asarray(energy_db) > (pause_db + speech_db) / 2
+    k = max(1, int(round(min_span_s / hop_s)))
+    spans, kept = [], 0
+    if loud.any():
+        edges = np.diff(np.r_[0, loud.astype(np.int8), 0])
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            if b - a >= k:
+                spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
+                kept += b - a
+    T = max(len(loud), 1)
+    return Coverage(kept / T, T * hop_s, kept * hop_s, spans, of="take")

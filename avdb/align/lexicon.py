@@ -8,6 +8,8 @@ the session's entries replace CMUdict's for that word. Words are matched case-in
 from __future__ import annotations
 
 import functools
+import re
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,8 +21,19 @@ MAX_VARIANTS = 3      # CMUdict alternatives kept per word (the aligner picks am
 
 
 def words_of(text: str) -> list[str]:
-    """Lower-case words of a transcript: letters, digits and apostrophes; the rest separates."""
-    return "".join(c if c.isalnum() or c == "'" else " " for c in text.lower()).split()
+    """Lower-case words of a transcript: letters, digits, apostrophes and combining marks; the rest
+    separates. The text is NFC-normalised first, so ``varle`` + U+0301 is the one word ``varlé``."""
+    text = unicodedata.normalize("NFC", text).lower()
+    return "".join(c if c.isalnum() or c == "'" or unicodedata.category(c).startswith("M") else " "
+                   for c in text).split()
+
+
+def _quoted(token: str, *, linked: bool, pattern: str) -> str | None:
+    """``token`` quoted for an error message when it plainly is the user's own word (it matches
+    ``pattern``, and the lexicon is not a link to some other file), else None."""
+    if linked or not re.fullmatch(pattern, token):
+        return None
+    return repr(token)
 
 
 def is_silence_text(text: str) -> bool:
@@ -60,12 +73,15 @@ class Lexicon:
 
 
 def read_lexicon(path: str | Path) -> Lexicon:
-    """Parse a ``lexicon.txt``; bad lines are :class:`InputError` naming the line."""
+    """Parse a ``lexicon.txt`` (a regular text file, read as every input is: :mod:`avdb.corpus.files`);
+    bad lines are :class:`InputError` naming the line. Messages quote a line's tokens only when they
+    look like a word or a phone, and nothing of a lexicon that is a link to another file."""
+    from avdb.config import LIMITS
+    from avdb.corpus.files import read_text
+
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read the lexicon ({exc})", fix="save it as UTF-8 text") from None
+    linked = path.is_symlink()
+    lines = read_text(path, limit=LIMITS.max_text_bytes, what="lexicon", fix="keep lexicon.txt under 1 MiB").splitlines()
     known = arpabet()
     entries: dict[str, list[list[str]]] = {}
     for n, line in enumerate(lines, 1):
@@ -73,20 +89,27 @@ def read_lexicon(path: str | Path) -> Lexicon:
         if not parts:
             continue
         if len(parts) < 2:
-            raise InputError(path, f"word {parts[0]!r} has no phones", where=f"line {n}",
-                             fix="write WORD PH1 PH2 … (ARPAbet phones)")
+            word = _quoted(parts[0], linked=linked, pattern=r"[\w'.-]{1,40}")
+            raise InputError(path, f"word {word} has no phones" if word else "a word without phones",
+                             where=f"line {n}", fix="write WORD PH1 PH2 … (ARPAbet phones)")
         bad = [p for p in parts[1:] if normalise_phone(p) not in known]
         if bad:
-            raise InputError(path, f"{', '.join(repr(b) for b in bad)} {'is not an ARPAbet phone' if len(bad) == 1 else 'are not ARPAbet phones'}",
+            shown = [q for q in (_quoted(b, linked=linked, pattern=r"[A-Za-z]{1,4}[0-2]?") for b in bad) if q]
+            what = (", ".join(shown) if len(shown) == len(bad) else
+                    f"{len(bad)} token{'s' if len(bad) > 1 else ''}")
+            raise InputError(path, f"{what} {'is not an ARPAbet phone' if len(bad) == 1 else 'are not ARPAbet phones'}",
                              where=f"line {n}", fix="use CMUdict's phones: " + " ".join(sorted(p.upper() for p in known - {"sil"})))
         entries.setdefault(words_of(parts[0])[0] if words_of(parts[0]) else parts[0].lower(), []).append(parts[1:])
     return Lexicon(entries, str(path))
 
 
 def session_lexicon(folder: str | Path) -> Lexicon:
-    """The session's ``lexicon.txt`` when there is one (else CMUdict alone)."""
+    """The session's ``lexicon.txt`` when there is one (else CMUdict alone); a link to nothing, a
+    FIFO or a folder of that name is an error, as for any input file."""
+    from avdb.corpus.files import exists
+
     p = Path(folder) / LEXICON_FILE
-    return read_lexicon(p) if p.exists() else Lexicon()
+    return read_lexicon(p) if exists(p) else Lexicon()
 
 
 def transcribe(texts: dict[str, str], lexicon: Lexicon, *, tsv_path: str | Path,

@@ -24,9 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_lexicon, transcribe
-from avdb.config import MfccConfig, SelfLabelConfig, to_dict
+from avdb.config import LIMITS, MfccConfig, SelfLabelConfig, to_dict
+from avdb.corpus.files import exists, read_bytes
 from avdb.corpus.labels import Interval
-from avdb.corpus.phones import normalise_phone
+from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
 from avdb.errors import InputError
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
@@ -45,6 +46,7 @@ class AlignPlan:
     silent: tuple[str, ...]                       # takes labelled as one silence
     transcripts: dict = field(default_factory=dict)   # take → (words, per word alternative labels)
     notes: tuple[str, ...] = ()
+    silence_texts: tuple[str, ...] = ()           # of ``silent``: those whose text says silence (checked)
 
 
 def _frames(duration_s: float, hop_s: float = 0.010) -> int:
@@ -56,7 +58,7 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     folder = data.spec.folder
     tsv = folder / "takes.tsv"
     unlabelled = [t for t in data.takes if not t.phones]
-    missing, silent, notes, texts = [], [], [], {}
+    missing, silent, notes, texts, said_silence = [], [], [], {}, []
     for t in unlabelled:
         text = (t.text or "").strip()
         if not text or text.lower() == "nan":
@@ -67,6 +69,7 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
                 missing.append(t.name)
         elif is_silence_text(text):
             silent.append(t.name)
+            said_silence.append(t.name)
         else:
             texts[t.name] = text
     if missing:
@@ -87,10 +90,21 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     h = hashlib.sha256(data.content_hash.encode())
     h.update(f"align v{ALIGNER_VERSION} {json.dumps(to_dict(cfg), sort_keys=True)}".encode())
     lex = folder / LEXICON_FILE
-    if lex.exists():
-        h.update(lex.read_bytes())
+    if exists(lex):                     # (read as every input is: a FIFO or a link to nothing is named)
+        h.update(read_bytes(lex, limit=LIMITS.max_text_bytes, what="lexicon", fix="keep lexicon.txt under 1 MiB"))
     new = dataclasses.replace(data, content_hash=h.hexdigest())
-    return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes))
+    return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes), tuple(said_silence))
+
+
+def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
+    """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop; the aligner's frames)."""
+    import librosa
+
+    cfg = MfccConfig(hop_s=FEATURE_HOP_S)
+    hop = int(round(cfg.hop_s * rate))
+    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
+    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
+    return 20 * np.log10(np.maximum(rms, 1e-10))
 
 
 def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
@@ -104,10 +118,7 @@ def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
 
     cfg = MfccConfig(hop_s=FEATURE_HOP_S)
     _, c = take_mfcc(samples, cfg=cfg, top_db=TOP_DB)
-    hop = int(round(cfg.hop_s * rate))
-    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
-    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
-    e = 20 * np.log10(np.maximum(rms, 1e-10))
+    e = frame_energy_db(samples, rate=rate)
     e = np.maximum(e - e.max(), -60.0)[: len(c)]
     if len(e) < len(c):
         e = np.r_[e, np.full(len(c) - len(e), e[-1] if len(e) else -60.0)]
@@ -130,6 +141,36 @@ def _silence(take) -> list[Interval]:
     return [Interval(0.0, take.audio.duration_s, "sil")]
 
 
+def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> list[str]:
+    """The takes whose text says silence but which sound like the session's speech — more than
+    ``coverage_refuse`` of the take, or more than ``silence_speech_s`` (a cough is fine, a sentence is
+    not) — one line each (:func:`avdb.align.coverage.silence_coverage`). Unchecked without a take of
+    speech to compare with."""
+    from avdb.align.coverage import session_levels, silence_coverage
+
+    data = plan.data
+    if not plan.silence_texts:
+        return []
+    levels = session_levels([t.audio.samples for t in data.takes if t.name in plan.to_align
+                              or any(normalise_phone(iv.label) not in SILENCE_LABELS for iv in t.phones)])
+    if levels is None:
+        return []
+    out = []
+    for t in data.takes:
+        if t.name in plan.silence_texts:
+            cov = silence_coverage(frame_energy_db(t.audio.samples), levels=levels, hop_s=FEATURE_HOP_S)
+            if cov.share > cfg.coverage_refuse or cov.unexplained_s > cfg.silence_speech_s:
+                out.append(f"{t.name} (its text says silence, but {cov.describe()})")
+    return out
+
+
+def _not_covered(data, refused: list[str]) -> InputError:
+    return InputError(data.spec.folder / "takes.tsv",
+                      f"the text of {len(refused)} take{'s' if len(refused) > 1 else ''} plainly does not cover "
+                      f"the speech: {'; '.join(refused[:5])}{' …' if len(refused) > 5 else ''}",
+                      fix="correct the text in takes.tsv (every word said, in order)")
+
+
 def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                   say: Callable[[str], None] | None = None):
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
@@ -140,6 +181,9 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     HOP_S = FEATURE_HOP_S
     data = plan.data
     say = say or (lambda _m: None)
+    refused = silence_refusals(plan, cfg=cfg)
+    if refused and not plan.to_align:
+        raise _not_covered(data, refused)
     if not plan.to_align:
         takes = [dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned")
                  if t.name in plan.silent else t for t in data.takes]
@@ -161,7 +205,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                 utts.append(Utterance(t.name, x, [], labelled=spans))
     hmm = train_flat_start(utts, cfg=cfg, say=say)
     say(f"aligner: aligning {len(plan.to_align)} takes")
-    out, refused, backoff = [], [], {}
+    out, backoff = [], {}
     for t in data.takes:
         if t.name in plan.silent:
             out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
@@ -183,10 +227,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
             refused.append(f"{t.name} ({cov.describe()})")
         out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
     if refused:
-        raise InputError(data.spec.folder / "takes.tsv",
-                         f"the text of {len(refused)} take{'s' if len(refused) > 1 else ''} plainly does not cover "
-                         f"the speech: {'; '.join(refused[:5])}{' …' if len(refused) > 5 else ''}",
-                         fix="correct the text in takes.tsv (every word said, in order)")
+        raise _not_covered(data, refused)
     summary = (f"labelled {len(plan.to_align) + len(plan.silent)} takes with avdb's own aligner (flat start on "
                f"{len(utts)} takes, {hmm.summary['phones']} phones, final log-likelihood "
                f"{hmm.summary['log_likelihood_per_frame']} per frame)")

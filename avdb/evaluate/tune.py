@@ -118,22 +118,40 @@ def coordinate_search(score: Callable[[SelectConfig], dict], start: SelectConfig
     return best, table, value(best)
 
 
+def no_validation_message(c: dict[str, int]) -> str:
+    """Why there is nothing to tune on, and what would help (a store of one take cannot be split);
+    ``c`` is :func:`avdb.store.splits.repetition_counts`."""
+    from avdb.wording import plural
+
+    if c["repeated"] == 0:
+        held = (f"its {plural(c['sentences'], 'sentence')} {'is' if c['sentences'] == 1 else 'are each'} recorded once"
+                if c["sentences"] else "no take records a sentence")
+        return (f"no validation takes: tuning scores each setting on a held-out repetition of a sentence whose other "
+                f"repetitions train, and the store has {plural(c['takes'], 'take')}: {held} — import at least two "
+                "takes of one sentence (more repetitions of more sentences tune better), then `avdb split`")
+    return (f"no validation takes although {plural(c['repeated'], 'sentence')} "
+            f"{'is' if c['repeated'] == 1 else 'are'} recorded more than once — run `avdb split` "
+            "(or `avdb split --set TAKE=validation`)")
+
+
 def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2, progress=None) -> dict:
     """Tune ``avdb`` on validation; store it as the default ``avdb`` configuration.
 
     Returns {"config", "start", "search" (the table), "validation" (the best's scores), "seconds"}."""
     from avdb.select.methods import method_config
     from avdb.select.synth import synth_split
+    from avdb.store.splits import repetition_counts
     from avdb.store.units_io import training_state
 
     t0 = time.perf_counter()
     grid = GRID if grid is None else grid
     with store.connect() as conn:
+        counts = repetition_counts(conn)
+        if not counts["validation"]:           # (before validation_data, whose error only says "split")
+            raise StoreError(no_validation_message(counts))
         start = method_config("avdb")
         data = validation_data(conn)
         state = training_state(conn)
-    if not data.take_ids:
-        raise StoreError("no validation takes — run `avdb split` first")
 
     def score(cfg):
         s = score_on_validation(store, data, cfg)

@@ -96,3 +96,13 @@ def set_split(conn, take: str, split: str) -> None:
 def invalidate_stats(conn) -> None:
     """Forget derived statistics (cost medians …): splits or features changed."""
     _duck(conn).execute("DELETE FROM stats_cache")
+
+
+def repetition_counts(conn) -> dict[str, int]:
+    """What tuning and evaluation need of a split: takes, sentences, sentences recorded more than
+    once, and the takes per split (``train``, ``validation``, ``test``, ``none``)."""
+    duck = _duck(conn)
+    takes, sentences, repeated = duck.execute(
+        "SELECT (SELECT count(*) FROM takes), count(*), count(*) FILTER (WHERE n > 1) FROM "
+        "(SELECT sentence_id, count(*) AS n FROM takes WHERE sentence_id IS NOT NULL GROUP BY sentence_id)").fetchone()
+    return {"takes": int(takes), "sentences": int(sentences), "repeated": int(repeated), **split_counts(duck)}
