@@ -1,14 +1,15 @@
 """The selector cache: named sets of arrays, valid for one content fingerprint of the training data,
 kept beside the store (``<store>.cache/``) as derived data that may be deleted at any time.
 
-A new process loads them instead of rebuilding the selector (at 1 h: ≈ 0.02 s + the checksum against
-≈ 1.2 s). Why a file and not a BLOB in the store: DuckDB reads a 32 MB BLOB in 0.15–0.4 s (measured at
-1 h, the whole budget of a cold ``avdb synth``). Nothing is unpickled: the arrays are raw bytes read
-with ``np.frombuffer``.
+A new process loads them instead of rebuilding the selector (at 1 h, ≈ 35 MB: ≈ 0.03 s with the
+checksum, against ≈ 1.2 s). Why a file and not a BLOB in the store: DuckDB reads a 32 MB BLOB in
+0.15–0.4 s (measured at 1 h, the whole budget of a cold ``avdb synth``), a memory-mapped file
+costs the check and the pages used. Nothing is unpickled: the arrays are raw bytes read with
+``np.frombuffer``.
 
 **The cache is a cache.** A file is used only if it is a regular file (never a link, a FIFO or a
 folder: checked with ``lstat`` and opened ``O_NOFOLLOW | O_NONBLOCK``, so nothing blocks and nothing
-outside the folder is read), its length is the one its prefix states, and the SHA-256 over its
+outside the folder is read), its length is the one its prefix states, and the CRC-32 over its
 contents matches. Anything else — unreadable, truncated, extended, a flipped byte, a file of another
 layout or of another key — is *discarded* with a one-line note, and the caller rebuilds (and, by
 :func:`save_arrays`, replaces) it; the animation is then the one a clean store gives. A file of
@@ -18,11 +19,19 @@ note. Only ``<store>.cache`` itself being something other than a folder is an er
 
 File layout (version 2)::
 
-    b"AVDBARR2" | u64 header length n | u64 file length | sha256 (32 bytes) | header JSON (n bytes)
-    | zero padding to 64 | the arrays, each 64-aligned
+    b"AVDBARR2" | u64 header length n | u64 file length | u32 CRC-32 | 4 zero bytes
+    | header JSON (zero-padded: n bytes, the arrays start 64-aligned) | the arrays, each 64-aligned
 
-The digest covers the two lengths and everything after the digest. The header is
+The CRC covers the two lengths and everything after the prefix; the header is
 ``{"meta": {...}, "arrays": {name: [dtype, shape, offset]}}`` with offsets from the first array.
+
+Why CRC-32 and not SHA-256: the checksum guards against damage, not against someone who can write
+the folder (they could write a matching SHA-256 as easily), and CRC-32 detects every error burst of
+up to 32 bits — any one damaged byte — at about twice SHA-256's speed (35 MB in a new process:
+map + CRC-32 25–35 ms; SHA-256 adds ≈ 25 ms more). The file is mapped, not read into memory
+(75–130 ms for 35 MB of fresh pages). The one thing a map cannot survive is the file being
+truncated *in place* by another program while a process uses it (SIGBUS); avdb itself only ever
+replaces a cache file by rename, which leaves a mapped file intact.
 
 The caller's contract (:func:`load_arrays` / :func:`load_with`): pass a ``notes`` list and show each
 note as one line (stderr); treat ``None`` as "build it", then :func:`save_arrays`.
@@ -34,9 +43,11 @@ import errno
 import hashlib
 import json
 import math
+import mmap
 import os
 import stat
 import struct
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -47,7 +58,7 @@ from avdb.errors import StoreError
 
 _ALIGN = 64
 _MAGIC = b"AVDBARR2"
-_PREFIX = struct.Struct("<8sQQ32s")          # magic, header length, file length, sha256
+PREFIX = struct.Struct("<8sQQI4x")            # magic, header length, file length, CRC-32
 _KINDS = "biufcSUmM"                          # dtypes a file may hold (never objects or records)
 _OLD = (b"AVDBARR1",)                         # earlier layouts: an ordinary miss, rebuilt without a note
 T = TypeVar("T")
@@ -107,39 +118,37 @@ def pack_arrays(arrays: dict[str, np.ndarray], meta: dict) -> list[bytes]:
         chunks.append(a.tobytes())
         offset += a.nbytes
     head = json.dumps({"meta": meta, "arrays": header}).encode()
-    head += b"\0" * ((-(_PREFIX.size + len(head))) % _ALIGN)
-    total = _PREFIX.size + len(head) + offset
-    digest = hashlib.sha256(struct.pack("<QQ", len(head), total))
-    digest.update(head)
+    head += b"\0" * ((-(PREFIX.size + len(head))) % _ALIGN)
+    total = PREFIX.size + len(head) + offset
+    crc = zlib.crc32(head, zlib.crc32(struct.pack("<QQ", len(head), total)))
     for c in chunks:
-        digest.update(c)
-    return [_PREFIX.pack(_MAGIC, len(head), total, digest.digest()) + head] + chunks
+        crc = zlib.crc32(c, crc)
+    return [PREFIX.pack(_MAGIC, len(head), total, crc) + head] + chunks
 
 
 def unpack_arrays(buf) -> tuple[dict, dict[str, np.ndarray]]:
-    """(meta, arrays) of a :func:`pack_arrays` buffer, checked end to end (length, SHA-256, header,
+    """(meta, arrays) of a :func:`pack_arrays` buffer, checked end to end (length, CRC-32, header,
     every array inside the buffer); the arrays are read-only views into ``buf``. Raises
     :class:`CacheDamaged` with the reason."""
     view = memoryview(buf).toreadonly()
-    if len(view) < _PREFIX.size:
+    if len(view) < PREFIX.size:
         raise CacheDamaged(f"is too short ({len(view)} bytes)")
-    magic, n, total, digest = _PREFIX.unpack_from(view, 0)
+    magic, n, total, crc = PREFIX.unpack_from(view, 0)
     if magic in _OLD:
         raise CacheStale("is of an earlier avdb version")
     if magic != _MAGIC:
         raise CacheDamaged("is not an avdb cache file of this version")
-    if total != len(view) or n > total - _PREFIX.size:
+    if total != len(view) or n > total - PREFIX.size:
         raise CacheDamaged(f"has {len(view)} bytes where its header says {total} (truncated or extended)")
-    h = hashlib.sha256(struct.pack("<QQ", n, total))
-    h.update(view[_PREFIX.size:])
-    if h.digest() != digest:
+    if zlib.crc32(view[PREFIX.size:], zlib.crc32(struct.pack("<QQ", n, total))) != crc \
+            or any(view[PREFIX.size - 4:PREFIX.size]):
         raise CacheDamaged("fails its checksum (damaged)")
     try:
-        doc = json.loads(bytes(view[_PREFIX.size:_PREFIX.size + n]).rstrip(b"\0"))
+        doc = json.loads(bytes(view[PREFIX.size:PREFIX.size + n]).rstrip(b"\0"))
         meta, layout = doc["meta"], doc["arrays"]
         if not isinstance(meta, dict) or not isinstance(layout, dict):
             raise TypeError
-        base = _PREFIX.size + n
+        base = PREFIX.size + n
         out = {}
         for name, (dtype, shape, offset) in layout.items():
             dt = np.dtype(dtype)
@@ -157,9 +166,9 @@ def unpack_arrays(buf) -> tuple[dict, dict[str, np.ndarray]]:
 
 # -- reading and writing -----------------------------------------------------------------------
 
-def read_regular(path: Path) -> bytearray:
-    """The bytes of ``path`` if it is a regular file, read without following a link or waiting on a
-    FIFO; :class:`CacheDamaged` (the reason) otherwise. FileNotFoundError when absent."""
+def read_regular(path: Path) -> mmap.mmap:
+    """A read-only map of ``path`` if it is a regular file, opened without following a link or
+    waiting on a FIFO; :class:`CacheDamaged` (the reason) otherwise. FileNotFoundError when absent."""
     st = os.lstat(path)
     if stat.S_ISLNK(st.st_mode):
         raise CacheDamaged("is a symbolic link (not followed)")
@@ -175,18 +184,11 @@ def read_regular(path: Path) -> bytearray:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise CacheDamaged("is not a regular file")
-        buf = bytearray(st.st_size)
-        view, got = memoryview(buf), 0
-        with open(fd, "rb", buffering=0, closefd=False) as f:
-            while got < len(buf):
-                k = f.readinto(view[got:])
-                if not k:
-                    break
-                got += k
-        view.release()
-        return buf if got == len(buf) else buf[:got]
-    except OSError as exc:
-        raise CacheDamaged(f"cannot be read ({exc.strerror or exc})") from None
+        if st.st_size == 0:
+            raise CacheDamaged("is empty")
+        return mmap.mmap(fd, 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError) as exc:
+        raise CacheDamaged(f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
     finally:
         os.close(fd)
 

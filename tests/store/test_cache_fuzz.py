@@ -13,7 +13,6 @@ import json
 import os
 import shutil
 import signal
-import struct
 from contextlib import contextmanager
 
 import numpy as np
@@ -90,10 +89,15 @@ def restore(cached):
     path.write_bytes(good)
 
 
+def header(buf: bytes) -> tuple[dict, int]:
+    """The JSON header of a cache file and where its arrays start (read without any check)."""
+    _, n, _, _ = cache_io.PREFIX.unpack_from(buf, 0)
+    start = cache_io.PREFIX.size
+    return json.loads(bytes(buf[start:start + n]).rstrip(b"\0")), start + n
+
+
 def key_and_fingerprint(cached) -> tuple[str, str]:
-    buf = cached[5]
-    _, n, _, _ = struct.unpack_from("<8sQQ32s", buf, 0)
-    meta = json.loads(bytes(buf[56:56 + n]).rstrip(b"\0"))["meta"]
+    meta = header(cached[5])[0]["meta"]
     return meta["key"], meta["fingerprint"]
 
 
@@ -148,9 +152,9 @@ def test_a_damaged_cache_file_is_rebuilt_and_changes_nothing(cached, how):
 def test_nan_written_into_an_array_is_caught_by_the_checksum(cached):
     """The probe's case: a NaN in ``u_bank`` gave rc 0 and an all-zero animation."""
     store, *_, path, good = cached
-    _, n, _, _ = struct.unpack_from("<8sQQ32s", good, 0)
-    dtype, shape, offset = json.loads(bytes(good[56:56 + n]).rstrip(b"\0"))["arrays"]["u_bank"]
-    at = 56 + n + offset
+    doc, base = header(good)
+    dtype, shape, offset = doc["arrays"]["u_bank"]
+    at = base + offset
     nan = np.full(8, np.nan, dtype=np.dtype(dtype)).tobytes()
     path.write_bytes(good[:at] + nan + good[at + len(nan):])
     notes: list[str] = []
