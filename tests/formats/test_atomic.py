@@ -110,6 +110,24 @@ def test_a_read_only_folder_is_one_line(tmp_path):
         ro.chmod(0o755)
 
 
+def test_a_folder_that_refuses_the_temporary_file_is_one_line(tmp_path, monkeypatch):
+    """What a read-only folder or file system answers (EACCES, EROFS) when the temporary file is
+    created — simulated, so that it is tested as root too."""
+    import avdb.formats.outpath as outpath
+
+    real_open = os.open
+    for code in (errno.EACCES, errno.EROFS):
+        def refuse(path, flags, mode=0o777, *, code=code):
+            if ".tmp" in str(path):
+                raise OSError(code, os.strerror(code))
+            return real_open(path, flags, mode)
+
+        monkeypatch.setattr(outpath.os, "open", refuse)
+        with pytest.raises(InputError, match=r"x\.glb: cannot be written: the folder .* is not writable"):
+            write_text(tmp_path / "x.glb", "x")
+        assert leftovers(tmp_path) == []
+
+
 # -- through the command line, for every suffix ------------------------------------------------------
 
 @pytest.fixture(scope="module")
