@@ -85,3 +85,13 @@ def set_split(conn, take: str, split: str) -> None:
     duck.execute("UPDATE takes SET split = ? WHERE name = ?", [split, take])
     invalidate_stats(duck)
 
+
+
+def repetition_counts(conn) -> dict[str, int]:
+    """What tuning and evaluation need of a split: takes, sentences, sentences recorded more than
+    once, and the takes per split (``train``, ``validation``, ``test``, ``none``)."""
+    duck = _duck(conn)
+    takes, sentences, repeated = duck.execute(
+        "SELECT (SELECT count(*) FROM takes), count(*), count(*) FILTER (WHERE n > 1) FROM "
+        "(SELECT sentence_id, count(*) AS n FROM takes WHERE sentence_id IS NOT NULL GROUP BY sentence_id)").fetchone()
+    return {"takes": int(takes), "sentences": int(sentences), "repeated": int(repeated), **split_counts(duck)}

@@ -65,6 +65,7 @@ class BatchResult:
     seconds: float
     engine: str                 # "in-process" | "N local workers" | "dask <address>"
     unit_speakers: dict[str, int]
+    notes: tuple[str, ...] = ()  # e.g. a damaged cache file discarded and rebuilt
 
     @property
     def failed(self) -> list[ItemResult]:
@@ -92,8 +93,8 @@ class BatchResult:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        """Every input's warnings, each naming its input."""
-        return tuple(f"{r.name}: {w}" for r in self.items for w in r.warnings)
+        """The batch's notes, then every input's warnings, each naming its input."""
+        return (*self.notes, *(f"{r.name}: {w}" for r in self.items for w in r.warnings))
 
     def raise_for_failures(self) -> None:
         if self.failed:
@@ -280,7 +281,8 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
                                  calibration=ctx.calibration, fps=ctx.fps)
                     outs.append(str(path))
             except (AvdbError, OSError) as exc:
-                results[k] = ItemResult(it.name, error=f"{it.name}: cannot write ({exc})", index=it.index)
+                results[k] = ItemResult(it.name, error=str(exc) if isinstance(exc, AvdbError)
+                                        else f"{it.name}: cannot write ({exc})", index=it.index)
                 continue
             results[k] = ItemResult(it.name, tuple(outs), wav.duration_s, len(times), mode, r.backoff_targets,
                                     fap=s.frames if ctx.keep_frames else None, warnings=tuple(warns),
@@ -401,7 +403,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
         for c in chunks:
             collect(run_chunk(ctx, c))
     results.sort(key=lambda r: r.index)
-    return BatchResult(results, time.perf_counter() - t0, engine, dict(sorted(used.items())))
+    return BatchResult(results, time.perf_counter() - t0, engine, dict(sorted(used.items())), tuple(synth.notes))
 
 
 def _run_local(ctx: Context, chunks, workers: int, collect) -> str:

@@ -72,8 +72,10 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
 
     format_of(out)                      # a wrong suffix fails before any work is done
     check_output_file(out, suffixes=None)   # so does a missing or unwritable folder
-    if fps is not None and fps <= 0:
-        raise AvdbError(f"--fps {fps:g}: must be positive")
+    if fps is not None:
+        from avdb.formats.suffixes import check_fps
+
+        check_fps(fps)
 
     phones, labelled_by, warnings, labelling = None, "labels", (), None
     if labels is None:
@@ -98,8 +100,8 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
                      labelling={k: v for k, v in labelling.items() if k != "text"})
     lacking = tuple(dict.fromkeys(str(p) for p in r.targets.phone[r.selection.backoff > 0]))
     return Animated(Path(out), w["frames"], w["fps"], len(r.targets), r.backoff_targets, r.source_rate,
-                    "labels" if labels is not None else labelled_by, lacking, w["format"], tuple(warnings),
-                    r.unit_speakers, labelling)
+                    "labels" if labels is not None else labelled_by, lacking, w["format"],
+                    (*r.notes, *warnings), r.unit_speakers, labelling)
 
 
 @dataclass(frozen=True)

@@ -22,9 +22,11 @@ T = TypeVar("T")
 
 
 def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
-            to_json: Callable[[T], dict], from_json: Callable[[dict], T], memo: str = "") -> T:
+            to_json: Callable[[T], dict], from_json: Callable[[dict], T], memo: str = "",
+            notes: list[str] | None = None) -> T:
     """The statistic ``key`` of content ``state`` (see the module doc). ``make`` computes it;
-    ``to_json`` / ``from_json`` convert it; ``memo`` extends the process memo's key."""
+    ``to_json`` / ``from_json`` convert it; ``memo`` extends the process memo's key; a damaged
+    cache file adds a line to ``notes`` and is computed again."""
     from avdb.store import stats
     from avdb.store.cache_io import load_arrays, save_arrays
 
@@ -32,7 +34,7 @@ def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
         with store.read() as duck:
             stored = stats.get(duck, key, state)
         if stored is None and not writes:
-            cached = load_arrays(store.path, key, state)
+            cached = load_arrays(store.path, key, state, notes=notes)
             if cached is not None and "json" in cached:
                 try:
                     stored = json.loads(cached["json"].tobytes().decode("utf-8"))
@@ -49,7 +51,7 @@ def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
                 stats.put(conn, key, state, to_json(value))
         else:
             blob = np.frombuffer(json.dumps(to_json(value)).encode("utf-8"), dtype=np.uint8)
-            save_arrays(store.path, key, state, {"json": blob})
+            save_arrays(store.path, key, state, {"json": blob}, notes=notes)
         return value
 
     return store.memoised(key, f"{state}|{memo}", load_or_make)

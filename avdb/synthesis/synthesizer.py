@@ -83,6 +83,7 @@ class FileResult:
     units: UnitTable
     unit_speakers: dict[str, int]     # speaker → chosen units
     take_names: dict[int, str] | None = None   # training take id → name
+    notes: tuple[str, ...] = ()                # e.g. a damaged cache file discarded and rebuilt
 
 
 def split_items(conn, split: str) -> list[SplitItem]:
@@ -128,6 +129,7 @@ class Synthesizer:
         self.progress = progress       # told of the one-time phone_window fit (avdb/progress.py)
         self._selectors: dict[str | None, Selector] = {}
         self._basis = None
+        self.notes: list[str] = []     # one line each: a cache file discarded and rebuilt, …
         from avdb.store.units_io import train_takes, unit_speakers
 
         with store.read() as duck:                       # plain DuckDB: no SQLAlchemy on this path
@@ -148,20 +150,20 @@ class Synthesizer:
         """The selector of ``scope`` (None: every speaker), loaded from the cache or built (and saved)."""
         if scope in self._selectors:
             return self._selectors[scope]
-        from avdb.store.cache_io import load_arrays, save_arrays
+        from avdb.store.cache_io import load_with, save_arrays
         from avdb.store.units_io import content_fingerprint
 
         key = cache_key(self.cfg, scope)
         with self.store.read() as duck:
             fp = content_fingerprint(duck, speaker=scope)
-        arrays = load_arrays(self.store.path, key, fp)
-        sel = None
-        if arrays is not None:
-            try:
-                sel = Selector.from_arrays(arrays, self.cfg, state=fp)
-                self._basis_from(arrays)
-            except (KeyError, ValueError, TypeError):
-                sel = None                  # a cache file of another layout: rebuild it
+
+        def use(arrays):
+            sel = Selector.from_arrays(arrays, self.cfg, state=fp)
+            self._basis_from(arrays)
+            return sel
+
+        # a damaged, foreign or non-regular cache file is a note and a rebuild, never an error
+        sel = load_with(self.store.path, key, fp, use, notes=self.notes)
         if sel is None:
             with self.store.connect() as conn:
                 sel = build_selector(conn, self.cfg, speaker=scope, state=fp)
@@ -171,7 +173,7 @@ class Synthesizer:
                 b = analysis_basis()
                 arrays = {**sel.to_arrays(), "basis_window": b.window, "basis_mel": b.mel, "basis_dct": b.dct,
                           "basis_hop": np.array(b.hop)}
-                save_arrays(self.store.path, key, fp, arrays)
+                save_arrays(self.store.path, key, fp, arrays, notes=self.notes)
         if self.cfg.mfcc_normalise:     # whose voice each unit is: per-speaker cepstral normalisation
             sel.set_unit_speakers(self.take_speaker)
         if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
@@ -194,7 +196,8 @@ class Synthesizer:
             return fit_window_model(sel, self.cfg.window_model)
 
         return derived(self.store, window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state), fit,
-                       writes=self.writes, to_json=to_arrays, from_json=from_arrays, memo=str(len(sel.units)))
+                       writes=self.writes, to_json=to_arrays, from_json=from_arrays, memo=str(len(sel.units)),
+                       notes=self.notes)
 
     def _basis_from(self, arrays) -> None:
         from avdb.featurize.mfcc import AnalysisBasis
@@ -239,7 +242,7 @@ class Synthesizer:
         targets, times = self.prepare(wav, phones, labels=labels, tier=tier, selector=sel)
         (result,) = select_batch(sel, [targets], [times])
         return FileResult(times, result, targets, int((result.backoff > 0).sum()), wav.source_rate, sel.units,
-                          self.used_speakers(sel, [result]), self.take_names)
+                          self.used_speakers(sel, [result]), self.take_names, tuple(self.notes))
 
     def prepare(self, wav, phones, *, labels=None, tier: str = "phones", selector: Selector | None = None):
         """(targets, output frame times) of a recording and its phone intervals, checked against
