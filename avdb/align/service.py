@@ -97,6 +97,7 @@ class LabelResult:
     words: list[Interval]
     mode: str                          # aligned | recognized
     warnings: tuple[str, ...] = ()
+    unexplained: str | None = None     # the text plainly does not cover the speech: what it leaves out
 
     def __iter__(self):
         return iter((self.phones, self.words, self.mode))
@@ -120,14 +121,15 @@ def align_features(hmm: PhoneHMM, feats: np.ndarray, duration_s: float, *, text:
         except ValueError:
             raise AvdbError(f"{where + ': ' if where else ''}the text has too many phones for {duration_s:.2f} s "
                             "of audio — check the text") from None
-        warns = []
+        warns, unexplained = [], None
         if fa.backoff:
             warns.append("no model for " + ", ".join(f"{p!r} (aligned as {q!r})" for p, q in sorted(fa.backoff.items())))
         if check_coverage:
             cov = text_coverage(hmm, feats, fa.states)
             if cov.share > SelfLabelConfig().coverage_refuse:
-                warns.append(f"{cov.describe()} — is the text complete?")
-        return LabelResult(fa.phones, fa.words, "aligned", tuple(warns))
+                unexplained = f"{cov.describe()} — is the text complete?"
+                warns.append(unexplained)
+        return LabelResult(fa.phones, fa.words, "aligned", tuple(warns), unexplained)
     a = viterbi_graph(hmm.emissions(feats), loop_graph(hmm, cfg.lm_weight, cfg.insertion_penalty))
     return LabelResult(segments(a, hmm.phones, duration_s, T), [], "recognized")
 

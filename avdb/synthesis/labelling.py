@@ -116,10 +116,13 @@ class FrontEnds:
         from avdb.align.service import align_features
 
         res = align_features(self.hmm, features(mfcc), wav.duration_s, text=text, corpus_prons=self.prons,
-                             where=where, check_coverage=False)
+                             where=where)
         phones = [(iv.label, iv.start_s, iv.end_s) for iv in res.phones]
         conf = confidence(phones=phones, samples=wav.samples, reached_end=True).to_dict()
-        return Labelled(res.phones, res.words, res.mode, "corpus", reason, conf, tuple(res.warnings))
+        if res.unexplained:     # the corpus models' own judgement of the text (align/coverage.py)
+            conf = {**conf, "ok": False, "problems": [*conf["problems"], res.unexplained]}
+        warnings = tuple(w for w in res.warnings if w != res.unexplained)
+        return Labelled(res.phones, res.words, res.mode, "corpus", reason, conf, warnings)
 
     def _generic(self, wav, *, text, where, reason) -> Labelled:
         from avdb.align.generic import align_text, recognize

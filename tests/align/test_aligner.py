@@ -92,7 +92,7 @@ def test_align_writes_a_textgrid_the_reader_takes_and_synth_needs_no_labels(alig
     fap = tmp_path / "t.fap"
     r = run_avdb("synth", demo_corpus / "t001_r1.wav", "-o", fap, "--db", db)
     assert r.returncode == 0, r.stderr
-    assert "recognized the phones" in r.stdout and fap.exists()
+    assert "recognized the speech with the corpus front end" in r.stdout and fap.exists()
     aligner_store.close()
 
 

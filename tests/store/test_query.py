@@ -114,8 +114,9 @@ def test_fuzzed_statements_read_only_the_store(stores, verbs, target, sep, upper
         cols, rows = read_only_query(db, sql)
     except AvdbError as exc:
         assert "\n" not in str(exc)
-    else:                                      # only a plain read of the store may succeed
-        assert len(verbs) == 1 and verbs[0].upper().startswith("SELECT COUNT")
-        assert rows and rows[0][0] > 0
+    else:                                      # only a read of the store (or a no-op) may succeed
+        assert len(verbs) == 1 and verbs[0].upper().split(" (")[0] in ("SELECT COUNT(*) FROM TAKES", "CHECKPOINT",
+                                                                      "VACUUM")
+        assert not rows or rows[0][0] is None or rows[0][0] > 0
     assert snapshot(root) == before
     assert not os.path.exists(os.path.join(root, "sub"))

@@ -84,16 +84,24 @@ def test_fps_and_out_suffixes_pick_what_each_format_needs(built_store, demo_corp
     assert len(arkit) > 10
 
 
-def test_the_command_prints_each_inputs_coverage_warning(built_store, demo_corpus, tmp_path):
-    """A transcript that plainly does not cover its speech is named in a batch, as in one-file synthesis."""
+def test_the_command_names_each_input_whose_text_does_not_cover_it(built_store, demo_corpus, tmp_path):
+    """A transcript that plainly does not cover its speech is refused by name in a batch, as in
+    one-file synthesis, and written with a warning naming it under --force."""
     store, _ = built_store
-    avdb("train-aligner", "--db", store.path)
+    store.close()
+    db = tmp_path / "s.duckdb"                      # a copy: the shared store stays without an aligner
+    shutil.copy(store.path, db)
+    avdb("train-aligner", "--db", db)
     d = tmp_path / "in"
     d.mkdir()
     shutil.copy(demo_corpus / "s001_r3.wav", d / "partial.wav")
     (d / "partial.txt").write_text("the", encoding="utf-8")
-    r = avdb("synth", d, "-o", tmp_path / "out", "--method", "paper", "--db", store.path)
-    assert "partial" in r.stderr and "text" in r.stderr, r.stderr
+    shutil.copy(demo_corpus / "s002_r3.wav", d / "fine.wav")
+    r = avdb("synth", d, "-o", tmp_path / "out", "--method", "paper", "--db", db)
+    assert r.returncode == 1 and "partial" in r.stdout and "unexplained" in r.stdout, r.stdout
+    assert (tmp_path / "out" / "fine.fap").exists() and not (tmp_path / "out" / "partial.fap").exists()
+    r = avdb("synth", d, "-o", tmp_path / "out", "--method", "paper", "--force", "--db", db)
+    assert r.returncode == 0 and "partial: " in r.stderr and "unexplained" in r.stderr, r.stderr
 
 
 NAMES = st.lists(st.sampled_from(["a", "b", ".", "..", "/", "_", "-", ".fap", ".csv"]), min_size=1,

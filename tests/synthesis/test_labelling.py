@@ -100,6 +100,11 @@ def test_the_corpus_aligner_asked_for_without_one_is_one_line(built_store, demo_
     store.close()
     db = tmp_path / "noaligner.duckdb"
     shutil.copy(store.path, db)
+    import duckdb
+
+    con = duckdb.connect(str(db))                  # (another test may have trained one into the shared store)
+    con.execute("DELETE FROM aligner_models")
+    con.close()
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--aligner", "corpus", "--db", db)
     assert r.returncode == 1 and "train-aligner" in r.stderr and r.stderr.count("\n") == 1
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--aligner", "nope", "--db", db)
