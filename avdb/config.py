@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from avdb.errors import ConfigError
+from avdb.levers import paper_value as _paper
+from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS  # noqa: F401  (defined in avdb.mpeg4; many modules import them from here)
 
-FAP_IDS: tuple[int, ...] = (3, 14, 15, 16, 17, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60)
-FAP_COLUMNS: tuple[str, ...] = tuple(f"fap{i}" for i in FAP_IDS)
 N_MFCC = 16
 MFCC_COLUMNS: tuple[str, ...] = tuple(f"c{i}" for i in range(1, N_MFCC + 1))
 SPLITS: tuple[str, ...] = ("train", "validation", "test", "none")   # takes.split
@@ -82,12 +82,14 @@ class SelectConfig:
     """Unit selection (DESIGN.md §5, paper Eq. 2–4).
 
     ``method`` is ``"paper"`` (Eq. 2–4 only) or ``"avdb"`` (the improved selection; its levers
-    are the fields below ``method``, each of which can be switched off).
+    are the fields below ``method``, each of which can be switched off). The defaults of ``alpha``,
+    ``candidates``, ``prefilter`` and every lever, and what each one does, are their rows of the
+    lever table :data:`avdb.levers.TABLE` (the ``paper`` values).
     """
 
-    alpha: float = 0.5
-    candidates: int = 30
-    prefilter: int = 200
+    alpha: float = _paper("alpha")
+    candidates: int = _paper("candidates")
+    prefilter: int = _paper("prefilter")
     context_weights: tuple[float, float, float] = (1.0, 0.5, 0.25)  # w0, w±1, w±2
     edge_penalty: float = 1.0    # cost of a missing context neighbour (units of d_med, the median
     backoff_penalty: float = 1.0  # one-phone acoustic distance); added cost per back-off level
@@ -96,25 +98,18 @@ class SelectConfig:
     fps: float = 75.0
     brute_force: bool = False    # no pre-filter and no candidate limit (bench only)
     method: str = "paper"
-    # avdb levers (all 0 in "paper"; each one off restores the paper's selection exactly):
-    class_weight: float = 0.0    # cost per neighbour whose phone class (viseme) differs (× d_med)
-    duration_weight: float = 0.0  # cost of |log(unit duration / target duration)| (× d_med)
-    guide_weight: float = 0.0    # distance of the unit's FAPs to the mean trajectory of its phone in
-                                 # this class context (the statistical trajectory target), × d_med
-    guide_blend: float = 0.0     # share of the statistical trajectory target mixed into the output
-    trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
-    guide_window: float = 0.0    # 1: the phone_window regressor (Taylor et al. 2017) is the guide of
-                                 # guide_weight / guide_blend instead of the 3-knot means
-    join_velocity: float = 0.0   # weight of the velocity (Δ FAP, FAPU per frame) mismatch in Eq. 4
-    warp_natural: float = 0.0    # 0: linear warp of each unit; 1: units play at their own recorded
-                                 # speed about their centre (phone-internal timing kept)
-    fap_smooth: float = 0.0      # 1: trajectory_smooth per FAP, scaled by each FAP's recorded time
-                                 # constant (training split); 0: one time constant for all
-    lead_ms: float = 0.0         # the output at t shows the selected motion at t + lead_ms (lips lead
-                                 # the sound: a talker's own audio-visual timing), ms
-    guide_evidence: float = 0.0  # k (units): the guide's weight (guide_weight, guide_blend) for a target
-                                 # × n/(n + k), n = training units of its phone (a guide of few units
-                                 # is trusted less); 0: full weight whatever n
+    # avdb levers (all 0 in "paper"; each one off restores the paper's selection exactly; see avdb.levers):
+    class_weight: float = _paper("class_weight")
+    duration_weight: float = _paper("duration_weight")
+    guide_weight: float = _paper("guide_weight")
+    guide_blend: float = _paper("guide_blend")
+    trajectory_smooth: float = _paper("trajectory_smooth")
+    guide_window: float = _paper("guide_window")
+    join_velocity: float = _paper("join_velocity")
+    warp_natural: float = _paper("warp_natural")
+    fap_smooth: float = _paper("fap_smooth")
+    lead_ms: float = _paper("lead_ms")
+    guide_evidence: float = _paper("guide_evidence")
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

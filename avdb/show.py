@@ -61,18 +61,28 @@ def ablation(res: dict) -> str:
 
 def tune(res: dict) -> str:
     """``avdb tune``: the search table, then the chosen default."""
-    from avdb.evaluate.tune import search_table
-
     return search_table(res["search"]) + "\n" + tune_summary(res)
+
+
+def search_table(table: list[dict]) -> str:
+    """The search as a plain-text table (rounded for printing)."""
+    f = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
+    lines = [f"{'round':>5}  {'lever':<18} {'value':>7}  {'val CC':>6}  {'closure':>7}  {'lag':>3}  chosen"]
+    for r in table:
+        v = "" if r["value"] is None else f"{r['value']:g}"
+        lag = "-" if r.get("lag_frames") is None else str(r["lag_frames"])
+        lines.append(f"{r['round']:>5}  {r['lever']:<18} {v:>7}  {f(r['cc'])}  {f(r.get('bilabial_closure'))}  "
+                     f"{lag:>3}  {'*' if r['chosen'] else ''}")
+    return "\n".join(lines)
 
 
 def tune_summary(res: dict) -> str:
     """One line: the configuration ``avdb tune`` chose and its validation CC."""
-    from avdb.select.methods import ALL_LEVERS
+    from avdb.levers import LEVER_NAMES
 
     cfg = res["config"]
-    on = ", ".join(f"{k}={cfg[k]:g}" for k in ("alpha", "candidates") + ALL_LEVERS
-                   if k in ("alpha", "candidates") or cfg[k])
+    on = ", ".join(f"{k}={cfg[k]:g}" for k in ("alpha", "candidates") + LEVER_NAMES
+                   if k in ("alpha", "candidates") or cfg.get(k))
     return (f"default avdb configuration of this store (validation CC "
             f"{_cc(res['validation']['cc']).strip()}): {on} ({res['seconds']:.0f} s)")
 

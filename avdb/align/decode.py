@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NEG = -1e30
+NEG_INF = -1e30   # log(0) in every HMM score of align/ (finite: sums and maxima stay defined)
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
     if T == 0:
         raise ValueError("emit has no frames")
     preds, pred_w = _sparse_arcs(g.arcs)              # most graphs are sparse: O(N) entries per frame
-    delta = np.full((N, 3), NEG)
+    delta = np.full((N, 3), NEG_INF)
     delta[:, 0] = g.start + emit[0, :, 0]
     # back[t, n, k]: −1 stay, −2 from state k−1 of the same node, m ≥ 0 from node m's last state
     back = np.full((T, N, 3), -1, dtype=np.int64)
@@ -67,7 +67,7 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
     end_scores = delta[:, 2] + g.final
     n = int(np.argmax(end_scores))
     score = float(end_scores[n])
-    if score <= NEG / 2:
+    if score <= NEG_INF / 2:
         raise ValueError("no path through the graph (too few frames for its phones?)")
     k = 2
     node_of = np.empty(T, dtype=np.int64)
@@ -89,14 +89,14 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
 
 def _sparse_arcs(arcs: np.ndarray, max_preds: int = 8):
     """Predecessor lists (−inf padded) when every node has at most ``max_preds`` incoming arcs."""
-    live = arcs > NEG / 2
+    live = arcs > NEG_INF / 2
     counts = live.sum(axis=0)
     if counts.max(initial=0) > max_preds:
         return None, None
     N = arcs.shape[0]
     k = max(1, int(counts.max(initial=0)))
     preds = np.zeros((N, k), dtype=np.int64)
-    w = np.full((N, k), NEG)
+    w = np.full((N, k), NEG_INF)
     for m in range(N):
         src = np.flatnonzero(live[:, m])
         preds[m, : len(src)] = src
@@ -106,7 +106,7 @@ def _sparse_arcs(arcs: np.ndarray, max_preds: int = 8):
 
 def path_score(emit: np.ndarray, g: Graph, nodes: list[int], states: list[int]) -> float:
     """The log score of one explicit (node, state) path — for checking the decoder by brute force."""
-    s = g.start[nodes[0]] + emit[0, nodes[0], states[0]] if states[0] == 0 else NEG
+    s = g.start[nodes[0]] + emit[0, nodes[0], states[0]] if states[0] == 0 else NEG_INF
     for t in range(1, len(nodes)):
         n0, k0, n1, k1 = nodes[t - 1], states[t - 1], nodes[t], states[t]
         if n1 == n0 and k1 == k0:
@@ -116,6 +116,6 @@ def path_score(emit: np.ndarray, g: Graph, nodes: list[int], states: list[int]) 
         elif k0 == 2 and k1 == 0:
             w = g.step[n0, 2] + g.arcs[n0, n1]
         else:
-            return NEG
+            return NEG_INF
         s += w + emit[t, n1, k1]
-    return s + g.final[nodes[-1]] if states[-1] == 2 else NEG
+    return s + g.final[nodes[-1]] if states[-1] == 2 else NEG_INF

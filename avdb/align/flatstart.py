@@ -22,12 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from avdb.align.decode import viterbi_graph
+from avdb.align.decode import NEG_INF, viterbi_graph
 from avdb.align.graphs import text_graph
 from avdb.align.model import PhoneHMM, bigram, flat_states
 from avdb.config import SelfLabelConfig
-
-NEG = -1e30
 
 
 @dataclass
@@ -54,17 +52,17 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
     Returns (γ [T, S] state occupancies, expected self-loop counts [S], expected forward counts
     [S] (the last state's exit counts 1), log P(X))."""
     T, S = emit.shape
-    alpha = np.full((T, S), NEG)
+    alpha = np.full((T, S), NEG_INF)
     alpha[0, 0] = emit[0, 0]
-    move = np.full(S, NEG)
+    move = np.full(S, NEG_INF)
     for t in range(1, T):
         prev = alpha[t - 1]
         move[1:] = prev[:-1] + step[:-1]
         alpha[t] = np.logaddexp(prev + loop, move) + emit[t]
     log_p = float(alpha[T - 1, S - 1])
-    beta = np.full((T, S), NEG)
+    beta = np.full((T, S), NEG_INF)
     beta[T - 1, S - 1] = 0.0
-    move = np.full(S, NEG)
+    move = np.full(S, NEG_INF)
     for t in range(T - 2, -1, -1):
         nxt = emit[t + 1] + beta[t + 1]
         move[:-1] = step[:-1] + nxt[1:]
@@ -131,7 +129,7 @@ def em_pass(hmm: PhoneHMM, X: list[np.ndarray], seqs: list[list[str]]) -> Accumu
         emit = tot[..., 0].astype(np.float64)
         loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
         gamma, xl, xs, log_p = forward_backward(emit, loop, step)
-        if log_p <= NEG / 2:
+        if log_p <= NEG_INF / 2:
             acc.skipped += 1
             continue
         post = gamma[..., None] * np.exp(comp - tot)

@@ -13,13 +13,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from avdb.align.decode import Graph
+from avdb.align.decode import NEG_INF, Graph
 from avdb.config import MfccConfig
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import PHONE_CLASSES, phone_class
 from avdb.errors import AvdbError
 
-LOG_FLOOR = -1e30
 HOP_S = MfccConfig().hop_s
 
 
@@ -110,12 +109,12 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
             arcs += [(last, sn, weight) for last in lasts]
             exits.append(sn)
     N = len(labels)
-    a = np.full((N, N), LOG_FLOOR)
+    a = np.full((N, N), NEG_INF)
     for i, j, wt in arcs:
         a[i, j] = wt
-    start = np.full(N, LOG_FLOOR)
+    start = np.full(N, NEG_INF)
     start[starts] = 0.0
-    final = np.full(N, LOG_FLOOR)
+    final = np.full(N, NEG_INF)
     final[exits] = 0.0
     idx = [hmm.index(p) for p in models]
     return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), labels, models, word_of, pos_of,

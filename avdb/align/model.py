@@ -13,10 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from avdb.align.decode import Graph, viterbi_graph
+from avdb.align.decode import NEG_INF, Graph, viterbi_graph
 from avdb.config import AlignerConfig
-
-LOG_FLOOR = -1e30
 
 
 def features(mfcc: np.ndarray) -> np.ndarray:
@@ -93,11 +91,11 @@ class PhoneHMM:
 
 def linear_graph(hmm: PhoneHMM, phone_idx: list[int]) -> tuple[Graph, list[int]]:
     n = len(phone_idx)
-    arcs = np.full((n, n), LOG_FLOOR)
+    arcs = np.full((n, n), NEG_INF)
     arcs[np.arange(n - 1), np.arange(1, n)] = 0.0
-    start = np.full(n, LOG_FLOOR)
+    start = np.full(n, NEG_INF)
     start[0] = 0.0
-    final = np.full(n, LOG_FLOOR)
+    final = np.full(n, NEG_INF)
     final[-1] = 0.0
     return Graph(arcs, start, final, hmm.loop[phone_idx], hmm.step[phone_idx]), phone_idx
 

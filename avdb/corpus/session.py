@@ -24,6 +24,7 @@ from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
 from avdb.corpus.mocap import UNIT_SCALE, Markers, read_markers
 from avdb.corpus.phones import corpus_phone, is_vowel, phone_class
 from avdb.errors import InputError
+from avdb.mpeg4 import FAP_FDPS  # noqa: F401  (the FDPs of the paper's 15 FAPs; tests import it from here)
 
 MOCAP_SUFFIXES = (".trc", ".c3d", ".csv")
 AXIS_NAMES = ("x", "y", "z")
@@ -32,8 +33,6 @@ SESSION_KEYS = {"speaker", "name", "units", "axes", "neutral", "phone_tier", "wo
 # session.toml keys that say how features are computed, not what the files hold: an adapter
 # session's content hash leaves them out (adding one never makes a stored session look changed)
 FEATURIZE_KEYS = ("lowpass_hz",)
-# The FDPs of the paper's 15 FAPs (``featurize.fap.FAP_TABLE``; corpus may not import featurize).
-FAP_FDPS = ("2.1", "2.2", "2.3", "8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.7", "8.8")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\- ]{0,127}$")
 
 

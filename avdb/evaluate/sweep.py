@@ -8,6 +8,7 @@ are in the run's log (``sweep`` / ``ablation``), never parsed back from its name
 
 from __future__ import annotations
 
+from avdb import levers as _levers
 from avdb.config import SelectConfig, replace
 from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
@@ -15,10 +16,8 @@ from avdb.select.methods import ablations, store_config
 from avdb.store.db import Store
 from avdb.synthesis.synthesizer import synth_split
 
-SWEEPABLE = {"alpha": float, "candidates": int, "prefilter": int, "trajectory_smooth": float,
-             "class_weight": float, "guide_weight": float, "guide_blend": float, "duration_weight": float,
-             "guide_window": float, "join_velocity": float, "warp_natural": float, "fap_smooth": float,
-             "lead_ms": float, "guide_evidence": float}
+# What may be swept, with the type its values are parsed as: every row of the lever table.
+SWEEPABLE: dict[str, type] = dict(_levers.SWEEPABLE)
 
 
 def parse_sweep(text: str) -> tuple[str, list]:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avdb import levers as _levers
 from avdb.config import FAP_COLUMNS, SelectConfig, replace, to_dict, to_json
 from avdb.errors import StoreError
 from avdb.evaluate.metrics import cc, nanmean
@@ -28,21 +29,9 @@ from avdb.store import runs_io
 from avdb.store.db import Store
 
 SPLIT = "validation"
-# The levers and the values tried (0 = off). Order matters little: rounds repeat.
-GRID: dict[str, tuple] = {
-    "guide_window": (0.0, 1.0),
-    "guide_blend": (0.0, 0.25, 0.5, 0.75),     # < 1: part of every frame stays from recorded units
-    "guide_weight": (0.0, 3.0, 10.0, 30.0),
-    "trajectory_smooth": (0.0, 15.0, 25.0, 40.0),
-    "class_weight": (0.0, 0.5, 1.0, 2.0),
-    "join_velocity": (0.0, 1.0, 3.0),
-    "warp_natural": (0.0, 0.5, 1.0),
-    "fap_smooth": (0.0, 1.0),
-    "lead_ms": (-20.0, -10.0, 0.0, 10.0, 20.0, 30.0),
-    "guide_evidence": (0.0, 3.0, 10.0, 30.0),
-    "alpha": (0.3, 0.5, 0.7),
-    "candidates": (15, 30, 60),
-}
+# The levers and the values tried (0 = off), in the order visited: the ``grid`` of every row of the
+# lever table (avdb/levers.py). Order matters little: rounds repeat.
+GRID: dict[str, tuple] = dict(_levers.GRID)
 
 
 @dataclass(frozen=True)
@@ -150,14 +139,3 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
             "validation": best_score,
             "seconds": time.perf_counter() - t0}
 
-
-def search_table(table: list[dict]) -> str:
-    """The search as a plain-text table (rounded for printing)."""
-    f = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    lines = [f"{'round':>5}  {'lever':<18} {'value':>7}  {'val CC':>6}  {'closure':>7}  {'lag':>3}  chosen"]
-    for r in table:
-        v = "" if r["value"] is None else f"{r['value']:g}"
-        lag = "-" if r.get("lag_frames") is None else str(r["lag_frames"])
-        lines.append(f"{r['round']:>5}  {r['lever']:<18} {v:>7}  {f(r['cc'])}  {f(r.get('bilabial_closure'))}  "
-                     f"{lag:>3}  {'*' if r['chosen'] else ''}")
-    return "\n".join(lines)

@@ -9,26 +9,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from avdb.config import FAP_IDS
-
-# FAP id → (FDP, FAPU name, axis index, sign); value = sign · Δ[axis] / FAPU.
-FAP_TABLE: dict[int, tuple[str, str, int, float]] = {
-    3: ("2.1", "MNS", 1, -1.0), 14: ("2.1", "MNS", 2, +1.0), 15: ("2.1", "MW", 0, -1.0),
-    16: ("2.3", "MNS", 2, +1.0), 17: ("2.2", "MNS", 2, +1.0),
-    51: ("8.1", "MNS", 1, -1.0), 52: ("8.2", "MNS", 1, +1.0),
-    53: ("8.3", "MW", 0, +1.0), 54: ("8.4", "MW", 0, -1.0),
-    55: ("8.5", "MNS", 1, -1.0), 56: ("8.6", "MNS", 1, -1.0),
-    57: ("8.7", "MNS", 1, +1.0), 58: ("8.8", "MNS", 1, +1.0),
-    59: ("8.3", "MNS", 1, +1.0), 60: ("8.4", "MNS", 1, +1.0),
-}
-FAP_NAMES: dict[int, str] = {
-    3: "open_jaw", 14: "thrust_jaw", 15: "shift_jaw", 16: "push_b_lip", 17: "push_t_lip",
-    51: "lower_t_midlip_o", 52: "raise_b_midlip_o", 53: "stretch_l_cornerlip_o",
-    54: "stretch_r_cornerlip_o", 55: "lower_t_lip_lm_o", 56: "lower_t_lip_rm_o",
-    57: "raise_b_lip_lm_o", 58: "raise_b_lip_rm_o", 59: "raise_l_cornerlip_o",
-    60: "raise_r_cornerlip_o",
-}
-FAPU_NAMES = ("MNS", "MW", "ENS", "ES")
+# The MPEG-4 definitions live in avdb.mpeg4 (the names stay importable from here).
+from avdb.mpeg4 import (  # noqa: F401
+    FAP_IDS,
+    FAP_NAMES,
+    FAP_TABLE,
+    FAPU_DEFINITIONS,
+    FAPU_DIVISOR,
+    FAPU_NAMES,
+    fdp_displacements,
+)
 
 
 def apply_axes(xyz: np.ndarray, axes: tuple[str, str, str]) -> np.ndarray:
@@ -67,20 +57,18 @@ def fapu(neutral: dict[str, np.ndarray], overrides: dict[str, float] | None = No
     ``overrides`` (MNS0 … in mm, from ``[fapu]``) win; ``defaults`` fill what cannot be measured.
     Returns the values and a description of their source.
     """
-    defs = {"MNS": ("9.15", "2.2", 1), "MW": ("8.3", "8.4", 0),
-            "ENS": ("3.5", "9.15", 1), "ES": ("3.5", "3.6", 0)}
     out: dict[str, float] = {}
     sources = []
-    for name, (a, b, axis) in defs.items():
+    for name, (a, b, axis) in FAPU_DEFINITIONS.items():
         key = f"{name}0"
         if overrides and key in overrides:
-            out[name] = overrides[key] / 1024.0
+            out[name] = overrides[key] / FAPU_DIVISOR
             sources.append(f"{name}=[fapu]")
         elif a in neutral and b in neutral and neutral[a][axis] - neutral[b][axis] > 0:
-            out[name] = float(neutral[a][axis] - neutral[b][axis]) / 1024.0
+            out[name] = float(neutral[a][axis] - neutral[b][axis]) / FAPU_DIVISOR
             sources.append(f"{name}=neutral")
         elif defaults and key in defaults:
-            out[name] = defaults[key] / 1024.0
+            out[name] = defaults[key] / FAPU_DIVISOR
             sources.append(f"{name}=default")
     return out, ", ".join(sources)
 
@@ -109,15 +97,3 @@ def faps(positions: dict[str, np.ndarray], neutral: dict[str, np.ndarray],
             out[:, j] = sign * (positions[fdp][:, axis] - neutral[fdp][axis]) / units[unit]
     return out
 
-
-def fdp_displacements(fap_values: np.ndarray, units: dict[str, float]) -> dict[str, np.ndarray]:
-    """Inverse of :func:`faps`: FDP id → [shape=(n, 3)] displacement (mm) implied by the FAPs.
-
-    Used by the demo talker (to place markers) and the report's player.
-    """
-    disp: dict[str, np.ndarray] = {}
-    for j, fap_id in enumerate(FAP_IDS):
-        fdp, unit, axis, sign = FAP_TABLE[fap_id]
-        d = disp.setdefault(fdp, np.zeros((fap_values.shape[0], 3)))
-        d[:, axis] += sign * np.nan_to_num(fap_values[:, j]) * units[unit]
-    return disp

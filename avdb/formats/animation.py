@@ -4,7 +4,7 @@ writes it in the format its file name asks for (DESIGN.md §10).
 Suffixes: ``.fap`` ``.csv`` ``.json`` (the FAP stream), ``.arkit.csv`` (Live Link Face layout),
 ``.rhubarb.json`` ``.rhubarb.tsv`` (mouth cues), ``.visemes.json`` (15 Oculus visemes), ``.glb``
 (face mesh with one morph target per FAP and a weights animation) and ``.mp4`` (the face drawn
-frame by frame with the audio).
+frame by frame with the audio): one entry each in the registry :mod:`avdb.formats.suffixes`.
 """
 
 from __future__ import annotations
@@ -16,12 +16,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS, ExportConfig
 from avdb.errors import AvdbError
-
-SUFFIXES: tuple[str, ...] = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json", ".fap", ".csv",
-                             ".json", ".glb", ".mp4")
-
-STREAM_SUFFIXES = (".fap", ".csv", ".json")
-CALIBRATED_SUFFIXES = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json")
+from avdb.formats.suffixes import CALIBRATED_SUFFIXES, FORMATS, STREAM_SUFFIXES, SUFFIXES, suffix_of  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -75,15 +70,14 @@ def resample(anim: Animation, fps: float) -> Animation:
 
 def format_of(path: str | Path) -> str:
     """The export suffix of a file name (longest match), or an error listing the choices."""
-    name = Path(path).name.lower()
-    for s in SUFFIXES:
-        if name.endswith(s) and len(name) > len(s):
-            return s
+    suffix = suffix_of(Path(path).name)
+    if suffix is not None:
+        return suffix
     raise AvdbError(f"-o {path}: the file name must end in one of {', '.join(SUFFIXES)}")
 
 
 def default_fps(suffix: str, cfg: ExportConfig = ExportConfig()) -> float:
-    return {".arkit.csv": cfg.arkit_fps, ".mp4": cfg.video_fps}.get(suffix, cfg.fps)
+    return FORMATS[suffix].default_fps(cfg)
 
 
 def write_animation(path: str | Path, anim: Animation, *, fps: float | None = None,
@@ -94,50 +88,12 @@ def write_animation(path: str | Path, anim: Animation, *, fps: float | None = No
     if fps is not None and fps <= 0:
         raise AvdbError(f"--fps {fps:g}: must be positive")
     rate = float(fps or default_fps(suffix, cfg))
-    if suffix in STREAM_SUFFIXES and fps is None and anim.fps:
+    if FORMATS[suffix].stream and fps is None and anim.fps:
         a, rate = anim, float(anim.fps)       # the FAP stream as synthesized, frame for frame
     else:
         a = resample(anim, rate)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    frames = len(a.times)
-    if suffix in STREAM_SUFFIXES:
-        from avdb.formats.stream import write_stream
-
-        write_stream(path, a.times, a.faps, fps=rate, name=a.name, units=a.units, meta=a.meta)
-    elif suffix == ".arkit.csv":
-        from avdb.formats.arkit_csv import write_arkit_csv
-
-        write_arkit_csv(path, a, cfg=cfg)
-    elif suffix in (".rhubarb.json", ".rhubarb.tsv"):
-        from avdb.formats.rhubarb import write_rhubarb
-
-        frames = write_rhubarb(path, a, cfg=cfg)
-    elif suffix == ".visemes.json":
-        from avdb.formats.visemes import write_visemes
-
-        write_visemes(path, a, cfg=cfg)
-    elif suffix == ".glb":
-        from avdb.formats.glb import write_glb
-
-        write_glb(path, a)
-    else:
-        from avdb.render.video import write_mp4
-
-        frames = write_mp4(path, a, fps=rate, cfg=cfg)
+    written = FORMATS[suffix].write(path, a, fps=rate, cfg=cfg)
+    frames = len(a.times) if written is None else written
     return {"out": str(path), "format": suffix, "fps": rate, "frames": frames}
 
-
-def mouth_channels(anim: Animation) -> dict[str, np.ndarray]:
-    """Per-frame 0…1 channels the mouth-shape exports read: JawOpen, lips apart
-    (JawOpen − MouthClose), protrusion (MouthFunnel + MouthPucker) and corner stretch."""
-    from avdb.retarget.arkit import ARKIT_NAMES, arkit_weights
-
-    if anim.calibration is None:
-        raise AvdbError(f"{anim.name}: no ARKit calibration (it comes from the store's training frames)")
-    W = arkit_weights(anim.faps, anim.calibration)
-
-    def ch(name):
-        return W[:, ARKIT_NAMES.index(name)]
-    return {"arkit": W, "jaw_open": ch("JawOpen"), "lips_apart": ch("JawOpen") - ch("MouthClose"),
-            "protrusion": ch("MouthFunnel") + ch("MouthPucker"),
-            "stretch": 0.5 * (ch("MouthStretchLeft") + ch("MouthStretchRight"))}

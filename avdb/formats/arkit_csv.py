@@ -47,7 +47,7 @@ def arkit_rows(times: np.ndarray, weights: np.ndarray, *, timecode_fps: float = 
 
 
 def write_arkit_csv(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig()) -> None:
-    from avdb.formats.animation import mouth_channels
+    from avdb.formats.channels import mouth_channels
 
     W = mouth_channels(anim)["arkit"]
     Path(path).write_text(arkit_rows(anim.times, W, timecode_fps=cfg.timecode_fps), encoding="utf-8")

@@ -7,8 +7,7 @@ import os
 from pathlib import Path
 
 from avdb.errors import InputError
-
-STREAM_SUFFIXES = (".fap", ".csv", ".json")
+from avdb.formats.suffixes import STREAM_SUFFIXES
 
 
 def check_output_file(path: str | os.PathLike, *, suffixes: tuple[str, ...] | None = STREAM_SUFFIXES) -> Path:

@@ -42,7 +42,7 @@ def rhubarb_tsv(cues: list[tuple[int, int, str]], *, duration_cs: int) -> str:
 
 
 def cues_of(anim, cfg: ExportConfig = ExportConfig()) -> list[tuple[int, int, str]]:
-    from avdb.formats.animation import mouth_channels
+    from avdb.formats.channels import mouth_channels
     from avdb.retarget.mouth import mouth_cues
 
     ch = mouth_channels(anim)

@@ -13,7 +13,7 @@ from avdb.retarget.mouth import OCULUS_VISEMES
 
 
 def visemes_of(anim, cfg: ExportConfig = ExportConfig()) -> np.ndarray:
-    from avdb.formats.animation import mouth_channels
+    from avdb.formats.channels import mouth_channels
     from avdb.retarget.mouth import oculus_visemes
 
     ch = mouth_channels(anim)

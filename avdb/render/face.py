@@ -24,14 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from avdb.config import FAP_IDS
-from avdb.featurize.fap import FAP_TABLE
+from avdb.mpeg4 import FAP_FDPS, FAP_IDS, FAP_TABLE, FAPU_DIVISOR
 
 MNS0_MM = 30.0
 MW0_MM = 50.0
-TEMPLATE_FAPU = {"MNS": MNS0_MM / 1024, "MW": MW0_MM / 1024}
+TEMPLATE_FAPU = {"MNS": MNS0_MM / FAPU_DIVISOR, "MW": MW0_MM / FAPU_DIVISOR}
 
-FDPS: tuple[str, ...] = ("2.1", "2.2", "2.3", "8.1", "8.2", "8.3", "8.4", "8.5", "8.6", "8.7", "8.8")
+FDPS: tuple[str, ...] = FAP_FDPS          # the FDPs the 15 FAPs move (columns of the control matrix)
 # control → (neutral position mm, {FDP: weight}); lip points carry the protrusion FDP 2.2/2.3.
 CONTROLS: dict[str, tuple[tuple[float, float, float], dict[str, float]]] = {
     "jaw": ((0.0, -62.0, -6.0), {"2.1": 1.0}),
@@ -145,8 +144,8 @@ def speaker_scale(fapu: dict[str, float | None] | None) -> np.ndarray:
     """(sx, sy, sz) that scales the template to a speaker's FAPU (1 for the template itself)."""
     fapu = fapu or {}
     mns, mw = fapu.get("MNS"), fapu.get("MW")
-    sy = (mns * 1024 / MNS0_MM) if mns else 1.0
-    sx = (mw * 1024 / MW0_MM) if mw else sy
+    sy = (mns * FAPU_DIVISOR / MNS0_MM) if mns else 1.0
+    sx = (mw * FAPU_DIVISOR / MW0_MM) if mw else sy
     return np.array([sx, sy, sy])
 
 
@@ -169,7 +168,7 @@ def player_geometry() -> dict:
                 "W": np.round(o.W, 4).tolist()}
     return {"fdps": list(FDPS), "controls": list(CONTROL_NAMES), "A": control_matrix().tolist(),
             "front": [pack(o) for o in FRONT], "profile": [pack(o) for o in PROFILE],
-            "template_fapu": {"MNS": MNS0_MM / 1024, "MW": MW0_MM / 1024}, "MNS0": MNS0_MM, "MW0": MW0_MM,
+            "template_fapu": dict(TEMPLATE_FAPU), "MNS0": MNS0_MM, "MW0": MW0_MM,
             "lateral_faps": sorted(LATERAL_FAPS)}
 
 

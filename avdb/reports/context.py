@@ -179,9 +179,9 @@ def perceptual_rows(conn, run_id: int) -> list[dict]:
 
 
 def tuned_summary(conn) -> dict | None:
-    """The store's tuned avdb configuration (``avdb tune``): its levers, when, whether the training
-    split changed since, and the search table."""
-    from avdb.select.methods import ALL_LEVERS
+    """The store's tuned avdb configuration (``avdb tune``): its levers (with what each does, from
+    the lever table), when, whether the training split changed since, and the search table."""
+    from avdb.levers import BY_NAME, LEVER_NAMES
     from avdb.store.units_io import training_state
 
     t = runs_io.tuned(conn, "avdb")
@@ -189,6 +189,6 @@ def tuned_summary(conn) -> dict | None:
         return None
     cfg = t["config"]
     shown = {k: cfg[k] for k in ("alpha", "candidates")}
-    shown.update({k: cfg.get(k) for k in ALL_LEVERS if cfg.get(k)})
-    return {"levers": shown, "tuned_at": t["tuned_at"], "stale": t["state"] != training_state(conn),
-            "search": t["search"]}
+    shown.update({k: cfg.get(k) for k in LEVER_NAMES if cfg.get(k)})
+    return {"levers": shown, "docs": {k: BY_NAME[k].doc for k in shown}, "tuned_at": t["tuned_at"],
+            "stale": t["state"] != training_state(conn), "search": t["search"]}

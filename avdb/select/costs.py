@@ -1,9 +1,10 @@
-"""Target cost (paper Eq. 3); Eq. 4's join cost is computed inside the search
-(:func:`avdb.select.viterbi.viterbi`) and Eq. 2's weighting is applied by the selector.
+"""Target cost (paper Eq. 3) and join cost (Eq. 4); Eq. 2's weighting is applied by the selector.
 
 All functions take arrays and return arrays; no I/O. Acoustic distances are Euclidean on
-std-normalised MFCC thirds (48 values). The numpy oracles the tests check these against are in
-``tests/select/oracles.py``.
+std-normalised MFCC thirds (48 values). :func:`join_costs` is Eq. 4's one definition: the numpy
+search (:func:`avdb.select.viterbi.viterbi` on small lattices) and the selector's cost breakdown
+call it, and the compiled search (``avdb.select.kernels``), which computes it in place, is tested
+against it. The numpy oracles of the other functions are in ``tests/select/oracles.py``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,19 @@ def neighbour_table(prev_row: np.ndarray, next_row: np.ndarray) -> np.ndarray:
     """[5, N] rows of the units m = −2…2 places away in their own take (−1: none)."""
     return np.ascontiguousarray(np.stack([neighbour_rows(prev_row, next_row, m) for m in (-2, -1, 0, 1, 2)]),
                                 dtype=np.int64)
+
+
+def join_costs(last: np.ndarray, first: np.ndarray, natural: np.ndarray, *, weight: float = 1.0) -> np.ndarray:
+    """C^v (Eq. 4) of unit pairs, times ``weight``: ``weight · ‖last − first‖``, and 0 where the
+    second unit directly follows the first in its take (a natural join).
+
+    last : [..., D] last-frame FAPs of the earlier unit of each pair; first : [..., D] first-frame
+    FAPs of the later one (broadcast against ``last``: ``last[:, None]`` and ``first[None]`` give
+    every pair of two steps). Uncaptured (NaN) FAPs must be given as 0, so they add nothing.
+    natural : [...] bool, broadcast with the pairs. Returns [...] costs (float64).
+    """
+    d = np.asarray(last, np.float64) - np.asarray(first, np.float64)
+    return np.where(natural, 0.0, weight * np.sqrt((d * d).sum(-1)))
 
 
 def target_costs(target_acoustic: np.ndarray, target_vowel: np.ndarray, cand_target: np.ndarray,

@@ -1,9 +1,10 @@
 """Compiled kernels for the hot loops of selection (numba, which librosa already brings).
 
 Private fast paths: call them through :func:`avdb.select.costs.target_costs` and
-:func:`avdb.select.viterbi.viterbi`. Each computes exactly what its numpy oracle in
-``tests/select/oracles.py`` computes (the tests check they agree); they only avoid materialising
-the gathered rows. Compiled code is cached on disk (``cache=True``).
+:func:`avdb.select.viterbi.viterbi`. Each computes exactly what its numpy oracle computes (the
+tests check they agree): the lock-step Viterbi computes Eq. 4 in place as
+:func:`avdb.select.costs.join_costs` defines it, the target cost is ``tests/select/oracles.py``'s;
+they only avoid materialising the gathered rows. Compiled code is cached on disk (``cache=True``).
 """
 
 from __future__ import annotations

@@ -9,21 +9,21 @@ per store on its validation split and stores them as that store's default ``avdb
 
 from __future__ import annotations
 
+from avdb import levers as _levers
 from avdb.config import SelectConfig, from_dict, replace
 from avdb.errors import ConfigError
 
 PAPER = SelectConfig(method="paper")
-# Chosen on the demo talker's validation split (README, "Fidelity"). `avdb tune` does better per store
-# (on the demo talker with the phone_window guide: validation CC 0.851 against 0.838) but that guide
-# costs synthesis speed (1 h batch 16.9 s instead of 11.8 s), so it is the tuned default, not the built-in.
-LEVERS = {"trajectory_smooth": 25.0, "class_weight": 1.0, "guide_weight": 10.0, "guide_blend": 0.5}
-# Every lever of the avdb method (0 = off, as in ``paper``); the first four are on in AVDB.
-ALL_LEVERS = ("trajectory_smooth", "class_weight", "guide_weight", "guide_blend", "guide_window",
-              "join_velocity", "warp_natural", "fap_smooth", "lead_ms", "guide_evidence", "duration_weight")
+# The built-in levers (``builtin`` rows of the lever table, avdb/levers.py), chosen on the demo talker's
+# validation split (README, "Fidelity"). `avdb tune` does better per store (on the demo talker with the
+# phone_window guide: validation CC 0.851 against 0.838) but that guide costs synthesis speed (1 h batch
+# 16.9 s instead of 11.8 s), so it is the tuned default, not the built-in.
+LEVERS: dict[str, float] = dict(_levers.BUILTIN)
+# Every lever of the avdb method (0 = off, as in ``paper``), in the lever table's order.
+ALL_LEVERS: tuple[str, ...] = _levers.LEVER_NAMES
 AVDB = replace(PAPER, method="avdb", **LEVERS)
 # The value each lever takes when the ablation switches it on (``avdb+X``) while it is off.
-ON_VALUES = {**LEVERS, "guide_window": 1.0, "join_velocity": 1.0, "warp_natural": 1.0, "fap_smooth": 1.0,
-             "lead_ms": 10.0, "guide_evidence": 5.0}
+ON_VALUES: dict[str, float] = dict(_levers.ON_VALUES)
 
 METHODS = {"paper": PAPER, "avdb": AVDB}
 
@@ -37,12 +37,13 @@ def ablations(base: SelectConfig = AVDB) -> dict[str, SelectConfig]:
     """``paper``, ``paper`` + each lever of ``base`` alone, ``base`` − each lever, ``base`` + each
     lever it leaves off (at :data:`ON_VALUES`), and ``avdb`` (= base).
 
-    A lever that only acts through another (``guide_window`` through ``guide_weight`` /
-    ``guide_blend``) is added to ``paper`` together with those."""
+    A lever that only acts through others (its ``through`` in the lever table: ``guide_window``
+    and ``guide_evidence`` through ``guide_weight`` / ``guide_blend``, ``fap_smooth`` through
+    ``trajectory_smooth``) is added to ``paper`` together with those of them ``base`` has on."""
     on = levers_of(base)
     out = {"paper": PAPER}
     for k, v in on.items():
-        extra = {g: getattr(base, g) for g in ("guide_weight", "guide_blend") if g in on} if k == "guide_window" else {}
+        extra = {g: getattr(base, g) for g in _levers.BY_NAME[k].through if g in on}
         out[f"paper+{k}"] = replace(PAPER, method="avdb", **{k: v, **extra})
     for k in on:
         out[f"avdb-{k}"] = replace(base, **{k: 0.0})

@@ -18,7 +18,7 @@ import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
-from avdb.select.costs import neighbour_table, target_costs
+from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import (
     TrajectoryGuide,
@@ -413,9 +413,9 @@ class Selector:
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
         """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""
-        d = np.linalg.norm(self.last[rows[:-1]] - self.first[rows[1:]], axis=1)
-        d[self.units.next_row[rows[:-1]] == rows[1:]] = 0.0
-        return np.r_[0.0, (1.0 - self.cfg.alpha) / self.scales.s_v * d]
+        d = join_costs(self.last[rows[:-1]], self.first[rows[1:]], self.units.next_row[rows[:-1]] == rows[1:],
+                       weight=(1.0 - self.cfg.alpha) / self.scales.s_v)
+        return np.r_[0.0, d]
 
     def _render(self, batch, b: Batch, R, T, B, choice, times) -> list[Selection]:
         u = self.units

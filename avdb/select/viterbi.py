@@ -3,7 +3,7 @@
 The one entry point is :func:`viterbi`. Its fast path is a compiled kernel
 (``avdb.select.kernels``) that computes the join cost of Eq. 4 in place, so even brute-force
 lattices of thousands of candidates per step need O(K) memory; small lattices take a numpy path
-(so a cold one-file synth never loads numba). Both are tested against exhaustive search and each
+(so a cold one-file synth never loads numba) on :func:`avdb.select.costs.join_costs`. Both are tested against exhaustive search and each
 other; a plain per-step dynamic programme is the oracle in ``tests/select/oracles.py``.
 """
 
@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from avdb.select import kernels
+from avdb.select.costs import join_costs
 
 
 def viterbi(rows: np.ndarray, target: np.ndarray, last: np.ndarray, first: np.ndarray,
@@ -50,9 +51,8 @@ def _viterbi_small(rows, target, last, first, next_row, w_join, lengths) -> np.n
     final[done] = np.argmin(best[done], axis=1)
     for j in range(1, N):
         rp, rc = rows[:, j - 1], rows[:, j]
-        d = last[rp][:, :, None, :] - first[rc][:, None, :, :]
-        join = w_join * np.sqrt((d * d).sum(-1))
-        join[next_row[rp][:, :, None] == rc[:, None, :]] = 0.0
+        join = join_costs(last[rp][:, :, None, :], first[rc][:, None, :, :],
+                          next_row[rp][:, :, None] == rc[:, None, :], weight=w_join)      # Eq. 4
         join[(rp < 0)[:, :, None] | (rc < 0)[:, None, :]] = np.inf
         total = best[:, :, None] + join                              # [U, K_prev, K]
         arg = np.argmin(total, axis=1)

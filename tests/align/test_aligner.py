@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from avdb.align.decode import NEG, Graph, path_score, viterbi_graph
+from avdb.align.decode import NEG_INF, Graph, path_score, viterbi_graph
 from avdb.errors import AvdbError
 from tests.cli_runner import run_avdb
 
@@ -18,7 +18,7 @@ def test_decoder_equals_brute_force_on_a_tiny_hmm(N, T):
     g = Graph(arcs=np.log(rng.random((N, N))), start=np.log(rng.random(N)), final=np.log(rng.random(N)),
               loop=np.log(rng.uniform(0.2, 0.8, (N, 3))), step=np.log(rng.uniform(0.2, 0.8, (N, 3))))
     emit = np.log(rng.random((T, N, 3)))
-    best = NEG
+    best = NEG_INF
     for nodes in itertools.product(range(N), repeat=T):
         for states in itertools.product(range(3), repeat=T):
             best = max(best, path_score(emit, g, list(nodes), list(states)))

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from avdb.config import replace
-from avdb.evaluate.tune import coordinate_search, search_table, tune
+from avdb.evaluate.tune import coordinate_search, tune
 from avdb.select.methods import AVDB, PAPER, method_config, store_config
+from avdb.show import search_table
 from avdb.store import open_store
 
 SMALL_GRID = {"guide_blend": (0.0, 0.5), "trajectory_smooth": (0.0, 25.0)}

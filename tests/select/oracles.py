@@ -1,7 +1,9 @@
 """Numpy oracles for the compiled search and costs of ``avdb.select`` (tests only).
 
-Plain, readable implementations of Eq. 3, Eq. 4 and the Viterbi search: the library's compiled
-``avdb.select.viterbi.viterbi`` and ``avdb.select.costs.target_costs`` must agree with them.
+Plain, readable implementations of Eq. 3 and the Viterbi search: the library's compiled
+``avdb.select.viterbi.viterbi`` and ``avdb.select.costs.target_costs`` must agree with them. Eq. 4
+has one definition, the library's numpy :func:`avdb.select.costs.join_costs`; the oracle below
+arranges it for every pair of two steps.
 """
 
 from __future__ import annotations
@@ -56,18 +58,18 @@ def target_costs_reference(target_acoustic: np.ndarray, target_vowel: np.ndarray
 
 
 def join_costs(last: np.ndarray, first: np.ndarray, natural: np.ndarray) -> np.ndarray:
-    """C^v (Eq. 4) between every unit of step j−1 and every unit of step j.
+    """C^v (Eq. 4) between every unit of step j−1 and every unit of step j, through the library's
+    one definition (:func:`avdb.select.costs.join_costs`, which the compiled search is tested against).
 
     last : [K1, 15] last-frame FAPs of the previous candidates; first : [K2, 15] first-frame FAPs.
     natural : [K1, K2] bool, True where the second unit directly follows the first in its take
     (cost 0). NaN FAPs contribute nothing. Returns [K1, K2].
     """
+    from avdb.select.costs import join_costs as eq4
+
     a = np.nan_to_num(last.astype(np.float64))
     b = np.nan_to_num(first.astype(np.float64))
-    d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
-    d = np.sqrt(np.maximum(d2, 0.0))
-    d[natural] = 0.0
-    return d
+    return eq4(a[:, None, :], b[None, :, :], natural)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from avdb.select.concatenate import concatenate, warp_times
+from avdb.select.costs import join_costs as join_costs_eq4
 from avdb.select.costs import neighbour_table, target_costs
 from avdb.select.viterbi import viterbi
 from tests.select.oracles import join_costs, target_costs_reference, viterbi_reference
@@ -26,10 +27,11 @@ def _lattice(rng, lengths, k=5, n_units=12, d=3):
 
 
 def _path_cost(rows, target, last, first, next_row, w_join, u, path):
+    """A path's Eq. 2 total with Eq. 4 from its one definition (``costs.join_costs``)."""
     total = sum(target[u, j, c] for j, c in enumerate(path))
     for j in range(1, len(path)):
         rp, rc = rows[u, j - 1, path[j - 1]], rows[u, j, path[j]]
-        total += 0.0 if next_row[rp] == rc else w_join * np.linalg.norm(last[rp] - first[rc])
+        total += float(join_costs_eq4(last[rp], first[rc], next_row[rp] == rc, weight=w_join))
     return total
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avdb.featurize.fap import fdp_displacements
+from avdb.mpeg4 import fapu_of, fdp_displacements
 
 # FDP id → (marker label, neutral position in MPEG-4 axes, mm). Origin under the nose (9.15).
 FACE: dict[str, tuple[str, tuple[float, float, float]]] = {
@@ -34,9 +34,8 @@ NECK = np.array([0.0, -80.0, -90.0])
 
 
 def fapu_mm() -> dict[str, float]:
-    n = {k: np.array(v) for k, (_, v) in FACE.items()}
-    return {"MNS": (n["9.15"][1] - n["2.2"][1]) / 1024, "MW": (n["8.3"][0] - n["8.4"][0]) / 1024,
-            "ENS": (n["3.5"][1] - n["9.15"][1]) / 1024, "ES": (n["3.5"][0] - n["3.6"][0]) / 1024}
+    """The demo face's FAPU (mm per unit), measured on its neutral FDPs."""
+    return fapu_of({k: v for k, (_, v) in FACE.items()})
 
 
 def labels() -> list[str]:
