@@ -110,6 +110,7 @@ class SelectConfig:
     fap_smooth: float = _paper("fap_smooth")
     lead_ms: float = _paper("lead_ms")
     guide_evidence: float = _paper("guide_evidence")
+    mfcc_normalise: float = _paper("mfcc_normalise")
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

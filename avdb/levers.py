@@ -69,6 +69,10 @@ TABLE: tuple[Lever, ...] = (
           "k (units): a target's guide weight (guide_weight, guide_blend) x n/(n + k), n = training units "
           "of its phone (a guide resting on few units is trusted less); 0: full weight",
           through=("guide_weight", "guide_blend")),
+    Lever("mfcc_normalise", 0.0, 1.0, (0.0, 1.0),
+          "1: the spectral part of Eq. 3 compares MFCCs normalised per speaker (store units: cepstral mean "
+          "and variance of each speaker's units) and per utterance (the input), so another person's voice "
+          "meets the units on one scale (DESIGN §13); 0: as recorded (CMS per take only)"),
     Lever("duration_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost of |log(unit duration / target duration)| (x d_med): units of the target's length "
           "need less time warping"),
