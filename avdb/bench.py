@@ -75,7 +75,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     from avdb.importer import import_path
     from avdb.select.lockstep import select_batch
     from avdb.select.methods import method_config
-    from avdb.store import init_store
+    from avdb.store import corpus_io, init_store
     from avdb.store.corpus_ops import paper_split
     from avdb.synthesis.synthesizer import Synthesizer, split_items
 
@@ -93,8 +93,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     import_s = time.perf_counter() - t0
     with store.begin() as conn:
         paper_split(conn)
-        speech_total = float(conn.exec_driver_sql("SELECT sum(duration_s) FROM takes").scalar())
-        n_takes = int(conn.exec_driver_sql("SELECT count(*) FROM takes").scalar())
+        speech_total, n_takes = corpus_io.speech_totals(conn)
     cfg = method_config("avdb")
     synth = Synthesizer(store, cfg)
     t0 = time.perf_counter()
@@ -137,9 +136,10 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
 
 def _one_test_take(store) -> tuple[str, str]:
     """(WAV, TextGrid) of the test take closest to 4 s (the new user's 3.8 s recording)."""
+    from avdb.store import corpus_io
+
     with store.connect() as conn:
-        path = conn.exec_driver_sql("SELECT audio_path FROM takes WHERE split = 'test' "
-                                    "ORDER BY abs(duration_s - 4.0), id LIMIT 1").scalar()
+        path = corpus_io.take_nearest(conn, "test", 4.0)
     return str(path), str(Path(path).with_suffix(".TextGrid"))
 
 
@@ -147,25 +147,23 @@ def _copy_aligner(work: Path, store, session: str) -> None:
     """An aligner for the transcript batch: trained once on the first session, copied in."""
     from avdb.align.service import train_aligner
     from avdb.importer import import_path
-    from avdb.store import init_store
-    from avdb.store import schema as s
+    from avdb.store import aligner_io, init_store
     from avdb.store.corpus_ops import paper_split
 
     path = work / "aligner.duckdb"
     al = init_store(path)
     with al.connect() as conn:
-        row = conn.execute(s.aligner_models.select()).mappings().first()
+        row = aligner_io.first_aligner(conn)
     if row is None:
         import_path(al, session, replace=True)
         with al.begin() as conn:
             paper_split(conn)
         train_aligner(al)
         with al.connect() as conn:
-            row = conn.execute(s.aligner_models.select()).mappings().first()
+            row = aligner_io.first_aligner(conn)
     al.close()
     with store.begin() as conn:
-        conn.execute(s.aligner_models.delete())
-        conn.execute(s.aligner_models.insert().values(**dict(row)))
+        aligner_io.replace_aligners(conn, row)
 
 
 def cold_synth_seconds(db: Path, wav: str, textgrid: str, work: Path, repeat: int = 3) -> float:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sqlalchemy as sa
 
 from avdb.align.coverage import text_coverage
 from avdb.align.decode import viterbi_graph
@@ -20,14 +18,15 @@ from avdb.config import AlignerConfig, SelfLabelConfig
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import normalise_phone
 from avdb.errors import AvdbError, StoreError
-from avdb.store import schema as s
-from avdb.store.db import Store, fetch_arrays
+from avdb.store import aligner_io, labels_io
+from avdb.store.db import Store
 from avdb.store.frames_io import mfcc_by_take, phones_by_take
 
 
-def take_features(conn, where: str, params=()) -> dict[int, np.ndarray]:
-    """take id → aligner features [T, 48] (MFCC + Δ + ΔΔ) of the takes matching ``where``."""
-    return {k: features(mat) for k, (_, mat) in mfcc_by_take(conn, where, params).items()}
+def take_features(conn, where: str | None = None, params=(), *, split: str | None = None) -> dict[int, np.ndarray]:
+    """take id → aligner features [T, 48] (MFCC + Δ + ΔΔ) of the takes of ``split`` (or matching
+    ``where``; see :func:`avdb.store.frames_io.takes_where`)."""
+    return {k: features(mat) for k, (_, mat) in mfcc_by_take(conn, where, params, split=split).items()}
 
 
 def frame_span(a: float, b: float, T: int) -> tuple[int, int]:
@@ -38,8 +37,8 @@ def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = A
                   progress=None) -> dict:
     """``avdb train-aligner``: HMMs from the training split's own labels, stored in the store."""
     with store.connect() as conn:
-        feats = take_features(conn, "t.split = 'train'")
-        labels = phones_by_take(conn, "t.split = 'train'")
+        feats = take_features(conn, split="train")
+        labels = phones_by_take(conn, split="train")
     if not feats:
         raise StoreError("no training takes — run `avdb split` first")
     utts = []
@@ -49,24 +48,22 @@ def train_aligner(store: Store, *, name: str = "default", cfg: AlignerConfig = A
             utts.append((x, [p for p, _, _ in ph], [frame_span(a, b, len(x)) for _, a, b in ph]))
     hmm = train_hmm(utts, cfg=cfg, progress=progress)
     with store.begin() as conn:
-        conn.execute(s.aligner_models.delete().where(s.aligner_models.c.name == name))
-        conn.execute(s.aligner_models.insert().values(
-            name=name, created_at=_dt.datetime.now().replace(microsecond=0), config_json=json.dumps(hmm.config),
-            summary_json=json.dumps(hmm.summary), model=hmm.to_bytes()))
+        aligner_io.put_aligner(conn, name, config_json=json.dumps(hmm.config), summary_json=json.dumps(hmm.summary),
+                               model=hmm.to_bytes())
     return {"name": name, **hmm.summary}
 
 
 def load_aligner(conn, name: str = "default") -> PhoneHMM:
-    row = conn.execute(sa.select(s.aligner_models.c.model).where(s.aligner_models.c.name == name)).first()
-    if row is None:
+    blob = aligner_io.aligner_blob(conn, name)
+    if blob is None:
         raise StoreError(f"no aligner {name!r} in the store — run `avdb train-aligner` first")
-    return PhoneHMM.from_bytes(bytes(row[0]))
+    return PhoneHMM.from_bytes(blob)
 
 
 def pronunciations(conn) -> dict[str, list[str]]:
     """Word → phones from the corpus's own word and phone tiers (most frequent pronunciation)."""
-    words = fetch_arrays(conn, "SELECT take_id, label, start_s, end_s FROM words WHERE label <> '' ORDER BY take_id, idx")
-    ph = phones_by_take(conn, "TRUE")
+    words = labels_io.words(conn)
+    ph = phones_by_take(conn)
     seen: dict[str, Counter] = {}
     for k, w, a, b in zip(words["take_id"], words["label"], words["start_s"], words["end_s"]):
         seq = tuple(p for p, pa, pb in ph.get(int(k), []) if pa >= a - 1e-4 and pb <= b + 1e-4 and p != "sil")

@@ -17,9 +17,10 @@ from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
 from avdb.evaluate.perceptual import perceptual
-from avdb.store import runs_io, stats
-from avdb.store.db import Store, fetch_arrays, insert_arrays
+from avdb.store import frames_io, runs_io, stats
+from avdb.store.db import Store
 from avdb.store.frames_io import mfcc_by_take
+from avdb.store.runs_io import save_scores
 from avdb.store.units_io import UnitTable, load_units
 
 
@@ -32,13 +33,8 @@ class SplitFrames:
 
 
 def split_frames(conn, run_id: int, split: str) -> SplitFrames | None:
-    cols = ", ".join(f"f.{c} AS r_{c}, s.{c} AS s_{c}" for c in FAP_COLUMNS)
-    d = fetch_arrays(conn, f"""
-        SELECT f.take_id, f.t_s, {cols}
-        FROM fap_frames f
-        JOIN synth_frames s ON s.take_id = f.take_id AND s.frame = f.frame AND s.run_id = ?
-        JOIN takes t ON t.id = f.take_id
-        WHERE t.split = ? ORDER BY f.take_id, f.frame""", (run_id, split))
+    """The recorded and synthesized frames of run ``run_id`` on ``split`` (None: it has none)."""
+    d = runs_io.paired_frames(conn, run_id, split)
     if not len(d["take_id"]):
         return None
     return SplitFrames(d["take_id"].astype(np.int64), d["t_s"],
@@ -67,8 +63,7 @@ def bank_frames(units: UnitTable) -> tuple[np.ndarray, np.ndarray]:
 
 def split_phones(conn, split: str) -> dict[str, np.ndarray]:
     """The phones of every take of ``split`` (take_id, phone, phone_class, start_s, end_s)."""
-    return fetch_arrays(conn, "SELECT p.take_id, p.phone, p.phone_class, p.start_s, p.end_s FROM phones p "
-                        "JOIN takes t ON t.id = p.take_id WHERE t.split = ? ORDER BY p.take_id, p.idx", (split,))
+    return frames_io.split_phones(conn, split)
 
 
 def predict_window(model, ph: dict, take: np.ndarray, t_s: np.ndarray) -> np.ndarray:
@@ -117,7 +112,7 @@ def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
                                   lam=cfg.window_lambda) for k in kinds}
     if len(models) == 1:
         return models[kinds[0]], {"model": kinds[0]}
-    rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = 'validation')")
+    rec = frames_io.recorded_frames(conn, split="validation")
     if not len(rec["t_s"]):
         return models["ridge"], {"model": "ridge"}
     R = np.column_stack([rec[c] for c in FAP_COLUMNS])
@@ -141,7 +136,7 @@ class Baselines:
         glob = kt + np.array([units.take_offset[int(t)] for t in units.take_id])[:, None]
         traj = sample_bank(units.bank_t, units.bank, glob.reshape(-1)).reshape(len(units), bl.KNOTS, -1)
         self.phone_mean = bl.fit_phone_mean(units.phone.astype(str), units.phone_class.astype(str), traj)
-        self.train_mfcc = mfcc_by_take(conn, "t.split = 'train'")
+        self.train_mfcc = mfcc_by_take(conn, split="train")
         take, t_s = bank_frames(units)
         self.train_faps = units.bank.astype(float)
         rng = np.random.default_rng(0)
@@ -152,7 +147,7 @@ class Baselines:
         self.ridge = bl.fit_ridge(fr, self.train_faps, lam=cfg.ridge_lambda)
 
     def predict(self, conn, split: str, frames: SplitFrames) -> dict[str, np.ndarray]:
-        mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
+        mfcc = mfcc_by_take(conn, split=split)
         ph = split_phones(conn, split)
         out = {"phone_mean": np.zeros_like(frames.recorded)}
         if self.window is not None:
@@ -223,15 +218,3 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                 save_scores(conn, rid, sp, name, b, len(fr.take))
     return result
 
-
-def save_scores(conn, run_id: int, split: str, method: str, s: dict, frames: int) -> None:
-    keys = list(s["cc"]) + ["mean"]
-    ccs = [s["cc"][k] for k in s["cc"]] + [s["cc_mean"]]
-    rm = [s["rmse"][k] for k in s["rmse"]] + [s["rmse_mean"]]
-    nanify = lambda v: np.nan if v is None else v  # noqa: E731
-    insert_arrays(conn, "evaluations", {
-        "run_id": np.full(len(keys), run_id, np.int32), "split": np.array([split] * len(keys), object),
-        "method": np.array([method] * len(keys), object), "fap": np.array(keys, object),
-        "cc": np.array([nanify(v) for v in ccs], float), "rmse": np.array([nanify(v) for v in rm], float),
-        "frames": np.full(len(keys), frames, np.int64),
-        "cc_take_mean": np.array([np.nan] * (len(keys) - 1) + [nanify(s["cc_take_mean"])], float)})

@@ -25,7 +25,7 @@ from avdb.errors import StoreError
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.evaluate.perceptual import perceptual
 from avdb.evaluate.run import evaluate_run
-from avdb.store import runs_io
+from avdb.store import frames_io, runs_io
 from avdb.store.db import Store
 
 SPLIT = "validation"
@@ -53,7 +53,7 @@ def validation_data(conn) -> ValidationData:
     from avdb.synthesis.synthesizer import split_items
 
     items = split_items(conn, SPLIT)
-    rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = ?)", (SPLIT,))
+    rec = frames_io.recorded_frames(conn, split=SPLIT)
     return ValidationData([it.take_id for it in items], [it.targets for it in items], [it.times for it in items],
                           rec["take_id"].astype(np.int64), rec["t_s"],
                           np.column_stack([rec[c] for c in FAP_COLUMNS]), split_phones(conn, SPLIT))

@@ -8,22 +8,31 @@ from __future__ import annotations
 
 import numpy as np
 
-_BACKGROUND: dict = {}
-
 
 def _u8(color) -> np.ndarray:
     return np.clip(np.round(np.asarray(color, float) * 255), 0, 255).astype(np.uint8)
 
 
-class Canvas:
-    """An RGB image [h·ss, w·ss, 3] (uint8; colours given in 0…1); coordinates are output pixels."""
+def blank(width: int, height: int, background=(1.0, 1.0, 1.0), *, ss: int = 2) -> np.ndarray:
+    """The supersampled empty image [height·ss, width·ss, 3] uint8 of one ``background`` colour:
+    build it once and hand it to every :class:`Canvas` of a video (each frame copies it)."""
+    return np.full((height * ss, width * ss, 3), _u8(background), np.uint8)
 
-    def __init__(self, width: int, height: int, *, background=(1.0, 1.0, 1.0), ss: int = 2):
+
+class Canvas:
+    """An RGB image [h·ss, w·ss, 3] (uint8; colours given in 0…1); coordinates are output pixels.
+
+    ``start``: the image to draw on (a copy of it is taken), e.g. one :func:`blank` made once for
+    many frames; by default a fresh ``background``-coloured one."""
+
+    def __init__(self, width: int, height: int, *, background=(1.0, 1.0, 1.0), ss: int = 2,
+                 start: np.ndarray | None = None):
         self.w, self.h, self.ss = width, height, ss
-        key = (width, height, ss, tuple(background))
-        if _BACKGROUND.get("key") != key:
-            _BACKGROUND["key"], _BACKGROUND["img"] = key, np.full((height * ss, width * ss, 3), _u8(background), np.uint8)
-        self.img = _BACKGROUND["img"].copy()
+        if start is None:
+            start = blank(width, height, background, ss=ss)
+        elif start.shape != (height * ss, width * ss, 3):
+            raise ValueError(f"start.shape={start.shape} must be {(height * ss, width * ss, 3)}")
+        self.img = start.copy()
 
     def _box(self, pts: np.ndarray, pad: float):
         s = self.ss

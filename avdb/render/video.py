@@ -15,7 +15,7 @@ import numpy as np
 from avdb.config import ExportConfig
 from avdb.errors import AvdbError, InputError
 from avdb.render.face import FRONT, PROFILE, control_displacements, is_midsagittal, pose, speaker_scale
-from avdb.render.raster import Canvas
+from avdb.render.raster import Canvas, blank
 
 SKIN, LINE, LIP, MOUTH, GUIDE = (0.97, 0.93, 0.90), (0.20, 0.20, 0.22), (0.80, 0.38, 0.36), (0.25, 0.08, 0.10), \
     (0.80, 0.80, 0.80)
@@ -58,8 +58,9 @@ def render_frames(faps: np.ndarray, *, fapu: dict | None = None, size: tuple[int
     side = View(prof0, (2, 1), (w / 4, 0, w / 2, h) if mid else (w / 2, 0, w / 2, h))
     front.k = side.k = min(front.k, side.k)               # one scale: both views the same size
     lw = max(1.5, h / 200)
+    empty = blank(w, h, SKIN)                              # one background, copied by every frame
     for i in range(len(D)):
-        cv = Canvas(w, h, background=SKIN)
+        cv = Canvas(w, h, start=empty)
         Di = D[i:i + 1]
         if not mid:
             outer, inner, jaw, nose = (front(pose(o, Di, scale)[0]) for o in FRONT)
@@ -77,6 +78,16 @@ def render_frames(faps: np.ndarray, *, fapu: dict | None = None, size: tuple[int
         yield cv.rgb()
 
 
+def hprc_listening_audio(path: str | Path, *, peak: float = 0.9) -> tuple[np.ndarray, int]:
+    """The speech an HPRC ``.mat`` keeps inside itself, scaled so its largest sample is ``peak``
+    of full scale (its recorded level is arbitrary): [n] float64 samples and the rate. The video's
+    sound and the report's audio copy both play this."""
+    from avdb.corpus.adapters.hprc import hprc_audio
+
+    x, sr = hprc_audio(path)
+    return x / max(1e-9, float(np.abs(x).max())) * peak, int(sr)
+
+
 def load_audio(path: str | None) -> tuple[np.ndarray, int] | None:
     """Mono float samples and rate of a take's audio (``.wav`` or HPRC's ``.mat``); None without one."""
     if not path:
@@ -85,11 +96,8 @@ def load_audio(path: str | None) -> tuple[np.ndarray, int] | None:
         raise InputError(path, "the take's audio file is missing; the video needs its sound",
                          fix="put the file back where it was imported from (or re-import the session)")
     if Path(path).suffix.lower() == ".mat":
-        from avdb.corpus.adapters.hprc import hprc_audio
-
-        x, sr = hprc_audio(path)
-        x = x / max(1e-9, float(np.abs(x).max())) * 0.9
-        return x.astype(np.float32), int(sr)
+        x, sr = hprc_listening_audio(path)
+        return x.astype(np.float32), sr
     import soundfile as sf
 
     try:

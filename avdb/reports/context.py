@@ -12,13 +12,10 @@ import re
 from dataclasses import dataclass, field
 
 import numpy as np
-import sqlalchemy as sa
 
-from avdb.config import FAP_COLUMNS, FAP_IDS
-from avdb.featurize.fap import FAP_NAMES, FAP_TABLE
-from avdb.store import runs_io
+from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS, FAP_NAMES, FAP_TABLE
+from avdb.store import corpus_io, frames_io, runs_io
 from avdb.store.corpus_ops import corpus_info
-from avdb.store.db import fetch_arrays
 
 
 def slug(name: str) -> str:
@@ -79,8 +76,7 @@ class TakePage:
 
 def eval_table(conn, run_id: int, run_name: str = "run") -> tuple[list[tuple[str, str]], list[ScoreRow], dict]:
     """Per-FAP CC columns (``method:split`` keys; the run's own column labelled with its name)."""
-    d = conn.execute(sa.text("SELECT split, method, fap, cc FROM evaluations WHERE run_id = :r"),
-                     {"r": run_id}).all()
+    d = runs_io.evaluation_ccs(conn, run_id)
     # train_mean has no variance, so no CC: it is in the store for RMSE only
     methods = ["run"] + sorted({m for _, m, _, _ in d if m not in ("run", "train_mean")})
     splits = [s for s in ("validation", "test") if any(r[0] == s for r in d)]
@@ -98,8 +94,7 @@ def eval_table(conn, run_id: int, run_name: str = "run") -> tuple[list[tuple[str
 def run_summaries(conn) -> list[dict]:
     out = []
     for r in runs_io.runs(conn):
-        ev = dict(((s, m), c) for s, m, c in conn.execute(sa.text(
-            "SELECT split, method, cc FROM evaluations WHERE run_id = :r AND fap = 'mean'"), {"r": r["id"]}).all())
+        ev = runs_io.mean_ccs(conn, r["id"])
         cfg = json.loads(r["config_json"])
         out.append({"name": r["name"], "method": cfg.get("method"), "created_at": str(r["created_at"]),
                     "validation": ev.get(("validation", "run")), "test": ev.get(("test", "run")),
@@ -131,14 +126,13 @@ def ablation_rows(summaries: list[dict], means: dict) -> list[dict]:
 
 
 def take_frames(conn, run_id: int, take_id: int):
-    rec = runs_io.frames_of(conn, "fap_frames", "take_id = ?", (take_id,))
-    syn = runs_io.frames_of(conn, "synth_frames", "take_id = ? AND run_id = ?", (take_id, run_id))
+    rec = frames_io.recorded_frames(conn, take_id=take_id)
+    syn = runs_io.synth_take_frames(conn, run_id, take_id)
     return rec, syn
 
 
 def session_player(conn, take_id: int) -> dict:
-    row = conn.execute(sa.text("SELECT s.neutral_json, s.fapu_mns, s.fapu_mw FROM sessions s "
-                               "JOIN takes t ON t.session_id = s.id WHERE t.id = :t"), {"t": take_id}).first()
+    row = corpus_io.take_session_face(conn, take_id)
     neutral = json.loads(row[0])["fdp"] if row else {}
     return {"neutral": neutral, "fapu": {"MNS": row[1] if row else None, "MW": row[2] if row else None},
             "table": {str(k): [v[0], v[1], v[2], v[3]] for k, v in FAP_TABLE.items()},
@@ -160,9 +154,7 @@ def corpus_summary(conn) -> dict:
 
 
 def take_list(conn, run_id: int, split: str) -> list[dict]:
-    d = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, coalesce(se.text, '') AS text FROM takes t LEFT JOIN sentences se "
-                     "ON se.id = t.sentence_id WHERE t.split = ? AND t.id IN (SELECT DISTINCT take_id FROM "
-                     "synth_frames WHERE run_id = ?) ORDER BY t.name", (split, run_id))
+    d = runs_io.run_takes(conn, run_id, split)
     return [{"id": int(i), "name": str(n), "duration_s": float(du), "text": t if isinstance(t, str) and t else None,
              "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]
 

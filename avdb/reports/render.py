@@ -13,16 +13,14 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import sqlalchemy as sa
 
-from avdb.config import FAP_COLUMNS, FAP_IDS
 from avdb.errors import InputError
-from avdb.featurize.fap import FAP_NAMES
 from avdb.formats.outpath import check_output_folder
+from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS, FAP_NAMES
 from avdb.reports import context as ctx
 from avdb.reports.svg import fap_plot, sweep_chart
-from avdb.store import runs_io
-from avdb.store.db import Store, fetch_arrays
+from avdb.store import corpus_io, runs_io
+from avdb.store.db import Store
 
 TEMPLATES = Path(__file__).parent / "templates"
 
@@ -103,14 +101,7 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
         p.update({"fap": f, "name": FAP_NAMES[f],
                   "cc": None if not np.isfinite(per_fap[j]) else float(per_fap[j])})
         plots.append(p)
-    units = fetch_arrays(conn, """
-        SELECT su.target_idx, su.start_s, su.end_s, su.target_cost, su.join_cost, su.backoff,
-               p.label, u.phone AS unit_phone, u.start_s AS src_start, u.end_s AS src_end, st.name AS source
-        FROM synth_units su
-        JOIN units u ON u.id = su.unit_id
-        JOIN takes st ON st.id = u.take_id
-        LEFT JOIN phones p ON p.take_id = su.take_id AND p.idx = su.target_idx
-        WHERE su.run_id = ? AND su.take_id = ? ORDER BY su.target_idx""", (run_id, take["id"]))
+    units = runs_io.run_units(conn, run_id, take["id"])
     rows = []
     dur = max(take["duration_s"], 1e-6)
     sources = sorted(set(map(str, units["source"])))
@@ -120,7 +111,7 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
                      "end": float(units["end_s"][i]), "source": str(units["source"][i]),
                      "src_start": float(units["src_start"][i]), "src_end": float(units["src_end"][i]),
                      "target_cost": float(units["target_cost"][i]), "join_cost": float(units["join_cost"][i]),
-                     "backoff": int(units["backoff"][i]),
+                     "running_cost": _finite(units["running_cost"][i]), "backoff": int(units["backoff"][i]),
                      "x": round(100 * float(units["start_s"][i]) / dur, 3),
                      "w": round(100 * float(units["end_s"][i] - units["start_s"][i]) / dur, 3),
                      "hue": (sources.index(str(units["source"][i])) * 47) % 360})
@@ -134,20 +125,25 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
                         plots, rows, rows, player)
 
 
+def _finite(v) -> float | None:
+    """A stored cost, or None where the store has none (units chosen before issue 27: NULL)."""
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
 def copy_audio(conn, take: dict, out: Path) -> str | None:
-    row = conn.execute(sa.text("SELECT audio_path FROM takes WHERE id = :t"), {"t": take["id"]}).first()
-    if not row or not Path(row[0]).exists():
+    src = corpus_io.take_audio_path(conn, take["id"])
+    if not src or not Path(src).exists():
         return None
     name = f"audio/{ctx.slug(take['name'])}.wav"
     dest = (out / name).resolve()
     if out.resolve() not in dest.parents or dest.is_dir():
         return None
-    if Path(row[0]).suffix.lower() == ".mat":           # HPRC keeps its audio inside the .mat
-        from avdb.corpus.adapters.hprc import hprc_audio
+    if Path(src).suffix.lower() == ".mat":           # HPRC keeps its audio inside the .mat
         from avdb.corpus.audio import write_wav
+        from avdb.render.video import hprc_listening_audio
 
-        samples, rate = hprc_audio(row[0])
-        write_wav(dest, samples / max(1e-9, float(np.abs(samples).max())) * 0.9, rate)
+        write_wav(dest, *hprc_listening_audio(src))
     else:
-        shutil.copyfile(row[0], dest)
+        shutil.copyfile(src, dest)
     return name

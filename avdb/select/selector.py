@@ -12,7 +12,7 @@ Stages (DESIGN.md §5), each vectorised over every target of the batch:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
@@ -71,6 +71,12 @@ class Selection:
     frames: np.ndarray        # [n_frames, 15] FAPU
     total: float
 
+    @property
+    def running_cost(self) -> np.ndarray:
+        """[n] the path's cost up to and including each chosen unit (Eq. 2 summed over units 0…j:
+        target and join costs), as Festival's clunits keeps it: where it climbs, the path got expensive."""
+        return np.cumsum(self.target_cost + self.join_cost)
+
 
 @dataclass(frozen=True)
 class Batch:
@@ -105,30 +111,57 @@ class Candidates:
                           None if self.cost is None else self.cost[keep])
 
 
+@dataclass(frozen=True)
+class Prebuilt:
+    """The parts of a :class:`Selector` that are costly to recompute, as :meth:`Selector.to_arrays`
+    stored them: the units' normalised acoustic vectors and integer codes (with their vocabulary),
+    the pre-filter's tier rows and the 3-knot trajectory guide."""
+
+    vocab: dict[str, int]
+    norm: np.ndarray                   # [N, 48] float32
+    phone_code: np.ndarray             # [N]
+    class_code: np.ndarray             # [N]
+    tier_rows: dict[str, np.ndarray]   # tier → unit rows, as ``tier_tables`` ordered them
+    means_guide: TrajectoryGuide
+
+
 @dataclass
 class Selector:
     """Everything selection needs that does not depend on the input: the training units, their
     cost scales, integer codes, the pre-filter's tier tables and the trajectory guide. Build it
-    once (:class:`avdb.synthesis.synthesizer.Synthesizer`), or load it from its :meth:`to_arrays`."""
+    once (:class:`avdb.synthesis.synthesizer.Synthesizer`), or load it from its :meth:`to_arrays`
+    (:meth:`from_arrays`: the same constructor, given the stored parts as ``prebuilt``)."""
 
     units: UnitTable
     scales: Scales
     cfg: SelectConfig
+    prebuilt: InitVar[Prebuilt | None] = None
     vocab: dict = field(init=False)
 
-    def __post_init__(self):
+    def __post_init__(self, prebuilt: Prebuilt | None = None):
         u = self.units
-        self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
-        self.vocab = {}
-        self.phone_code = self.code(u.phone)
-        self.class_code = self.code(u.phone_class)
+        if prebuilt is None:
+            self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
+            self.vocab = {}
+            self.phone_code = self.code(u.phone)
+            self.class_code = self.code(u.phone_class)
+        else:
+            self.norm, self.vocab = prebuilt.norm, dict(prebuilt.vocab)
+            self.phone_code, self.class_code = prebuilt.phone_code, prebuilt.class_code
         self._derive()
-        self._tiers = None
+        self._tiers = None if prebuilt is None else self._tiers_of(prebuilt.tier_rows)
         self._guide = None
-        self._means_guide = None
+        self._means_guide = None if prebuilt is None else prebuilt.means_guide
         self.window_fit = None       # the fitted phone_window model of guide_window (None: fit on use)
         self.unit_speaker = None     # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
         self._finish()
+
+    def _tiers_of(self, tier_rows: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+        """The pre-filter's tier tables from their stored unit rows (the columns gathered again)."""
+        cols = self.coded.columns()
+        return {t: {"row": rows.astype(np.int64),
+                    **{k: cols[k][rows] for k in ("phone", "cls", "prev", "next", "prevc", "nextc", "hrank")}}
+                for t, rows in tier_rows.items()}
 
     def _derive(self) -> None:
         """Neighbour rows, take offsets and the integer-coded context (from units and codes)."""
@@ -261,7 +294,6 @@ class Selector:
         """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
         from avdb.store.prefilter_io import TIERS
 
-        self = cls.__new__(cls)
         takes = a["take_ids"].tolist()
         std = a["u_mfcc_std"]
         units = UnitTable(**{k: a[f"u_{k}"] for k in UNIT_ARRAYS}, acoustic=a["norm"] * np.tile(std, 3),
@@ -269,25 +301,11 @@ class Selector:
                           take_offset=dict(zip(takes, a["take_offset"].tolist())),
                           take_span={t: (float(lo), float(hi)) for t, (lo, hi) in zip(takes, a["take_span"])},
                           state=state)
-        self.units, self.cfg = units, cfg
-        self.scales = Scales(*(float(x) for x in a["scales"]))
-        self.vocab = {str(k): i for i, k in enumerate(a["vocab"])}
-        self.norm, self.phone_code, self.class_code = a["norm"], a["phone_code"], a["class_code"]
-        self._derive()
-        cols = self.coded.columns()
-        self._tiers = {t: {"row": a[f"tier_{t}"].astype(np.int64),
-                           **{k: cols[k][a[f"tier_{t}"]] for k in ("phone", "cls", "prev", "next", "prevc", "nextc",
-                                                                   "hrank")}}
-                       for t in TIERS}
-        self._guide = None
-        self.window_fit = None
-        self.unit_speaker = None
-        self._means_guide = TrajectoryGuide(a["guide_vis"],
-                                      {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
-                                      dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),
-                                      float(a["guide_scale"]))
-        self._finish()
-        return self
+        guide = TrajectoryGuide(a["guide_vis"], {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
+                                dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])), float(a["guide_scale"]))
+        prebuilt = Prebuilt({str(k): i for i, k in enumerate(a["vocab"])}, a["norm"], a["phone_code"], a["class_code"],
+                            {t: a[f"tier_{t}"] for t in TIERS}, guide)
+        return cls(units, Scales(*(float(x) for x in a["scales"])), cfg, prebuilt=prebuilt)
 
     def __getstate__(self):            # pickled to workers: the in-memory DuckDB stays behind
         d = dict(self.__dict__)

@@ -36,6 +36,34 @@ def get_or_create(conn, table: sa.Table, key: str, value, **extra) -> int:
     return new
 
 
+def take_audio_path(conn, take_id: int) -> str | None:
+    """Where take ``take_id``'s audio was imported from (a ``.wav``, or HPRC's ``.mat``), or None."""
+    row = conn.execute(sa.select(s.takes.c.audio_path).where(s.takes.c.id == take_id)).first()
+    return None if row is None else str(row[0])
+
+
+def take_session_face(conn, take_id: int) -> tuple[str, float | None, float | None] | None:
+    """(neutral_json, fapu_mns, fapu_mw) of the session of take ``take_id``, or None."""
+    row = conn.execute(sa.select(s.sessions.c.neutral_json, s.sessions.c.fapu_mns, s.sessions.c.fapu_mw)
+                       .join_from(s.sessions, s.takes, s.takes.c.session_id == s.sessions.c.id)
+                       .where(s.takes.c.id == take_id)).first()
+    return None if row is None else (row[0], row[1], row[2])
+
+
+def speech_totals(conn) -> tuple[float, int]:
+    """(seconds of speech, takes) of the whole store."""
+    total, n = conn.execute(sa.select(sa.func.coalesce(sa.func.sum(s.takes.c.duration_s), 0.0),
+                                      sa.func.count())).first()
+    return float(total), int(n)
+
+
+def take_nearest(conn, split: str, duration_s: float) -> str | None:
+    """The audio path of the take of ``split`` whose length is nearest ``duration_s`` (lowest id on
+    ties), or None when the split has no takes."""
+    return conn.execute(sa.select(s.takes.c.audio_path).where(s.takes.c.split == split)
+                        .order_by(sa.func.abs(s.takes.c.duration_s - duration_s), s.takes.c.id).limit(1)).scalar()
+
+
 def take_ids_of_session(conn, session_id: int) -> list[int]:
     return [r[0] for r in conn.execute(sa.select(s.takes.c.id).where(s.takes.c.session_id == session_id))]
 

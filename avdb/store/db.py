@@ -19,7 +19,7 @@ import duckdb
 
 from avdb.errors import StoreBusy, StoreError
 from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
-from avdb.store.migrations import MIGRATIONS
+from avdb.store.migrations import LATEST, MIGRATIONS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 # SQLAlchemy (0.2–0.3 s of imports and engine set-up) loads on the first begin()/connect(); a
 # command that only reads (a cold ``avdb synth`` of one file) goes through :meth:`Store.read`.
-LATEST_VERSION = max(v for v, _, _ in MIGRATIONS)
+LATEST_VERSION = LATEST
 
 _BUSY = ("could not set lock on file", "conflicting lock is held")
 _DAMAGE = ("corrupt database file", "could not read enough bytes", "checksum", "not a valid duckdb database",

@@ -1,8 +1,9 @@
 """Named schema migrations, applied in order, each in one transaction with its bookkeeping row.
 
 A store records every migration it has run in ``schema_version``. To change the schema: add a
-column in :mod:`avdb.store.schema`, bump ``SCHEMA_VERSION`` and append ``(version, name, sql)``
-here. A failing migration rolls back and stays pending.
+column in :mod:`avdb.store.schema` and append ``(version, name, sql)`` here; the schema's version
+(``SCHEMA_VERSION``, :data:`LATEST`) is the last one of this list. A failing migration rolls back
+and stays pending.
 """
 
 from __future__ import annotations
@@ -25,4 +26,9 @@ MIGRATIONS: list[tuple[int, str, list[str]]] = [
         "CREATE TABLE IF NOT EXISTS tuned_configs (method VARCHAR PRIMARY KEY, config_json VARCHAR NOT NULL, "
         "search_json VARCHAR NOT NULL, state VARCHAR NOT NULL, tuned_at TIMESTAMP NOT NULL)"]),
     (4, "v4_issue17_phone_source", ["ALTER TABLE phones ADD COLUMN IF NOT EXISTS source VARCHAR DEFAULT 'textgrid'"]),
+    # issue 27: each chosen unit's running total cost (units stored before it have none: NULL)
+    (5, "v5_issue27_running_cost", ["ALTER TABLE synth_units ADD COLUMN IF NOT EXISTS running_cost DOUBLE"]),
 ]
+
+# The schema version of a store this avdb creates or migrates to.
+LATEST: int = max(v for v, _, _ in MIGRATIONS)

@@ -11,7 +11,7 @@ import sqlalchemy as sa
 from avdb.config import FAP_COLUMNS
 from avdb.errors import StoreError
 from avdb.store import schema as s
-from avdb.store.db import fetch_arrays, insert_arrays, next_id
+from avdb.store.db import duck, fetch_arrays, insert_arrays, next_id
 
 RUN_KINDS = ("user", "sweep", "ablation", "tune")
 
@@ -74,7 +74,8 @@ def set_run_log(conn, run_id: int, log: dict) -> None:
 
 
 def save_takes(conn, run_id: int, take_ids: list[int], sels, times: list[np.ndarray], targets) -> None:
-    """Chosen units (with their cost breakdown) and frames of many takes, one bulk insert each."""
+    """Chosen units (with their cost breakdown: local target and join cost and the running total
+    of the path) and frames of many takes, one bulk insert each."""
     if not take_ids:
         return
     n = [len(s.rows) for s in sels]
@@ -85,6 +86,7 @@ def save_takes(conn, run_id: int, take_ids: list[int], sels, times: list[np.ndar
         "unit_id": np.concatenate([s.unit_id for s in sels]).astype(np.int64),
         "target_cost": np.concatenate([s.target_cost for s in sels]).astype(float),
         "join_cost": np.concatenate([s.join_cost for s in sels]).astype(float),
+        "running_cost": np.concatenate([s.running_cost for s in sels]).astype(float),
         "backoff": np.concatenate([s.backoff for s in sels]).astype(np.int32),
         "start_s": np.concatenate([t.start_s for t in targets]).astype(float),
         "end_s": np.concatenate([t.end_s for t in targets]).astype(float)})
@@ -124,6 +126,80 @@ def frames_of(conn, table: str, where: str, params=()) -> dict[str, np.ndarray]:
     """Frames of ``fap_frames`` or ``synth_frames`` as arrays, ordered by take and frame."""
     return fetch_arrays(conn, f"SELECT take_id, frame, t_s, {', '.join(FAP_COLUMNS)} FROM {table} "
                         f"WHERE {where} ORDER BY take_id, frame", params)
+
+
+def synth_take_frames(conn, run_id: int, take_id: int) -> dict[str, np.ndarray]:
+    """The frames run ``run_id`` synthesized for take ``take_id`` (columns as :func:`frames_of`)."""
+    return frames_of(conn, "synth_frames", "run_id = ? AND take_id = ?", (run_id, take_id))
+
+
+def paired_frames(conn, run_id: int, split: str) -> dict[str, np.ndarray]:
+    """Every recorded frame of the takes of ``split`` beside the frame run ``run_id`` synthesized on
+    the same grid: columns ``take_id``, ``t_s``, ``r_fap3`` … (recorded) and ``s_fap3`` …
+    (synthesized), ordered by take and frame. Frames the run did not synthesize are left out."""
+    cols = ", ".join(f"f.{c} AS r_{c}, s.{c} AS s_{c}" for c in FAP_COLUMNS)
+    return fetch_arrays(conn, f"""
+        SELECT f.take_id, f.t_s, {cols}
+        FROM fap_frames f
+        JOIN synth_frames s ON s.take_id = f.take_id AND s.frame = f.frame AND s.run_id = ?
+        JOIN takes t ON t.id = f.take_id
+        WHERE t.split = ? ORDER BY f.take_id, f.frame""", (run_id, split))
+
+
+def save_scores(conn, run_id: int, split: str, method: str, s: dict, frames: int) -> None:
+    """The scores of one method on one split (``evaluations``): a row per FAP and the mean.
+    ``s``: {"cc": {fap: cc}, "cc_mean", "cc_take_mean", "rmse": {fap: rmse}, "rmse_mean"}
+    (None where undefined, stored as NULL)."""
+    keys = list(s["cc"]) + ["mean"]
+    ccs = [s["cc"][k] for k in s["cc"]] + [s["cc_mean"]]
+    rm = [s["rmse"][k] for k in s["rmse"]] + [s["rmse_mean"]]
+    nanify = lambda v: np.nan if v is None else v  # noqa: E731
+    insert_arrays(conn, "evaluations", {
+        "run_id": np.full(len(keys), run_id, np.int32), "split": np.array([split] * len(keys), object),
+        "method": np.array([method] * len(keys), object), "fap": np.array(keys, object),
+        "cc": np.array([nanify(v) for v in ccs], float), "rmse": np.array([nanify(v) for v in rm], float),
+        "frames": np.full(len(keys), frames, np.int64),
+        "cc_take_mean": np.array([np.nan] * (len(keys) - 1) + [nanify(s["cc_take_mean"])], float)})
+
+
+def evaluation_ccs(conn, run_id: int) -> list[tuple[str, str, str, float | None]]:
+    """Every stored CC of run ``run_id``: (split, method, fap, cc), in a fixed order."""
+    return [tuple(r) for r in duck(conn).execute("""
+        SELECT split, method, fap, cc FROM evaluations
+        WHERE run_id = ? ORDER BY split, method, fap""", [run_id]).fetchall()]
+
+
+def mean_ccs(conn, run_id: int) -> dict[tuple[str, str], float | None]:
+    """(split, method) → the mean CC over FAPs of run ``run_id`` (the ``fap = 'mean'`` rows)."""
+    return {(sp, m): c for sp, m, c in duck(conn).execute("""
+        SELECT split, method, cc FROM evaluations
+        WHERE run_id = ? AND fap = 'mean' ORDER BY split, method""", [run_id]).fetchall()}
+
+
+def run_units(conn, run_id: int, take_id: int) -> dict[str, np.ndarray]:
+    """The units run ``run_id`` chose for take ``take_id``, in target order, with where they came
+    from: ``target_idx``, ``start_s``, ``end_s`` (the target), ``target_cost``, ``join_cost``,
+    ``running_cost`` (the path's total up to and including the unit), ``backoff``, ``label`` (the
+    target phone as in its file), ``unit_phone``, ``src_start``, ``src_end`` and ``source`` (the
+    unit's take)."""
+    return fetch_arrays(conn, """
+        SELECT su.target_idx, su.start_s, su.end_s, su.target_cost, su.join_cost, su.running_cost, su.backoff,
+               p.label, u.phone AS unit_phone, u.start_s AS src_start, u.end_s AS src_end, st.name AS source
+        FROM synth_units su
+        JOIN units u ON u.id = su.unit_id
+        JOIN takes st ON st.id = u.take_id
+        LEFT JOIN phones p ON p.take_id = su.take_id AND p.idx = su.target_idx
+        WHERE su.run_id = ? AND su.take_id = ? ORDER BY su.target_idx""", (run_id, take_id))
+
+
+def run_takes(conn, run_id: int, split: str) -> dict[str, np.ndarray]:
+    """The takes of ``split`` that run ``run_id`` synthesized, by name: ``id``, ``name``,
+    ``duration_s`` and ``text`` (the sentence, '' when none)."""
+    return fetch_arrays(conn, """
+        SELECT t.id, t.name, t.duration_s, coalesce(se.text, '') AS text
+        FROM takes t LEFT JOIN sentences se ON se.id = t.sentence_id
+        WHERE t.split = ? AND t.id IN (SELECT DISTINCT take_id FROM synth_frames WHERE run_id = ?)
+        ORDER BY t.name, t.id""", (split, run_id))
 
 
 def save_perceptual(conn, run_id: int, split: str, method: str, p: dict) -> None:

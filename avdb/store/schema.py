@@ -1,7 +1,8 @@
 """The store's schema, defined once (SQLAlchemy Core). Table and column names are public.
 
 Users query the store directly with DuckDB SQL, so names follow DESIGN.md §2. Columns may be
-added (with a migration in :mod:`avdb.store.migrations`), never renamed.
+added (with a migration in :mod:`avdb.store.migrations`, whose last version is this schema's), never
+renamed.
 """
 
 from __future__ import annotations
@@ -9,8 +10,9 @@ from __future__ import annotations
 import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
+from avdb.store.migrations import LATEST
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = LATEST      # the last migration's version: the schema below is the migrated one
 
 metadata = sa.MetaData()
 
@@ -147,6 +149,8 @@ synth_units = sa.Table(
     sa.Column("join_cost", sa.Double, nullable=False),
     sa.Column("backoff", sa.Integer, nullable=False, server_default="0"),
     sa.Column("start_s", sa.Double), sa.Column("end_s", sa.Double),
+    # Version 5 (issue 27): the path's total cost up to and including this unit (target + join costs)
+    sa.Column("running_cost", sa.Double),
 )
 
 synth_frames = sa.Table(

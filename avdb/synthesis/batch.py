@@ -173,12 +173,12 @@ def read_manifest(path: Path) -> list[BatchItem]:
 
 def _stem(p: Path) -> str:
     """The output stem of a manifest ``out`` (its export suffix, if any, removed)."""
-    from avdb.formats.animation import SUFFIXES
+    from avdb.formats.suffixes import suffix_of
 
     name = p.name
-    for sfx in SUFFIXES:
-        if name.lower().endswith(sfx) and len(name) > len(sfx):
-            return name[:-len(sfx)]
+    sfx = suffix_of(name)
+    if sfx is not None:
+        return name[:-len(sfx)]
     return p.stem if p.suffix else name
 
 
@@ -217,9 +217,9 @@ def plan_outputs(items: list[BatchItem], out: Path, formats: tuple[str, ...]) ->
 
 
 def _has_suffix(p: Path) -> bool:
-    from avdb.formats.animation import SUFFIXES
+    from avdb.formats.suffixes import suffix_of
 
-    return any(p.name.lower().endswith(s) and len(p.name) > len(s) for s in SUFFIXES) or bool(p.suffix)
+    return suffix_of(p.name) is not None or bool(p.suffix)
 
 
 # -- one task: a chunk of inputs -------------------------------------------------------------------
@@ -362,7 +362,8 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
                         "choose suffixes with --format)")
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a folder", fix="pass a folder for the outputs")
-    from avdb.formats.animation import CALIBRATED_SUFFIXES, format_of
+    from avdb.formats.animation import format_of
+    from avdb.formats.suffixes import CALIBRATED_SUFFIXES
 
     items = plan_outputs([replace(it, index=k) for k, it in enumerate(items)], out, fmts)
     for it in items:                   # every output's suffix is known before any work

@@ -8,14 +8,17 @@ from avdb.config import SelectConfig, to_dict
 
 
 def chosen_units(result, take_names: dict[int, str] | None = None) -> list[dict]:
-    """The chosen units of a :class:`avdb.synthesis.synthesizer.FileResult` with source and costs."""
+    """The chosen units of a :class:`avdb.synthesis.synthesizer.FileResult` with source and costs
+    (target, join, and the running total of the path up to and including each unit)."""
     u, sel, t = result.units, result.selection, result.targets
     names = take_names or {}
+    running = sel.running_cost
     return [{"target_idx": j, "phone": str(t.phone[j]), "start_s": round(float(t.start_s[j]), 4),
              "end_s": round(float(t.end_s[j]), 4), "unit_id": int(sel.unit_id[j]),
              "source_take": names.get(int(u.take_id[r])), "source_take_id": int(u.take_id[r]), "source_start_s": round(float(u.start_s[r]), 4),
              "source_end_s": round(float(u.end_s[r]), 4), "target_cost": round(float(sel.target_cost[j]), 4),
-             "join_cost": round(float(sel.join_cost[j]), 4), "backoff": int(sel.backoff[j])}
+             "join_cost": round(float(sel.join_cost[j]), 4), "running_cost": round(float(running[j]), 4),
+             "backoff": int(sel.backoff[j])}
             for j, r in enumerate(sel.rows)]
 
 
@@ -26,7 +29,8 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
     (or ``calibration``, computed once for many files)."""
     import soundfile as sf
 
-    from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
+    from avdb.formats.animation import Animation, format_of, write_animation
+    from avdb.formats.suffixes import FORMATS
 
     suffix = format_of(path)
     t = result.targets
@@ -36,7 +40,7 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
             duration = float(sf.info(str(audio)).duration)
         except Exception:   # the synthesizer read it already; fall back on the labels' end
             pass
-    if calibration is None and store is not None and suffix in CALIBRATED_SUFFIXES:
+    if calibration is None and store is not None and "calibration" in FORMATS[suffix].needs:
         from avdb.retarget.calibration import arkit_calibration
 
         calibration = arkit_calibration(store)

@@ -42,16 +42,44 @@ def test_bulk_roundtrip_keeps_values_and_nulls(store):
 def test_a_version_3_store_gains_phones_source_as_textgrid(tmp_path):
     """Migration v4_issue17_phone_source: existing labels are the imported ones."""
     s = init_store(tmp_path / "a.duckdb")
-    with s.begin() as conn:
+    with s.begin() as conn:            # a store as version 3 left it (no later column, no later row)
         conn.exec_driver_sql("ALTER TABLE phones DROP COLUMN source")
-        conn.exec_driver_sql("DELETE FROM schema_version WHERE version = 4")
+        conn.exec_driver_sql("ALTER TABLE synth_units DROP COLUMN running_cost")
+        conn.exec_driver_sql("DELETE FROM schema_version WHERE version >= 4")
+        conn.exec_driver_sql("INSERT INTO schema_version VALUES (3, 'v3_issue18_run_kind_perceptual_tuned', now())")
         conn.exec_driver_sql("INSERT INTO phones VALUES (1, 0, 'AH1', 'ah', 'open_vowel', true, 0.0, 0.1)")
     s.close()
     s = open_store(tmp_path / "a.duckdb")
     with s.connect() as conn:
         rows = conn.exec_driver_sql("SELECT phone, source FROM phones").fetchall()
         names = [r[0] for r in conn.exec_driver_sql("SELECT migration FROM schema_version ORDER BY version")]
-    assert rows == [("ah", "textgrid")] and names[-1] == "v4_issue17_phone_source"
+    assert rows == [("ah", "textgrid")] and "v4_issue17_phone_source" in names
+    assert names[-2:] == ["v4_issue17_phone_source", "v5_issue27_running_cost"]
+
+
+def test_a_version_4_store_gains_running_cost_as_null(tmp_path):
+    """Migration v5_issue27_running_cost: units chosen before it have no running total (NULL)."""
+    s = init_store(tmp_path / "a.duckdb")
+    with s.begin() as conn:
+        conn.exec_driver_sql("ALTER TABLE synth_units DROP COLUMN running_cost")
+        conn.exec_driver_sql("DELETE FROM schema_version WHERE version >= 5")
+        conn.exec_driver_sql("INSERT INTO schema_version VALUES (4, 'v4_issue17_phone_source', now())")
+        conn.exec_driver_sql("INSERT INTO synth_units (run_id, take_id, target_idx, unit_id, target_cost, join_cost) "
+                             "VALUES (1, 1, 0, 7, 0.5, 0.0)")
+    s.close()
+    s = open_store(tmp_path / "a.duckdb")
+    with s.connect() as conn:
+        rows = conn.exec_driver_sql("SELECT unit_id, target_cost, running_cost FROM synth_units").fetchall()
+        version = conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar()
+    s.close()
+    assert rows == [(7, 0.5, None)] and version == SCHEMA_VERSION == 5
+
+
+def test_schema_version_is_the_last_migration():
+    from avdb.store.migrations import MIGRATIONS
+
+    assert SCHEMA_VERSION == max(v for v, _, _ in MIGRATIONS) == MIGRATIONS[-1][0]
+    assert [v for v, _, _ in MIGRATIONS] == sorted({v for v, _, _ in MIGRATIONS})   # in order, each once
 
 
 def test_newer_store_is_refused_with_advice(tmp_path):
