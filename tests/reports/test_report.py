@@ -133,3 +133,22 @@ def test_a_run_not_yet_evaluated_says_so(built_store, tmp_path):
     render_report(store, tmp_path, run="not-evaluated")
     html = (tmp_path / "index.html").read_text(encoding="utf-8")
     assert "has not been evaluated yet" in html and "not captured" not in html
+
+
+def test_the_unit_table_shows_where_the_path_got_expensive(report):
+    """Each chosen unit's row ends in the path's running total: target + join costs summed so far."""
+    take = sorted(report.glob("take-*.html"))[0]
+    html = take.read_text(encoding="utf-8")
+    table = html[html.index("<h2>Chosen units</h2>"):]
+    table = table[:table.index("</table>")]
+    header = re.findall(r"<th[^>]*>([^<]*)</th>", table)
+    assert "running total" in header
+    col = {h: j for j, h in enumerate(header)}
+    rows = [re.findall(r"<td[^>]*>([^<]*)</td>", r) for r in re.findall(r"<tr><td>.*?</tr>", table)]
+    assert rows
+    total = 0.0
+    for r in rows:
+        total += float(r[col["target cost"]]) + float(r[col["join cost"]])
+        assert float(r[col["running total"]]) == pytest.approx(total, abs=2e-3 * len(rows))
+    running = [float(r[col["running total"]]) for r in rows]
+    assert running == sorted(running)

@@ -119,3 +119,39 @@ def test_store_without_training_units_is_a_clear_error(tmp_path, session_copy):
         conn.exec_driver_sql("UPDATE takes SET split = 'none'")
     with pytest.raises(StoreError, match="no training units"):
         synth_split(store, "validation", cfg=PAPER)
+
+
+def test_each_stored_unit_carries_the_running_total_of_its_path(built_store):
+    """synth_units.running_cost: the path's cost up to and including each unit (issue 27), so the
+    last unit of a take holds the whole path's cost and a step up shows where it got expensive."""
+    store, _ = built_store
+    with store.connect() as conn:
+        rows = conn.exec_driver_sql("""SELECT su.take_id, su.target_cost, su.join_cost, su.running_cost
+            FROM synth_units su JOIN synth_runs r ON r.id = su.run_id WHERE r.name = 'paper'
+            ORDER BY su.take_id, su.target_idx""").fetchall()
+    assert rows
+    takes = {}
+    for take, tc, jc, run in rows:
+        takes.setdefault(take, []).append((tc, jc, run))
+    for units in takes.values():
+        steps = np.array([tc + jc for tc, jc, _ in units])
+        running = np.array([run for _, _, run in units])
+        np.testing.assert_allclose(running, np.cumsum(steps), rtol=1e-9, atol=1e-12)
+        assert (np.diff(running) >= 0).all() and running[0] == pytest.approx(units[0][0])
+
+
+def test_the_json_output_gives_each_unit_its_running_total(built_store, demo_corpus, tmp_path):
+    import json
+
+    from avdb.synthesis.output import write_stream
+
+    store, _ = built_store
+    r = synth_file(store, demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid", cfg=PAPER)
+    write_stream(tmp_path / "t.json", r, PAPER, name="t")
+    units = json.loads((tmp_path / "t.json").read_text(encoding="utf-8"))["units"]
+    assert len(units) == len(r.selection.rows)
+    total = 0.0
+    for u, tc, jc in zip(units, r.selection.target_cost, r.selection.join_cost):
+        total += tc + jc
+        assert u["running_cost"] == pytest.approx(round(total, 4), abs=1e-4)
+    assert units[-1]["running_cost"] == pytest.approx(r.selection.total, abs=1e-3)
