@@ -85,6 +85,8 @@ class FrontEnds:
             what = "; ".join(conf.get("problems") or ()) or "the labels look wrong"
             hint = ("check the text, or give phone labels with --labels" if front == "generic"
                     else "check the text, or try --aligner generic if the voice is not the store's speaker")
+            if front == "generic" and self.hmm is None and self.choice == "auto":
+                hint += " (or, for a voice of the store's own speakers, run `avdb train-aligner`)"
             msg = f"{where}: the {front} front end's labels cannot be trusted: {what}"
             if not self.force:
                 raise AvdbError(f"{msg} — {hint}; --force writes them anyway")
