@@ -153,17 +153,21 @@ class ExportConfig:
     video_fps: float = 30.0       # .mp4 (players and editors expect a video rate)
     timecode_fps: float = 60.0    # Live Link Face timecode frames (FF) per second
     video_size: tuple[int, int] = (960, 480)   # width, height in pixels (front + profile)
-    anticipation_s: float = 0.04  # mouth cues start this much before their phone (Rhubarb-style)
-    tween_s: float = 0.04         # in-between cue length (C between A/B and D, E between C/D and F)
-    min_cue_s: float = 0.03       # shorter cues merge into a neighbour
+    anticipation_s: float = 0.04  # mouth cues and visemes start this much before their phone (Rhubarb-style)
+    tween_s: float = 0.06         # in-between cue length (C between A/B and D, E between C/D and F), room allowing
+    min_tween_s: float = 0.05     # an in-between that cannot last this long is left out (24 fps: 0.0417 s a frame)
+    min_cue_s: float = 0.07       # every other cue lasts at least this long (Rhubarb's own); a closure A is kept
+    viseme_fade_s: float = 0.04   # visemes cross-fade over this long around each phone boundary
     long_l_s: float = 0.09        # an L at least this long is shape H
     open_d: float = 0.55          # JawOpen over a vowel at or above which C becomes D
     open_c: float = 0.15          # … below which an open vowel is only B
 
     def __post_init__(self):
-        for k in ("fps", "arkit_fps", "video_fps", "timecode_fps"):
+        for k in ("fps", "arkit_fps", "video_fps", "timecode_fps", "min_tween_s", "min_cue_s"):
             if getattr(self, k) <= 0:
                 raise ConfigError(f"{k}={getattr(self, k)} must be positive")
+        if self.tween_s < self.min_tween_s:
+            raise ConfigError(f"tween_s={self.tween_s} must be at least min_tween_s={self.min_tween_s}")
 
 
 @dataclass(frozen=True)

@@ -30,9 +30,9 @@ def run_animations(store: Store, run: str, *, take: str | None = None, calibrate
     """The run's takes (or the one named ``take``) as animations, in take-name order."""
     calibration = None
     if calibrate:
-        from avdb.retarget.calibration import arkit_calibration
+        from avdb.calibration import calibration_of
 
-        calibration = arkit_calibration(store)
+        calibration = calibration_of(store)
     with store.connect() as conn:
         rid = int(runs_io.run_row(conn, run)["id"])
         takes = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, t.audio_path, s.fapu_mns, s.fapu_mw "

@@ -3,8 +3,12 @@ writes it in the format its file name asks for (DESIGN.md §10).
 
 Suffixes: ``.fap`` ``.csv`` ``.json`` (the FAP stream), ``.arkit.csv`` (Live Link Face layout),
 ``.rhubarb.json`` ``.rhubarb.tsv`` (mouth cues), ``.visemes.json`` (15 Oculus visemes), ``.glb``
-(face mesh with one morph target per FAP and a weights animation) and ``.mp4`` (the face drawn
-frame by frame with the audio).
+(face mesh with two morph targets per FAP, one per direction, and a 0…1 weights animation) and
+``.mp4`` (the face drawn frame by frame with the audio).
+
+One frame grid for every format: a file written at ``fps`` has frames at ``k / fps`` for
+``k = 0 … floor(duration · fps)`` (:func:`frame_times`), so every file written at one fps has the
+same frame count, and no two frames share a time (or a Live Link timecode).
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ SUFFIXES: tuple[str, ...] = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".vi
                              ".json", ".glb", ".mp4")
 
 STREAM_SUFFIXES = (".fap", ".csv", ".json")
-CALIBRATED_SUFFIXES = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json")
+# the formats that read the store's calibration (the .glb its FAP ranges, the others the ARKit mapping)
+CALIBRATED_SUFFIXES = (".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json", ".glb")
 
 
 @dataclass(frozen=True)
@@ -30,7 +35,8 @@ class Animation:
 
     times : [n] s; faps : [n, 15] FAPU (NaN where not captured); phones : (phone, start_s, end_s);
     duration_s : the audio's length; audio_path : the take's sound (None: silent);
-    calibration : ``{"fap3": [p1, p99], …}`` of the store (ARKit mapping; see retarget.arkit);
+    calibration : the store's (:func:`avdb.calibration.calibration_of`; the ARKit mapping's scales
+    and each FAP's range, see :mod:`avdb.retarget.calibration`);
     fapu : the speaker's FAPU (mm) for drawing, None for the template face.
     """
 
@@ -52,17 +58,18 @@ class Animation:
 
 
 def frame_times(duration_s: float, fps: float) -> np.ndarray:
-    """``k / fps`` for every frame that starts before the end, plus a last key at ``duration_s``
-    itself, so an animation on this grid lasts exactly as long as its audio."""
-    n = int(np.ceil(duration_s * fps - 1e-9))
-    t = np.arange(n + 1, dtype=float) / fps
-    t[-1] = duration_s
-    return t
+    """``k / fps`` for ``k = 0 … floor(duration_s · fps)``: the one frame grid of every export
+    (the last frame is the last one that starts within the audio)."""
+    n = int(np.floor(duration_s * fps + 1e-9)) + 1
+    return np.arange(max(n, 1), dtype=float) / fps
 
 
 def resample(anim: Animation, fps: float) -> Animation:
-    """The stream linearly interpolated onto :func:`frame_times` (a FAP stays NaN where it was)."""
+    """The stream linearly interpolated onto :func:`frame_times` (a FAP stays NaN where it was; the
+    first and last frames hold beyond the stream's ends). On its own grid a stream is unchanged."""
     t = frame_times(anim.duration_s, fps)
+    if len(anim.times) == len(t) and np.allclose(anim.times, t, rtol=0, atol=1e-9):
+        return replace(anim, times=t, fps=float(fps))       # already on the grid: frame for frame
     out = np.full((len(t), anim.faps.shape[1]), np.nan)
     for j in range(anim.faps.shape[1]):
         ok = np.isfinite(anim.faps[:, j])
@@ -95,9 +102,8 @@ def write_animation(path: str | Path, anim: Animation, *, fps: float | None = No
         raise AvdbError(f"--fps {fps:g}: must be positive")
     rate = float(fps or default_fps(suffix, cfg))
     if suffix in STREAM_SUFFIXES and fps is None and anim.fps:
-        a, rate = anim, float(anim.fps)       # the FAP stream as synthesized, frame for frame
-    else:
-        a = resample(anim, rate)
+        rate = float(anim.fps)                # the FAP stream at the rate it was synthesized at
+    a = resample(anim, rate)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     frames = len(a.times)
     if suffix in STREAM_SUFFIXES:
@@ -127,14 +133,16 @@ def write_animation(path: str | Path, anim: Animation, *, fps: float | None = No
     return {"out": str(path), "format": suffix, "fps": rate, "frames": frames}
 
 
-def mouth_channels(anim: Animation) -> dict[str, np.ndarray]:
-    """Per-frame 0…1 channels the mouth-shape exports read: JawOpen, lips apart
+def mouth_channels(anim: Animation, cfg: ExportConfig = ExportConfig()) -> dict[str, np.ndarray]:
+    """Per-frame 0…1 channels the mouth-shape exports read: the ARKit weights (lips shut over the
+    phones' closures, :func:`avdb.retarget.mouth.closure_mask`), JawOpen, lips apart
     (JawOpen − MouthClose), protrusion (MouthFunnel + MouthPucker) and corner stretch."""
     from avdb.retarget.arkit import ARKIT_NAMES, arkit_weights
+    from avdb.retarget.mouth import closure_mask
 
     if anim.calibration is None:
         raise AvdbError(f"{anim.name}: no ARKit calibration (it comes from the store's training frames)")
-    W = arkit_weights(anim.faps, anim.calibration)
+    W = arkit_weights(anim.faps, anim.calibration, closed=closure_mask(anim.phones, anim.times, cfg=cfg))
 
     def ch(name):
         return W[:, ARKIT_NAMES.index(name)]

@@ -49,5 +49,5 @@ def arkit_rows(times: np.ndarray, weights: np.ndarray, *, timecode_fps: float = 
 def write_arkit_csv(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig()) -> None:
     from avdb.formats.animation import mouth_channels
 
-    W = mouth_channels(anim)["arkit"]
+    W = mouth_channels(anim, cfg)["arkit"]
     Path(path).write_text(arkit_rows(anim.times, W, timecode_fps=cfg.timecode_fps), encoding="utf-8")

@@ -45,7 +45,7 @@ def cues_of(anim, cfg: ExportConfig = ExportConfig()) -> list[tuple[int, int, st
     from avdb.formats.animation import mouth_channels
     from avdb.retarget.mouth import mouth_cues
 
-    ch = mouth_channels(anim)
+    ch = mouth_channels(anim, cfg)
     return mouth_cues(anim.phones, duration_s=anim.duration_s, times=anim.times, jaw_open=ch["jaw_open"],
                       protrusion=ch["protrusion"], cfg=cfg)
 

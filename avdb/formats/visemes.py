@@ -16,7 +16,7 @@ def visemes_of(anim, cfg: ExportConfig = ExportConfig()) -> np.ndarray:
     from avdb.formats.animation import mouth_channels
     from avdb.retarget.mouth import oculus_visemes
 
-    ch = mouth_channels(anim)
+    ch = mouth_channels(anim, cfg)
     return oculus_visemes(anim.phones, times=anim.times, jaw_open=ch["jaw_open"], lips_apart=ch["lips_apart"],
                           protrusion=ch["protrusion"], stretch=ch["stretch"], cfg=cfg)
 

@@ -102,14 +102,14 @@ def load_audio(path: str | None) -> tuple[np.ndarray, int] | None:
 def write_mp4(path: str | Path, anim, *, fps: float, cfg: ExportConfig = ExportConfig()) -> int:
     """Encode ``anim`` (already on the ``fps`` grid) as H.264 video + AAC audio; returns frames.
 
-    Frame k shows time k / fps; there are round(duration · fps) frames, and the audio is padded or
-    cut to the same duration."""
+    Frame k shows time k / fps, for k = 0 … floor(duration · fps) (the frame grid of every export,
+    :func:`avdb.formats.animation.frame_times`); the audio is padded or cut to the duration."""
     import av
 
-    n = max(1, int(round(anim.duration_s * fps)))
-    faps = anim.faps[:n]
-    if len(faps) < n:
-        faps = np.vstack([faps, np.repeat(faps[-1:], n - len(faps), axis=0)])
+    faps = anim.faps                      # one frame per time of the grid (the caller resampled it)
+    n = len(faps)
+    if n == 0:
+        raise AvdbError(f"-o {path}: no frames to encode")
     w, h = (int(v) // 2 * 2 for v in cfg.video_size)
     audio = load_audio(anim.audio_path)
     rate = Fraction(fps).limit_denominator(1001)

@@ -5,11 +5,27 @@ Rhubarb shapes: ``A`` closed (P B M), ``B`` slightly open, teeth together (most 
 ``C`` open (EH AE), ``D`` wide open (AA), ``E`` slightly rounded (AO ER), ``F`` puckered (UW OW
 W), ``G`` F/V, ``H`` long L, ``X`` rest. The phone gives the shape; the FAPs decide how open a
 vowel is (mean JawOpen over the phone: C or D, or only B) and whether a rounded vowel is really
-puckered (mean lip protrusion: F or E). Then, as Rhubarb does, cues start ``anticipation_s``
-before their phone (except after a closure: the lips stay shut until the release, so ``A``
-ends where its phone does), and in-betweens are inserted: ``C`` between A/B and D, ``E`` between
-C/D and F (after an ``A`` the in-between follows the release).
-Times are whole centiseconds (Rhubarb's unit); the cues tile 0 … duration (truncated to 0.01 s).
+puckered (mean lip protrusion: F or E).
+
+One phone timing for both exports (:func:`phone_timing`), the one the ARKit stream shows too: a
+phone's shape starts ``anticipation_s`` before its sound, except after a bilabial closure (the
+lips stay shut until the release, the closure's end) and into a pause (the mouth waits for the
+sound to end); anticipation never leaves the previous phone less than ``min_cue_s``.
+
+Rhubarb's timing rules, in whole centiseconds (Rhubarb's unit), the cues tiling 0 … duration
+(truncated to 0.01 s):
+
+1. every cue lasts at least ``min_cue_s`` (7 cs): a shorter cue joins its longer neighbour (never
+   the closure before it, whose end is the release);
+2. closures are kept: a closure ``A`` shorter than that starts earlier instead (its end stays at
+   the release);
+3. in-betweens, as Rhubarb inserts them: ``C`` between A/B and D, ``E`` between C/D and F, up to
+   ``tween_s`` long, taken from the neighbours' time beyond ``min_cue_s`` (after an ``A`` from the
+   next cue only: it follows the release); one that cannot last ``min_tween_s`` (5 cs: more than a
+   frame at 24 fps) is left out.
+
+So no cue is shorter than 5 cs, and an importer that keys each cue on frame ``round(start · fps)``
+(or floor) at 24, 25 or 30 fps loses none.
 """
 
 from __future__ import annotations
@@ -17,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from avdb.config import ExportConfig
+from avdb.phones import PHONE_CLASSES
 
 RHUBARB_SHAPES = ("A", "B", "C", "D", "E", "F", "G", "H", "X")
 OCULUS_VISEMES = ("sil", "PP", "FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR", "aa", "E", "ih", "oh", "ou")
@@ -71,6 +88,39 @@ def _tween(a: str, b: str) -> str | None:
     return None
 
 
+BILABIAL = frozenset(PHONE_CLASSES["bilabial"])
+
+
+def phone_timing(phones: list[tuple[str, float, float]], *,
+                 cfg: ExportConfig = ExportConfig()) -> list[tuple[str, float, float]]:
+    """The phones as the mouth shows them: ``(phone, start_s, end_s)``, contiguous, each start
+    ``anticipation_s`` early (not after a bilabial closure, not into a pause ``sil``, and never
+    leaving the previous phone less than ``min_cue_s``); the last ends where the last phone does."""
+    ph = [(p, float(a), float(b)) for p, a, b in phones if b > a]
+    if not ph:
+        return []
+    starts = [a for _, a, _ in ph]
+    for i in range(1, len(ph)):
+        if ph[i][0] != "sil" and ph[i - 1][0] not in BILABIAL:
+            keep = min(starts[i - 1] + cfg.min_cue_s, ph[i][1])
+            starts[i] = max(keep, ph[i][1] - cfg.anticipation_s)
+    starts = list(np.maximum.accumulate(starts))           # anticipation never reorders
+    ends = starts[1:] + [ph[-1][2]]
+    return [(p, a, b) for (p, _, _), a, b in zip(ph, starts, ends)]
+
+
+def closure_mask(phones: list[tuple[str, float, float]], times: np.ndarray, *,
+                 cfg: ExportConfig = ExportConfig()) -> np.ndarray:
+    """[n] bool: the frames at ``times`` that lie in a bilabial's :func:`phone_timing` interval
+    (from its anticipated start to its release), where the lips are shut."""
+    t = np.asarray(times, float)
+    m = np.zeros(len(t), bool)
+    for p, a, b in phone_timing(phones, cfg=cfg):
+        if p in BILABIAL:
+            m |= (t >= a) & (t < b)
+    return m
+
+
 def _merge(cues: list[list]) -> list[list]:
     out: list[list] = []
     for c in cues:
@@ -83,67 +133,88 @@ def _merge(cues: list[list]) -> list[list]:
     return out
 
 
+def _hold_minimum(cues: list[list], min_cs: int) -> list[list]:
+    """Rules 1 and 2: every cue at least ``min_cs`` long (unless it is the only one); a short
+    closure A starts earlier, any other short cue joins a neighbour."""
+    while len(cues) > 1:
+        short = [i for i, c in enumerate(cues) if c[1] - c[0] < min_cs]
+        if not short:
+            break
+        i = min(short, key=lambda k: (cues[k][1] - cues[k][0], k))
+        c = cues[i]
+        if c[2] == "A" and (i > 0 or c[1] < cues[-1][1]):
+            need = min_cs - (c[1] - c[0])
+            if i > 0:
+                take = min(need, cues[i - 1][1] - cues[i - 1][0])
+                c[0] -= take
+                cues[i - 1][1] = c[0]
+                need -= take
+            if need > 0 and i + 1 < len(cues):      # a closure at the very start: it ends later instead
+                take = min(need, cues[i + 1][1] - cues[i + 1][0])
+                c[1] += take
+                cues[i + 1][0] = c[1]
+        else:
+            options = [j for j in (i - 1, i + 1) if 0 <= j < len(cues)]
+            if len(options) == 2 and cues[i - 1][2] == "A":
+                options = [i + 1]                   # a closure's end is its release: never move it
+            j = max(options, key=lambda k: (cues[k][1] - cues[k][0], -k))
+            if j < i:
+                cues[j][1] = c[1]
+            else:
+                cues[j][0] = c[0]
+            del cues[i]
+        cues = _merge(cues)
+    return cues
+
+
+def _insert_tweens(cues: list[list], *, min_cs: int, tween_cs: int, min_tween_cs: int) -> list[list]:
+    """Rule 3: in-betweens from the neighbours' time beyond ``min_cs`` (never from a closure)."""
+    out = [cues[0]]
+    for c in cues[1:]:
+        prev = out[-1]
+        t = _tween(prev[2], c[2])
+        if t:
+            give_l = 0 if prev[2] == "A" else max(0, prev[1] - prev[0] - min_cs)
+            give_r = 0 if c[2] == "A" else max(0, c[1] - c[0] - min_cs)
+            total = min(tween_cs, give_l + give_r)
+            if total >= min_tween_cs:
+                left = min(give_l, total // 2) if give_r else min(give_l, total)
+                right = min(give_r, total - left)
+                left = total - right
+                b = prev[1]
+                prev[1] = b - left
+                out.append([b - left, b + right, t])
+                c = [b + right, c[1], c[2]]
+        out.append(c)
+    return out
+
+
 def mouth_cues(phones: list[tuple[str, float, float]], *, duration_s: float, times: np.ndarray,
                jaw_open: np.ndarray, protrusion: np.ndarray,
                cfg: ExportConfig = ExportConfig()) -> list[tuple[int, int, str]]:
-    """Contiguous Rhubarb cues ``(start_cs, end_cs, shape)`` tiling 0 … ⌊100·duration⌋ cs."""
+    """Contiguous Rhubarb cues ``(start_cs, end_cs, shape)`` tiling 0 … ⌊100·duration⌋ cs, timed by
+    the module's rules."""
     end_cs = int(np.floor(duration_s * 100 + 1e-6))
-    cs = lambda s: int(round(s * 100))  # noqa: E731
-    shapes = [(phone_shape(p, a, b, times=times, jaw_open=jaw_open, protrusion=protrusion, cfg=cfg),
-               a, b) for p, a, b in phones if b > a]
     if end_cs <= 0:
         return [(0, 0, "X")]          # Rhubarb's own answer for an empty recording: one zero-length X
-    cues: list[list] = [[0, end_cs, "X"]] if not shapes else []
-    if shapes:
-        bounds = [cs(a) for _, a, _ in shapes] + [cs(shapes[-1][2])]
-        # anticipation: a cue that leads into speech (not into rest) starts early
-        ant, min_cs = cs(cfg.anticipation_s), max(1, cs(cfg.min_cue_s))
-        for i in range(1, len(shapes)):
-            # into rest the mouth waits for the sound to end; a closure (A) holds until its release
-            if shapes[i][0] != "X" and shapes[i - 1][0] != "A":
-                bounds[i] = max(bounds[i - 1] + min_cs, bounds[i] - ant)
-        bounds[0] = 0
-        bounds[-1] = end_cs
-        bounds = [min(b, end_cs) for b in np.maximum.accumulate(bounds)]   # anticipation never reorders
-        for i, (shape, _, _) in enumerate(shapes):
-            if bounds[i + 1] > bounds[i]:             # a phone shorter than the grid leaves no cue
-                cues.append([bounds[i], bounds[i + 1], shape])
-        if cues[-1][1] < end_cs:
-            cues.append([cues[-1][1], end_cs, "X"])
-        cues = _merge(cues)
-        # cues shorter than min_cue_s join their longer neighbour
-        changed = True
-        while changed and len(cues) > 1:
-            changed = False
-            for i, c in enumerate(cues):
-                if c[1] - c[0] < min_cs:
-                    j = i - 1 if i == len(cues) - 1 or (i > 0 and cues[i - 1][1] - cues[i - 1][0]
-                                                       >= cues[i + 1][1] - cues[i + 1][0]) else i + 1
-                    if j < i:
-                        cues[j][1] = c[1]
-                    else:
-                        cues[j][0] = c[0]
-                    del cues[i]
-                    cues = _merge(cues)
-                    changed = True
-                    break
-        # in-betweens on the boundary, taken from both sides (at most half of each)
-        half = max(1, cs(cfg.tween_s) // 2)      # the in-betweens come last: no merging removes them
-        out = [cues[0]]
-        for c in cues[1:]:
-            prev = out[-1]
-            t = _tween(prev[2], c[2])
-            if t:
-                left = 0 if prev[2] == "A" else min(half, (prev[1] - prev[0]) // 2)
-                right = min(2 * half if prev[2] == "A" else half, (c[1] - c[0]) // 2)
-                if left + right >= 1:
-                    b = prev[1]
-                    prev[1] = b - left
-                    out.append([b - left, b + right, t])
-                    c = [b + right, c[1], c[2]]
-            out.append(c)
-        cues = _merge([c for c in out if c[1] > c[0]])
-    return [(int(a), int(b), s) for a, b, s in cues]
+    cs = lambda s: int(round(s * 100))  # noqa: E731
+    shown = phone_timing(phones, cfg=cfg)
+    cues: list[list] = []
+    for (p, a, b), (_, sa, sb) in zip([q for q in phones if q[2] > q[1]], shown):
+        shape = phone_shape(p, a, b, times=times, jaw_open=jaw_open, protrusion=protrusion, cfg=cfg)
+        lo, hi = min(cs(sa), end_cs), min(cs(sb), end_cs)
+        if hi > lo:                                 # a phone shorter than the grid leaves no cue
+            cues.append([lo, hi, shape])
+    if not cues:
+        cues = [[0, end_cs, "X"]]
+    if cues[0][0] > 0:
+        cues.insert(0, [0, cues[0][0], "X"])          # before the first phone: rest
+    if cues[-1][1] < end_cs:
+        cues.append([cues[-1][1], end_cs, "X"])
+    cues = _merge(cues)
+    cues = _hold_minimum(cues, cs(cfg.min_cue_s))
+    cues = _insert_tweens(cues, min_cs=cs(cfg.min_cue_s), tween_cs=cs(cfg.tween_s), min_tween_cs=cs(cfg.min_tween_s))
+    return [(int(a), int(b), s) for a, b, s in cues if b > a]
 
 
 def oculus_visemes(phones: list[tuple[str, float, float]], *, times: np.ndarray, jaw_open: np.ndarray,
@@ -151,23 +222,23 @@ def oculus_visemes(phones: list[tuple[str, float, float]], *, times: np.ndarray,
                    cfg: ExportConfig = ExportConfig()) -> np.ndarray:
     """[n, 15] viseme weights per frame (``OCULUS_VISEMES`` order), each row summing to 1.
 
-    Phone part: the current phone's viseme (boundaries ``anticipation_s`` early), cross-faded over
-    ``tween_s`` with a triangular kernel. FAP part: each viseme's evidence e ∈ 0…1 (sil: no motion,
-    PP: lips together, aa: JawOpen, oh/ou: protrusion, E/ih: corners stretched, others ½)
-    multiplies the phone part by (½ + e); rows are then normalised."""
+    Phone part: each phone's viseme over its :func:`phone_timing` interval (the Rhubarb cues'
+    timing: PP holds until the release), ``sil`` outside the phones, cross-faded over
+    ``viseme_fade_s`` with a triangular kernel centred on each boundary. FAP part: each viseme's
+    evidence e ∈ 0…1 (sil: no motion, PP: lips together, aa: JawOpen, oh/ou: protrusion, E/ih:
+    corners stretched, others ½) multiplies the phone part by (½ + e); rows are then normalised."""
     times = np.asarray(times, float)
     n = len(times)
     onehot = np.zeros((n, len(OCULUS_VISEMES)))
     onehot[:, 0] = 1.0
-    for p, a, b in phones:
+    for p, a, b in phone_timing(phones, cfg=cfg):
         v = OCULUS_VISEMES.index(OCULUS_OF.get(p, "DD"))
-        shift = 0.0 if p == "sil" else cfg.anticipation_s
-        m = (times >= a - shift) & (times < b - shift)
+        m = (times >= a) & (times < b)
         onehot[m] = 0.0
         onehot[m, v] = 1.0
     if n > 2:
         dt = float(np.median(np.diff(times)))
-        k = max(1, int(round(cfg.tween_s / max(dt, 1e-9))))
+        k = max(1, int(round(cfg.viseme_fade_s / max(dt, 1e-9))))
         kern = np.r_[np.arange(1, k + 1), np.arange(k - 1, 0, -1)].astype(float)
         kern /= kern.sum()
         pad = np.pad(onehot, ((k - 1, k - 1), (0, 0)), mode="edge")
