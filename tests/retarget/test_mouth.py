@@ -1,6 +1,8 @@
 """Rhubarb mouth cues and Oculus visemes: contiguous cues over the whole recording, closed lips on
-bilabials and open mouths on open vowels, Rhubarb's in-betweens, files laid out as Rhubarb writes
-them, and viseme weights that sum to 1."""
+bilabials and open mouths on open vowels, Rhubarb's in-betweens and timing rules (no cue shorter
+than its rule, closures kept, none lost by a 24/25/30 fps importer), files laid out as Rhubarb
+writes them, viseme weights that sum to 1, and one closure timing for Rhubarb, visemes and ARKit:
+shut until the release."""
 
 from __future__ import annotations
 
@@ -12,7 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from avdb.retarget.mouth import OCULUS_VISEMES, RHUBARB_SHAPES, mouth_cues, oculus_visemes
+from avdb.config import ExportConfig
+from avdb.retarget.mouth import OCULUS_VISEMES, RHUBARB_SHAPES, mouth_cues, oculus_visemes, phone_timing
+
+CFG = ExportConfig()
+MIN_CS, MIN_TWEEN_CS = round(CFG.min_cue_s * 100), round(CFG.min_tween_s * 100)
 
 BILABIAL = {"p", "b", "m"}
 OPEN_VOWEL = {"aa", "ae", "ah", "aw", "ay"}
@@ -67,14 +73,49 @@ def test_closed_on_bilabials_open_on_open_vowels(takes):
     assert bil_a / bil >= 0.8 and opn_cd / opn >= 0.7, (bil_a, bil, opn_cd, opn)
 
 
-def test_no_jump_without_its_in_between(takes):
-    """Rhubarb never jumps A/B ↔ D or C/D ↔ F directly: it puts C, resp. E, in between."""
+def could_be_tween(cues, i) -> bool:
+    """Cue i has an in-between's shape and place (C between A/B and D, E between C/D and F)."""
+    if i == 0 or i + 1 >= len(cues):
+        return False
+    pair = {cues[i - 1][2], cues[i + 1][2]}
+    return (cues[i][2] == "C" and "D" in pair and bool(pair & {"A", "B"})) or \
+        (cues[i][2] == "E" and "F" in pair and bool(pair & {"C", "D"}))
+
+
+def check_rules(cues):
+    """No cue shorter than its rule: in-betweens ≥ min_tween_s, every other cue ≥ min_cue_s (a
+    recording too short for one cue is one cue)."""
+    if len(cues) == 1:
+        return
+    for i, (a, b, _) in enumerate(cues):
+        rule = MIN_TWEEN_CS if could_be_tween(cues, i) else MIN_CS
+        assert b - a >= rule, (i, cues[max(0, i - 2):i + 3])
+
+
+def test_no_cue_shorter_than_its_rule_and_none_lost_at_film_rates(takes):
+    for a in takes:
+        cues = cues_of(a)
+        check_rules(cues)
+        for fps in (24, 25, 30):      # an importer keys each cue on one frame: no two on the same one
+            for keyed in (np.round, np.floor):
+                frames = keyed(np.array([c[0] for c in cues]) * fps / 100 + 1e-9)
+                assert np.all(np.diff(frames) >= 1), (a.name, fps)
+
+
+def test_no_jump_without_its_in_between_unless_there_is_no_room(takes):
+    """Rhubarb never jumps A/B ↔ D or C/D ↔ F directly when it can help it: it puts C, resp. E,
+    in between, from the neighbours' time beyond their own minimum (never from a closure)."""
+    jumps = tweens = 0
     for a in takes:
         cues = cues_of(a)
         for c, d in zip(cues, cues[1:]):
             pair = {c[2], d[2]}
-            assert not ("D" in pair and pair & {"A", "B"}), (a.name, c, d)
-            assert not ("F" in pair and pair & {"C", "D"}), (a.name, c, d)
+            if ("D" in pair and pair & {"A", "B"}) or ("F" in pair and pair & {"C", "D"}):
+                jumps += 1
+                room = (0 if c[2] == "A" else c[1] - c[0] - MIN_CS) + (0 if d[2] == "A" else d[1] - d[0] - MIN_CS)
+                assert room < MIN_TWEEN_CS, (a.name, c, d)
+        tweens += sum(could_be_tween(cues, i) for i in range(len(cues)))
+    assert tweens > jumps
 
 
 def test_anticipation_and_in_betweens_on_a_known_sequence():
@@ -118,7 +159,7 @@ PHONES = st.sampled_from(["sil", "p", "b", "m", "aa", "ae", "iy", "uw", "ow", "f
 @settings(max_examples=150, deadline=None, derandomize=True, database=None)   # the same examples in CI
 @given(st.lists(st.tuples(PHONES, st.floats(0.005, 0.4)), min_size=1, max_size=25),
        st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 0.3))
-def test_any_phone_sequence_gives_contiguous_cues(seq, jaw, pro, tail):
+def test_any_phone_sequence_gives_contiguous_cues_by_the_rules(seq, jaw, pro, tail):
     t0, phones = 0.0, []
     for p, d in seq:
         phones.append((p, t0, t0 + d))
@@ -127,9 +168,20 @@ def test_any_phone_sequence_gives_contiguous_cues(seq, jaw, pro, tail):
     times = np.arange(0, duration, 1 / 75)
     cues = mouth_cues(phones, duration_s=duration, times=times, jaw_open=np.full(len(times), jaw),
                       protrusion=np.full(len(times), pro))
-    assert cues[0][0] == 0 and cues[-1][1] == int(np.floor(duration * 100 + 1e-6))
+    end = int(np.floor(duration * 100 + 1e-6))
+    assert cues[0][0] == 0 and cues[-1][1] == end
     assert all(c[1] == d[0] and c[1] > c[0] for c, d in zip(cues, cues[1:]))
     assert cues[-1][1] > cues[-1][0] or len(cues) == 1
+    check_rules(cues)
+    if end >= MIN_CS:
+        for fps in (24, 25, 30):
+            frames = np.round(np.array([c[0] for c in cues]) * fps / 100 + 1e-9)
+            assert np.all(np.diff(frames) >= 1)
+    # closures are kept: every bilabial that lasts a centisecond on screen is shut before its release
+    for p, a, b in phone_timing(phones):
+        lo, hi = min(round(a * 100), end), min(round(b * 100), end)
+        if p in BILABIAL and hi > lo:
+            assert any(c[2] == "A" and c[0] <= hi - 1 < c[1] for c in cues), (p, a, b, cues)
 
 
 def test_visemes_sum_to_one_and_follow_the_phones(takes, tmp_path):
@@ -143,17 +195,64 @@ def test_visemes_sum_to_one_and_follow_the_phones(takes, tmp_path):
                                                                             "CH", "SS", "nn", "RR", "aa", "E",
                                                                             "ih", "oh", "ou"]
     V = np.array(doc["frames"])
-    assert V.shape == (int(np.ceil(a.duration_s * 50 - 1e-9)) + 1, 15)
+    assert V.shape == (int(np.floor(a.duration_s * 50 + 1e-9)) + 1, 15)          # the frame grid k / 50
     assert np.allclose(V.sum(1), 1, atol=2e-3) and V.min() >= 0 and V.max() <= 1
     hits = total = 0
     for b in takes:
         W = visemes_of(b)
-        for p, s, e in b.phones:
+        for p, s_, e in b.phones:
             if p in BILABIAL:
-                mid = np.argmin(np.abs(b.times - (s + e) / 2 + 0.04))
+                mid = np.argmin(np.abs(b.times - (s_ + e) / 2))
                 total += 1
                 hits += OCULUS_VISEMES[int(np.argmax(W[mid]))] == "PP"
-    assert total >= 5 and hits / total >= 0.8
+    assert total >= 5 and hits == total
+
+
+def closure_runs(phones):
+    """(start_s, release_s, released into speech) of each run of consecutive bilabials."""
+    runs, i = [], 0
+    while i < len(phones):
+        if phones[i][0] in BILABIAL:
+            j = i
+            while j + 1 < len(phones) and phones[j + 1][0] in BILABIAL:
+                j += 1
+            runs.append((phones[i][1], phones[j][2], j + 1 < len(phones) and phones[j + 1][0] != "sil"))
+            i = j + 1
+        else:
+            i += 1
+    return runs
+
+
+def test_bilabials_are_shut_in_every_export_until_the_release(takes):
+    """Every bilabial of a test take is, at its middle, viseme PP (dominant), Rhubarb A and
+    ARKit-closed (JawOpen − MouthClose ≤ 0.05); the three closures end within one frame at 30 fps
+    of the release and of one another. (A closure released into rest is left out of the timing:
+    there ARKit's mouth stays closed by definition, JawOpen ≈ 0 bounds how far the lips part.)"""
+    from avdb.formats.animation import mouth_channels, resample
+    from avdb.formats.visemes import visemes_of
+
+    fps, n_runs = 30, 0
+    for a in (t for t in takes if t.name.startswith("t")):
+        r = resample(a, fps)
+        cues, V, ch = cues_of(r), visemes_of(r), mouth_channels(r)
+        pp = np.argmax(V, 1) == OCULUS_VISEMES.index("PP")
+        shut = ch["lips_apart"] <= 0.05
+        for start, release, into_speech in closure_runs(r.phones):
+            mid = 0.5 * (start + release)
+            k = int(round(mid * fps))
+            cue = next(c for c in cues if c[0] <= mid * 100 < c[1])
+            assert pp[k] and shut[k] and cue[2] == "A", (a.name, mid)
+            if not into_speech:
+                continue
+            n_runs += 1
+            k0 = int(np.ceil(mid * fps))
+
+            def first_open(closed, k0=k0):
+                return next((f for f in range(k0, len(closed)) if not closed[f]), len(closed))
+            ends = [first_open(pp), first_open(shut), int(np.ceil(cue[1] / 100 * fps - 1e-9))]
+            at_release = int(np.ceil(release * fps - 1e-9))
+            assert all(abs(e - at_release) <= 1 for e in ends) and max(ends) - min(ends) <= 1, (a.name, release, ends)
+    assert n_runs >= 3
 
 
 def test_visemes_without_phones_are_silence():
