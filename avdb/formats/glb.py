@@ -109,11 +109,11 @@ def glb_document(times: np.ndarray, faps: np.ndarray, *, name: str = "avdb", ext
         return len(accessors) - 1
 
     idx = add(mesh.faces.reshape(-1), kind="SCALAR", ctype=UNSIGNED_SHORT, target=ELEMENT_ARRAY_BUFFER, minmax=False)
-    pos = add(mesh.v0, kind="VEC3", ctype=FLOAT, target=ARRAY_BUFFER, minmax=True)
+    v0 = add(mesh.v0, kind="VEC3", ctype=FLOAT, target=ARRAY_BUFFER, minmax=True)
     tgt = [add(t, kind="VEC3", ctype=FLOAT, target=ARRAY_BUFFER, minmax=True) for t in targets]
     t_in = add(np.asarray(times, np.float32), kind="SCALAR", ctype=FLOAT, target=None, minmax=True)
     t_out = add(weights.reshape(-1), kind="SCALAR", ctype=FLOAT, target=None, minmax=False)
-    prim = g.Primitive(attributes=g.Attributes(POSITION=pos), indices=idx, material=0, mode=4,
+    prim = g.Primitive(attributes=g.Attributes(POSITION=v0), indices=idx, material=0, mode=4,
                        targets=[{"POSITION": a} for a in tgt])
     doc = g.GLTF2(
         asset=g.Asset(version="2.0", generator="avdb", extras=extras),

@@ -247,9 +247,9 @@ def oculus_visemes(phones: list[tuple[str, float, float]], *, times: np.ndarray,
     e[:, OCULUS_VISEMES.index("sil")] = 1 - np.maximum.reduce([jaw_open, protrusion, lips_apart])
     e[:, OCULUS_VISEMES.index("PP")] = 1 - lips_apart
     e[:, OCULUS_VISEMES.index("aa")] = jaw_open
-    for v in ("oh", "ou"):
-        e[:, OCULUS_VISEMES.index(v)] = protrusion
-    for v in ("E", "ih"):
-        e[:, OCULUS_VISEMES.index(v)] = stretch
+    for name in ("oh", "ou"):
+        e[:, OCULUS_VISEMES.index(name)] = protrusion
+    for name in ("E", "ih"):
+        e[:, OCULUS_VISEMES.index(name)] = stretch
     w = onehot * (0.5 + np.clip(e, 0, 1))
     return w / w.sum(axis=1, keepdims=True)
