@@ -115,6 +115,10 @@ class SelectConfig:
     guide_evidence: float = 0.0  # k (units): the guide's weight (guide_weight, guide_blend) for a target
                                  # × n/(n + k), n = training units of its phone (a guide of few units
                                  # is trusted less); 0: full weight whatever n
+    mfcc_normalise: float = 0.0  # 1: the spectral part of Eq. 3 compares MFCCs normalised per speaker
+                                 # (store units: cepstral mean and variance of each speaker's units) and
+                                 # per utterance (the input), so another person's voice meets the units
+                                 # on one scale (DESIGN §13); 0: as recorded (CMS per take only)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
@@ -231,3 +235,64 @@ def replace(cfg: T, **changes) -> T:
     return from_dict(type(cfg), {**to_dict(cfg), **changes})
 
 
+
+
+@dataclass(frozen=True)
+class GenericConfig:
+    """The generic English front end for voices outside the corpus (``--aligner generic``, DESIGN.md
+    §13, ``align/generic.py``): pocketsphinx's en-us model, and the confidence that refuses labels it
+    cannot vouch for (``align/confidence.py``; each threshold below was set on generated cases, see
+    issue 23's notes)."""
+
+    # pocketsphinx search (alignment of one known text is a small search: wide beams cost little and
+    # keep fast speech from being pruned away; pocketsphinx's own defaults are 1e-48 / 7e-29)
+    beam: float = 1e-100          # every frame, and phone transitions
+    word_beam: float = 1e-80      # word exits
+    silence_prob: float = 0.005   # probability of a pause between two words (pocketsphinx ``silprob``)
+    phone_pass: bool = True       # False: skip pocketsphinx's phone pass, split phones within words
+    # speech detector (loud, voiced frames of the audio itself, for the share of speech explained)
+    vad_window_s: float = 0.04    # analysis window (two periods of a 50 Hz voice)
+    vad_hop_s: float = 0.010      # hop
+    vad_floor_percentile: float = 10.0  # the noise floor: this percentile of the frame energies (dB)
+    vad_margin_db: float = 12.0   # a frame is speech when its energy is this far above the floor …
+    vad_range_db: float = 35.0    # … and no further than this below the loudest frames (99th percentile)
+    vad_highpass_hz: float = 70.0  # the detector hears the audio above this (rumble and thumps are not speech)
+    vad_voicing: float = 0.5      # … and voiced: normalised autocorrelation at the pitch period (noise ≈ 0.2)
+    # confidence: labels are refused (``Confidence.ok`` false) when any check fails; set on the
+    # generated cases of tools/measure_generic.py (flite and espeak-ng voices, noise)
+    min_explained: float = 0.80   # share of the speech frames inside non-silence phones (right texts ≥ 0.855)
+    max_implausible: float = 0.15  # share of the phones' speech time in phones longer than their limit
+    min_fit: float = -3.9         # mean log-likelihood per speech frame of the aligned phones, nats below
+                                  # the best-scoring model state of that frame (generated right texts
+                                  # −0.8 … −3.8, another sentence's text −4.0 … −8.0)
+    min_agreement: float = 0.5    # recognition against a given text: 1 − word error rate
+    # the longest plausible phone per phone class (avdb/corpus/phones.py), s
+    max_phone_s: tuple[tuple[str, float], ...] = (
+        ("rounded_vowel", 0.6), ("open_vowel", 0.6), ("front_vowel", 0.6), ("central_vowel", 0.6),
+        ("bilabial", 0.4), ("labiodental", 0.4), ("dental", 0.3), ("alveolar", 0.45),
+        ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
+    max_other_s: float = 0.4      # a phone of no class above
+    # speaker detection for --aligner auto (align/speaker.py): one diagonal GMM per store speaker
+    speaker_components: int = 8   # Gaussians per speaker (fewer for a speaker of few frames)
+    speaker_max_frames: int = 20000  # frames per speaker the mixtures are fitted on (a seeded sample)
+    speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
+    speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
+    speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
+    speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
+
+    @property
+    def speaker_segment_frames(self) -> int:
+        return max(10, int(round(self.speaker_segment_s / 0.01)))
+
+    def __post_init__(self):
+        # a config read back from JSON holds lists: keep the pairs hashable
+        object.__setattr__(self, "max_phone_s", tuple((str(c), float(v)) for c, v in self.max_phone_s))
+        for k in ("min_explained", "max_implausible", "min_agreement"):
+            if not 0.0 <= getattr(self, k) <= 1.0:
+                raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")
+        if self.min_fit >= 0:
+            raise ConfigError(f"min_fit={self.min_fit} must be negative (nats per frame below the best state)")
+        if self.speaker_components < 1 or self.speaker_holdout < 2 or self.speaker_max_frames < 100:
+            raise ConfigError("speaker_components ≥ 1, speaker_holdout ≥ 2 and speaker_max_frames ≥ 100 are needed")
+        if not 0 < self.beam < 1 or not 0 < self.word_beam < 1:
+            raise ConfigError("beam and word_beam must be between 0 and 1 (pocketsphinx beam widths)")

@@ -172,53 +172,29 @@ class Synthesizer:
                 arrays = {**sel.to_arrays(), "basis_window": b.window, "basis_mel": b.mel, "basis_dct": b.dct,
                           "basis_hop": np.array(b.hop)}
                 save_arrays(self.store.path, key, fp, arrays)
+        if self.cfg.mfcc_normalise:     # whose voice each unit is: per-speaker cepstral normalisation
+            sel.set_unit_speakers(self.take_speaker)
         if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
             sel.window_fit = self.window_fit(sel)
         self._selectors[scope] = sel
         return sel
 
     def window_fit(self, sel: Selector):
-        """The phone_window model of ``sel``'s training units: from this process's memo, else from
-        the store's statistics, else from the cache folder, else fitted (once per training split).
-
-        A fitted model is stored in the store when this synthesizer may write it (``writes``: a
-        split synthesis, tune), else kept in the cache folder, so reading commands leave the store
-        file as it was."""
+        """The phone_window model of ``sel``'s training units, fitted once per training split and
+        kept by :func:`avdb.synthesis.derived.derived` (in the store when this synthesizer
+        ``writes``, else in the cache folder)."""
         from avdb.select.phone_window import from_arrays, to_arrays
         from avdb.select.trajectory import fit_window_model, window_stat_key
-        from avdb.store import stats
-        from avdb.store.cache_io import load_arrays, save_arrays
+        from avdb.synthesis.derived import derived
 
-        stat, state = window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state)
-
-        def load_or_fit():
-            with self.store.read() as duck:            # plain DuckDB: the stored model, if any
-                stored = stats.get(duck, stat, state)
-            if stored is None and not self.writes:
-                cached = load_arrays(self.store.path, stat, state)
-                if cached is not None and "json" in cached:
-                    try:
-                        stored = json.loads(cached["json"].tobytes().decode("utf-8"))
-                    except (UnicodeDecodeError, ValueError):
-                        stored = None
-            if stored is not None:
-                try:
-                    return from_arrays(stored)
-                except (KeyError, TypeError, ValueError):
-                    pass                                # another layout: fit it again
+        def fit():
             if self.progress is not None:
                 self.progress(f"fitting the phone_window guide on {len(sel.units)} training units "
                               "(once per training split)", 0, 0)
-            model = fit_window_model(sel, self.cfg.window_model)
-            if self.writes:
-                with self.store.begin() as conn:
-                    stats.put(conn, stat, state, to_arrays(model))
-            else:
-                blob = np.frombuffer(json.dumps(to_arrays(model)).encode("utf-8"), dtype=np.uint8)
-                save_arrays(self.store.path, stat, state, {"json": blob})
-            return model
+            return fit_window_model(sel, self.cfg.window_model)
 
-        return self.store.memoised(stat, f"{state}|{len(sel.units)}", load_or_fit)
+        return derived(self.store, window_stat_key(self.cfg.window_model, self.cfg.fps), str(sel.units.state), fit,
+                       writes=self.writes, to_json=to_arrays, from_json=from_arrays, memo=str(len(sel.units)))
 
     def _basis_from(self, arrays) -> None:
         from avdb.featurize.mfcc import AnalysisBasis
@@ -308,8 +284,12 @@ class Synthesizer:
             run_id = _run_for(conn, run, split, self.cfg, kind=kind, log=log)
             runs_io.save_takes(conn, run_id, [it.take_id for it in items], results, [it.times for it in items],
                                [it.targets for it in items])
+            from avdb.store.summary import labelling
+
+            # the takes' own stored labels: per session, a TextGrid's or the self-labelling aligner's
             log = runs_io.merge_split_log(conn, run_id, split, {"takes": len(items), "backoff_targets": n_backoff,
-                                                    "speech_s": speech, "unit_speakers": used})
+                                                    "speech_s": speech, "unit_speakers": used,
+                                                    "labelling": {"front_end": "store", "sessions": labelling(conn)}})
             runs_io.set_run_log(conn, run_id, log)
         return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0, dict(sorted(used.items())))
 
