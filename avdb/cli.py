@@ -19,7 +19,7 @@ import typer
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError
-from avdb.formats.suffixes import FPS_HELP, OUT_HELP
+from avdb.formats.suffixes import FPS_HELP, OUT_HELP, fps_option
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -36,7 +36,7 @@ AlignerOpt = typer.Option("auto", "--aligner", metavar="FRONT_END",
 LexiconOpt = typer.Option(None, "--lexicon", metavar="FILE",
                           help="Pronunciations for words the dictionaries lack: lines 'WORD PH1 PH2 ...' (ARPAbet).")
 ForceOpt = typer.Option(False, "--force", help="Write labels the front end cannot vouch for (with a warning).")
-FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP)
+FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP, callback=fps_option)
 DirOpt = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder.")
 _DEFAULT = SelectConfig()
 

@@ -201,6 +201,7 @@ class SelfLabelConfig:
     var_floor: float = 0.01          # variance floor, × the global variance of each feature
     min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
+    silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
 
 
 T = TypeVar("T")
@@ -279,6 +280,8 @@ class GenericConfig:
     speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
     speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
     speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
+    speaker_max_spread: float = 0.3  # |mean log(cepstral std / the speaker's)| a recording of the speaker may
+                                     # show (held-out demo takes: within ±0.06; white noise −0.57)
 
     @property
     def speaker_segment_frames(self) -> int:

@@ -36,6 +36,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS
 from avdb.featurize.fap import FAP_NAMES
+from avdb.formats.outpath import atomic_output
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 FLOAT, UNSIGNED_SHORT = 5126, 5123
@@ -137,4 +138,5 @@ def write_glb(path: str | Path, anim) -> None:
               "sound_file": Path(anim.audio_path).name if anim.audio_path else None,
               "weights_unit": "0…1: weight 1 = the store's full range of that FAP direction (target_range_fapu)",
               "range_source": "store" if ranges else "stream"}
-    glb_document(anim.times, anim.faps, name=anim.name, extras=extras, ranges=ranges).save_binary(str(path))
+    with atomic_output(path) as tmp:
+        glb_document(anim.times, anim.faps, name=anim.name, extras=extras, ranges=ranges).save_binary(str(tmp))
