@@ -153,10 +153,12 @@ def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
     Example: avdb split --scheme paper --test-sentences 9
     """
     from avdb import show
+    from avdb.calibration import refresh_calibration
     from avdb.store.splits import assign_splits
 
     with _store(db) as store, store.write() as duck:      # plain DuckDB: no SQLAlchemy
         counts = assign_splits(duck, scheme=scheme, test_sentences=test_sentences, assignments=set_)
+        refresh_calibration(duck)                          # the ARKit calibration of the new training split
     _emit(as_json, counts, lambda: show.split_counts(counts))
 
 

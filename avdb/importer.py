@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from avdb.calibration import refresh_calibration
 from avdb.config import ImportConfig, MfccConfig
 from avdb.corpus.adapters import FORMATS
 from avdb.errors import AvdbError, InputError
@@ -159,6 +160,7 @@ def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: Impo
                 if old is not None:
                     delete_session(conn, old["id"])
                 write_session(conn, session_record(data, feats, source_path=str(path.resolve())))
+                refresh_calibration(conn)          # the ARKit calibration of the training split as it now is
                 log_import(conn, str(path), content_hash, "replaced" if old is not None else "imported",
                            plural(len(data.takes), "take"))
             verb = "replaced" if old is not None else "imported"
@@ -252,5 +254,6 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
         with store.begin() as conn:
             n = replace_features(conn, row["id"], take_records(data, feats), feats.fapu, feats.fapu_source,
                                  session_config_json(data.spec))
+            refresh_calibration(conn)
         out.append(f"featurized session {row['name']!r}: {plural(n, 'take')}")
     return out

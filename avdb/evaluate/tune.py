@@ -151,6 +151,9 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
     best, table, best_score = coordinate_search(score, replace(start, method="avdb"), grid, rounds=rounds)
     with store.begin() as conn:
         runs_io.put_tuned(conn, "avdb", json.dumps(to_dict(best), sort_keys=True), table, state)
+        from avdb.calibration import refresh_calibration
+
+        refresh_calibration(conn)
     synth_split(store, SPLIT, run="tune", cfg=best, kind="tune", log={"tune": {"rounds": rounds}})
     evaluate_run(store, "tune", baselines=False)      # its validation CC, for the report's run list
     return {"config": to_dict(best), "start": to_dict(start), "search": table,

@@ -50,5 +50,5 @@ def arkit_rows(times: np.ndarray, weights: np.ndarray, *, timecode_fps: float = 
 def write_arkit_csv(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig()) -> None:
     from avdb.formats.channels import mouth_channels
 
-    W = mouth_channels(anim)["arkit"]
+    W = mouth_channels(anim, cfg)["arkit"]
     write_text(path, arkit_rows(anim.times, W, timecode_fps=cfg.timecode_fps), encoding="utf-8")

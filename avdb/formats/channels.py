@@ -9,18 +9,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from avdb.config import ExportConfig
 from avdb.errors import AvdbError
 
 
-def mouth_channels(anim) -> dict[str, np.ndarray]:
+def mouth_channels(anim, cfg: ExportConfig = ExportConfig()) -> dict[str, np.ndarray]:
     """Per-frame 0…1 channels of an :class:`avdb.formats.animation.Animation`: ``arkit`` (the
-    [n, 52] weights), JawOpen, lips apart (JawOpen − MouthClose), protrusion (MouthFunnel +
-    MouthPucker) and corner stretch. Needs the animation's ARKit calibration."""
+    [n, 52] weights, lips shut over the phones' closures, :func:`avdb.retarget.mouth.closure_mask`),
+    JawOpen, lips apart (JawOpen − MouthClose), protrusion (MouthFunnel + MouthPucker) and corner
+    stretch. Needs the animation's ARKit calibration."""
     from avdb.retarget.arkit import ARKIT_NAMES, arkit_weights
+    from avdb.retarget.mouth import closure_mask
 
     if anim.calibration is None:
         raise AvdbError(f"{anim.name}: no ARKit calibration (it comes from the store's training frames)")
-    W = arkit_weights(anim.faps, anim.calibration)
+    W = arkit_weights(anim.faps, anim.calibration, closed=closure_mask(anim.phones, anim.times, cfg=cfg))
 
     def ch(name):
         return W[:, ARKIT_NAMES.index(name)]

@@ -79,7 +79,7 @@ FORMATS: dict[str, OutputFormat] = {f.suffix: f for f in (
     OutputFormat(".rhubarb.json", "mouth cues", _rhubarb, needs=frozenset({"calibration", "phones"})),
     OutputFormat(".rhubarb.tsv", "mouth cues", _rhubarb, needs=frozenset({"calibration", "phones"})),
     OutputFormat(".visemes.json", "Oculus visemes", _visemes, needs=frozenset({"calibration", "phones"})),
-    OutputFormat(".glb", "glTF face", _glb),
+    OutputFormat(".glb", "glTF face", _glb, needs=frozenset({"calibration"})),   # its FAP ranges
     OutputFormat(".mp4", "video", _mp4, "video_fps", frozenset({"audio"})),
 )}
 

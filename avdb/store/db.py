@@ -408,13 +408,14 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
     return n
 
 
-def fetch_arrays(conn: sa.Connection, sql: str, params: list | tuple = ()) -> dict[str, np.ndarray]:
-    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns).
+def fetch_arrays(conn, sql: str, params: list | tuple = ()) -> dict[str, np.ndarray]:
+    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns); ``conn``
+    is either connection kind (:func:`duck`).
 
     NULLs are filled in place, so a column is never held twice (memory matters at 8 hours)."""
     import numpy as np
 
-    res = raw(conn).execute(sql, list(params)).fetchnumpy()
+    res = duck(conn).execute(sql, list(params)).fetchnumpy()
     for k in list(res):
         v = res[k]
         if isinstance(v, np.ma.MaskedArray):

@@ -372,9 +372,9 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     names = synth.take_names
     calibration = None
     if any(format_of(p) in CALIBRATED_SUFFIXES for it in items for p in it.paths):
-        from avdb.retarget.calibration import arkit_calibration
+        from avdb.calibration import calibration_of
 
-        calibration = arkit_calibration(store)
+        calibration = calibration_of(store)
     ctx = Context(sel, synth.basis, cfg, out, fmts, tier=tier, keep_frames=keep_frames,
                   take_speaker=synth.take_speaker, take_names=names, calibration=calibration, fps=fps)
     if any(it.labels is None for it in items):

@@ -43,9 +43,9 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
         except Exception:   # the synthesizer read it already; fall back on the labels' end
             pass
     if calibration is None and store is not None and "calibration" in FORMATS[suffix].needs:
-        from avdb.retarget.calibration import arkit_calibration
+        from avdb.calibration import calibration_of
 
-        calibration = arkit_calibration(store)
+        calibration = calibration_of(store)
     anim = Animation(name, result.times, result.selection.frames.astype(float),
                      [(str(p), float(a), float(b)) for p, a, b in zip(t.phone, t.start_s, t.end_s)], duration,
                      audio_path=str(audio) if audio is not None else None, calibration=calibration,
