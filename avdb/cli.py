@@ -102,6 +102,9 @@ def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Ses
             replace: bool = typer.Option(False, "--replace", help="Swap in changed sessions atomically."),
             align: bool = typer.Option(False, "--align", help="Label takes without a TextGrid from their text in "
                                        "takes.tsv (CMUdict + the session's lexicon.txt)."),
+            aligner: str = typer.Option("auto", "--aligner", metavar="FRONT_END",
+                                        help="With --align: auto / corpus (models trained on the session itself) "
+                                             "| generic (the generic English front end)."),
             db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Validate and import sessions, one transaction each (features computed on the way).
 
@@ -115,7 +118,8 @@ def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Ses
     say = None if as_json else (lambda m: typer.echo(m, err=True))
     with _bar(as_json) as bar, _store(db, create=True) as store:
         try:
-            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align, say=say):
+            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align, say=say,
+                                  aligner=aligner):
                 results.append(r)
                 if bar:
                     bar.close()

@@ -94,12 +94,21 @@ def load_job(job: ImportJob, cfg: ImportConfig, progress=None, *, require_labels
 
 def import_paths(store: Store, paths: list[Path], *, fmt: str = "auto", replace: bool = False,
                  cfg: ImportConfig = ImportConfig(), progress: Progress | None = None, align: bool = False,
-                 say: Callable[[str], None] | None = None) -> Iterator[ImportResult]:
-    """``avdb import PATH…``: every session the paths hold, one transaction each, in order."""
+                 say: Callable[[str], None] | None = None, aligner: str = "auto") -> Iterator[ImportResult]:
+    """``avdb import PATH…``: every session the paths hold, one transaction each, in order.
+
+    aligner : with ``align``, who labels the takes without a TextGrid: ``auto`` / ``corpus`` —
+    models trained on the session itself (a session is its own speaker's corpus); ``generic`` —
+    the generic English front end."""
     if fmt not in ("auto",) + FORMATS:
         raise AvdbError(f"--format {fmt!r}: use one of auto, {', '.join(FORMATS)}")
+    if aligner not in ("auto", "corpus", "generic"):
+        raise AvdbError(f"--aligner {aligner!r}: use one of auto, corpus, generic")
+    if aligner != "auto" and not align:
+        raise AvdbError("--aligner chooses who labels takes without a TextGrid: give it with --align")
     for job in plan_imports(paths, fmt, align=align):
-        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress, align=align, say=say)
+        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress, align=align, say=say,
+                         aligner=aligner)
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
@@ -115,7 +124,7 @@ def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: b
 
 def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: ImportConfig = ImportConfig(),
                mfcc_cfg: MfccConfig = MfccConfig(), progress: Progress | None = None, align: bool = False,
-               say: Callable[[str], None] | None = None) -> ImportResult:
+               say: Callable[[str], None] | None = None, aligner: str = "auto") -> ImportResult:
     """Import one session; never leaves a half import (the attempt is logged either way).
 
     ``progress`` sees the stages ``reading NAME`` (per take), ``featurizing NAME`` and ``writing NAME``.
@@ -147,7 +156,11 @@ def import_job(store: Store, job: ImportJob, *, replace: bool = False, cfg: Impo
                              fix="pass --replace to swap it for this version")
         else:
             summary = None
-            if plan is not None:
+            if plan is not None and aligner == "generic":
+                from avdb.align.generic_session import label_session_generic
+
+                data, summary = label_session_generic(plan, say=say)
+            elif plan is not None:
                 from avdb.align.selflabel import label_session
 
                 data, summary = label_session(plan, say=say)
