@@ -19,7 +19,7 @@ import typer
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError
-from avdb.formats.suffixes import FPS_HELP, OUT_HELP
+from avdb.formats.suffixes import FPS_HELP, OUT_HELP, fps_option
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   pretty_exceptions_enable=False,
@@ -30,7 +30,13 @@ DbOpt = typer.Option(None, "--db", envvar="AVDB_DB", metavar="FILE", show_defaul
                      help="Store file [default: ./avdb.duckdb, or $AVDB_DB].")
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of text.")
 RunOpt = typer.Option(None, "--run", metavar="NAME", help="Run name [default: the newest run of your own].")
-FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP)
+AlignerOpt = typer.Option("auto", "--aligner", metavar="FRONT_END",
+                          help="auto (the corpus aligner for the store's speakers, generic otherwise) | corpus | "
+                               "generic (any English voice).")
+LexiconOpt = typer.Option(None, "--lexicon", metavar="FILE",
+                          help="Pronunciations for words the dictionaries lack: lines 'WORD PH1 PH2 ...' (ARPAbet).")
+ForceOpt = typer.Option(False, "--force", help="Write labels the front end cannot vouch for (with a warning).")
+FpsOpt = typer.Option(None, "--fps", metavar="N", show_default=False, help=FPS_HELP, callback=fps_option)
 DirOpt = typer.Option(..., "-o", "--out", metavar="DIR", help="Output folder.")
 _DEFAULT = SelectConfig()
 
@@ -96,6 +102,9 @@ def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Ses
             replace: bool = typer.Option(False, "--replace", help="Swap in changed sessions atomically."),
             align: bool = typer.Option(False, "--align", help="Label takes without a TextGrid from their text in "
                                        "takes.tsv (CMUdict + the session's lexicon.txt)."),
+            aligner: str = typer.Option("auto", "--aligner", metavar="FRONT_END",
+                                        help="With --align: auto / corpus (models trained on the session itself) "
+                                             "| generic (the generic English front end)."),
             db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Validate and import sessions, one transaction each (features computed on the way).
 
@@ -109,7 +118,8 @@ def import_(paths: list[Path] = typer.Argument(..., metavar="PATH...", help="Ses
     say = None if as_json else (lambda m: typer.echo(m, err=True))
     with _bar(as_json) as bar, _store(db, create=True) as store:
         try:
-            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align, say=say):
+            for r in import_paths(store, paths, fmt=fmt, replace=replace, progress=bar, align=align, say=say,
+                                  aligner=aligner):
                 results.append(r)
                 if bar:
                     bar.close()
@@ -147,10 +157,12 @@ def split(scheme: str = typer.Option("paper", "--scheme", metavar="SCHEME",
     Example: avdb split --scheme paper --test-sentences 9
     """
     from avdb import show
+    from avdb.calibration import refresh_calibration
     from avdb.store.splits import assign_splits
 
     with _store(db) as store, store.write() as duck:      # plain DuckDB: no SQLAlchemy
         counts = assign_splits(duck, scheme=scheme, test_sentences=test_sentences, assignments=set_)
+        refresh_calibration(duck)                          # the ARKit calibration of the new training split
     _emit(as_json, counts, lambda: show.split_counts(counts))
 
 
@@ -208,11 +220,13 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A rec
           speaker: str | None = typer.Option(None, "--speaker", metavar="NAME",
                                              help="Units of NAME only, or all [default: a take's own speaker "
                                                   "for --split, every speaker for recordings]."),
+          aligner: str = AlignerOpt, lexicon: Path | None = LexiconOpt, force: bool = ForceOpt,
           db: Path | None = DbOpt, as_json: bool = JsonOpt):
     """Animate speech: one recording, a folder or TSV manifest of them, or every take of a split.
 
-    Without --labels the corpus-trained aligner labels the audio (forced alignment with --text,
-    phone recognition without).
+    Without --labels a front end labels the audio (forced alignment with --text, recognition
+    without): the corpus aligner for the store's own speakers, the generic English one for any
+    other voice (--aligner auto). Labels it cannot vouch for are refused (--force writes them).
 
     Examples: avdb synth hello.wav --labels hello.TextGrid -o hello.fap
               avdb synth recordings/ -o animations/ --format fap,csv --workers 2
@@ -220,14 +234,14 @@ def synth(audio: Path | None = typer.Argument(None, metavar="AUDIO", help="A rec
     """
     if "numpy" not in sys.modules:      # before numpy loads: idle OpenBLAS threads spin 0.2 s of a cold
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # one-file synth (selection's matrices are small)
-    from avdb.animate import synthesize
     from avdb.select.methods import method_config
+    from avdb.synthesis.command import synthesize
 
     method_config(method)      # an unknown --method fails before the store is opened
     with _bar(as_json) as bar, _store(db) as store:
         r = synthesize(store, audio, out, labels=labels, text=text, tier=tier, split=split_, run=run, method=method,
                        alpha=alpha, candidates=candidates, fps=fps, formats=fmt, workers=workers, dask=dask,
-                       speaker=speaker, progress=bar)
+                       speaker=speaker, progress=bar, aligner=aligner, lexicon=lexicon, force=force)
     _emit(as_json, r.to_json(), r.to_text, warnings=r.warnings)
     r.raise_for_failures()
 
@@ -297,16 +311,21 @@ def align(audio: Path = typer.Argument(..., metavar="AUDIO", help="A recording (
           out: Path = typer.Option(..., "-o", "--out", metavar="FILE", help="OUT.TextGrid"),
           text: str | None = typer.Option(None, "--text", metavar="TEXT", help="What is said (forced alignment)."),
           text_file: Path | None = typer.Option(None, "--text-file", metavar="FILE", help="File holding the text."),
-          db: Path | None = DbOpt):
-    """Label speech: forced alignment with text, free phone recognition without.
+          aligner: str = AlignerOpt, lexicon: Path | None = LexiconOpt, force: bool = ForceOpt,
+          db: Path | None = DbOpt, as_json: bool = JsonOpt):
+    """Label speech: forced alignment with text, recognition without.
+
+    The corpus aligner labels the store's own speakers, the generic English front end any other
+    voice (--aligner auto); labels it cannot vouch for are refused (--force writes them).
 
     Example: avdb align hello.wav --text "hello world" -o hello.TextGrid
     """
-    from avdb.align.service import align_to_textgrid
+    from avdb.synthesis.labelling import label_to_textgrid
 
     with _store(db) as store:
-        r = align_to_textgrid(store, audio, out, text=text, text_file=text_file)
-    _emit(False, r, f"wrote {out}: {r['phones']} phones ({r['mode']})", warnings=r["warnings"])
+        r = label_to_textgrid(store, audio, out, text=text, text_file=text_file, choice=aligner, lexicon=lexicon,
+                              force=force)
+    _emit(as_json, r, f"wrote {out}: {r['phones']} phones; {r['text']}", warnings=r["warnings"])
 
 
 @app.command("export-labels", short_help="Write the stored labels as TextGrids.")

@@ -15,7 +15,8 @@ import functools
 
 import numpy as np
 
-from avdb.align.decode import NEG, Graph
+from avdb.align.decode import NEG_INF as NEG
+from avdb.align.decode import Graph
 from avdb.config import AlignerConfig, MfccConfig
 
 HOP_S = MfccConfig().hop_s

@@ -96,7 +96,7 @@ class CandidateMemo:
         return len(keys)
 
     def _ask(self, sel, keys: list[tuple]) -> None:
-        from avdb.select.prefilter import prefilter
+        from avdb.store.prefilter_io import prefilter
 
         with self._lock:
             keys = [k for k in keys if k not in self._rows]
@@ -210,9 +210,11 @@ class OnlineSynthesizer:
         if self.ends:
             self.front.release(min(self.ends[-1], self.sent / self.fps) - GUIDE_CONTEXT_S)
         from avdb.retarget.arkit import arkit_weights
+        from avdb.retarget.mouth import closure_mask
 
         at = np.clip(np.searchsorted(np.asarray(starts), t, side="right") - 1, 0, len(names) - 1)
-        out = Frames(k, t, [names[i] for i in at], x, arkit_weights(x, self.calibration), now)
+        closed = closure_mask(list(zip(names[w:], starts[w:], ends[w:])), t)     # lips shut over bilabials
+        out = Frames(k, t, [names[i] for i in at], x, arkit_weights(x, self.calibration, closed=closed), now)
         self.update_seconds.append(time.perf_counter() - t0)
         return out
 
@@ -233,7 +235,7 @@ class OnlineSynthesizer:
 
     def _hypothesis(self, now: float, final: bool) -> tuple[list[str], list[float], list[float]]:
         """Decided phones, then the front end's segments after them; the last reaches ``now``."""
-        from avdb.corpus.phones import normalise_phone
+        from avdb.phones import normalise_phone
 
         names, starts, ends = list(self.phones), list(self.starts), list(self.ends)
         edge = ends[-1] if ends else 0.0
@@ -284,7 +286,7 @@ class OnlineSynthesizer:
         """Unit rows of the window's phones: the decided ones as they were, the rest by Viterbi on
         from the last decided unit. Returns (rows, back-off levels, the stacked batch)."""
         from avdb.select.selector import Candidates
-        from avdb.select.synth import make_targets
+        from avdb.synthesis.targets import make_targets
 
         sel = self.sel
         a = max(0, int(np.floor(starts[0] / HOP_S)) - 2)

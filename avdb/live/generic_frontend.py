@@ -4,8 +4,9 @@ pocketsphinx's wheel ships the acoustic model and a phone language model (``en-u
 so nothing is downloaded. Its decoder runs in ``allphone`` mode through its streaming API:
 :meth:`GenericFrontEnd.accept` hands it the new PCM (``process_raw``), and the partial hypothesis's
 phone segmentation (``seg()``, 10 ms frames) is the current belief. pocketsphinx normalises the
-cepstra with its own live mean, so it needs nothing but the samples. Phones become avdb's
-(ARPAbet without stress; ``SIL`` and the fillers ``+NSN+``, ``+SPN+`` … → ``sil``).
+cepstra with its own live mean, so it needs nothing but the samples. Phones become avdb's as the
+offline generic front end maps them (:func:`avdb.align.generic.avdb_phone`: ARPAbet without
+stress; ``SIL`` and the fillers ``+NSN+``, ``+SPN+`` … → ``sil``).
 """
 
 from __future__ import annotations
@@ -14,16 +15,8 @@ import threading
 
 import numpy as np
 
-from avdb.corpus.phones import normalise_phone
-
 FRAME_S = 0.01               # pocketsphinx's frame rate is 100 per second
 LANGUAGE_WEIGHT = 2.0        # phone LM weight (pocketsphinx allphone: higher = fewer, longer phones)
-
-
-def avdb_phone(ps_phone: str) -> str:
-    """avdb's phone for a pocketsphinx phone (``SIL`` and fillers such as ``+NSN+`` → ``sil``)."""
-    p = ps_phone.strip()
-    return "sil" if not p or p.upper() == "SIL" or p.startswith("+") else normalise_phone(p)
 
 
 def phone_decoder():
@@ -92,6 +85,8 @@ class GenericFrontEnd:
         return segs[-1][2] if segs else 0.0
 
     def _read(self) -> list[tuple[str, float, float]]:
+        from avdb.align.generic import avdb_phone
+
         if self._stale:
             out = []
             for s in self.decoder.seg() or []:

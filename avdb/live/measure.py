@@ -172,7 +172,8 @@ def _offline(model, takes, rec, true, *, kind: str, aligner: str) -> dict:
     front end (offline recognition of the whole take), or its true labels."""
     from avdb.corpus.audio import read_wav
     from avdb.featurize.mfcc import take_mfcc
-    from avdb.select.synth import make_targets, select_batch
+    from avdb.select.lockstep import select_batch
+    from avdb.synthesis.targets import make_targets
 
     targets, times = [], []
     for k in takes:
@@ -193,14 +194,11 @@ def recognized_phones(model, wav, cms_mfcc, aligner: str) -> list[tuple[str, flo
 
         lab = align_features(model.hmm, features(cms_mfcc), wav.duration_s, text=None, corpus_prons={})
         return [(iv.label, iv.start_s, iv.end_s) for iv in lab.phones]
-    from avdb.live.generic_frontend import GenericFrontEnd
+    if kind != "generic":
+        raise ValueError(f"offline recognition by the {kind!r} front end: use corpus or generic")
+    from avdb.align.generic import recognize
 
-    fe = GenericFrontEnd(pool=model.decoders)
-    fe.accept(wav.samples, None)
-    fe.finish(None)
-    segs = fe.segments(0.0)
-    fe.close()
-    return segs or [("sil", 0.0, wav.duration_s)]
+    return recognize(wav.samples).phones
 
 
 def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:

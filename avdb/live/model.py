@@ -31,6 +31,7 @@ class LiveModel:
     candidates: object = None        # avdb.live.engine.CandidateMemo shared by the streams (made on first use)
     speakers: tuple[str, ...] = ()
     decoders: object = None          # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
+    speakers_model: object = None    # the store's speaker model (avdb.align.speaker), for --aligner auto
     store_path: str | None = None    # where the candidate memo is kept between processes
     n_codes: int = 0                 # the selector's vocabulary size as built (codes a memo key may hold)
     _remembered: int = 0
@@ -54,7 +55,8 @@ class LiveModel:
                 self.candidates.load(arrays)
         self.candidates.prefill(self.selector)
         self._remembered = len(self.candidates)
-        kinds = kinds or (("corpus", "generic") if self.hmm is not None else ("generic",))
+        kinds = kinds or (("auto",) if self.front_end_kind("auto") == "auto" else ("corpus", "generic")
+                          if self.hmm is not None else ("generic",))
         x = (0.003 * np.random.default_rng(0).standard_normal(8000)).astype(np.float32)
         for kind in kinds:
             engine = self.stream(aligner=kind, cfg=LiveConfig(lookahead_ms=40.0))
@@ -74,8 +76,8 @@ class LiveModel:
         if labels is not None:
             front = make_front_end("labels", label_phones=labels)
         else:
-            kind = self.front_end_kind(aligner)
-            front = make_front_end(kind, hmm=self.hmm, decoders=self.decoders if kind == "generic" else None)
+            front = make_front_end(self.front_end_kind(aligner), hmm=self.hmm, decoders=self.decoders,
+                                   speakers=self.speakers_model, decide_s=cfg.decide_s)
         return OnlineSynthesizer(self.selector, front, calibration=self.calibration, basis=self.basis, cfg=cfg,
                                  prior_mean=self.prior_mean, candidates=self.candidates)
 
@@ -100,15 +102,16 @@ class LiveModel:
         self._remembered = len(self.candidates)
 
     def front_end_kind(self, aligner: str) -> str:
-        """corpus | generic for ``--aligner``: ``auto`` takes the corpus aligner when the store has
-        one (a corpus speaker's voice), the generic front end otherwise."""
+        """corpus | generic | auto for ``--aligner``. ``auto`` is the generic front end when the
+        store has no corpus aligner, the corpus one when it has no speaker model to tell voices
+        apart, else both until the speaker model decides (:class:`avdb.live.frontend.AutoFrontEnd`)."""
         if aligner not in ALIGNERS:
             raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(ALIGNERS)}")
         if aligner == "corpus" and self.hmm is None:
             raise StoreError("--aligner corpus: the store has no trained aligner — run `avdb train-aligner` first, "
                              "or use --aligner generic")
         if aligner == "auto":
-            return "corpus" if self.hmm is not None else "generic"
+            return "generic" if self.hmm is None else "corpus" if self.speakers_model is None else "auto"
         return aligner
 
 
@@ -116,18 +119,22 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
                     warm: bool = True) -> LiveModel:
     """The shared parts of streaming from ``store`` with ``method``'s configuration (the store's
     tuned one for ``avdb``, as ``avdb synth`` uses); ``warm``: run :meth:`LiveModel.warm_up`."""
-    from avdb.retarget.calibration import arkit_calibration
+    from avdb.calibration import calibration_of
     from avdb.select.methods import store_config
-    from avdb.select.synth import Synthesizer
+    from avdb.synthesis.synthesizer import Synthesizer
 
     cfg = store_config(store, method)
     synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     sel = synth.selector(synth.scope())
     _ = sel.duck, sel.tiers, sel.guide        # built now, not inside the first stream's first update
-    calibration = arkit_calibration(store)
+    calibration = calibration_of(store)
     hmm = _aligner(store)
     model = LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
                       speakers=tuple(synth.speakers), store_path=str(store.path), n_codes=len(sel.vocab))
+    if hmm is not None:
+        from avdb.synthesis.labelling import speaker_model
+
+        model.speakers_model = speaker_model(store)
     if warm:
         model.warm_up()
     return model

@@ -36,6 +36,7 @@ class StreamResult:
     update_ms: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     notices: tuple[str, ...] = ()
     drop_ms: float = 50.0             # look-ahead + this: the deadline of a frame
+    front_end_reason: str | None = None   # --aligner auto: why this front end
 
     @property
     def x_realtime(self) -> float:
@@ -51,6 +52,7 @@ class StreamResult:
     def to_json(self) -> dict:
         upd = self.update_ms
         return {"source": self.source, "target": self.target, "front_end": self.front_end,
+                "front_end_reason": self.front_end_reason,
                 "lookahead_ms": self.lookahead_ms, "fps": self.fps, "audio_s": round(self.audio_s, 3),
                 "wall_s": round(self.wall_s, 3), "frames": self.frames, "sent": self.sent, "dropped": self.dropped,
                 "latency_ms": self.latency(), "real_time_factor": round(self.compute_s / max(self.audio_s, 1e-9), 4),
@@ -59,8 +61,9 @@ class StreamResult:
                                                         "p95": round(float(np.percentile(upd, 95)), 2)}}
 
     def to_text(self) -> str:
+        why = f" ({self.front_end_reason})" if self.front_end_reason else ""
         lines = [f"streamed {self.audio_s:.2f} s of audio from {self.source} to {self.target} with the "
-                 f"{self.front_end} front end at {self.lookahead_ms:g} ms look-ahead: "
+                 f"{self.front_end} front end{why} at {self.lookahead_ms:g} ms look-ahead: "
                  f"{plural(self.frames, 'frame')} at {self.fps:g} fps, {self.sent} sent, {self.dropped} dropped "
                  f"(later than look-ahead + {self.drop_ms:g} ms)"]
         lat = self.latency()
@@ -80,7 +83,6 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
                say=None, target_name: str | None = None) -> StreamResult:
     """Stream ``source`` (:mod:`avdb.live.sources`) through a new synthesizer of ``model``
     (:class:`avdb.live.model.LiveModel`) into ``target`` (:mod:`avdb.live.targets`)."""
-    front = "labels" if labels is not None else model.front_end_kind(aligner)
     engine = model.stream(aligner=aligner, cfg=cfg, labels=labels)
     notices = tuple(n for n in (getattr(target, "notice", None),) if n)
     for n in notices:
@@ -120,10 +122,11 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
         target.close()
         model.remember()
     wall = time.perf_counter() - t_start
+    front = engine.front.name
     return StreamResult(getattr(source, "name", "input"), target_name or "target", front, cfg.lookahead_ms, cfg.fps,
                         engine.now, wall, compute, counts["frames"], counts["sent"], counts["dropped"],
                         bool(source.paced), np.asarray(lat), 1000.0 * np.asarray(engine.update_seconds), notices,
-                        cfg.drop_margin_ms)
+                        cfg.drop_margin_ms, getattr(engine.front, "reason", None))
 
 
 def stream(store, input_spec: str, to: str, *, lookahead_ms: float = 100.0, fps: float = 60.0, pace: bool = True,

@@ -12,13 +12,13 @@ Stages (DESIGN.md §5), each vectorised over every target of the batch:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
 from avdb.config import SelectConfig
 from avdb.select.concatenate import concatenate
-from avdb.select.costs import neighbour_table, target_costs
+from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import (
     TrajectoryGuide,
@@ -71,6 +71,12 @@ class Selection:
     frames: np.ndarray        # [n_frames, 15] FAPU
     total: float
 
+    @property
+    def running_cost(self) -> np.ndarray:
+        """[n] the path's cost up to and including each chosen unit (Eq. 2 summed over units 0…j:
+        target and join costs), as Festival's clunits keeps it: where it climbs, the path got expensive."""
+        return np.cumsum(self.target_cost + self.join_cost)
+
 
 @dataclass(frozen=True)
 class Batch:
@@ -105,29 +111,57 @@ class Candidates:
                           None if self.cost is None else self.cost[keep])
 
 
+@dataclass(frozen=True)
+class Prebuilt:
+    """The parts of a :class:`Selector` that are costly to recompute, as :meth:`Selector.to_arrays`
+    stored them: the units' normalised acoustic vectors and integer codes (with their vocabulary),
+    the pre-filter's tier rows and the 3-knot trajectory guide."""
+
+    vocab: dict[str, int]
+    norm: np.ndarray                   # [N, 48] float32
+    phone_code: np.ndarray             # [N]
+    class_code: np.ndarray             # [N]
+    tier_rows: dict[str, np.ndarray]   # tier → unit rows, as ``tier_tables`` ordered them
+    means_guide: TrajectoryGuide
+
+
 @dataclass
 class Selector:
     """Everything selection needs that does not depend on the input: the training units, their
     cost scales, integer codes, the pre-filter's tier tables and the trajectory guide. Build it
-    once (:meth:`avdb.select.synth.Synthesizer`), or load it from its :meth:`to_arrays`."""
+    once (:class:`avdb.synthesis.synthesizer.Synthesizer`), or load it from its :meth:`to_arrays`
+    (:meth:`from_arrays`: the same constructor, given the stored parts as ``prebuilt``)."""
 
     units: UnitTable
     scales: Scales
     cfg: SelectConfig
+    prebuilt: InitVar[Prebuilt | None] = None
     vocab: dict = field(init=False)
 
-    def __post_init__(self):
+    def __post_init__(self, prebuilt: Prebuilt | None = None):
         u = self.units
-        self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
-        self.vocab = {}
-        self.phone_code = self.code(u.phone)
-        self.class_code = self.code(u.phone_class)
+        if prebuilt is None:
+            self.norm = (u.acoustic / np.tile(u.mfcc_std, 3)).astype(np.float32)
+            self.vocab = {}
+            self.phone_code = self.code(u.phone)
+            self.class_code = self.code(u.phone_class)
+        else:
+            self.norm, self.vocab = prebuilt.norm, dict(prebuilt.vocab)
+            self.phone_code, self.class_code = prebuilt.phone_code, prebuilt.class_code
         self._derive()
-        self._tiers = None
+        self._tiers = None if prebuilt is None else self._tiers_of(prebuilt.tier_rows)
         self._guide = None
-        self._means_guide = None
+        self._means_guide = None if prebuilt is None else prebuilt.means_guide
         self.window_fit = None       # the fitted phone_window model of guide_window (None: fit on use)
+        self.unit_speaker = None     # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
         self._finish()
+
+    def _tiers_of(self, tier_rows: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+        """The pre-filter's tier tables from their stored unit rows (the columns gathered again)."""
+        cols = self.coded.columns()
+        return {t: {"row": rows.astype(np.int64),
+                    **{k: cols[k][rows] for k in ("phone", "cls", "prev", "next", "prevc", "nextc", "hrank")}}
+                for t, rows in tier_rows.items()}
 
     def _derive(self) -> None:
         """Neighbour rows, take offsets and the integer-coded context (from units and codes)."""
@@ -158,6 +192,39 @@ class Selector:
         self.classes_present = np.unique(self.class_code)
         self._fap_tau = None
         self._duck = None
+        self._unit_norm = None
+
+    def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
+        """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
+        names = sorted(set(speaker_of_take.values()))
+        code = {n: i for i, n in enumerate(names)}
+        self.unit_speaker = np.array([code.get(speaker_of_take.get(int(t), ""), -1) for t in self.units.take_id],
+                                     dtype=np.int64)
+        self._unit_norm = None
+
+    @property
+    def unit_norm(self) -> np.ndarray:
+        """[N, 48] the units' acoustic vectors as Eq. 3 compares them: std-normalised, and with
+        ``mfcc_normalise`` mapped per speaker onto the corpus's distribution (avdb/select/normalise.py)."""
+        if not self.cfg.mfcc_normalise:
+            return self.norm
+        if self._unit_norm is None:
+            from avdb.select.normalise import cmvn_map, group_stats
+
+            u = self.units
+            speech = u.phone.astype(str) != "sil"
+            ref_mean, ref_std, _ = group_stats(u.acoustic, speech)
+            groups = self.unit_speaker if self.unit_speaker is not None else np.zeros(len(u), dtype=np.int64)
+            self._unit_norm = (cmvn_map(u.acoustic, groups, speech, ref_mean=ref_mean, ref_std=ref_std, shrink=0.0)
+                               / np.tile(u.mfcc_std, 3)).astype(np.float32)
+            self._ref = (ref_mean, ref_std)
+        return self._unit_norm
+
+    @property
+    def phone_names(self) -> set[str]:
+        """The phones the training units have."""
+        codes = set(self.phones_present.tolist())
+        return {k for k, v in self.vocab.items() if v in codes}
 
     def code(self, names) -> np.ndarray:
         """Integer codes of phone / class names (one vocabulary, grown as needed)."""
@@ -225,9 +292,8 @@ class Selector:
     @classmethod
     def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> Selector:
         """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
-        from avdb.select.prefilter import TIERS
+        from avdb.store.prefilter_io import TIERS
 
-        self = cls.__new__(cls)
         takes = a["take_ids"].tolist()
         std = a["u_mfcc_std"]
         units = UnitTable(**{k: a[f"u_{k}"] for k in UNIT_ARRAYS}, acoustic=a["norm"] * np.tile(std, 3),
@@ -235,24 +301,11 @@ class Selector:
                           take_offset=dict(zip(takes, a["take_offset"].tolist())),
                           take_span={t: (float(lo), float(hi)) for t, (lo, hi) in zip(takes, a["take_span"])},
                           state=state)
-        self.units, self.cfg = units, cfg
-        self.scales = Scales(*(float(x) for x in a["scales"]))
-        self.vocab = {str(k): i for i, k in enumerate(a["vocab"])}
-        self.norm, self.phone_code, self.class_code = a["norm"], a["phone_code"], a["class_code"]
-        self._derive()
-        cols = self.coded.columns()
-        self._tiers = {t: {"row": a[f"tier_{t}"].astype(np.int64),
-                           **{k: cols[k][a[f"tier_{t}"]] for k in ("phone", "cls", "prev", "next", "prevc", "nextc",
-                                                                   "hrank")}}
-                       for t in TIERS}
-        self._guide = None
-        self.window_fit = None
-        self._means_guide = TrajectoryGuide(a["guide_vis"],
-                                      {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
-                                      dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])),
-                                      float(a["guide_scale"]))
-        self._finish()
-        return self
+        guide = TrajectoryGuide(a["guide_vis"], {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
+                                dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])), float(a["guide_scale"]))
+        prebuilt = Prebuilt({str(k): i for i, k in enumerate(a["vocab"])}, a["norm"], a["phone_code"], a["class_code"],
+                            {t: a[f"tier_{t}"] for t in TIERS}, guide)
+        return cls(units, Scales(*(float(x) for x in a["scales"])), cfg, prebuilt=prebuilt)
 
     def __getstate__(self):            # pickled to workers: the in-memory DuckDB stays behind
         d = dict(self.__dict__)
@@ -267,7 +320,7 @@ class Selector:
         if self._duck is None:
             import duckdb
 
-            from avdb.select.prefilter import register_tiers
+            from avdb.store.prefilter_io import register_tiers
 
             self._duck = duckdb.connect(":memory:")
             register_tiers(self._duck, self.tiers)
@@ -276,7 +329,7 @@ class Selector:
     def candidates(self, b: Batch) -> Candidates:
         """Pre-filtered candidates of a stacked batch, ordered by q: one SQL query for the whole
         batch; with ``brute_force`` every same-phone unit instead."""
-        from avdb.select.prefilter import prefilter
+        from avdb.store.prefilter_io import prefilter
 
         if self.cfg.brute_force:
             return self.all_candidates(b)
@@ -291,7 +344,14 @@ class Selector:
         phone = self.code(np.concatenate([t.phone for t in batch]))
         cls = self.code(np.concatenate([t.phone_class for t in batch]))
         level = np.where(np.isin(phone, self.phones_present), 0, np.where(np.isin(cls, self.classes_present), 1, 2))
-        norm = (np.vstack([t.acoustic for t in batch]) / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
+        acoustic = np.vstack([t.acoustic for t in batch])
+        if self.cfg.mfcc_normalise:           # each input utterance onto the units' distribution
+            from avdb.select.normalise import cmvn_map
+
+            self.unit_norm                    # noqa: B018  (computes the reference statistics)
+            speech = np.concatenate([t.phone.astype(str) != "sil" for t in batch])
+            acoustic = cmvn_map(acoustic, utt, speech, ref_mean=self._ref[0], ref_std=self._ref[1])
+        norm = (acoustic / np.tile(self.units.mfcc_std, 3)).astype(np.float32)
         first, last = pos == 0, pos == lengths[utt] - 1
         prevc = np.where(first, -1, np.roll(cls, 1))
         nextc = np.where(last, -1, np.roll(cls, -1))
@@ -327,7 +387,7 @@ class Selector:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
         q, row, backoff = c.q, c.row, c.backoff
-        cost = target_costs(b.norm, b.is_vowel, q, row, self.norm, self.neighbour_table, weights=cfg.context_weights,
+        cost = target_costs(b.norm, b.is_vowel, q, row, self.unit_norm, self.neighbour_table, weights=cfg.context_weights,
                             edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
         cost = cost + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
@@ -407,9 +467,9 @@ class Selector:
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
         """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""
-        d = np.linalg.norm(self.last[rows[:-1]] - self.first[rows[1:]], axis=1)
-        d[self.units.next_row[rows[:-1]] == rows[1:]] = 0.0
-        return np.r_[0.0, (1.0 - self.cfg.alpha) / self.scales.s_v * d]
+        d = join_costs(self.last[rows[:-1]], self.first[rows[1:]], self.units.next_row[rows[:-1]] == rows[1:],
+                       weight=(1.0 - self.cfg.alpha) / self.scales.s_v)
+        return np.r_[0.0, d]
 
     def _render(self, batch, b: Batch, R, T, B, choice, times) -> list[Selection]:
         u = self.units

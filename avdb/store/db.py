@@ -19,7 +19,7 @@ import duckdb
 
 from avdb.errors import StoreBusy, StoreError
 from avdb.store.location import DEFAULT_DB, db_path  # noqa: F401  (re-exported)
-from avdb.store.migrations import MIGRATIONS
+from avdb.store.migrations import LATEST, MIGRATIONS
 
 if TYPE_CHECKING:
     import numpy as np
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 # SQLAlchemy (0.2–0.3 s of imports and engine set-up) loads on the first begin()/connect(); a
 # command that only reads (a cold ``avdb synth`` of one file) goes through :meth:`Store.read`.
-LATEST_VERSION = max(v for v, _, _ in MIGRATIONS)
+LATEST_VERSION = LATEST
 
 _BUSY = ("could not set lock on file", "conflicting lock is held")
 _DAMAGE = ("corrupt database file", "could not read enough bytes", "checksum", "not a valid duckdb database",
@@ -343,6 +343,13 @@ def _now() -> _dt.datetime:
     return _dt.datetime.now().replace(microsecond=0)
 
 
+def duck(conn):
+    """The one connection adaptor: the DuckDB connection of ``conn``, which is either a plain
+    DuckDB connection (:meth:`Store.read` / :meth:`Store.write`, returned as it is) or a SQLAlchemy
+    connection of the store (its DuckDB connection, inside the caller's transaction)."""
+    return raw(conn) if hasattr(conn, "exec_driver_sql") else conn
+
+
 def raw(conn: sa.Connection):
     """The DuckDB connection under a SQLAlchemy connection (same transaction).
 
@@ -401,13 +408,14 @@ def insert_arrays(conn: sa.Connection, table: str, columns: dict[str, np.ndarray
     return n
 
 
-def fetch_arrays(conn: sa.Connection, sql: str, params: list | tuple = ()) -> dict[str, np.ndarray]:
-    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns).
+def fetch_arrays(conn, sql: str, params: list | tuple = ()) -> dict[str, np.ndarray]:
+    """Run ``sql`` and return its columns as numpy arrays (NULL → NaN for float columns); ``conn``
+    is either connection kind (:func:`duck`).
 
     NULLs are filled in place, so a column is never held twice (memory matters at 8 hours)."""
     import numpy as np
 
-    res = raw(conn).execute(sql, list(params)).fetchnumpy()
+    res = duck(conn).execute(sql, list(params)).fetchnumpy()
     for k in list(res):
         v = res[k]
         if isinstance(v, np.ma.MaskedArray):

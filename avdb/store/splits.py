@@ -8,15 +8,8 @@ from __future__ import annotations
 
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
-
-
-def _duck(conn):
-    """The DuckDB connection under ``conn`` (itself when it is one)."""
-    if hasattr(conn, "exec_driver_sql"):          # a SQLAlchemy connection
-        from avdb.store.db import raw
-
-        return raw(conn)
-    return conn
+from avdb.store.db import duck as _duck
+from avdb.store.stats import invalidate as invalidate_stats
 
 
 def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
@@ -93,6 +86,12 @@ def set_split(conn, take: str, split: str) -> None:
     invalidate_stats(duck)
 
 
-def invalidate_stats(conn) -> None:
-    """Forget derived statistics (cost medians …): splits or features changed."""
-    _duck(conn).execute("DELETE FROM stats_cache")
+
+def repetition_counts(conn) -> dict[str, int]:
+    """What tuning and evaluation need of a split: takes, sentences, sentences recorded more than
+    once, and the takes per split (``train``, ``validation``, ``test``, ``none``)."""
+    duck = _duck(conn)
+    takes, sentences, repeated = duck.execute(
+        "SELECT (SELECT count(*) FROM takes), count(*), count(*) FILTER (WHERE n > 1) FROM "
+        "(SELECT sentence_id, count(*) AS n FROM takes WHERE sentence_id IS NOT NULL GROUP BY sentence_id)").fetchone()
+    return {"takes": int(takes), "sentences": int(sentences), "repeated": int(repeated), **split_counts(duck)}

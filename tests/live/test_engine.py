@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from avdb.calibration import calibration_of
 from avdb.config import LiveConfig, replace
 from avdb.corpus.audio import read_wav
 from avdb.live.engine import OnlineSynthesizer
 from avdb.live.frontend import LabelFrontEnd
-from avdb.retarget.calibration import arkit_calibration
 from avdb.select.methods import AVDB, PAPER
-from avdb.select.synth import Synthesizer
+from avdb.synthesis.synthesizer import Synthesizer
 
 
 def first_test_take(store):
@@ -31,7 +31,7 @@ def labels_of(textgrid):
 
 def stream(synth, wav, phones, *, lookahead_ms, fps, chunk=320):
     sel = synth.selector(synth.scope())
-    live = OnlineSynthesizer(sel, LabelFrontEnd(phones), calibration=arkit_calibration(synth.store),
+    live = OnlineSynthesizer(sel, LabelFrontEnd(phones), calibration=calibration_of(synth.store),
                              basis=synth.basis, cfg=LiveConfig(lookahead_ms=lookahead_ms, fps=fps))
     out = []
     for a in range(0, len(wav.samples), chunk):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from avdb.config import LiveConfig
-from avdb.corpus.phones import is_vowel, normalise_phone
 from avdb.live.server import LiveServer, ServerThread
+from avdb.phones import is_vowel, normalise_phone
 from tests.live.browser import CHROMIUM, page_value
 
 pytestmark = pytest.mark.browser

@@ -63,8 +63,8 @@ def test_labels_are_text_not_markup(tmp_path, session_copy):
     from avdb.evaluate.run import evaluate_run
     from avdb.importer import import_path
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
     from avdb.store import init_store
+    from avdb.synthesis.synthesizer import synth_split
 
     folder = session_copy(takes=("neutral", "s001_r1", "s001_r2", "s001_r3", "s002_r1", "s002_r2", "s002_r3"))
     evil = "<script>alert(1)</script>"
@@ -126,10 +126,29 @@ def test_pages_load_without_errors_and_play_moves_the_lips(report, tmp_path):
 
 def test_a_run_not_yet_evaluated_says_so(built_store, tmp_path):
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
+    from avdb.synthesis.synthesizer import synth_split
 
     store, _ = built_store
     synth_split(store, "test", run="not-evaluated", cfg=method_config("paper"))
     render_report(store, tmp_path, run="not-evaluated")
     html = (tmp_path / "index.html").read_text(encoding="utf-8")
     assert "has not been evaluated yet" in html and "not captured" not in html
+
+
+def test_the_unit_table_shows_where_the_path_got_expensive(report):
+    """Each chosen unit's row ends in the path's running total: target + join costs summed so far."""
+    take = sorted(report.glob("take-*.html"))[0]
+    html = take.read_text(encoding="utf-8")
+    table = html[html.index("<h2>Chosen units</h2>"):]
+    table = table[:table.index("</table>")]
+    header = re.findall(r"<th[^>]*>([^<]*)</th>", table)
+    assert "running total" in header
+    col = {h: j for j, h in enumerate(header)}
+    rows = [re.findall(r"<td[^>]*>([^<]*)</td>", r) for r in re.findall(r"<tr><td>.*?</tr>", table)]
+    assert rows
+    total = 0.0
+    for r in rows:
+        total += float(r[col["target cost"]]) + float(r[col["join cost"]])
+        assert float(r[col["running total"]]) == pytest.approx(total, abs=2e-3 * len(rows))
+    running = [float(r[col["running total"]]) for r in rows]
+    assert running == sorted(running)
