@@ -129,6 +129,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
             "prefilter_speedup": round((r.speech_s / synth_s) / (brute_speech / brute_s), 1),
             "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(rss_brute, 1),
             "cold_synth_s": cold_synth_seconds(db, *one, work),
+            "cold_voice_synth_s": cold_voice_synth_seconds(db, work),
             "batch_speech_s": batch["speech_s"], "batch_s": batch["seconds"],
             "batch_x_realtime": batch["x_realtime"],
             "batch_aligned_s": aligned["seconds"], "batch_aligned_x_realtime": aligned["x_realtime"]}
@@ -238,6 +239,67 @@ def parse_sizes(sizes: str | None, *, full: bool = False) -> list[float]:
     return hours
 
 
+# A voice no store holds (issue 23): LibriSpeech 61-70968-0000, 4.9 s, with its text (shared data).
+VOICE = Path(__file__).resolve().parents[2] / "shared" / "data" / "voices"
+VOICE_TEXT = ("HE BEGAN A CONFUSED COMPLAINT AGAINST THE WIZARD WHO HAD VANISHED BEHIND THE CURTAIN ON "
+              "THE LEFT")
+
+
+def _voice_wav() -> Path | None:
+    p = VOICE / "61-70968-0000.wav"
+    return p if p.is_file() else None
+
+
+def cold_voice_synth_seconds(db: Path, work: Path, repeat: int = 3) -> float | None:
+    """Wall time of a cold ``avdb synth VOICE.wav --text … -o voice.fap`` of 4.9 s of a voice the
+    store does not hold (``--aligner auto``: the speaker model sends it to the generic front end),
+    median of ``repeat`` after one warm-up (which keeps the speaker model in the cache folder);
+    None without the shared voices."""
+    wav = _voice_wav()
+    if wav is None:
+        return None
+    cmd = [sys.executable, "-m", "avdb", "synth", str(wav), "--text", VOICE_TEXT, "-o", str(work / "voice.fap"),
+           "--db", str(db)]
+    subprocess.run(cmd, capture_output=True, check=True)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    return round(sorted(times)[len(times) // 2], 3)
+
+
+def generic_alignment_cost() -> dict | None:
+    """The generic front end's forced alignment of every shared real voice (with its text), warm,
+    in a process pinned to one core: CPU seconds and wall seconds per second of audio."""
+    if _voice_wav() is None:
+        return None
+    code = r"""
+import csv, json, os, sys, time
+from pathlib import Path
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+from avdb.align.generic import aligner, align_text
+from avdb.corpus.audio import read_wav
+aligner()
+d = Path(sys.argv[1]); rows = list(csv.DictReader(open(d / "voices.tsv"), delimiter="	"))
+lex = {"yknow": [["Y", "AH", "N", "OW"]], "aligner": [["AH", "L", "AY", "N", "ER"]]}
+dur = cpu = wall = 0.0
+for r in rows:
+    if r["file"] == "espeak_en.wav":
+        continue
+    x = read_wav(d / r["file"]).samples
+    c0, w0 = time.process_time(), time.perf_counter()
+    align_text(x, r["text"], lexicon=lex)
+    cpu += time.process_time() - c0; wall += time.perf_counter() - w0; dur += len(x) / 16000
+print(json.dumps({"audio_s": round(dur, 2), "cpu_per_audio_s": round(cpu / dur, 4),
+                  "wall_per_audio_s": round(wall / dur, 4)}))
+"""
+    r = subprocess.run([sys.executable, "-c", code, str(VOICE)], capture_output=True, text=True)
+    if r.returncode != 0:
+        return {"error": r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"}
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:
     say = say or (lambda _m: None)
     out = Path(out)
@@ -261,13 +323,15 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
     last = out / f"bench-{hours[-1]:g}h.duckdb"
     return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
             "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
+            "generic_alignment": generic_alignment_cost(),
             "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
 
 
 TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
            "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
            "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
-           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5"}
+           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5", "generic_alignment.wall_per_audio_s": "<= 0.15",
+           "cold_voice_synth_s_1h": "<= 1.5"}
 
 
 def machine() -> str:

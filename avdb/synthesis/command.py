@@ -68,7 +68,6 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     from avdb.formats.animation import format_of
     from avdb.formats.outpath import check_output_file
     from avdb.synthesis.output import write_stream
-    from avdb.synthesis.synthesizer import synth_file
 
     format_of(out)                      # a wrong suffix fails before any work is done
     check_output_file(out, suffixes=None)   # so does a missing or unwritable folder
@@ -77,13 +76,18 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
 
         check_fps(fps)
 
+    from avdb.synthesis.synthesizer import Synthesizer
+
+    synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     phones, labelled_by, warnings, labelling = None, "labels", (), None
     if labels is None:
         from avdb.corpus.audio import read_wav
         from avdb.synthesis.labelling import front_ends
 
+        synth.selector(synth.scope())          # (its cache holds the MFCC bases: no librosa import)
         try:
-            fe = front_ends(store, choice=aligner, force=force, lexicon=lexicon, need_prons=text is not None)
+            fe = front_ends(store, choice=aligner, force=force, lexicon=lexicon, need_prons=text is not None,
+                            basis=synth.basis)
             labelled = fe.label(read_wav(audio), text=text, where=str(audio))
         except StoreError as exc:
             raise AvdbError(f"{audio}: no --labels given and {exc} (or pass --labels TEXTGRID)") from None
@@ -94,7 +98,7 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     else:
         labelling = {"front_end": "file", "mode": "labels", "reason": f"--labels {labels}", "confidence": None,
                      "recognized": None}
-    r = synth_file(store, audio, labels, cfg=cfg, tier=tier, phones=phones, speaker=speaker, progress=progress)
+    r = synth.file(audio, labels, tier=tier, phones=phones)
     names = r.take_names
     w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps,
                      labelling={k: v for k, v in labelling.items() if k != "text"})

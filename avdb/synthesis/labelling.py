@@ -154,7 +154,7 @@ def front_ends(store, *, choice: str = "auto", force: bool = False, lexicon: str
     from avdb.align.service import load_aligner, pronunciations
 
     try:
-        with store.connect() as conn:
+        with store.read() as conn:                 # plain DuckDB: a cold synth loads no SQLAlchemy
             fe.hmm = load_aligner(conn)
             fe.prons = pronunciations(conn) if need_prons else {}
     except StoreError as exc:
@@ -184,7 +184,7 @@ def speaker_model(store, *, writes: bool = False):
     def fit():
         # One array per sentence (its repetitions together), so the held-out part that calibrates a
         # speaker's threshold is sentences the first fit never heard, as a new recording's is.
-        with store.connect() as conn:
+        with store.read() as conn:
             mfcc = mfcc_by_take(conn, "t.split = 'train'")
         groups: dict[str, dict[object, list[np.ndarray]]] = {}
         for k in sorted(mfcc):
