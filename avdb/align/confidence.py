@@ -72,6 +72,19 @@ def frame_energy_db(samples: np.ndarray, *, rate: int = 16000, window_s: float =
     return 10 * np.log10((c[starts + win] - c[starts]) / win + 1e-12)
 
 
+def highpass(samples: np.ndarray, *, rate: int = 16000, cutoff_hz: float = 70.0) -> np.ndarray:
+    """``samples`` less their centred moving average over one period of ``cutoff_hz``, twice: a
+    zero-phase high-pass in numpy alone (scipy.signal costs seconds of import on a cold start)."""
+    x = np.asarray(samples, dtype=np.float64).reshape(-1)
+    n = max(3, int(round(rate / cutoff_hz)) | 1)
+    if len(x) <= n:
+        return x - x.mean()
+    for _ in range(2):
+        c = np.concatenate([[0.0], np.cumsum(np.pad(x, n // 2, mode="reflect"))])
+        x = x - (c[n:] - c[:-n]) / n
+    return x
+
+
 def periodicity(samples: np.ndarray, *, rate: int = 16000, window_s: float = 0.04, hop_s: float = 0.010,
                 fmin: float = 60.0, fmax: float = 400.0) -> np.ndarray:
     """Voicing strength of each frame [shape=(n_frames,)] in [0, 1]: the highest normalised
@@ -97,12 +110,7 @@ def speech_mask(samples: np.ndarray, *, rate: int = 16000, cfg: GenericConfig = 
     floor (a low percentile of the frame energies) by ``vad_margin_db`` and within ``vad_range_db``
     of the loudest frames, all after a high-pass at ``vad_highpass_hz`` (rumble and microphone thumps
     are loud, slow and look periodic). Steady noise and silence have no speech frames."""
-    from scipy.signal import butter, sosfiltfilt
-
-    x = np.asarray(samples, dtype=np.float64).reshape(-1)
-    if len(x) > 64:
-        x = sosfiltfilt(butter(4, cfg.vad_highpass_hz, "highpass", fs=rate, output="sos"), x)
-    samples = x
+    samples = highpass(samples, rate=rate, cutoff_hz=cfg.vad_highpass_hz)
     e = frame_energy_db(samples, rate=rate, window_s=cfg.vad_window_s, hop_s=cfg.vad_hop_s)
     floor, peak = np.percentile(e, cfg.vad_floor_percentile), np.percentile(e, 99)
     loud = (e > floor + cfg.vad_margin_db) & (e > peak - cfg.vad_range_db)
