@@ -114,3 +114,22 @@ def test_the_generic_front_end_streams_a_voice_the_store_never_heard(live_model)
     jaw = np.concatenate([f.weights[:, ARKIT_NAMES.index("JawOpen")] for f in frames])
     assert sum(len(f) for f in frames) == int(np.floor(len(x) / 16000 * 60)) + 1
     assert jaw.max() - jaw.min() > 0.2                                    # the jaw moves with the speech
+
+
+def test_auto_hears_with_both_until_the_speaker_model_decides(live_model, test_take):
+    from avdb.corpus.audio import read_wav
+
+    cases = [(test_take[0], "corpus")]
+    if (VOICES / "mfa_michael.wav").exists():
+        cases.append((VOICES / "mfa_michael.wav", "generic"))
+    for wav, expected in cases:
+        x = read_wav(wav).samples
+        engine = live_model.stream(aligner="auto")
+        for a in range(0, len(x), 320):
+            engine.feed(x[a:a + 320])
+            if a / 16000 < 0.9:
+                assert not engine.front.decided
+        engine.finish()
+        engine.close()
+        assert engine.front.decided and engine.front.name == expected, engine.front.reason
+        assert "auto: the voice" in engine.front.reason and "first 1.0 s" in engine.front.reason
