@@ -210,7 +210,7 @@ class LiveConfig:
                                   # (or a phone appears, goes or changes)
     decide_s: float = 1.0         # --aligner auto: seconds of audio both front ends hear before one is chosen
     max_message_bytes: int = 1 << 20   # one WebSocket message (1 MiB)
-    max_sessions: int = 8         # live sessions served at once; more connections are refused (1013)
+    max_sessions: int = 4         # live sessions served at once (one synthesis thread); more are refused (1013)
     send_queue_s: float = 2.0     # a client that takes no frame for this long while frames wait is too slow
     idle_timeout_s: float = 30.0  # a live session that sends nothing this long is closed
 
