@@ -96,6 +96,64 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     return {"streams_sustained": best, "runs": runs}
 
 
+def server_sessions(model, wav: str | Path, *, most: int = 8, cfg: LiveConfig = LiveConfig(),
+                    aligner: str = "auto", say=None) -> dict:
+    """How many paced WebSocket sessions one ``avdb live`` server (one synthesis thread) serves at
+    once without dropping a frame: n = 1, 2, 3, 4, 6, 8 clients sending ``wav`` at real time in
+    20 ms messages, all at once, on 127.0.0.1."""
+    import asyncio
+
+    from avdb.corpus.audio import read_wav
+    from avdb.live.server import LiveServer, ServerThread
+
+    say = say or (lambda _m: None)
+    pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
+    step = 640
+    server = ServerThread(LiveServer(model, cfg=LiveConfig(**{**_fields(cfg), "max_sessions": most}), aligner=aligner))
+
+    async def client(start: float) -> dict:
+        from websockets.asyncio.client import connect
+
+        async with connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=30) as ws:
+            async def send():
+                t0 = time.perf_counter()
+                for i, a in enumerate(range(0, len(pcm), step)):
+                    await asyncio.sleep(max(0.0, t0 + (i + 1) * step / 2 / 16000 - time.perf_counter()))
+                    await ws.send(pcm[a:a + step])
+                await ws.send(json.dumps({"end": True}))
+
+            task = asyncio.create_task(send())
+            while True:
+                m = json.loads(await ws.recv())
+                if m.get("end"):
+                    await task
+                    return m["summary"]
+
+    runs, best = [], 0
+    try:
+        for n in [k for k in (1, 2, 3, 4, 6, 8) if k <= most]:
+            async def all_at_once(n=n):
+                return await asyncio.wait_for(asyncio.gather(*[client(0.0) for _ in range(n)]), timeout=120)
+
+            res = asyncio.run(all_at_once())
+            dropped = sum(r["dropped"] for r in res)
+            p95 = max(r["latency_ms"]["p95"] for r in res if r["latency_ms"])
+            runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95})
+            say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms")
+            if dropped:
+                break
+            best = n
+    finally:
+        server.stop()
+    return {"sessions_sustained": best, "runs": runs}
+
+
+def _fields(cfg) -> dict:
+    import dataclasses
+
+    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+
+
 def _child(spec: dict) -> None:
     """Worker of :func:`sustained_streams`: load, say ``ready``; on ``go T`` stream at wall time T."""
     from avdb.live.model import load_live_model

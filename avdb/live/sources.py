@@ -88,9 +88,12 @@ class MicSource:
     def __init__(self, device: str | None = None, *, chunk_s: float = 0.02):
         try:
             import sounddevice  # noqa: F401
-        except (ImportError, OSError) as exc:
-            raise AvdbError(f"microphone input needs sounddevice and PortAudio ({exc}) — "
-                            "pip install 'avdb[mic]', or stream a WAV or standard input (-)") from None
+        except ImportError:
+            raise AvdbError("microphone input needs sounddevice — pip install 'avdb[mic]', or stream a WAV "
+                            "or standard input (-)") from None
+        except OSError as exc:          # sounddevice is there, the PortAudio library is not
+            raise AvdbError(f"microphone input needs the PortAudio library ({exc}) — install it (Debian/Ubuntu: "
+                            "apt-get install libportaudio2), or stream a WAV or standard input (-)") from None
         self.device = int(device) if device and device.isdigit() else (device or None)
         self.name = f"microphone {device or '(default)'}"
         self.block = max(1, int(round(chunk_s * RATE)))

@@ -65,3 +65,18 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
 def test_live_refuses_a_port_it_cannot_use(live_store):
     r = avdb("live", "--port", "70000", "--db", live_store.path)
     assert r.returncode == 1 and "--port 70000" in r.stderr
+
+
+def test_a_microphone_without_its_library_is_one_line(live_store, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_sounddevice(name, *a, **k):
+        if name == "sounddevice":
+            raise ImportError("No module named 'sounddevice'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_sounddevice)
+    r = avdb("stream", "mic", "--to", "jsonl:-", "--db", live_store.path)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "avdb[mic]" in r.stderr
