@@ -11,7 +11,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import sqlalchemy as sa
 
 from avdb.config import FAP_COLUMNS, ExportConfig
 from avdb.errors import StoreError
@@ -19,7 +18,7 @@ from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, wr
 from avdb.formats.outpath import check_output_file, check_output_parent
 from avdb.formats.suffixes import check_fps
 from avdb.store import runs_io
-from avdb.store.db import Store, fetch_arrays
+from avdb.store.db import Store
 from avdb.store.frames_io import phones_by_take
 
 
@@ -37,9 +36,7 @@ def run_animations(store: Store, run: str, *, take: str | None = None, calibrate
         calibration = calibration_of(store)
     with store.connect() as conn:
         rid = int(runs_io.run_row(conn, run)["id"])
-        takes = fetch_arrays(conn, "SELECT t.id, t.name, t.duration_s, t.audio_path, s.fapu_mns, s.fapu_mw "
-                             "FROM takes t JOIN sessions s ON s.id = t.session_id WHERE t.id IN "
-                             "(SELECT DISTINCT take_id FROM synth_frames WHERE run_id = ?) ORDER BY t.name", (rid,))
+        takes = runs_io.run_take_faces(conn, rid)
         names = [str(n) for n in takes["name"]]
         if take is not None:
             if take not in names:
@@ -54,10 +51,7 @@ def run_animations(store: Store, run: str, *, take: str | None = None, calibrate
         frames = runs_io.frames_of(conn, "synth_frames", f"run_id = ? AND take_id IN ({', '.join('?' * len(ids))})",
                                    (rid, *ids))
         phones = phones_by_take(conn, f"t.id IN ({', '.join('?' * len(ids))})", ids)
-        fps_row = conn.execute(sa.text("SELECT config_json FROM synth_runs WHERE id = :r"), {"r": rid}).first()
-    import json
-
-    run_fps = json.loads(fps_row[0]).get("fps") if fps_row else None
+        run_fps = runs_io.run_config(conn, rid).get("fps")
     out = []
     for i, tid in zip(keep, ids):
         m = frames["take_id"] == tid

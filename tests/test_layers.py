@@ -36,14 +36,10 @@ ONLY = {
 # Known violations other branches of issue 27 remove (the lead deletes an entry when it merges
 # them; the test below fails once an entry is no longer needed, so none outlives its fix).
 PENDING_IMPORTS = {
-    ("avdb.retarget.calibration", "avdb.store"): "its SQL moves to store/; retarget takes the calibration",
 }
 PENDING_SQL = {
-    "avdb.exports": "export's run and take reads",
-    "avdb.align.export": "export-labels: sessions, takes and the label query (store.labels_io.session_labels)",
     "avdb.align.selflabel": "restore_labels: takes and the label query (store.labels_io.session_labels)",
     "avdb.evaluate.labels": "label evaluation's take, frame and phone reads",
-    "avdb.retarget.calibration": "the ARKit calibration's percentile query",
 }
 SQL = re.compile(r"\bSELECT\b[\s\S]*\bFROM\b|\bINSERT\s+INTO\b|\bUPDATE\s+\w+\s+SET\b|\bDELETE\s+FROM\b"
                  r"|\bCREATE\s+(?:TABLE|VIEW|INDEX)\b|\bALTER\s+TABLE\b")

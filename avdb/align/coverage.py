@@ -68,8 +68,7 @@ def session_levels(takes_samples, *, rate: int = 16000, quantiles: tuple[float, 
                    ) -> tuple[float, float] | None:
     """(pause level, speech level) of a session, dB: the medians over its takes of speech (their
     samples) of each take's low and high ``quantiles`` of frame energy
-    (:func:`avdb.align.selflabel.frame_energy_db`); None without a take of speech."""
-    from avdb.align.selflabel import frame_energy_db
+    (:func:`frame_energy_db`); None without a take of speech."""
 
     qs = [np.quantile(frame_energy_db(x, rate=rate), quantiles) for x in takes_samples if len(x)]
     if not qs:
@@ -99,3 +98,17 @@ def silence_coverage(energy_db: np.ndarray, *, levels: tuple[float, float], min_
                 kept += b - a
     T = max(len(loud), 1)
     return Coverage(kept / T, T * hop_s, kept * hop_s, spans, of="take")
+
+
+def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
+    """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop: the self-labelling
+    aligner's frames)."""
+    import librosa
+
+    from avdb.config import MfccConfig
+
+    cfg = MfccConfig()                  # the self-labelling features' hop is the MFCC hop
+    hop = int(round(cfg.hop_s * rate))
+    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
+    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
+    return 20 * np.log10(np.maximum(rms, 1e-10))

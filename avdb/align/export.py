@@ -14,19 +14,19 @@ from pathlib import Path
 from avdb.corpus.labels import Interval, write_textgrid
 from avdb.errors import StoreError
 from avdb.formats.outpath import check_output_folder
-from avdb.store.db import Store, fetch_arrays
-from avdb.store.frames_io import split_by_take
+from avdb.store import labels_io
+from avdb.store.db import Store
 
 
 def export_labels(store: Store, out: str | Path, *, session: str | None = None) -> dict:
     """Write the TextGrids; returns {"sessions": {name: takes written}, "files": n, "out": path}."""
     out = Path(out)
     with store.connect() as conn:
-        rows = conn.exec_driver_sql("SELECT id, name, config_json FROM sessions ORDER BY id").fetchall()
+        rows = labels_io.sessions(conn)
         if session is not None:
+            names = [r[1] for r in rows]
             rows = [r for r in rows if r[1] == session]
             if not rows:
-                names = [r[1] for r in conn.exec_driver_sql("SELECT name FROM sessions ORDER BY id").fetchall()]
                 raise StoreError(f"no session {session!r}; there are: {', '.join(names) or 'none'}")
         if not rows:
             raise StoreError("the store holds no sessions — import some first")
@@ -34,14 +34,11 @@ def export_labels(store: Store, out: str | Path, *, session: str | None = None) 
         for sid, name, config in rows:
             spec = json.loads(config)
             phone_tier, word_tier = spec.get("phone_tier", "phones"), spec.get("word_tier", "words")
-            takes = fetch_arrays(conn, "SELECT id, name, duration_s FROM takes WHERE session_id = ? ORDER BY id", (sid,))
+            takes = labels_io.session_takes(conn, sid)
             tiers: dict[int, dict[str, list[Interval]]] = {int(k): {} for k in takes["id"]}
             for table, tier in (("phones", phone_tier), ("words", word_tier)):
-                d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
-                                 "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (sid,))
-                for k, sl in split_by_take(d["take_id"]):
-                    tiers[k][tier] = [Interval(float(a), float(b), str(lab))
-                                      for lab, a, b in zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+                for k, labels in labels_io.session_labels(conn, sid, table).items():
+                    tiers[k][tier] = [Interval(a, b, lab) for lab, a, b in labels]
             folder = out if session is not None else out / name
             check_output_folder(folder)            # a file in the way is one clear error
             n = 0

@@ -96,17 +96,6 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes), tuple(said_silence))
 
 
-def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
-    """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop; the aligner's frames)."""
-    import librosa
-
-    cfg = MfccConfig(hop_s=FEATURE_HOP_S)
-    hop = int(round(cfg.hop_s * rate))
-    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
-    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
-    return 20 * np.log10(np.maximum(rms, 1e-10))
-
-
 def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     """Self-labelling features [T, 51]: CMS MFCC c1…c16 of a log-mel spectrum floored ``TOP_DB`` below
     its maximum, with Δ and ΔΔ over ``DELTA_WIDTH`` frames (as the label-trained aligner), then log energy (dB below the
@@ -114,6 +103,7 @@ def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     stop closures, which c1…c16 lack. Columns: 16 c, 16 Δc, 16 ΔΔc, E, ΔE, ΔΔE."""
     import librosa
 
+    from avdb.align.coverage import frame_energy_db
     from avdb.featurize.mfcc import take_mfcc
 
     cfg = MfccConfig(hop_s=FEATURE_HOP_S)
@@ -146,7 +136,7 @@ def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(
     ``coverage_refuse`` of the take, or more than ``silence_speech_s`` (a cough is fine, a sentence is
     not) — one line each (:func:`avdb.align.coverage.silence_coverage`). Unchecked without a take of
     speech to compare with."""
-    from avdb.align.coverage import session_levels, silence_coverage
+    from avdb.align.coverage import frame_energy_db, session_levels, silence_coverage
 
     data = plan.data
     if not plan.silence_texts:

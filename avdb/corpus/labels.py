@@ -159,6 +159,6 @@ def write_textgrid(path: str | Path, tiers: dict[str, list[Interval]], *, xmax: 
         for i, iv in enumerate(ivs, 1):
             lines += [f"        intervals [{i}]:", f"            xmin = {iv.start_s:.6f}",
                       f"            xmax = {iv.end_s:.6f}", f"            text = {q(iv.label)}"]
-    from avdb.formats.outpath import write_text
+    from avdb.outputs import write_text
 
     write_text(path, "\n".join(lines) + "\n", encoding="utf-8")

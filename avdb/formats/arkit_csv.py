@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ExportConfig
-from avdb.formats.outpath import write_text
+from avdb.outputs import write_text
 from avdb.retarget.arkit import ARKIT_NAMES
 
 ROTATIONS: tuple[str, ...] = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",

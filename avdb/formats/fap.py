@@ -17,7 +17,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS
 from avdb.errors import InputError
-from avdb.formats.outpath import write_text
+from avdb.outputs import write_text
 
 N_FAPS = 68
 MULTI_TOKEN = {1: 4, 2: 6}

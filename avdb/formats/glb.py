@@ -36,7 +36,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS
 from avdb.featurize.fap import FAP_NAMES
-from avdb.formats.outpath import atomic_output
+from avdb.outputs import atomic_output
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 FLOAT, UNSIGNED_SHORT = 5126, 5123

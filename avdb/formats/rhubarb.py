@@ -23,7 +23,7 @@ import json
 from pathlib import Path
 
 from avdb.config import ExportConfig
-from avdb.formats.outpath import write_text
+from avdb.outputs import write_text
 
 
 def _t(cs: int) -> str:

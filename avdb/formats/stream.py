@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import FAP_COLUMNS
-from avdb.formats.outpath import write_text
+from avdb.outputs import write_text
 
 
 def write_csv(path: str | Path, times: np.ndarray, faps: np.ndarray) -> None:

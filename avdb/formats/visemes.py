@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from avdb.config import ExportConfig
-from avdb.formats.outpath import write_text
+from avdb.outputs import write_text
 from avdb.retarget.mouth import OCULUS_VISEMES
 
 

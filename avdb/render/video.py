@@ -14,7 +14,7 @@ import numpy as np
 
 from avdb.config import ExportConfig
 from avdb.errors import AvdbError, InputError
-from avdb.formats.outpath import atomic_output
+from avdb.outputs import atomic_output
 from avdb.render.face import FRONT, PROFILE, control_displacements, is_midsagittal, pose, speaker_scale
 from avdb.render.raster import Canvas, blank
 

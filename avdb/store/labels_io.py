@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avdb.store.db import fetch_arrays
+from avdb.store.db import duck, fetch_arrays
 from avdb.store.frames_io import split_by_take
 
 LABEL_TABLES = ("phones", "words")
@@ -38,3 +38,15 @@ def words(conn) -> dict[str, np.ndarray]:
         SELECT take_id, label, start_s, end_s FROM words
         WHERE label <> ''
         ORDER BY take_id, idx""")
+
+
+def sessions(conn) -> list[tuple[int, str, str]]:
+    """Every session as (id, name, config_json), in id order."""
+    return [(int(i), str(n), c) for i, n, c in duck(conn).execute(
+        "SELECT id, name, config_json FROM sessions ORDER BY id").fetchall()]
+
+
+def session_takes(conn, session_id: int) -> dict[str, np.ndarray]:
+    """The takes of session ``session_id`` in id order: columns ``id``, ``name``, ``duration_s``."""
+    return fetch_arrays(conn, "SELECT id, name, duration_s FROM takes WHERE session_id = ? ORDER BY id",
+                        (session_id,))

@@ -230,3 +230,19 @@ def tuned(conn, method: str) -> dict | None:
         return None
     return {"config": json.loads(row["config_json"]), "search": json.loads(row["search_json"]),
             "state": row["state"], "tuned_at": str(row["tuned_at"])}
+
+
+def run_take_faces(conn, run_id: int) -> dict[str, np.ndarray]:
+    """The takes run ``run_id`` synthesized, in name order, with what drawing them needs: columns
+    ``id``, ``name``, ``duration_s``, ``audio_path`` and their session's ``fapu_mns``, ``fapu_mw``."""
+    return fetch_arrays(conn, """
+        SELECT t.id, t.name, t.duration_s, t.audio_path, s.fapu_mns, s.fapu_mw
+        FROM takes t JOIN sessions s ON s.id = t.session_id
+        WHERE t.id IN (SELECT DISTINCT take_id FROM synth_frames WHERE run_id = ?)
+        ORDER BY t.name""", (run_id,))
+
+
+def run_config(conn, run_id: int) -> dict:
+    """The configuration run ``run_id`` was synthesized with (``{}`` if none is stored)."""
+    row = conn.execute(sa.select(s.synth_runs.c.config_json).where(s.synth_runs.c.id == run_id)).first()
+    return json.loads(row[0]) if row and row[0] else {}

@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from avdb.errors import InputError
-from avdb.formats.outpath import atomic_output, check_output_file, sweep_stale, write_text
+from avdb.formats.outpath import check_output_file
+from avdb.outputs import atomic_output, sweep_stale, write_text
 from tests.cli_runner import run_avdb
 
 SUFFIXES = (".fap", ".csv", ".json", ".arkit.csv", ".rhubarb.json", ".rhubarb.tsv", ".visemes.json", ".glb", ".mp4")
