@@ -122,8 +122,8 @@ class SelectConfig:
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
         if self.window_model not in ("ridge", "mlp"):
             raise ConfigError(f"window_model={self.window_model!r} must be 'ridge' or 'mlp'")
-        if self.fps <= 0:
-            raise ConfigError(f"fps={self.fps} must be positive")
+        if not self.fps > 0 or self.fps == float("inf"):      # (nan compares false)
+            raise ConfigError(f"fps={self.fps} must be a positive finite number")
 
 
 @dataclass(frozen=True)
