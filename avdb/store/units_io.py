@@ -55,11 +55,14 @@ class UnitTable:
         return {int(u): i for i, u in enumerate(self.id)}
 
 
-def training_state(conn: sa.Connection, split: str = "train") -> str:
-    """A fingerprint of the split's takes and units: changes when splits or features change."""
-    row = conn.exec_driver_sql(
+def training_state(conn, split: str = "train") -> str:
+    """A fingerprint of the split's takes and units: changes when splits or features change.
+    Either connection kind (:func:`avdb.store.db.duck`)."""
+    from avdb.store.db import duck
+
+    row = duck(conn).execute(
         "SELECT count(*), coalesce(sum(u.id * 7 + u.take_id), 0), coalesce(max(u.id), 0) "
-        "FROM units u JOIN takes t ON t.id = u.take_id WHERE t.split = ?", (split,)).first()
+        "FROM units u JOIN takes t ON t.id = u.take_id WHERE t.split = ?", [split]).fetchone()
     return hashlib.sha1(repr(tuple(row)).encode()).hexdigest()[:16]
 
 
