@@ -1,0 +1,15 @@
+"""The streaming measurements: a split streamed against offline synthesis of the same audio."""
+
+from __future__ import annotations
+
+from avdb.live.measure import split_quality
+
+
+def test_a_split_streamed_with_a_long_look_ahead_scores_as_offline(live_store, live_model):
+    res = split_quality(live_store, live_model, lookaheads=(40, 300), aligner="corpus", paced=False)
+    assert res["front_end"] == "corpus" and res["takes"] >= 2
+    off = res["offline"]
+    assert off["true"]["cc"] >= off["recognized"]["cc"] - 0.05      # true labels: the ceiling, about
+    short, long_ = res["streamed"]
+    assert long_["cc"] >= off["recognized"]["cc"] - 0.05             # 300 ms look-ahead: as good as offline
+    assert short["cc"] <= long_["cc"] + 0.02                         # 40 ms sees less and does no better
