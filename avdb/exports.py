@@ -14,9 +14,9 @@ import numpy as np
 
 from avdb.config import FAP_COLUMNS, ExportConfig
 from avdb.errors import StoreError
-from avdb.formats.animation import CALIBRATED_SUFFIXES, Animation, format_of, write_animation
+from avdb.formats.animation import Animation, format_of, write_animation
 from avdb.formats.outpath import check_output_file, check_output_parent
-from avdb.formats.suffixes import check_fps
+from avdb.formats.suffixes import READS_CALIBRATION, check_fps
 from avdb.store import runs_io
 from avdb.store.db import Store
 from avdb.store.frames_io import phones_by_take
@@ -81,7 +81,7 @@ def export_run(store: Store, run: str, out: str | Path, *, take: str | None = No
         check_output_file(out, suffixes=None)
     else:
         check_output_parent(out)
-    anims = run_animations(store, run, take=take, calibrate=suffix in CALIBRATED_SUFFIXES)
+    anims = run_animations(store, run, take=take, calibrate=suffix in READS_CALIBRATION)
     paths = []
     for a in anims:
         if take is not None:

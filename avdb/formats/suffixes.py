@@ -5,7 +5,7 @@ batch's ``--format``), ``avdb export``, the output-path checks and the CLI's hel
 writer is imported only when a file of it is written (this module loads no numpy, PyAV or glTF
 code: the CLI's ``--help`` reads it).
 
-``needs``: ``"calibration"`` — the store's ARKit calibration (the mouth-shape formats retarget
+``needs``: ``"ranges"`` — the store's FAP ranges from its calibration, when it has one; ``"calibration"`` — the store's ARKit calibration (the mouth-shape formats retarget
 through ARKit weights); ``"audio"`` — the take's sound is muxed in when there is one; ``"phones"``
 — the mouth cues and visemes read the phones beside the FAPs.
 """
@@ -79,7 +79,7 @@ FORMATS: dict[str, OutputFormat] = {f.suffix: f for f in (
     OutputFormat(".rhubarb.json", "mouth cues", _rhubarb, needs=frozenset({"calibration", "phones"})),
     OutputFormat(".rhubarb.tsv", "mouth cues", _rhubarb, needs=frozenset({"calibration", "phones"})),
     OutputFormat(".visemes.json", "Oculus visemes", _visemes, needs=frozenset({"calibration", "phones"})),
-    OutputFormat(".glb", "glTF face", _glb, needs=frozenset({"calibration"})),   # its FAP ranges
+    OutputFormat(".glb", "glTF face", _glb, needs=frozenset({"ranges"})),   # the store's FAP ranges, when it has them
     OutputFormat(".mp4", "video", _mp4, "video_fps", frozenset({"audio"})),
 )}
 
@@ -87,6 +87,8 @@ FORMATS: dict[str, OutputFormat] = {f.suffix: f for f in (
 SUFFIXES: tuple[str, ...] = tuple(sorted(FORMATS, key=lambda s: (-s.count("."), list(FORMATS).index(s))))
 STREAM_SUFFIXES: tuple[str, ...] = tuple(s for s, f in FORMATS.items() if f.stream)
 CALIBRATED_SUFFIXES: tuple[str, ...] = tuple(s for s, f in FORMATS.items() if "calibration" in f.needs)
+# … and those that read it where the store has one (the .glb scales its targets to the FAP ranges)
+READS_CALIBRATION: tuple[str, ...] = tuple(s for s, f in FORMATS.items() if f.needs & {"calibration", "ranges"})
 
 
 def suffix_of(name: str) -> str | None:

@@ -357,7 +357,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a folder", fix="pass a folder for the outputs")
     from avdb.formats.animation import format_of
-    from avdb.formats.suffixes import CALIBRATED_SUFFIXES
+    from avdb.formats.suffixes import READS_CALIBRATION
 
     items = plan_outputs([replace(it, index=k) for k, it in enumerate(items)], out, fmts)
     for it in items:                   # every output's suffix is known before any work
@@ -371,7 +371,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     sel = synth.selector(synth.scope())
     names = synth.take_names
     calibration = None
-    if any(format_of(p) in CALIBRATED_SUFFIXES for it in items for p in it.paths):
+    if any(format_of(p) in READS_CALIBRATION for it in items for p in it.paths):
         from avdb.calibration import calibration_of
 
         calibration = calibration_of(store)

@@ -42,10 +42,16 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
             duration = float(sf.info(str(audio)).duration)
         except Exception:   # the synthesizer read it already; fall back on the labels' end
             pass
-    if calibration is None and store is not None and "calibration" in FORMATS[suffix].needs:
+    needs = FORMATS[suffix].needs
+    if calibration is None and store is not None and needs & {"calibration", "ranges"}:
         from avdb.calibration import calibration_of
+        from avdb.errors import StoreError
 
-        calibration = calibration_of(store)
+        try:
+            calibration = calibration_of(store)
+        except StoreError:
+            if "calibration" in needs:         # the FAP ranges are optional: the stream's own extent serves
+                raise
     anim = Animation(name, result.times, result.selection.frames.astype(float),
                      [(str(p), float(a), float(b)) for p, a, b in zip(t.phone, t.start_s, t.end_s)], duration,
                      audio_path=str(audio) if audio is not None else None, calibration=calibration,

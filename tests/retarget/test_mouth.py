@@ -228,7 +228,8 @@ def test_bilabials_are_shut_in_every_export_until_the_release(takes):
     ARKit-closed (JawOpen − MouthClose ≤ 0.05); the three closures end within one frame at 30 fps
     of the release and of one another. (A closure released into rest is left out of the timing:
     there ARKit's mouth stays closed by definition, JawOpen ≈ 0 bounds how far the lips part.)"""
-    from avdb.formats.animation import mouth_channels, resample
+    from avdb.formats.animation import resample
+    from avdb.formats.channels import mouth_channels
     from avdb.formats.visemes import visemes_of
 
     fps, n_runs = 30, 0
