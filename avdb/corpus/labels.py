@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, overload
 
 from avdb.config import LIMITS, InputLimits
 from avdb.corpus.files import check_file, read_text
@@ -28,6 +29,11 @@ class LabelFile:
 
     path: str
     tiers: dict[str, list[Interval]]
+
+    @overload
+    def tier(self, name: str, *, required: Literal[True] = ...) -> list[Interval]: ...
+    @overload
+    def tier(self, name: str, *, required: bool) -> list[Interval] | None: ...
 
     def tier(self, name: str, *, required: bool = True) -> list[Interval] | None:
         if name in self.tiers:

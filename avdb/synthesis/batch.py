@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,11 @@ from avdb.errors import AvdbError, InputError
 from avdb.select.lockstep import CHUNK, one_blas_thread, select_batch
 from avdb.synthesis.labels import read_input_labels
 from avdb.synthesis.synthesizer import FileResult, Synthesizer, count_speakers, prepare_checked
+
+if TYPE_CHECKING:
+    from avdb.featurize.mfcc import AnalysisBasis
+    from avdb.select.selector import Selector
+    from avdb.synthesis.labelling import FrontEnds
 
 MANIFEST_COLUMNS = ("audio", "labels", "text", "out")
 DEFAULT_FORMATS = ("fap",)
@@ -228,17 +234,17 @@ def _has_suffix(p: Path) -> bool:
 class Context:
     """What every task needs, shipped once to each worker: the selector and the settings."""
 
-    selector: object
-    basis: object
+    selector: Selector
+    basis: AnalysisBasis
     cfg: SelectConfig
     out: Path
     formats: tuple[str, ...]
     tier: str = "phones"
-    front: object = None            # avdb.synthesis.labelling.FrontEnds, when some input has no labels
+    front: FrontEnds | None = None  # when some input has no labels
     keep_frames: bool = False
     take_speaker: dict = field(default_factory=dict)
     take_names: dict = field(default_factory=dict)
-    calibration: object = None      # ARKit calibration, when a calibrated format is asked for
+    calibration: dict | None = None  # ARKit calibration, when a calibrated format is asked for
     fps: float | None = None        # --fps of every stream output (None: each format's default)
 
 
@@ -296,6 +302,7 @@ def _labels(ctx: Context, it: BatchItem, wav):
     """(phone intervals, how they were made, warnings) of one input."""
     if it.labels is not None:
         return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", ()
+    assert ctx.front is not None        # synth_batch loads the front ends when an input has no labels
     lab = ctx.front.label(wav, text=it.text, where=str(it.audio))
     return lab.phones, f"{lab.mode} ({lab.front_end})", lab.warnings
 
@@ -383,7 +390,8 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
         ctx.front = front_ends(store, choice=aligner, force=force, lexicon=lexicon, basis=synth.basis,
                                need_prons=any(it.text for it in items if it.labels is None))
     chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
-    done, results, used = 0, [], {}
+    done, results = 0, []
+    used: dict[str, int] = {}
 
     def collect(part):
         nonlocal done

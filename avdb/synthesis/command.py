@@ -9,11 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError, StoreError
 from avdb.store.db import Store
 from avdb.wording import listing, plural
+
+if TYPE_CHECKING:
+    from avdb.synthesis.synthesizer import SplitResult
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,8 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     from avdb.synthesis.synthesizer import Synthesizer
 
     synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
-    phones, labelled_by, warnings, labelling = None, "labels", (), None
+    phones, labelled_by, labelling = None, "labels", None
+    warnings: tuple[str, ...] = ()
     if labels is None:
         from avdb.corpus.audio import read_wav
         from avdb.synthesis.labelling import front_ends
@@ -112,7 +117,7 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
 class SplitSynthesized:
     """``avdb synth --split``: a stored run of every take of a split."""
 
-    result: object            # avdb.synthesis.synthesizer.SplitResult
+    result: SplitResult
     split: str
     warnings: tuple[str, ...] = ()
 

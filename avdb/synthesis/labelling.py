@@ -17,10 +17,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from avdb.errors import AvdbError, StoreError
+
+if TYPE_CHECKING:
+    from avdb.align.lexicon import Lexicon
+    from avdb.align.model import PhoneHMM
+    from avdb.align.speaker import SpeakerModel
+    from avdb.featurize.mfcc import AnalysisBasis
 
 FRONT_ENDS = ("auto", "corpus", "generic")
 SPEAKER_KEY = "speaker_model:v3"
@@ -62,12 +69,12 @@ class FrontEnds:
 
     choice: str = "auto"
     force: bool = False
-    hmm: object = None                       # the corpus PhoneHMM (None: none trained)
+    hmm: PhoneHMM | None = None              # the corpus aligner (None: none trained)
     prons: dict = field(default_factory=dict)
-    speakers: object = None                  # the store's speaker model (avdb.align.speaker)
-    lexicon: object = None
+    speakers: SpeakerModel | None = None     # the store's speaker model (avdb.align.speaker)
+    lexicon: Lexicon | None = None
     corpus_error: str | None = None          # why there is no corpus aligner
-    basis: object = None                     # MFCC bases (avdb.featurize.mfcc.AnalysisBasis)
+    basis: AnalysisBasis | None = None       # MFCC bases
 
     def label(self, wav, *, text: str | None = None, where: str = "audio") -> Labelled:
         """Labels of ``wav`` (an ``avdb.corpus.audio.Wav`` at 16 kHz): forced alignment of ``text``,
@@ -117,6 +124,7 @@ class FrontEnds:
         from avdb.align.model import features
         from avdb.align.service import align_features
 
+        assert self.hmm is not None     # choose() picks "corpus" only with a corpus aligner
         res = align_features(self.hmm, features(mfcc), wav.duration_s, text=text, corpus_prons=self.prons,
                              where=where)
         phones = [(iv.label, iv.start_s, iv.end_s) for iv in res.phones]
@@ -181,7 +189,7 @@ def speaker_model(store, *, writes: bool = False):
     if not takes:
         return None
 
-    def fit():
+    def fit() -> SpeakerModel:
         # One array per sentence (its repetitions together), so the held-out part that calibrates a
         # speaker's threshold is sentences the first fit never heard, as a new recording's is.
         with store.read() as conn:

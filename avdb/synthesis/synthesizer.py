@@ -24,6 +24,7 @@ from avdb.synthesis.labels import check_phones, read_input_labels
 from avdb.synthesis.targets import make_targets, prepare_targets
 
 if TYPE_CHECKING:                     # SQLAlchemy loads only where a command writes (not one-file synth)
+    from avdb.featurize.mfcc import AnalysisBasis
     from avdb.store.db import Store
     from avdb.store.units_io import UnitTable
 
@@ -96,7 +97,8 @@ def split_items(conn, split: str) -> list[SplitItem]:
     phones = phones_by_take(conn, "t.split = ?", (split,))
     mfcc = mfcc_by_take(conn, "t.split = ?", (split,))
     fr = fap_times_by_take(conn, split)
-    bounds = np.searchsorted(fr["take_id"], np.r_[takes["id"], np.inf])
+    ends: np.ndarray = np.r_[takes["id"], np.inf]
+    bounds = np.searchsorted(fr["take_id"], ends)
     out = []
     for k, (tid, name, spk) in enumerate(zip(takes["id"].astype(int), takes["name"], takes["speaker"])):
         ph, (mt, mc) = phones[tid], mfcc[tid]
@@ -128,7 +130,7 @@ class Synthesizer:
         self.store, self.cfg, self.speaker, self.persist, self.writes = store, cfg, speaker, persist, writes
         self.progress = progress       # told of the one-time phone_window fit (avdb/progress.py)
         self._selectors: dict[str | None, Selector] = {}
-        self._basis = None
+        self._basis: AnalysisBasis | None = None
         self.notes: list[str] = []     # one line each: a cache file discarded and rebuilt, …
         from avdb.store.units_io import train_takes, unit_speakers
 
@@ -207,7 +209,7 @@ class Synthesizer:
                                         int(arrays["basis_hop"]))
 
     @property
-    def basis(self):
+    def basis(self) -> AnalysisBasis:
         """The MFCC bases (from the stored selector when there is one: no librosa import)."""
         if self._basis is None:
             from avdb.featurize.mfcc import analysis_basis
@@ -266,7 +268,7 @@ class Synthesizer:
             raise StoreError(NO_UNITS)
         with self.store.connect() as conn:
             items = split_items(conn, split)
-        results: list[Selection | None] = [None] * len(items)
+        found: list[Selection | None] = [None] * len(items)
         used: dict[str, int] = {}
         groups: dict[str | None, list[int]] = {}
         for k, it in enumerate(items):
@@ -276,9 +278,11 @@ class Synthesizer:
             res = select_batch(sel, [items[k].targets for k in ks], [items[k].times for k in ks],
                                exclude_takes=[items[k].take_id for k in ks] if split == "train" else None)
             for k, r in zip(ks, res):
-                results[k] = r
+                found[k] = r
             for name, n in self.used_speakers(sel, res).items():
                 used[name] = used.get(name, 0) + n
+        results = [r for r in found if r is not None]
+        assert len(results) == len(items)      # every item is in one scope's group
         speech = float(sum(it.targets.end_s[-1] - it.targets.start_s[0] for it in items))
         n_backoff = int(sum((r.backoff > 0).sum() for r in results))
         from avdb.store import runs_io
