@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 KNOTS = 10
 
@@ -67,7 +71,7 @@ def predict_phone_mean(model: PhoneMean, phone, phone_class, start_s, end_s, tim
 
 @dataclass(frozen=True)
 class FrameKnn:
-    tree: object
+    tree: cKDTree
     targets: np.ndarray
     mean: np.ndarray
     std: np.ndarray

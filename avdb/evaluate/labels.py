@@ -52,7 +52,7 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         rec = fetch_arrays(conn, f"SELECT f.take_id, f.t_s, {', '.join(FAP_COLUMNS)} FROM fap_frames f JOIN takes t "
                            "ON t.id = f.take_id WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))
     errors, sub, ref = [], 0, 0
-    labels = {"true": [], "aligned": [], "recognized": []}
+    labels: dict[str, list[list[tuple[str, float, float]]]] = {"true": [], "aligned": [], "recognized": []}
     speech, t_align, t_recog = 0.0, 0.0, 0.0
     ids = [int(k) for k in info["id"]]
     for k, dur, text in zip(ids, info["duration_s"], info["text"]):
@@ -71,7 +71,7 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         labels["aligned"].append([(iv.label, iv.start_s, iv.end_s) for iv in al])
         labels["recognized"].append([(iv.label, iv.start_s, iv.end_s) for iv in rc])
     e = np.concatenate(errors) if errors else np.zeros(0)
-    out = {"split": split, "takes": len(ids), "boundaries": int(len(e)),
+    out: dict = {"split": split, "takes": len(ids), "boundaries": int(len(e)),
            "within_20ms": round(float(np.mean(e <= 0.02)) if len(e) else float("nan"), 4),
            "within_50ms": round(float(np.mean(e <= 0.05)) if len(e) else float("nan"), 4),
            "phone_error_rate": round(sub / max(ref, 1), 4),

@@ -186,8 +186,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
     with store.begin() as conn:
         row = runs_io.run_row(conn, run)
         rid = int(row["id"])
-        per_split = {sp: split_frames(conn, rid, sp) for sp in EVAL_SPLITS}
-        per_split = {k: v for k, v in per_split.items() if v is not None}
+        per_split = {sp: fr for sp in EVAL_SPLITS if (fr := split_frames(conn, rid, sp)) is not None}
         if not per_split:
             raise StoreError(f"run {row['name']!r} has no validation or test frames — "
                              "run `avdb synth --split validation` (and test) first")

@@ -12,8 +12,8 @@ def _f(v) -> str:
 def cc_table(res: dict) -> str:
     """Table 2 style: per-FAP CC for validation and test, the run beside the baselines."""
     splits = [s for s in ("validation", "test") if s in res["splits"]]
-    methods = ["run"] + [m for m in res["baselines"] if m != "train_mean"]
-    names = {"run": res["run"]}
+    methods: list[str] = ["run"] + [m for m in res["baselines"] if m != "train_mean"]
+    names: dict[str, str] = {"run": res["run"]}
     head = "FAP   " + "  ".join(f"{(names.get(m, m))[:13]:>13} {s[:4]:>4}" for m in methods for s in splits)
     lines = [f"correlation coefficient (Eq. 5) per FAP, run {res['run']!r}", head]
 

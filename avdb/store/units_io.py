@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avdb.config import FAP_COLUMNS, MFCC_COLUMNS
-from avdb.store.db import fetch_arrays, raw
+from avdb.store.db import duck, fetch_arrays, raw
 from avdb.store.frames_io import split_by_take
 
 if TYPE_CHECKING:
@@ -55,11 +55,13 @@ class UnitTable:
         return {int(u): i for i, u in enumerate(self.id)}
 
 
-def training_state(conn: sa.Connection, split: str = "train") -> str:
-    """A fingerprint of the split's takes and units: changes when splits or features change."""
-    row = conn.exec_driver_sql(
+def training_state(conn, split: str = "train") -> str:
+    """A fingerprint of the split's takes and units: changes when splits or features change.
+    ``conn``: either connection kind (:func:`avdb.store.db.duck`; ``avdb split`` passes plain DuckDB)."""
+    row = duck(conn).execute(
         "SELECT count(*), coalesce(sum(u.id * 7 + u.take_id), 0), coalesce(max(u.id), 0) "
-        "FROM units u JOIN takes t ON t.id = u.take_id WHERE t.split = ?", (split,)).first()
+        "FROM units u JOIN takes t ON t.id = u.take_id WHERE t.split = ?", [split]).fetchone()
+    assert row is not None                  # an aggregate without GROUP BY returns one row
     return hashlib.sha1(repr(tuple(row)).encode()).hexdigest()[:16]
 
 
