@@ -225,6 +225,7 @@ def _whole(path: Path, row) -> bool:
 def _check_length(path: Path, conn: sa.Connection) -> None:
     """A file shorter than the blocks its header lists was truncated (a copy cut short)."""
     row = conn.exec_driver_sql("PRAGMA database_size").first()
+    assert row is not None                  # the pragma returns one row
     if not _whole(path, row):
         block_size, used_blocks = int(row[2]), int(row[4])
         size = path.stat().st_size
@@ -357,6 +358,7 @@ def raw(conn: sa.Connection):
     the connection accepts ``register`` and new statements.
     """
     duck = conn.connection.dbapi_connection
+    assert duck is not None                 # an open connection of the store's engine
     duck.complete()
     return duck
 
@@ -428,7 +430,7 @@ def fetch_arrays(conn, sql: str, params: list | tuple = ()) -> dict[str, np.ndar
                 data[mask] = np.nan
                 v = data
             else:
-                v = v.astype(float).filled(np.nan)
+                v = np.ma.filled(v.astype(float), np.nan)
         res[k] = np.asarray(v)
     return res
 
@@ -436,4 +438,4 @@ def fetch_arrays(conn, sql: str, params: list | tuple = ()) -> dict[str, np.ndar
 def next_id(conn: sa.Connection, table: sa.Table) -> int:
     import sqlalchemy as sa
 
-    return int(conn.execute(sa.select(sa.func.coalesce(sa.func.max(table.c.id), 0))).scalar()) + 1
+    return int(conn.execute(sa.select(sa.func.coalesce(sa.func.max(table.c.id), 0))).scalar_one()) + 1

@@ -91,7 +91,7 @@ def recorded_frames(conn, *, split: str | None = None, take_id: int | None = Non
     by take and frame."""
     if (split is None) == (take_id is None):
         raise ValueError("recorded_frames: give exactly one of split= and take_id=")
-    where, params = ("t.split = ?", (split,)) if split is not None else ("t.id = ?", (int(take_id),))
+    where, params = ("t.split = ?", (split,)) if take_id is None else ("t.id = ?", (int(take_id),))
     return fetch_arrays(conn, f"""
         SELECT f.take_id, f.frame, f.t_s, {', '.join(f'f.{c}' for c in FAP_COLUMNS)}
         FROM fap_frames f JOIN takes t ON t.id = f.take_id

@@ -30,7 +30,7 @@ def read_only_query(path: str | os.PathLike | None, sql: str) -> tuple[list[str]
     p = db_path(path)
     if not p.is_file():
         raise StoreError(f"{p}: no store here — run `avdb init --db {p}` or pass --db / AVDB_DB")
-    config = {"memory_limit": os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT), **LOCKED}
+    config: dict[str, str | bool | int | float | list[str]] = {"memory_limit": os.environ.get("AVDB_DUCKDB_MEMORY", DEFAULT_MEMORY_LIMIT), **LOCKED}
     try:
         con = duckdb.connect(str(p), read_only=True, config=config)
     except duckdb.Error as exc:

@@ -6,6 +6,8 @@ connection is used, inside the caller's transaction).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from avdb.config import SPLITS
 from avdb.errors import AvdbError, StoreError
 from avdb.store.db import duck as _duck
@@ -53,7 +55,7 @@ def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
 
 
 def assign_splits(conn, *, scheme: str = "paper", test_sentences: int | None = None,
-                  assignments: list[str] = ()) -> dict[str, int]:
+                  assignments: Sequence[str] = ()) -> dict[str, int]:
     """``avdb split``: ``TAKE=SPLIT`` assignments when given, else the ``scheme``; the counts after."""
     if scheme != "paper":
         raise AvdbError(f"--scheme {scheme!r}: the only scheme is 'paper' (use --set for manual splits)")
