@@ -141,6 +141,8 @@ def _one_test_take(store) -> tuple[str, str]:
 
     with store.connect() as conn:
         path = corpus_io.take_nearest(conn, "test", 4.0)
+    if path is None:
+        raise AvdbError("bench: the store has no test takes — run `avdb split` first")
     return str(path), str(Path(path).with_suffix(".TextGrid"))
 
 
@@ -163,6 +165,7 @@ def _copy_aligner(work: Path, store, session: str) -> None:
         with al.connect() as conn:
             row = aligner_io.first_aligner(conn)
     al.close()
+    assert row is not None                  # train_aligner stored one
     with store.begin() as conn:
         aligner_io.replace_aligners(conn, row)
 

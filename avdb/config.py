@@ -9,11 +9,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from avdb.errors import ConfigError
 from avdb.levers import paper_value as _paper
 from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS  # noqa: F401  (defined in avdb.mpeg4; many modules import them from here)
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 N_MFCC = 16
 MFCC_COLUMNS: tuple[str, ...] = tuple(f"c{i}" for i in range(1, N_MFCC + 1))
@@ -196,7 +199,7 @@ class SelfLabelConfig:
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
 
 
-T = TypeVar("T")
+T = TypeVar("T", bound="DataclassInstance")   # a config dataclass
 
 
 def to_dict(cfg) -> dict[str, Any]:

@@ -53,11 +53,11 @@ def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s
     sil = hmm.phones.index("sil") if "sil" in hmm.phones else -1
     speech = (free_states // 3 != sil) | (forced_states // 3 != sil)
     bad = speech & (smooth > threshold)
-    spans = []
+    spans: list[tuple[float, float]] = []
     if bad.any():
         edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-            spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
+            spans.append((round(float(a) * hop_s, 2), round(float(b) * hop_s, 2)))
     n_speech = int(speech.sum())
     return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * hop_s, float(bad.sum() * hop_s), spans)
 
@@ -89,13 +89,14 @@ def silence_coverage(energy_db: np.ndarray, *, levels: tuple[float, float], min_
     pause_db, speech_db = levels
     loud = np.asarray(energy_db) > (pause_db + speech_db) / 2
     k = max(1, int(round(min_span_s / hop_s)))
-    spans, kept = [], 0
+    spans: list[tuple[float, float]] = []
+    kept = 0
     if loud.any():
         edges = np.diff(np.r_[0, loud.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
             if b - a >= k:
-                spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
-                kept += b - a
+                spans.append((round(float(a) * hop_s, 2), round(float(b) * hop_s, 2)))
+                kept += int(b - a)
     T = max(len(loud), 1)
     return Coverage(kept / T, T * hop_s, kept * hop_s, spans, of="take")
 

@@ -122,12 +122,13 @@ def transcribe(texts: dict[str, str], lexicon: Lexicon, *, tsv_path: str | Path,
     missing: dict[str, list[str]] = {}
     for take, text in texts.items():
         words = words_of(text)
-        prons = []
+        prons: list[list[list[str]]] = []
         for w in words:
             p = lexicon.lookup(w)
             if p is None:
-                missing.setdefault(w, []).append(take)
-            prons.append(p)
+                missing.setdefault(w, []).append(take)     # (then out is not returned)
+            else:
+                prons.append(p)
         out[take] = (words, prons)
     if missing:
         def takes_of(ts: list[str]) -> str:

@@ -20,6 +20,7 @@ import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from avdb.corpus.files import exists, read_bytes
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
 from avdb.errors import InputError
+
+if TYPE_CHECKING:
+    from avdb.corpus.session import SessionData
 
 ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
@@ -41,7 +45,7 @@ DELTA_WIDTH = 9         # frames of the Δ / ΔΔ regression window (as the labe
 
 @dataclass(frozen=True)
 class AlignPlan:
-    data: object                                  # corpus.session.SessionData (hash updated)
+    data: SessionData                             # (hash updated)
     to_align: tuple[str, ...]                     # takes labelled from their text
     silent: tuple[str, ...]                       # takes labelled as one silence
     transcripts: dict = field(default_factory=dict)   # take → (words, per word alternative labels)
@@ -237,7 +241,7 @@ def restore_labels(conn, session_id: int, data):
 
     names = {int(k): str(n) for k, n in conn.exec_driver_sql(
         "SELECT id, name FROM takes WHERE session_id = ?", (session_id,)).fetchall()}
-    per = {}
+    per: dict[str, dict[str, list[Interval]]] = {}
     for table in ("phones", "words"):
         d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
                          "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (session_id,))

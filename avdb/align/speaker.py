@@ -108,7 +108,7 @@ def _segment_scores(frame_scores: list[np.ndarray], frames: int) -> np.ndarray:
     """Mean score of every stretch of ``frames`` frames (a short input's length) of each held-out
     array: a short recording scores more variably than a long one, so the threshold is set on
     stretches as short as the inputs it must accept, not on whole sentences."""
-    out = []
+    out: list[float] = []
     for f in frame_scores:
         n = max(1, len(f) // frames)
         out.extend(part.mean() for part in np.array_split(f, n) if len(part))

@@ -14,6 +14,7 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ def parse_axes(value, path) -> tuple[str, str, str]:
             or len({a[-1] for a in value}) != 3):
         raise InputError(path, f"axes = {value!r} is not a signed permutation of x, y, z",
                          where="key 'axes'", fix='e.g. axes = ["-y", "z", "x"]')
-    return tuple(a if a[0] in "+-" else "+" + a for a in value)  # type: ignore[return-value]
+    return tuple(a if a[0] in "+-" else "+" + a for a in value)
 
 
 def _str(data: dict, key: str, default: str, path) -> str:
@@ -224,7 +225,7 @@ def read_takes_tsv(folder: Path, limits: InputLimits = LIMITS) -> dict[str, dict
         raise InputError(path, "header has no 'take' column", where=f"line {numbered[0][0]}", fix=fix)
     rows = {}
     for n, line in numbered[1:]:
-        row = dict(zip(header, (c.strip() for c in line.split("\t"))))
+        row: dict[str, Any] = dict(zip(header, (c.strip() for c in line.split("\t"))))
         if not row.get("take"):
             raise InputError(path, "row has no take name", where=f"line {n}", fix="fill the 'take' column")
         if row.get("split", "none") not in SPLITS:
@@ -307,7 +308,8 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig, *,
     if mocap_path is None:
         raise InputError(wav, f"no marker file {name}.trc/.c3d/.csv beside it", fix="add the capture")
     audio = read_wav(wav)
-    phones, words = [], []
+    phones: list[Interval] = []
+    words: list[Interval] = []
     if tg_path.exists():
         labels = read_textgrid(tg_path)
         phones = labels.tier(spec.phone_tier)

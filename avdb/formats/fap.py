@@ -57,8 +57,8 @@ def write_fap(path: str | Path, faps: np.ndarray, *, fps: float, name: str = "av
             flags[ids[ok] - 1] = 1
             masks[key] = " ".join(map(str, flags))
         lines.append(masks[key])
-        vals = [row[j] for j in kept] if same else [v for v, o in zip(row, ok) if o]
-        lines.append(" ".join(map(str, [k, *vals])))
+        shown = [row[j] for j in kept] if kept is not None else [v for v, o in zip(row, ok) if o]
+        lines.append(" ".join(map(str, [k, *shown])))
     write_text(path, "\n".join(lines) + "\n", encoding="ascii")
 
 

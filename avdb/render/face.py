@@ -60,7 +60,7 @@ _JAW = [((-60.0, -8.0, -72.0), {}), ((-56.0, -36.0, -52.0), {"jaw": 0.35}),
         ((0.0, -65.0, -6.0), {"jaw": 1.0}), ((16.0, -64.0, -10.0), {"jaw": 1.0}),
         ((40.0, -56.0, -28.0), {"jaw": 0.8}), ((56.0, -36.0, -52.0), {"jaw": 0.35}),
         ((60.0, -8.0, -72.0), {})]
-_NOSE = [((-13.0, 3.0, -4.0), {}), ((-6.0, -1.0, 2.0), {}), ((0.0, 0.0, 4.0), {}),
+_NOSE: list[tuple[tuple[float, float, float], dict[str, float]]] = [((-13.0, 3.0, -4.0), {}), ((-6.0, -1.0, 2.0), {}), ((0.0, 0.0, 4.0), {}),
          ((6.0, -1.0, 2.0), {}), ((13.0, 3.0, -4.0), {})]
 # Profile (x = 0), from the nose bridge down over the upper lip, then lower lip, chin and jaw.
 _PROFILE_UPPER = [((0.0, 32.0, 6.0), {}), ((0.0, 10.0, 19.0), {}), ((0.0, 4.0, 16.0), {}),
@@ -213,7 +213,9 @@ def face_mesh(*, cols: int = 23, rows_upper: int = 8, rows_lower: int = 12) -> M
     """The built-in face: lips, chin and cheeks around the FDPs, cut along the mouth line so that
     the lips can part (the two patches share positions, not vertices, along the cut)."""
     x = np.linspace(-55.0, 55.0, cols)
-    verts, faces, weights = [], [], []
+    verts: list[np.ndarray] = []
+    weights: list[np.ndarray] = []
+    faces: list[tuple[int, int, int]] = []
     upper = ("top", "top_l", "top_r", "corner_l", "corner_r")
     lower = ("bottom", "bottom_l", "bottom_r", "corner_l", "corner_r", "jaw")
     sigma = {"jaw": 16.0, "corner_l": 8.0, "corner_r": 8.0}
@@ -236,8 +238,8 @@ def face_mesh(*, cols: int = 23, rows_upper: int = 8, rows_lower: int = 12) -> M
         verts.append(V)
         weights.append(W)
         for r in range(rows):
-            for c in range(cols - 1):
-                a, b = base + r * cols + c, base + r * cols + c + 1
+            for col in range(cols - 1):
+                a, b = base + r * cols + col, base + r * cols + col + 1
                 d, e = a + cols, b + cols
                 # upper patch rows run upward, lower patch rows downward: keep both facing +z
                 faces += [(a, b, e), (a, e, d)] if not flip else [(a, e, b), (a, d, e)]

@@ -43,7 +43,7 @@ class IndexPage:
     table: list[ScoreRow]
     means: dict[str, float | None]
     splits: list[dict]                  # name, takes, page
-    sweeps: dict[str, list[dict]]       # parameter → [{value, validation, test}]
+    sweeps: dict[str, dict]             # parameter → its chart (reports/svg.py sweep_chart: series, ticks, points)
     not_captured: list[str]
     ablation: list[dict]                # name, validation, test (ablation runs, then the baselines)
     perceptual: list[dict] = field(default_factory=list)   # method, <split>_closure, <split>_lag

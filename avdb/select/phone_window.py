@@ -147,8 +147,10 @@ def predict_phone_window(model: PhoneWindow, phone, phone_class, start_s, end_s,
     cols, posf = window_codes(phone, phone_class, start_s, end_s, times, phones=model.phones,
                               classes=model.classes, context=model.context, fps=model.fps)
     if model.kind == "ridge":
+        assert model.weights is not None        # fit_phone_window gives a ridge model its weights
         Z = _design_times(cols, posf, model.weights[:-1]) + model.weights[-1]
     else:
+        assert model.layers is not None         # … and an MLP its layers
         w1, b1, w2, b2 = model.layers
         Z = np.maximum(_design_times(cols, posf, w1) + b1, 0.0) @ w2 + b2
     out = Z * model.y_std + model.y_mean
@@ -170,4 +172,4 @@ def from_arrays(d: dict) -> PhoneWindow:
     f = lambda a: None if a is None else np.asarray(a, dtype=np.float64)  # noqa: E731
     return PhoneWindow(dict(d["phones"]), dict(d["classes"]), int(d["context"]), float(d["fps"]), d["kind"],
                        f(d["weights"]), None if d["layers"] is None else tuple(f(a) for a in d["layers"]),
-                       f(d["y_mean"]), f(d["y_std"]), np.asarray(d["missing"], dtype=bool))
+                       np.asarray(d["y_mean"], dtype=np.float64), np.asarray(d["y_std"], dtype=np.float64), np.asarray(d["missing"], dtype=bool))

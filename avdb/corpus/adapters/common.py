@@ -90,7 +90,8 @@ def load_lab_corpus(motions: list[Path], cfg: ImportConfig, *, fmt: str, suffix:
     from avdb.corpus.labels import read_lab
 
     speaker = one_speaker(motions)
-    takes, warnings = [], []
+    takes: list[TakeData] = []
+    warnings: list[str] = []
     for motion in motions:
         wav, lab = motion.with_suffix(".wav"), motion.with_suffix(".lab")
         for f in (wav, lab):

@@ -20,7 +20,7 @@ from avdb.corpus.adapters.common import make_session, make_take, one_speaker
 from avdb.corpus.files import check_file
 from avdb.corpus.labels import Interval
 from avdb.corpus.mocap import Markers
-from avdb.corpus.session import SessionData, SessionSpec
+from avdb.corpus.session import SessionData, SessionSpec, TakeData
 from avdb.errors import InputError
 
 SENSOR_FDPS = {"UL": ("8.1", "2.2"), "LL": ("8.2", "2.3"), "JAW": ("2.1",), "ML": ("8.3",)}
@@ -123,7 +123,9 @@ def _intervals(struct, path, what: str) -> list[Interval]:
 def load_hprc(files: list[Path], cfg: ImportConfig) -> SessionData:
     """One speaker's ``.mat`` files as one session."""
     speaker = one_speaker(files)
-    takes, warnings, reps = [], [], {}
+    takes: list[TakeData] = []
+    warnings: list[str] = []
+    reps: dict[str | None, int] = {}
     labels_seen: set[str] = set()
     for f in files:
         el = read_hprc(f)

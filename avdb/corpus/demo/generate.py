@@ -61,10 +61,11 @@ def choose_prompts(n: int, pool, rng: np.random.Generator, *, covered: set | Non
                    greedy: bool = True, tries: int = 40) -> list[list[tuple[str, list[str]]]]:
     """Sentences of 5–9 words; with ``greedy`` each adds the most unseen diphones of ``tries``."""
     covered = set() if covered is None else covered
-    out = []
+    out: list[list[tuple[str, list[str]]]] = []
     for _ in range(n):
-        best, gain = None, -1
-        for _ in range(tries if greedy else 1):
+        best: list[tuple[str, list[str]]] = []
+        gain = -1
+        for _ in range(max(1, tries) if greedy else 1):     # (tries < 1 still draws one sentence)
             k = int(rng.integers(5, 10))
             cand = [pool[i] for i in rng.choice(len(pool), size=k, replace=False)]
             g = len(diphones(cand) - covered)
