@@ -67,14 +67,14 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
     def add(phone: str, word: int, pos: int, alt: int) -> int:
         model = phone
         if phone not in have:
-            model = backoff_phone(phone, have)
-            if model is None:
+            found = backoff_phone(phone, have)
+            if found is None:
                 wname = f" in word {words[word]!r}" if words and word >= 0 else ""
                 raise AvdbError(
                     f"phone {phone!r}{wname}{' of ' + where if where else ''} has no model, nor does any phone "
                     f"of its class ({phone_class(phone)}) — train the aligner on takes that contain it, "
                     "or give phone labels")
-            backoff[phone] = model
+            backoff[phone] = model = found
         labels.append(phone)
         models.append(model)
         word_of.append(word)

@@ -177,13 +177,14 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
                 except ValueError:      # too few frames for the phones: keep the previous labels
                     new_labels.append(prev)
             labels = new_labels
+    assert hmm is not None                  # range(cfg.rounds + 1) ran at least once
     hmm.feat_mean, hmm.feat_std = mean, std
     hmm.config = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
     hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": P}
     return hmm
 
 
-def bigram(seqs: list[list[int]], P: int) -> tuple[np.ndarray, np.ndarray]:
+def bigram(seqs: list[list[int]] | list[np.ndarray], P: int) -> tuple[np.ndarray, np.ndarray]:
     """Add-one smoothed log bigram P(next | prev) [P, P] and log initial [P]."""
     C = np.ones((P, P))
     first = np.ones(P)

@@ -13,6 +13,7 @@ Stages (DESIGN.md §5), each vectorised over every target of the batch:
 from __future__ import annotations
 
 from dataclasses import InitVar, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from avdb.select.trajectory import (
 )
 from avdb.select.viterbi import viterbi
 from avdb.store.units_io import UnitTable
+
+if TYPE_CHECKING:
+    from avdb.select.phone_window import PhoneWindow
 
 UTTERANCE_SPACING_S = 100_000.0
 UNIT_ARRAYS = ("id", "take_id", "idx", "is_vowel", "start_s", "end_s", "fap_first", "fap_last",
@@ -150,10 +154,10 @@ class Selector:
             self.phone_code, self.class_code = prebuilt.phone_code, prebuilt.class_code
         self._derive()
         self._tiers = None if prebuilt is None else self._tiers_of(prebuilt.tier_rows)
-        self._guide = None
-        self._means_guide = None if prebuilt is None else prebuilt.means_guide
-        self.window_fit = None       # the fitted phone_window model of guide_window (None: fit on use)
-        self.unit_speaker = None     # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
+        self._guide: TrajectoryGuide | WindowGuide | None = None
+        self._means_guide: TrajectoryGuide | None = None if prebuilt is None else prebuilt.means_guide
+        self.window_fit: PhoneWindow | None = None   # the fitted phone_window model of guide_window (None: fit on use)
+        self.unit_speaker: np.ndarray | None = None  # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
         self._finish()
 
     def _tiers_of(self, tier_rows: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
@@ -190,9 +194,9 @@ class Selector:
         self.phones_present = np.unique(self.phone_code)
         self.phone_counts = np.bincount(self.phone_code)     # training units per phone code
         self.classes_present = np.unique(self.class_code)
-        self._fap_tau = None
+        self._fap_tau: np.ndarray | None = None
         self._duck = None
-        self._unit_norm = None
+        self._unit_norm: np.ndarray | None = None
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
         """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
@@ -250,9 +254,10 @@ class Selector:
     @property
     def fap_tau_ratio(self) -> np.ndarray:
         """[15] each FAP's recorded time constant over the median one (1 where not captured)."""
-        if getattr(self, "_fap_tau", None) is None:
-            self._fap_tau = fap_time_constants(self.units.bank_t, self.units.bank)
-        return self._fap_tau
+        tau = getattr(self, "_fap_tau", None)
+        if tau is None:
+            tau = self._fap_tau = fap_time_constants(self.units.bank_t, self.units.bank)
+        return tau
 
     @property
     def tiers(self):
@@ -282,7 +287,7 @@ class Selector:
             out[f"tier_{tier}"] = cols["row"].astype(np.int32)
         keys = np.array(list(g.means), dtype=np.int64).reshape(-1, 3)
         out.update(guide_vis=g.vis, guide_keys=keys,
-                   guide_means=np.array([g.means[tuple(k)] for k in keys.tolist()], dtype=np.float32).reshape(
+                   guide_means=np.array([g.means[(k[0], k[1], k[2])] for k in keys.tolist()], dtype=np.float32).reshape(
                        len(keys), -1),
                    guide_phones=np.array(list(g.phone_means), dtype=np.int64),
                    guide_phone_means=np.array(list(g.phone_means.values()), dtype=np.float32).reshape(
@@ -452,6 +457,7 @@ class Selector:
         b = stacked or self.stack(batch)
         cfg, s = self.cfg, self.scales
         c = self.lattice(b, c)
+        assert c.cost is not None               # lattice() fills the target costs
         U, N = len(batch), int(b.lengths.max())
         slot = _rank_within(c.q)
         K = int(slot.max()) + 1
@@ -494,7 +500,7 @@ class Selector:
         if self.cfg.guide_blend > 0:
             starts, t_frames = np.concatenate(tstart), np.concatenate(t_all)
             target = self.guide.trajectory(b, starts, np.concatenate(tend), t_frames)
-            w = self.cfg.guide_blend
+            w: float | np.ndarray = self.cfg.guide_blend
             if self.cfg.guide_evidence:      # each frame by the trust of the target it falls in
                 of = np.clip(np.searchsorted(starts, t_frames, side="right") - 1, 0, len(starts) - 1)
                 w = (w * self.guide_trust(b)[of])[:, None]

@@ -17,6 +17,7 @@ import numpy as np
 from avdb.select.kernels import row_distances
 
 if TYPE_CHECKING:
+    from avdb.select.phone_window import PhoneWindow
     from avdb.select.selector import Batch, Selector
 
 
@@ -45,7 +46,7 @@ class TrajectoryGuide:
             vis[sl] = np.nan_to_num(sample_bank(u.bank_t, u.bank, t.reshape(-1)).reshape(len(t), -1))
         keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1)
         uniq, inv, mean_rows = _group_means(keys, vis)
-        means = {tuple(int(v) for v in k): m for k, m in zip(uniq, mean_rows)}
+        means = {(int(k[0]), int(k[1]), int(k[2])): m for k, m in zip(uniq, mean_rows)}
         pu, _, pm = _group_means(keys[:, :1], vis)
         phone_means = {int(k[0]): m for k, m in zip(pu, pm)}
         scale = float(np.median(np.linalg.norm(vis - mean_rows[inv], axis=1))) or 1.0
@@ -147,7 +148,7 @@ class WindowGuide:
 
     vis: np.ndarray                      # [N, 45] each training unit's FAPs at 3 knots (as TrajectoryGuide)
     scale: float
-    model: object                        # avdb.select.phone_window.PhoneWindow
+    model: PhoneWindow
     vocab: dict                          # the selector's name → code vocabulary (grows with inputs)
     _cache: dict = field(default_factory=dict, repr=False)
 
@@ -156,7 +157,8 @@ class WindowGuide:
         """The guide of a fitted ``model`` (:func:`fit_window_model`); ``base`` gives the units' knots."""
         return cls(base.vis, base.scale, model, sel.vocab)
 
-    def _segments(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray):
+    def _segments(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         names = np.array(list(self.vocab), dtype=object)       # code i is the i-th name inserted
         return names[b.phone], names[b.cls], start_s, end_s
 
@@ -168,10 +170,11 @@ class WindowGuide:
         if cached is not None and cached[0] is b:
             return cached[1], cached[2]
         start, end = b.start_s, b.end_s
+        assert start is not None and end is not None   # Selector.stack gives a batch its intervals
         kt = (start[:, None] + (end - start)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).reshape(-1)
         pred = predict_phone_window(self.model, *self._segments(b, start, end), kt)
         target = np.nan_to_num(pred).reshape(len(start), -1).astype(np.float32)
-        known = np.ones(len(start), bool)
+        known = np.ones(len(start), dtype=np.bool_)
         self._cache.clear()
         self._cache[id(b)] = (b, target, known)
         return target, known
