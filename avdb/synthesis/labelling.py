@@ -194,10 +194,11 @@ def speaker_model(store, *, writes: bool = False):
         # speaker's threshold is sentences the first fit never heard, as a new recording's is.
         with store.read() as conn:
             mfcc = mfcc_by_take(conn, "t.split = 'train'")
-        groups: dict[str, dict[object, list[np.ndarray]]] = {}
+        groups: dict[str, dict[int | str, list[np.ndarray]]] = {}   # speaker → sentence (or take) → MFCCs
         for k in sorted(mfcc):
             if k in takes:
-                key = sentence.get(k) if sentence.get(k) is not None else f"take {k}"
+                se = sentence.get(k)
+                key: int | str = se if se is not None else f"take {k}"
                 groups.setdefault(takes[k][1], {}).setdefault(key, []).append(mfcc[k][1])
         return fit_speakers({spk: [np.vstack(parts) for parts in by.values()] for spk, by in groups.items()})
 
