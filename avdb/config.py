@@ -199,7 +199,6 @@ class SelfLabelConfig:
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
 
 
-<<<<<<< HEAD
 @dataclass(frozen=True)
 class LiveConfig:
     """Online synthesis (``avdb stream``, ``avdb live``, DESIGN.md §14)."""
@@ -229,10 +228,7 @@ class LiveConfig:
             raise ConfigError("max_sessions must be at least 1 and max_message_bytes at least 1024")
 
 
-T = TypeVar("T")
-=======
 T = TypeVar("T", bound="DataclassInstance")   # a config dataclass
->>>>>>> main
 
 
 def to_dict(cfg) -> dict[str, Any]:
