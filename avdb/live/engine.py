@@ -188,11 +188,12 @@ class OnlineSynthesizer:
         t0 = time.perf_counter()
         names, starts, ends = self._hypothesis(now, final)
         n_c = len(self.phones)
-        decide = len(names) if final else n_c + decided_count(ends[n_c:], now, self.lag)
+        decide = len(names) if final else n_c + decided_count(np.asarray(ends[n_c:]), now, self.lag)
         w = self._window_start(names, starts, n_c)
         if final or not self._still_stands(names, starts, w):
             self._chosen = (w, names[w:], np.asarray(starts[w:]), *self._choose(names[w:], starts[w:], ends[w:], n_c - w))
             self.searches += 1
+        assert self._chosen is not None
         w, _, _, rows, backoff, b = self._chosen
         horizon = int(np.floor(now * self.fps + 1e-9))
         k = np.arange(self.sent, max(horizon, last_k) + 1)

@@ -131,7 +131,7 @@ class OnlineMfcc:
         n = self.n_frames + self.prior_frames
         if n <= 0:
             return np.zeros(self.cfg.n_mfcc)
-        prior = self.prior_mean * self.prior_frames if self.prior_frames else 0.0
+        prior = self.prior_mean * self.prior_frames if self.prior_mean is not None and self.prior_frames else 0.0
         return (self._sum + prior) / n
 
     def cms(self, a: int = 0, b: int | None = None) -> np.ndarray:

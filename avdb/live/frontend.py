@@ -26,7 +26,9 @@ Segment = tuple[str, float, float]       # (normalised phone, start s, end s)
 
 
 class PhoneFrontEnd(Protocol):
-    name: str                            # "labels" | "corpus" | "generic"
+    @property
+    def name(self) -> str:
+        """"labels" | "corpus" | "generic" (auto: the one it chose)."""
 
     def accept(self, samples: np.ndarray, mfcc) -> None:
         """New audio (16 kHz mono float32) — its MFCC frames are already in ``mfcc``."""

@@ -58,23 +58,17 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     steps = [n for n in (1, 2, 3, 4, 6, 8, 10, 12, 16, 20) if n <= most]
     spec = json.dumps({"db": str(db), "wav": str(wav), "aligner": aligner, "lookahead_ms": cfg.lookahead_ms,
                        "fps": cfg.fps})
-    workers = []
+    workers: list[subprocess.Popen] = []
     runs = []
     best = 0
     try:
-        for _ in range(max(steps)):
-            p = subprocess.Popen([sys.executable, "-m", "avdb.live.measure", "child", spec], stdin=subprocess.PIPE,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
-            line = p.stdout.readline().strip()            # each loads (and closes) the store in turn
-            if line != "ready":
-                raise RuntimeError(f"a stream worker did not start: {line} {p.stderr.read()[-2000:]}")
-            workers.append(p)
         for n in steps:
+            while len(workers) < n:                 # each loads (and closes) the store in turn
+                workers.append(_worker(spec))
             start = time.time() + 0.5
             for p in workers[:n]:
-                p.stdin.write(f"go {start}\n")
-                p.stdin.flush()
-            results = [json.loads(p.stdout.readline()) for p in workers[:n]]
+                _tell(p, f"go {start}")
+            results = [json.loads(_hear(p)) for p in workers[:n]]
             dropped = sum(r["dropped"] for r in results)
             p95 = max(r["latency_ms"]["p95"] for r in results)
             runs.append({"streams": n, "dropped": dropped, "worst_p95_ms": p95})
@@ -85,9 +79,8 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     finally:
         for p in workers:
             try:
-                p.stdin.write("quit\n")
-                p.stdin.flush()
-            except (BrokenPipeError, ValueError):
+                _tell(p, "quit")
+            except (BrokenPipeError, ValueError, OSError):
                 pass
             try:
                 p.wait(10)
@@ -152,6 +145,27 @@ def _fields(cfg) -> dict:
     import dataclasses
 
     return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+
+
+def _worker(spec: str) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, "-m", "avdb.live.measure", "child", spec], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1)
+    line = _hear(p).strip()
+    if line != "ready":
+        err = p.stderr.read()[-2000:] if p.stderr is not None else ""
+        raise RuntimeError(f"a stream worker did not start: {line} {err}")
+    return p
+
+
+def _tell(p: subprocess.Popen, line: str) -> None:
+    assert p.stdin is not None
+    p.stdin.write(line + "\n")
+    p.stdin.flush()
+
+
+def _hear(p: subprocess.Popen) -> str:
+    assert p.stdout is not None
+    return p.stdout.readline()
 
 
 def _child(spec: dict) -> None:

@@ -10,11 +10,16 @@ it freely.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from avdb.config import LiveConfig, SelectConfig
 from avdb.errors import AvdbError, StoreError
+
+if TYPE_CHECKING:
+    from avdb.live.engine import CandidateMemo
+    from avdb.select.selector import Selector
 
 ALIGNERS = ("auto", "corpus", "generic")
 MEMO_VERSION = 1          # bump when the candidate memo's arrays change meaning
@@ -22,13 +27,13 @@ MEMO_VERSION = 1          # bump when the candidate memo's arrays change meaning
 
 @dataclass
 class LiveModel:
-    selector: object                  # avdb.select.selector.Selector (warm)
+    selector: Selector                # warm
     calibration: dict                 # the store's ARKit calibration
     basis: object                     # avdb.featurize.mfcc.AnalysisBasis
     select_cfg: SelectConfig
     hmm: object | None = None         # the store's corpus aligner (PhoneHMM), if trained
     prior_mean: np.ndarray | None = None   # [16] mean raw cepstrum of training audio (running CMS start)
-    candidates: object = None        # avdb.live.engine.CandidateMemo shared by the streams (made on first use)
+    candidates: CandidateMemo | None = None   # the pre-filter memo shared by the streams (made on first use)
     speakers: tuple[str, ...] = ()
     decoders: object = None          # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
     speakers_model: object = None    # the store's speaker model (avdb.align.speaker), for --aligner auto

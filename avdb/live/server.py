@@ -60,10 +60,12 @@ class SessionStats:
 
     def summary(self) -> dict:
         lat = np.asarray(self.latencies_ms)
-        q = np.percentile(lat, [50, 95]) if len(lat) else [None, None]
+        latency = None
+        if len(lat):
+            q = np.percentile(lat, [50, 95])
+            latency = {"p50": round(float(q[0]), 1), "p95": round(float(q[1]), 1), "max": round(float(lat.max()), 1)}
         return {"audio_s": round(self.audio_s, 3), "frames": self.frames, "sent": self.sent, "dropped": self.dropped,
-                "latency_ms": None if not len(lat) else {"p50": round(float(q[0]), 1), "p95": round(float(q[1]), 1),
-                                                          "max": round(float(lat.max()), 1)}}
+                "latency_ms": latency}
 
     def line(self, how: str) -> str:
         s = self.summary()
@@ -149,7 +151,8 @@ class LiveServer:
         origin: list[float] = []
         sender = asyncio.create_task(self._send_frames(ws, out, stats))
         reader = asyncio.create_task(inbox.read(ws))
-        how, code = "ended by the client", 1000
+        how = "ended by the client"
+        code: int | None = 1000
         try:
             while True:
                 try:
@@ -177,7 +180,7 @@ class LiveServer:
                     continue
                 if isinstance(item, BaseException):
                     raise item
-                if not _is_end(item):
+                if not isinstance(item, str) or not _is_end(item):
                     raise SessionEnd("ended: malformed message (text messages must be {\"end\": true}; audio goes "
                                      "in binary messages of s16le PCM)", 1003)
                 frames = await loop.run_in_executor(self.executor, engine.finish)
@@ -280,10 +283,10 @@ class Inbox:
             self.audio_bytes -= len(item)
         return item
 
-    def take_audio(self, item) -> tuple[list[bytes], object]:
+    def take_audio(self, item) -> tuple[list[bytes | bytearray], object]:
         """(the audio messages from ``item`` on that are already in, the next other item or None):
         the synthesizer catches up on audio that waited in one update, as a microphone's buffer is read."""
-        audio = []
+        audio: list[bytes | bytearray] = []
         while isinstance(item, (bytes, bytearray)):
             audio.append(item)
             if self.queue.empty():
@@ -296,7 +299,7 @@ class Inbox:
         return self.audio_bytes / 2 / RATE
 
 
-def _pcm(msg: bytes) -> np.ndarray:
+def _pcm(msg: bytes | bytearray) -> np.ndarray:
     if len(msg) % 2:
         raise SessionEnd(f"ended: malformed message (a binary message of {len(msg)} bytes is not s16le PCM)", 1007)
     return np.frombuffer(bytes(msg), dtype="<i2").astype(np.float32) / 32768.0

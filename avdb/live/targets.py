@@ -221,9 +221,10 @@ class LiveLinkTarget(UdpTarget):
 
 def open_target(spec: TargetSpec, *, subject: str = "avdb", fps: float = 60.0) -> Target:
     if spec.kind == "jsonl":
-        return JsonlTarget(spec.path)
+        return JsonlTarget(str(spec.path))
+    host, port = str(spec.host), int(spec.port or 0)
     if spec.kind == "osc":
-        return VmcTarget(spec.host, spec.port)
+        return VmcTarget(host, port)
     if not subject:
         raise AvdbError("--subject: give a non-empty Live Link subject name")
-    return LiveLinkTarget(spec.host, spec.port, subject=subject, fps=fps)
+    return LiveLinkTarget(host, port, subject=subject, fps=fps)
