@@ -149,7 +149,9 @@ class CorpusFrontEnd:
         self.hmm = hmm
         self.decoder = OnlineGraphViterbi(loop_graph(hmm, cfg.lm_weight, cfg.insertion_penalty))
         self.done = 0                 # frames decoded for good
-        self.ahead = np.zeros((0, len(hmm.phones), 3))   # emissions of the newest frames, Δ windows cut short
+        self._mfcc = None
+        self._ahead_at = -1
+        self._ahead_emit = np.zeros((0, len(hmm.phones), 3))
         self.ended = False
         self.duration_s = 0.0
 
@@ -162,39 +164,53 @@ class CorpusFrontEnd:
 
     def _decode(self, mfcc, ready: int) -> None:
         """Decode frames done … ready−1 for good (their Δ windows are complete, or the stream has
-        ended), and keep the emissions of the newer frames, their Δ windows edge-padded at the newest
-        frame as if the stream ended there (``ahead``): the hypothesis reaches the newest frame, and
-        the next update scores those frames again with their full windows."""
+        ended); the newer frames are scored when the hypothesis is asked for (:meth:`_ahead`)."""
         n = mfcc.n_frames
+        self._mfcc = mfcc
         if n <= self.done or (not self.ended and n < 2 * DELTA_CONTEXT + 1):
             return
         ready = max(ready, self.done)
-        a = max(0, self.done - 2 * DELTA_CONTEXT)
-        emit = self.hmm.emissions(features(mfcc.cms(a, n))[self.done - a:])     # frames done … n−1
-        for e in emit[: ready - self.done]:
-            self.decoder.step(e)
-        self.ahead = emit[ready - self.done:] if not self.ended else emit[:0]
-        self.done = ready
+        if ready > self.done:
+            a = max(0, self.done - DELTA_CONTEXT)
+            b = min(n, ready + DELTA_CONTEXT)
+            for e in self.hmm.emissions(features(mfcc.cms(a, b))[self.done - a: ready - a]):
+                self.decoder.step(e)
+            self.done = ready
+
+    def _ahead(self) -> np.ndarray:
+        """Emissions of the frames after the decoded ones, their Δ windows edge-padded at the newest
+        frame as if the stream ended there: the hypothesis reaches the newest frame, and a later
+        update scores those frames again with their full windows."""
+        mfcc = self._mfcc
+        if self.ended or mfcc is None or mfcc.n_frames <= self.done or not self.done:
+            return np.zeros((0, len(self.hmm.phones), 3))
+        if self._ahead_at != mfcc.n_frames:
+            a = max(0, self.done - 2 * DELTA_CONTEXT)
+            self._ahead_emit = self.hmm.emissions(features(mfcc.cms(a, mfcc.n_frames))[self.done - a:])
+            self._ahead_at = mfcc.n_frames
+        return self._ahead_emit
 
     @property
     def frontier_s(self) -> float:
         if self.ended:
             return self.duration_s
-        return max(0.0, (self.done + len(self.ahead) - 0.5) * HOP_S)
+        n = self._mfcc.n_frames if self._mfcc is not None else self.done
+        return max(0.0, (max(n, self.done) - 0.5) * HOP_S) if self.done else 0.0
 
     def segments(self, since_s: float) -> list[tuple[str, float, float]]:
         if not self.done:
             return []
         since = max(0, int(np.floor(since_s / HOP_S + 0.5)) - 1)
+        ahead = self._ahead()
         try:
-            if len(self.ahead):
-                nodes, f0, f1 = self.decoder.trace_ahead(self.ahead, since)
+            if len(ahead):
+                nodes, f0, f1 = self.decoder.trace_ahead(ahead, since)
             else:
                 nodes, f0, f1 = self.decoder.trace(since, final=self.ended)
         except ValueError:
             nodes, f0, f1 = self.decoder.trace(since)
         out = []
-        end = self.done + len(self.ahead)
+        end = self.done + len(ahead)
         for node, a, b in zip(nodes, f0, f1):
             t0 = 0.0 if a == 0 else (a - 0.5) * HOP_S
             t1 = self.frontier_s if b == end else (b - 0.5) * HOP_S

@@ -185,6 +185,8 @@ class OnlineSynthesizer:
         last_k = int(np.floor(now * self.fps + 1e-9)) if final else int(np.floor((now - self.lag) * self.fps + 1e-9))
         if last_k < self.sent or now <= 0:
             return self._none(now)
+        if not final and now - self.lag - self.sent / self.fps < self.cfg.coalesce_ms / 1000.0:
+            return self._none(now)              # the first frame due has waited less than coalesce_ms: wait
         t0 = time.perf_counter()
         names, starts, ends = self._hypothesis(now, final)
         n_c = len(self.phones)

@@ -17,6 +17,7 @@ import numpy as np
 
 FRAME_S = 0.01               # pocketsphinx's frame rate is 100 per second
 LANGUAGE_WEIGHT = 2.0        # phone LM weight (pocketsphinx allphone: higher = fewer, longer phones)
+UTTERANCE_S = 10.0           # a longer stream is cut into utterances of about this length
 
 
 def phone_decoder():
@@ -53,7 +54,11 @@ class DecoderPool:
 
 
 class GenericFrontEnd:
-    """Streaming phone recognition by pocketsphinx (one decoder, one utterance per stream)."""
+    """Streaming phone recognition by pocketsphinx. pocketsphinx's hypothesis covers its whole
+    utterance, so a long stream is cut into utterances: once one is ``UTTERANCE_S`` long, the
+    decoder starts a new one at the end of a pause the engine has already decided (else at a
+    decided phone boundary), hearing again the audio since then (the engine never asks for the
+    segments before a cut again)."""
 
     name = "generic"
 
@@ -62,14 +67,18 @@ class GenericFrontEnd:
         self.decoder = decoder or (pool.take() if pool is not None else phone_decoder())
         self.decoder.start_utt()
         self.samples = 0
+        self.base = 0                  # the stream sample the current utterance starts at
+        self._audio: list[np.ndarray] = []          # the current utterance's samples
         self.ended = False
         self._segs: list[tuple[str, float, float]] = []
         self._stale = True
 
     def accept(self, samples: np.ndarray, mfcc) -> None:
         if len(samples):
-            self.decoder.process_raw(pcm16(samples), False, False)
-            self.samples += len(samples)
+            x = np.asarray(samples, dtype=np.float32)
+            self.decoder.process_raw(pcm16(x), False, False)
+            self._audio.append(x)
+            self.samples += len(x)
             self._stale = True
 
     def finish(self, mfcc) -> None:
@@ -82,15 +91,16 @@ class GenericFrontEnd:
         if self.ended:
             return self.samples / 16000
         segs = self._read()
-        return segs[-1][2] if segs else 0.0
+        return segs[-1][2] if segs else self.base / 16000
 
     def _read(self) -> list[tuple[str, float, float]]:
         from avdb.align.generic import avdb_phone
 
         if self._stale:
+            t0 = self.base / 16000
             out = []
             for s in self.decoder.seg() or []:
-                a, b = s.start_frame * FRAME_S, (s.end_frame + 1) * FRAME_S
+                a, b = t0 + s.start_frame * FRAME_S, t0 + (s.end_frame + 1) * FRAME_S
                 if b > a:
                     out.append((avdb_phone(s.word), a, b))
             if self.ended and out:
@@ -102,7 +112,25 @@ class GenericFrontEnd:
         return [s for s in self._read() if s[2] > since_s]
 
     def release(self, before_s: float) -> None:
-        return None
+        """Nothing before ``before_s`` is asked for again: a long utterance may be cut before it
+        (see the class docstring)."""
+        if self.ended or self.samples - self.base < UTTERANCE_S * 16000:
+            return
+        segs = [s for s in self._read() if s[2] <= before_s - 0.05]
+        if not segs:
+            return
+        pauses = [s for s in segs if s[0] == "sil"]
+        cut = (pauses or segs)[-1][2]
+        at = int(round(cut * 16000))
+        if at <= self.base:
+            return
+        audio = np.concatenate(self._audio)[at - self.base:]
+        self.decoder.end_utt()
+        self.decoder.start_utt()
+        self.base, self._audio = at, [audio]
+        if len(audio):
+            self.decoder.process_raw(pcm16(audio), False, False)
+        self._stale = True
 
     def close(self) -> None:
         """End the utterance (if the stream did not) and give the decoder back to its pool."""

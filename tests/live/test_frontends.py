@@ -133,3 +133,23 @@ def test_auto_hears_with_both_until_the_speaker_model_decides(live_model, test_t
         engine.close()
         assert engine.front.decided and engine.front.name == expected, engine.front.reason
         assert "auto: the voice" in engine.front.reason and "first 1.0 s" in engine.front.reason
+
+
+def test_a_long_generic_stream_is_cut_into_utterances_and_keeps_up(live_model):
+    """pocketsphinx's hypothesis covers its utterance: a stream of 25 s is heard as several, so its
+    cost per update does not grow with the stream's length."""
+    wav = VOICES / "61-70968-0000.wav"
+    if not wav.exists():
+        pytest.skip("../shared/data/voices is not present")
+    from avdb.corpus.audio import read_wav
+
+    x = np.tile(read_wav(wav).samples, 5)                       # ~25 s of speech
+    engine = live_model.stream(aligner="generic")
+    bases, n = set(), 0
+    for a in range(0, len(x), 320):
+        n += len(engine.feed(x[a:a + 320]))
+        bases.add(engine.front.base)
+    n += len(engine.finish())
+    engine.close()
+    assert len(bases) >= 2 and n == int(np.floor(len(x) / 16000 * 60)) + 1
+    assert len([p for p in engine.phones if p != "sil"]) > 100
