@@ -209,6 +209,7 @@ class LiveConfig:
     drop_margin_ms: float = 50.0  # a frame sent later than look-ahead + this after its audio time is dropped
     cms_prior_frames: float = 300.0  # weight (frames) of the training audio's mean cepstrum in the running CMS mean
     expect_duration: bool = True  # the phone still being heard lasts its training median (at least to now)
+    settle_ms: float = 0.0        # a phone the front end has heard for less than this is not yet in the hypothesis
     coalesce_ms: float = 0.0      # a frame due may wait up to this long for the next (fewer updates, more frames each)
     research_ms: float = 20.0     # the units are searched again when a phone boundary moves more than this
                                   # (or a phone appears, goes or changes)

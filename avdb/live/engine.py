@@ -10,7 +10,7 @@ At every update (a chunk of audio has arrived, ``now`` = the audio time reached)
 3. lattice — candidates (the SQL pre-filter, memoised per context key) and costs as offline
    (:meth:`Selector.lattice`: Eq. 3, the avdb levers, natural successors);
 4. fixed-lag Viterbi — the cheapest path on from the last decided unit
-   (:func:`avdb.select.online.viterbi_from`); the phones that ended ``lookahead`` ago are decided;
+   (:func:`avdb.select.online.viterbi_from_many`); the phones that ended ``lookahead`` ago are decided;
 5. frames — every frame up to ``now − lookahead`` not yet sent is rendered as offline
    (concatenation, guide blend), smoothed by :func:`avdb.select.online.min_acceleration_after`
    over the frames up to ``now`` with the frames already sent held, and mapped to ARKit weights.
@@ -29,7 +29,7 @@ import numpy as np
 
 from avdb.config import FAP_IDS, ImportConfig, LiveConfig, MfccConfig
 from avdb.live.features import OnlineMfcc
-from avdb.select.online import decided_count, min_acceleration_after, viterbi_from
+from avdb.select.online import decided_count, min_acceleration_after
 
 HOP_S = MfccConfig().hop_s
 MIN_SEGMENT_S = 1e-4          # hypothesis segments shorter than this are dropped
@@ -154,22 +154,29 @@ class OnlineSynthesizer:
     # -- the stream ------------------------------------------------------------------------------
     def feed(self, samples: np.ndarray) -> Frames:
         """New audio (16 kHz mono float32, full scale 1) → the frames it lets us decide."""
-        if self.ended:
-            raise ValueError("the stream has ended")
-        x = np.asarray(samples, dtype=np.float32).reshape(-1)
-        self.mfcc.accept(x)
-        self.front.accept(x, self.mfcc)
+        self.hear(samples)
         return self._update(final=False)
 
     def finish(self) -> Frames:
         """The stream has ended: decide and return every frame left (up to floor(duration · fps))."""
         if self.ended:
             return self._none(self.mfcc.audio_s)
-        self.mfcc.finish()
-        self.front.finish(self.mfcc)
-        out = self._update(final=True)
-        self.ended = True
-        return out
+        self.hear_end()
+        return self._update(final=True)
+
+    def hear(self, samples: np.ndarray) -> None:
+        """New audio into the features and the front end, without an update (:func:`update_many`)."""
+        if self.ended or self.mfcc.finished:
+            raise ValueError("the stream has ended")
+        x = np.asarray(samples, dtype=np.float32).reshape(-1)
+        self.mfcc.accept(x)
+        self.front.accept(x, self.mfcc)
+
+    def hear_end(self) -> None:
+        """The end of the audio into the features and the front end (the next update is the last)."""
+        if not self.mfcc.finished:
+            self.mfcc.finish()
+            self.front.finish(self.mfcc)
 
     def close(self) -> None:
         """The stream is over (finished or abandoned): its front end gives back what it holds."""
@@ -181,45 +188,47 @@ class OnlineSynthesizer:
 
     # -- one update ----------------------------------------------------------------------------------
     def _update(self, *, final: bool) -> Frames:
+        return update_many([self], final=final)[0]
+
+    def _plan(self, final: bool) -> _Plan | None:
+        """What this update has to do (None: no frame is due yet)."""
         now = self.now
         last_k = int(np.floor(now * self.fps + 1e-9)) if final else int(np.floor((now - self.lag) * self.fps + 1e-9))
         if last_k < self.sent or now <= 0:
-            return self._none(now)
+            return None
         if not final and now - self.lag - self.sent / self.fps < self.cfg.coalesce_ms / 1000.0:
-            return self._none(now)              # the first frame due has waited less than coalesce_ms: wait
+            return None                          # the first frame due has waited less than coalesce_ms: wait
         t0 = time.perf_counter()
         names, starts, ends = self._hypothesis(now, final)
         n_c = len(self.phones)
         decide = len(names) if final else n_c + decided_count(np.asarray(ends[n_c:]), now, self.lag)
         w = self._window_start(names, starts, n_c)
-        if final or not self._still_stands(names, starts, w):
-            self._chosen = (w, names[w:], np.asarray(starts[w:]), *self._choose(names[w:], starts[w:], ends[w:], n_c - w))
-            self.searches += 1
+        search = final or not self._still_stands(names, starts, w)
+        return _Plan(self, final, now, last_k, names, starts, ends, n_c, decide, w, search, t0)
+
+    def _decide(self, p: _Plan, y: np.ndarray):
+        """Smooth this update's frames, send the due ones, fix the phones old enough. Returns (k, t,
+        x, phones at t, closure mask) of the frames sent."""
+        from avdb.retarget.mouth import closure_mask
+
         assert self._chosen is not None
-        w, _, _, rows, backoff, b = self._chosen
-        horizon = int(np.floor(now * self.fps + 1e-9))
-        k = np.arange(self.sent, max(horizon, last_k) + 1)
-        y = self._render(b, np.asarray(starts[w:]), np.asarray(ends[w:]), rows, k / self.fps)
-        x = self._smooth(y)[: last_k + 1 - self.sent]
-        k, t = k[: len(x)], k[: len(x)] / self.fps
-        for i in range(n_c, decide):              # the decided phones: fixed for good
-            self.phones.append(names[i])
-            self.starts.append(starts[i])
-            self.ends.append(ends[i])
+        w, _, _, rows, backoff, _ = self._chosen
+        x = self._smooth(y)[: p.last_k + 1 - self.sent]
+        k = np.arange(self.sent, self.sent + len(x))
+        t = k / self.fps
+        for i in range(p.n_c, p.decide):          # the decided phones: fixed for good
+            self.phones.append(p.names[i])
+            self.starts.append(p.starts[i])
+            self.ends.append(p.ends[i])
             self.rows.append(int(rows[i - w]))
             self.backoff.append(int(backoff[i - w]))
         self.sent += len(x)
         self.history = np.vstack([self.history, x])[-2:]
         if self.ends:
             self.front.release(min(self.ends[-1], self.sent / self.fps) - GUIDE_CONTEXT_S)
-        from avdb.retarget.arkit import arkit_weights
-        from avdb.retarget.mouth import closure_mask
-
-        at = np.clip(np.searchsorted(np.asarray(starts), t, side="right") - 1, 0, len(names) - 1)
-        closed = closure_mask(list(zip(names[w:], starts[w:], ends[w:])), t)     # lips shut over bilabials
-        out = Frames(k, t, [names[i] for i in at], x, arkit_weights(x, self.calibration, closed=closed), now)
-        self.update_seconds.append(time.perf_counter() - t0)
-        return out
+        at = np.clip(np.searchsorted(np.asarray(p.starts), t, side="right") - 1, 0, len(p.names) - 1)
+        closed = closure_mask(list(zip(p.names[w:], p.starts[w:], p.ends[w:])), t)     # lips shut over bilabials
+        return k, t, x, [p.names[i] for i in at], closed
 
     def _still_stands(self, names: list[str], starts: list[float], w: int) -> bool:
         """Whether the last search still stands for this hypothesis: the same phones from its window's
@@ -259,6 +268,12 @@ class OnlineSynthesizer:
             ends.append(now)
         elif not final and len(names) > len(self.phones):
             ends[-1] = now
+        young = self.cfg.settle_ms / 1000.0
+        if not final and len(names) > len(self.phones) + 1 and now - starts[-1] < young:
+            names.pop()                                # a phone heard for less than settle_ms: not yet
+            starts.pop()
+            ends.pop()
+            ends[-1] = now
         if not final and len(names) > len(self.phones) and self.cfg.expect_duration:
             ends[-1] = max(now, starts[-1] + self._typical(names[-1]))   # it lasts as long as usual, at least
         return names, starts, ends
@@ -285,49 +300,17 @@ class OnlineSynthesizer:
         return max(0, min(first, n_c) - 2)
 
     # -- selection -----------------------------------------------------------------------------------
-    def _choose(self, names, starts, ends, n_fixed: int):
-        """Unit rows of the window's phones: the decided ones as they were, the rest by Viterbi on
-        from the last decided unit. Returns (rows, back-off levels, the stacked batch)."""
-        from avdb.select.selector import Candidates
+    def _targets(self, p: _Plan):
+        """The window's targets (phones p.w … with their MFCC thirds) and its decided rows/back-offs."""
         from avdb.synthesis.targets import make_targets
 
-        sel = self.sel
+        names, starts, ends = p.names[p.w:], p.starts[p.w:], p.ends[p.w:]
         a = max(0, int(np.floor(starts[0] / HOP_S)) - 2)
         targets = make_targets(names, starts, ends, self.mfcc.frame_times(a), self.mfcc.cms(a))
-        b = sel.stack([targets])
-        fixed_q = np.arange(n_fixed)
-        q, rows = self._prefiltered(b, n_fixed)
-        c = Candidates(np.r_[fixed_q, q].astype(np.int64), np.r_[np.asarray(self.rows[len(self.rows) - n_fixed:],
-                                                                          np.int64), rows].astype(np.int64),
-                       np.r_[np.asarray(self.backoff[len(self.backoff) - n_fixed:], np.int64),
-                             b.level[q]].astype(np.int64))
-        order = np.argsort(c.q, kind="stable")
-        c = sel.lattice(b, c.take(order))
-        slot = _slots(c.q)
-        N, K = len(names), int(slot.max()) + 1
-        R = np.full((N, K), -1, dtype=np.int64)
-        T = np.full((N, K), np.inf)
-        B = np.zeros((N, K), dtype=np.int64)
-        R[c.q, slot], T[c.q, slot], B[c.q, slot] = c.row, sel.cfg.alpha * c.cost / sel.scales.s_a, c.backoff
-        out_rows = R[:, 0].copy()
-        out_back = B[:, 0].copy()
-        if N > n_fixed:
-            start_row = int(R[n_fixed - 1, 0]) if n_fixed else -1
-            w_join = (1.0 - sel.cfg.alpha) / sel.scales.s_v
-            slots = viterbi_from(start_row, R[n_fixed:], T[n_fixed:], sel.last, sel.first, sel.units.next_row,
-                                 w_join=w_join)
-            out_rows[n_fixed:] = R[np.arange(n_fixed, N), slots]
-            out_back[n_fixed:] = B[np.arange(n_fixed, N), slots]
-        return out_rows, out_back, b
-
-    def _prefiltered(self, b, n_fixed: int) -> tuple[np.ndarray, np.ndarray]:
-        """(q, row) candidates of the undecided targets (see :class:`CandidateMemo`)."""
-        cols = self.sel.prefilter_targets(b)
-        keys = [tuple(int(cols[k][q]) for k in KEY_COLUMNS) for q in range(n_fixed, len(b.utt))]
-        found = self._candidates.rows(self.sel, keys)
-        qs = [np.full(len(r), n_fixed + i, dtype=np.int64) for i, r in enumerate(found)]
-        return (np.concatenate(qs) if qs else np.zeros(0, np.int64)), \
-            (np.concatenate(found) if found else np.zeros(0, np.int64))
+        n_fixed = p.n_c - p.w
+        fixed = (np.asarray(self.rows[len(self.rows) - n_fixed:], np.int64),
+                 np.asarray(self.backoff[len(self.backoff) - n_fixed:], np.int64))
+        return targets, fixed
 
     # -- frames -------------------------------------------------------------------------------------
     def _render(self, b, tstart: np.ndarray, tend: np.ndarray, rows: np.ndarray, times: np.ndarray) -> np.ndarray:
@@ -364,6 +347,179 @@ class OnlineSynthesizer:
         for j, r in enumerate(self.sel.fap_tau_ratio ** cfg.fap_smooth):
             out[:, j:j + 1] = min_acceleration_after(self.history[:, j:j + 1], y[:, j:j + 1], tau * r)
         return out
+
+
+@dataclass
+class _Plan:
+    """One stream's update: its hypothesis, what is decided and whether the units are searched."""
+
+    eng: OnlineSynthesizer
+    final: bool
+    now: float
+    last_k: int                 # the last frame due
+    names: list[str]
+    starts: list[float]
+    ends: list[float]
+    n_c: int                    # phones decided before this update
+    decide: int                 # phones decided after it
+    w: int                      # the window's first phone
+    search: bool
+    t0: float
+
+
+def update_many(engines: list[OnlineSynthesizer], *, final: bool | list[bool] = False) -> list[Frames]:
+    """One update of several streams of one selector, in lock-step: their units searched in one
+    batch (one lattice, one Viterbi search per kind), their frames rendered in one concatenation and
+    guide call, their ARKit weights in one call — the same frames as updating each alone, for the
+    cost of about one (``avdb live`` serves its sessions this way)."""
+    finals = final if isinstance(final, list) else [final] * len(engines)
+    plans = [e._plan(f) for e, f in zip(engines, finals)]
+    active = [p for p in plans if p is not None]
+    if not active:
+        for e, f in zip(engines, finals):
+            e.ended = e.ended or f
+        return [e._none(e.now) for e in engines]
+    sel = active[0].eng.sel
+    if any(p.eng.sel is not sel for p in active):
+        raise ValueError("update_many: the streams must share one selector")
+    searching = [p for p in active if p.search]
+    if searching:
+        _search(searching)
+    ys = _render(active)
+    decided = [p.eng._decide(p, y) for p, y in zip(active, ys)]
+    from avdb.retarget.arkit import arkit_weights
+
+    W = arkit_weights(np.vstack([d[2] for d in decided]), active[0].eng.calibration,
+                      closed=np.concatenate([d[4] for d in decided]))
+    out, at = {}, 0
+    for p, (k, t, x, phones, _) in zip(active, decided):
+        out[id(p.eng)] = Frames(k, t, phones, x, W[at:at + len(x)], p.now)
+        at += len(x)
+        p.eng.update_seconds.append(time.perf_counter() - p.t0)
+    for e, f in zip(engines, finals):
+        if f:
+            e.ended = True
+    return [out.get(id(e)) or e._none(e.now) for e in engines]
+
+
+def _search(plans: list[_Plan]) -> None:
+    """Unit rows of every plan's window: its decided phones as they were, the rest by fixed-lag
+    Viterbi on from its last decided unit — all plans in one stacked batch."""
+    from avdb.select.online import viterbi_from_many
+    from avdb.select.selector import Candidates
+
+    eng0 = plans[0].eng
+    sel = eng0.sel
+    made = [p.eng._targets(p) for p in plans]
+    b = sel.stack([m[0] for m in made])
+    first = np.r_[0, np.cumsum(b.lengths)[:-1]]
+    qs, rs, bs = [], [], []
+    cols = sel.prefilter_targets(b)
+    for u, (p, (_, (fixed_rows, fixed_back))) in enumerate(zip(plans, made)):
+        nf, q0 = len(fixed_rows), int(first[u])
+        qs.append(np.arange(q0, q0 + nf))
+        rs.append(fixed_rows)
+        bs.append(fixed_back)
+        keys = [tuple(int(cols[c][q]) for c in KEY_COLUMNS) for q in range(q0 + nf, q0 + int(b.lengths[u]))]
+        for i, r in enumerate(p.eng._candidates.rows(sel, keys)):
+            qs.append(np.full(len(r), q0 + nf + i, dtype=np.int64))
+            rs.append(r)
+            bs.append(np.full(len(r), b.level[q0 + nf + i], dtype=np.int64))
+    c = Candidates(np.concatenate(qs).astype(np.int64), np.concatenate(rs).astype(np.int64),
+                   np.concatenate(bs).astype(np.int64))
+    c = sel.lattice(b, c.take(np.argsort(c.q, kind="stable")))
+    slot = _slots(c.q)
+    U, N, K = len(plans), int(b.lengths.max()), int(slot.max()) + 1
+    R = np.full((U, N, K), -1, dtype=np.int64)
+    T = np.full((U, N, K), np.inf)
+    B = np.zeros((U, N, K), dtype=np.int64)
+    R[b.utt[c.q], b.pos[c.q], slot] = c.row
+    T[b.utt[c.q], b.pos[c.q], slot] = sel.cfg.alpha * c.cost / sel.scales.s_a
+    B[b.utt[c.q], b.pos[c.q], slot] = c.backoff
+    n_fixed = np.array([len(m[1][0]) for m in made])
+    lengths = b.lengths - n_fixed
+    todo = np.flatnonzero(lengths > 0)
+    starts = np.array([int(R[u, n_fixed[u] - 1, 0]) if n_fixed[u] else -1 for u in todo], dtype=np.int64)
+    tent = np.full((len(todo), N, K), -1, dtype=np.int64)
+    tent_t = np.full((len(todo), N, K), np.inf)
+    for i, v in enumerate(todo.tolist()):
+        tent[i, : lengths[v]] = R[v, n_fixed[v]: b.lengths[v]]
+        tent_t[i, : lengths[v]] = T[v, n_fixed[v]: b.lengths[v]]
+    choice = viterbi_from_many(starts, tent, tent_t, sel.last, sel.first, sel.units.next_row,
+                               w_join=(1.0 - sel.cfg.alpha) / sel.scales.s_v, lengths=lengths[todo]) \
+        if len(todo) else np.zeros((0, N), np.int64)
+    slots = {int(u): choice[i] for i, u in enumerate(todo)}
+    for u, p in enumerate(plans):
+        n, f = int(b.lengths[u]), int(n_fixed[u])
+        rows, back = R[u, :n, 0].copy(), B[u, :n, 0].copy()
+        if n > f:
+            ch = slots[u][: n - f]
+            rows[f:], back[f:] = R[u, np.arange(f, n), ch], B[u, np.arange(f, n), ch]
+        p.eng._chosen = (p.w, p.names[p.w:], np.asarray(p.starts[p.w:]), rows, back, _sub_batch(b, u))
+        p.eng.searches += 1
+
+
+def _render(plans: list[_Plan]) -> list[np.ndarray]:
+    """FAP frames of every plan, from the first frame not sent to the newest audio, before smoothing:
+    warped and cross-faded units, then the guide blend (as :meth:`Selector.select` renders a batch:
+    the plans on one time axis, k · UTTERANCE_SPACING_S apart)."""
+    from avdb.select.concatenate import concatenate
+    from avdb.select.selector import UTTERANCE_SPACING_S
+
+    eng0 = plans[0].eng
+    sel, cfg, u = eng0.sel, eng0.sel.cfg, eng0.sel.units
+    parts = []
+    for i, p in enumerate(plans):
+        assert p.eng._chosen is not None
+        w, _, _, rows, _, b = p.eng._chosen
+        shift = i * UTTERANCE_SPACING_S
+        horizon = int(np.floor(p.now * p.eng.fps + 1e-9))
+        k = np.arange(p.eng.sent, max(horizon, p.last_k) + 1)
+        parts.append((rows, np.asarray(p.starts[w:], np.float64) + shift, np.asarray(p.ends[w:], np.float64) + shift,
+                      k / p.eng.fps + cfg.lead_ms / 1000.0 + shift, b))
+    rows = np.concatenate([q[0] for q in parts])
+    natural = np.concatenate([np.r_[True, u.next_row[q[0][:-1]] == q[0][1:]] for q in parts])
+    tstart, tend, t = (np.concatenate([q[j] for q in parts]) for j in (1, 2, 3))
+    frames = concatenate(t, tstart, tend, u.start_s[rows], u.end_s[rows], sel.offsets[rows], sel.lo[rows],
+                         sel.hi[rows], natural, u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0,
+                         natural_speed=cfg.warp_natural)
+    if cfg.guide_blend > 0:
+        b = _concat_batches([q[4] for q in parts])
+        target = sel.guide.trajectory(b, tstart, tend, t)
+        wgt = cfg.guide_blend
+        if cfg.guide_evidence:
+            of = np.clip(np.searchsorted(tstart, t, side="right") - 1, 0, len(tstart) - 1)
+            wgt = (wgt * sel.guide_trust(b)[of])[:, None]
+        frames = np.where(np.isnan(frames), frames, (1 - wgt) * frames + wgt * np.where(np.isnan(frames), 0, target))
+    bounds = np.cumsum([0] + [len(q[3]) for q in parts])
+    return [frames[bounds[i]:bounds[i + 1]] for i in range(len(parts))]
+
+
+_BATCH_ROWS = ("utt", "pos", "norm", "is_vowel", "phone", "cls", "level", "prevc", "nextc", "duration")
+
+
+def _sub_batch(b, u: int):
+    """Utterance ``u`` of a stacked batch as a batch of its own (times back on its own axis)."""
+    from avdb.select.selector import UTTERANCE_SPACING_S, Batch
+
+    m = b.utt == u
+    rows = {k: getattr(b, k)[m] for k in _BATCH_ROWS}
+    rows["utt"] = np.zeros(int(m.sum()), dtype=b.utt.dtype)
+    shift = u * UTTERANCE_SPACING_S
+    return Batch(lengths=np.array([int(m.sum())]), start_s=b.start_s[m] - shift, end_s=b.end_s[m] - shift, **rows)
+
+
+def _concat_batches(batches: list):
+    """Batches of one utterance each, stacked (utterance k's times shifted by k · UTTERANCE_SPACING_S)."""
+    from avdb.select.selector import UTTERANCE_SPACING_S, Batch
+
+    if len(batches) == 1:
+        return batches[0]
+    rows = {k: np.concatenate([getattr(x, k) for x in batches]) for k in _BATCH_ROWS}
+    rows["utt"] = np.concatenate([np.full(len(x.utt), i, dtype=np.int64) for i, x in enumerate(batches)])
+    return Batch(lengths=np.concatenate([x.lengths for x in batches]),
+                 start_s=np.concatenate([x.start_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]),
+                 end_s=np.concatenate([x.end_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]), **rows)
 
 
 def _slots(q: np.ndarray) -> np.ndarray:

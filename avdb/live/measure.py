@@ -305,6 +305,7 @@ def main(argv: list[str]) -> None:
         ap.add_argument("--aligner", default="corpus")
         ap.add_argument("--split", default="test")
         ap.add_argument("--lookaheads", default="40,70,100,150,200,300")
+        ap.add_argument("--no-paced", action="store_true", help="CC and closure only (no paced latency runs)")
         a = ap.parse_args(argv[1:])
         from avdb.live.model import load_live_model
         from avdb.store import open_store
@@ -312,7 +313,7 @@ def main(argv: list[str]) -> None:
         with open_store(a.db) as store:
             model = load_live_model(store)
             res = split_quality(store, model, split=a.split, aligner=a.aligner,
-                                lookaheads=[int(x) for x in a.lookaheads.split(",")],
+                                lookaheads=[int(x) for x in a.lookaheads.split(",")], paced=not a.no_paced,
                                 say=lambda m: print(m, file=sys.stderr))
         print(json.dumps(res, indent=2))
         return

@@ -8,8 +8,8 @@
   lines shape ``{"t", "phone", "latency_ms", "weights"}`` plus ``"faps"`` (the 15 FAPs the page
   draws), and after the last frame ``{"end": true, "summary": {…}}``.
 
-Sessions are synthesized one chunk at a time on one worker thread (they share the store's warm
-model). At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
+Sessions share the store's warm model and are synthesized on one worker thread in lock-step
+(:class:`Batcher`: one search, one rendering and one ARKit map for every session with frames due). At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
 with code 1013 ("try again later"). A session ends with one log line, and the server goes on
 serving the others, when its client disconnects, sends a malformed message (a text message that
 is not ``{"end": true}``, an odd-length binary one) or one over ``max_message_bytes`` (1009), goes
@@ -92,6 +92,74 @@ def page_html(cfg: LiveConfig) -> str:
         script=(PAGE / "live.js").read_text(encoding="utf-8"))
 
 
+class Batcher:
+    """The sessions' synthesis, on one worker thread, in lock-step: audio that has come in for any
+    session since the last step is heard by its front end, then every session with frames due is
+    updated at once (:func:`avdb.live.engine.update_many`: one search, one rendering and one ARKit
+    map for them all). A step that fails ends only the sessions it failed for."""
+
+    def __init__(self, executor: ThreadPoolExecutor):
+        self.executor = executor
+        self._lock = threading.Lock()
+        self._pending: dict[int, list] = {}      # id(engine) → [engine, [chunks], end?, deliver]
+        self._scheduled = False
+
+    def hear(self, engine, x: np.ndarray, deliver) -> None:
+        self._add(engine, x, False, deliver)
+
+    def end(self, engine, deliver) -> None:
+        self._add(engine, None, True, deliver)
+
+    def _add(self, engine, x, end: bool, deliver) -> None:
+        with self._lock:
+            item = self._pending.setdefault(id(engine), [engine, [], False, deliver])
+            if x is not None:
+                item[1].append(x)
+            item[2] = item[2] or end
+            item[3] = deliver
+            if not self._scheduled:
+                self._scheduled = True
+                self.executor.submit(self._step)
+
+    def forget(self, engine) -> None:
+        """The session is over: drop what it still had waiting, close its stream (worker thread)."""
+        with self._lock:
+            self._pending.pop(id(engine), None)
+        engine.close()
+
+    def _step(self) -> None:
+        from avdb.live.engine import update_many
+
+        with self._lock:
+            work, self._pending, self._scheduled = list(self._pending.values()), {}, False
+        ready, finals, delivers = [], [], []
+        for engine, chunks, end, deliver in work:
+            try:
+                if chunks:
+                    engine.hear(np.concatenate(chunks))
+                if end:
+                    engine.hear_end()
+            except Exception:                 # noqa: BLE001 — this session only
+                deliver(None)
+                continue
+            ready.append(engine)
+            finals.append(end)
+            delivers.append(deliver)
+        if not ready:
+            return
+        results: list = []
+        try:
+            results = list(update_many(ready, final=finals))
+        except Exception:                     # noqa: BLE001 — find the session(s) it failed for
+            for engine, end in zip(ready, finals):
+                try:
+                    results.append(update_many([engine], final=end)[0])
+                except Exception:             # noqa: BLE001
+                    results.append(None)
+        for deliver, frames in zip(delivers, results):
+            deliver(frames)
+
+
 class LiveServer:
     """The page and the sessions of one store's :class:`avdb.live.model.LiveModel`."""
 
@@ -103,6 +171,7 @@ class LiveServer:
         self.refused = 0
         self._next = 1
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
+        self.batcher = Batcher(self.executor)
         self.page = page_html(cfg).encode("utf-8")
         self.worklet = (PAGE / "worklet.js").read_bytes()
         self.log: list[str] = []
@@ -165,10 +234,9 @@ class LiveServer:
                     if not origin:
                         origin.append(time.perf_counter() - len(_pcm(audio[0])) / RATE)
                     stats.audio_s += len(x) / RATE
-                    frames = await loop.run_in_executor(self.executor, engine.feed, x)
                     if out.empty():                  # a sender with nothing to send is not stalled
                         stats.progress = time.perf_counter()
-                    self._queue(frames, out, origin[0])
+                    self.batcher.hear(engine, x, self._deliver(loop, out, inbox, origin[0]))
                     stalled = time.perf_counter() - stats.progress
                     if out.qsize() and stalled > self.cfg.send_queue_s:
                         raise SessionEnd(f"ended: the client reads too slowly ({out.qsize()} frames waiting, none "
@@ -183,10 +251,9 @@ class LiveServer:
                 if not isinstance(item, str) or not _is_end(item):
                     raise SessionEnd("ended: malformed message (text messages must be {\"end\": true}; audio goes "
                                      "in binary messages of s16le PCM)", 1003)
-                frames = await loop.run_in_executor(self.executor, engine.finish)
-                self._queue(frames, out, origin[0] if origin else time.perf_counter())
-                out.put_nowait({"end": True})
-                await asyncio.wait_for(sender, timeout=max(5.0, self.cfg.send_queue_s * 2))
+                self.batcher.end(engine, self._deliver(loop, out, inbox, origin[0] if origin else time.perf_counter(),
+                                                       last=True))
+                await asyncio.wait_for(sender, timeout=max(30.0, self.cfg.send_queue_s * 2))
                 how = "finished"
                 await ws.close(1000, "done")
                 break
@@ -204,7 +271,7 @@ class LiveServer:
         except TimeoutError:
             how, code = "ended: the client stopped reading its frames", 1008
         finally:
-            await loop.run_in_executor(self.executor, engine.close)
+            await loop.run_in_executor(self.executor, self.batcher.forget, engine)
             await loop.run_in_executor(self.executor, self.model.remember)
             for task in (sender, reader):
                 task.cancel()
@@ -219,6 +286,20 @@ class LiveServer:
     def _queue(self, frames, out: asyncio.Queue, origin: float) -> None:
         for i in range(len(frames)):
             out.put_nowait((float(frames.t[i]), frames.phone[i], frames.weights[i], frames.faps[i], origin))
+
+    def _deliver(self, loop, out: asyncio.Queue, inbox: Inbox, origin: float, *, last: bool = False):
+        """A callback for the synthesis thread: a session's frames (then, if ``last``, its end) onto
+        its queue, in the event loop's thread; None (its synthesis failed) ends the session."""
+        def deliver(frames) -> None:
+            def put() -> None:
+                if frames is None:
+                    inbox.queue.put_nowait(SessionEnd("ended: its synthesis failed (an internal error)", 1011))
+                    return
+                self._queue(frames, out, origin)
+                if last:
+                    out.put_nowait({"end": True})
+            loop.call_soon_threadsafe(put)
+        return deliver
 
     async def _send_frames(self, ws, out: asyncio.Queue, stats: SessionStats) -> None:
         deadline = (self.cfg.lookahead_ms + self.cfg.drop_margin_ms) / 1000.0

@@ -36,15 +36,33 @@ def viterbi_from(start_row: int, rows: np.ndarray, target: np.ndarray, last: np.
     rows, target = np.asarray(rows), np.asarray(target, np.float64)
     if rows.ndim != 2 or target.shape != rows.shape or not len(rows):
         raise ValueError(f"rows {rows.shape} and target {target.shape} must be the same [N ≥ 1, K]")
-    if start_row < 0:
-        return viterbi(rows[None], target[None], last, first, next_row, w_join=w_join,
-                       lengths=np.array([len(rows)]))[0]
-    head_r = np.full((1, rows.shape[1]), -1, dtype=rows.dtype)
-    head_t = np.full((1, rows.shape[1]), np.inf)
-    head_r[0, 0], head_t[0, 0] = start_row, 0.0             # the decided unit: the only way in
-    choice = viterbi(np.vstack([head_r, rows])[None], np.vstack([head_t, target])[None], last, first,
-                     next_row, w_join=w_join, lengths=np.array([len(rows) + 1]))[0]
-    return choice[1:]
+    return viterbi_from_many(np.array([start_row]), rows[None], target[None], last, first, next_row, w_join=w_join,
+                             lengths=np.array([len(rows)]))[0]
+
+
+def viterbi_from_many(start_rows: np.ndarray, rows: np.ndarray, target: np.ndarray, last: np.ndarray,
+                      first: np.ndarray, next_row: np.ndarray, *, w_join: float, lengths: np.ndarray) -> np.ndarray:
+    """:func:`viterbi_from` for U lattices at once, lock-step (one search per kind: those that
+    continue a decided unit, with it as a fixed first step, and those that start).
+
+    start_rows : [U] (−1: none); rows, target : [U, N, K]; lengths : [U] steps of each (≥ 1).
+    Returns [U, N] the chosen slot per step (−1 past a lattice's end)."""
+    start_rows, rows = np.asarray(start_rows, np.int64), np.asarray(rows)
+    target, lengths = np.asarray(target, np.float64), np.asarray(lengths, np.int64)
+    U, N, K = rows.shape
+    out = np.full((U, N), -1, dtype=np.int64)
+    for heads in (False, True):
+        idx = np.flatnonzero((start_rows >= 0) == heads)
+        if not len(idx):
+            continue
+        R, T, L = rows[idx], target[idx], lengths[idx]
+        if heads:                                   # the decided unit: the only way in
+            R = np.concatenate([np.full((len(idx), 1, K), -1, dtype=rows.dtype), R], axis=1)
+            T = np.concatenate([np.full((len(idx), 1, K), np.inf), T], axis=1)
+            R[:, 0, 0], T[:, 0, 0], L = start_rows[idx], 0.0, L + 1
+        choice = viterbi(R, T, last, first, next_row, w_join=w_join, lengths=L)
+        out[idx] = choice[:, 1:] if heads else choice
+    return out
 
 
 def decided_count(ends: np.ndarray, now: float, lag: float) -> int:

@@ -80,3 +80,38 @@ def test_streamed_frames_follow_the_offline_ones_closely_at_100_ms(built_store):
     ok = np.isfinite(offline).all(axis=0)
     cc = [np.corrcoef(got[:, j], offline[:, j])[0, 1] for j in np.flatnonzero(ok) if offline[:, j].std() > 1e-6]
     assert np.nanmean(cc) > 0.8
+
+
+def test_streams_updated_in_lock_step_get_the_frames_they_get_alone(live_model, test_take):
+    """update_many (how avdb live serves its sessions) batches the search, the rendering and the ARKit
+    map of several streams: each gets exactly the frames it would get alone."""
+    from avdb.live.engine import update_many
+
+    x = read_wav(test_take[0]).samples
+    delays = (0, 4800, 11200)                         # three streams, started 0, 0.3 and 0.7 s apart
+    def run(together: bool):
+        engines = [live_model.stream(aligner="corpus") for _ in delays]
+        out = [[] for _ in delays]
+        for step in range(0, len(x) + max(delays) + 320, 320):
+            live = []
+            for i, (e, d) in enumerate(zip(engines, delays)):
+                a = step - d
+                if 0 <= a < len(x):
+                    e.mfcc.accept(x[a:a + 320])
+                    e.front.accept(x[a:a + 320], e.mfcc)
+                    live.append(i)
+            frames = update_many([engines[i] for i in live]) if together else \
+                [engines[i]._update(final=False) for i in live]
+            for i, f in zip(live, frames):
+                out[i].append(f)
+        for i, e in enumerate(engines):
+            out[i].append(e.finish())
+            e.close()
+        return [(np.concatenate([f.k for f in o]), np.vstack([f.faps for f in o]), np.vstack([f.weights for f in o]),
+                 e.rows) for o, e in zip(out, engines)]
+
+    for (k1, f1, w1, r1), (k2, f2, w2, r2) in zip(run(True), run(False)):
+        np.testing.assert_array_equal(k1, k2)
+        assert r1 == r2                                # the same units, decided at the same moments
+        np.testing.assert_allclose(f1, f2, rtol=1e-5, atol=1e-4)   # float rounding (float32 guide, time axis)
+        np.testing.assert_allclose(w1, w2, atol=1e-5)

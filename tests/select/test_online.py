@@ -137,3 +137,21 @@ def test_long_windows_take_the_banded_solver_and_agree():
     rng = np.random.default_rng(5)
     history, y = rng.normal(size=(2, 2)), rng.normal(size=(400, 2))
     np.testing.assert_allclose(min_acceleration_after(history, y, 2.0), brute_smooth(history, y, 2.0), atol=1e-8)
+
+
+def test_many_lattices_at_once_are_each_searched_as_alone():
+    rng = np.random.default_rng(21)
+    rows, target, last, first, next_row, _, _ = lattice(rng, n_steps=7, k=4)
+    lengths = np.array([7, 3, 5, 1])
+    R = np.stack([rows] * 4)
+    T = np.stack([target + rng.random(target.shape) for _ in range(4)])
+    for u, n in enumerate(lengths):
+        R[u, n:], T[u, n:] = -1, np.inf
+    starts = np.array([-1, 3, 17, -1])
+    from avdb.select.online import viterbi_from_many
+
+    many = viterbi_from_many(starts, R, T, last, first, next_row, w_join=0.6, lengths=lengths)
+    for u, n in enumerate(lengths):
+        alone = viterbi_from(int(starts[u]), R[u, :n], T[u, :n], last, first, next_row, w_join=0.6)
+        np.testing.assert_array_equal(many[u, :n], alone)
+        assert (many[u, n:] == -1).all()
