@@ -333,9 +333,11 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
 
 def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dict:
     """Live streaming (DESIGN §14) on one store: the test take nearest 4 s streamed at real time at
-    the default 100 ms look-ahead (latency p95, dropped frames, × real time of the computing), then
-    how many such paced streams run at once, one process each, without dropping a frame."""
-    from avdb.live.measure import paced_stream, sustained_streams
+    the default 100 ms look-ahead (latency p95, dropped frames, × real time of the computing); how
+    many such paced streams one ``avdb live`` server keeps at once without dropping a frame
+    (``streams_sustained``: its sessions in lock-step); and how many as separate ``avdb stream``
+    processes (``stream_processes_sustained``)."""
+    from avdb.live.measure import paced_stream, server_sessions, sustained_streams
     from avdb.live.model import load_live_model
     from avdb.store import open_store
 
@@ -344,13 +346,16 @@ def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dic
         model = load_live_model(store)
     one = paced_stream(model, wav)
     del model
+    served = server_sessions(db, wav, say=say)
     many = sustained_streams(db, wav, say=say)
     if say:
         say(f"stream: latency p95 {one['latency_ms']['p95']} ms, {one['dropped']} dropped, {one['x_realtime']}x "
-            f"real time; {many['streams_sustained']} paced streams at once without a dropped frame")
+            f"real time; {served['sessions_sustained']} paced sessions at once on one avdb live server, "
+            f"{many['streams_sustained']} as separate processes, without a dropped frame")
     return {"stream_latency_p95_ms": one["latency_ms"]["p95"], "stream_dropped": one["dropped"],
-            "stream_x_realtime": one["x_realtime"], "streams_sustained": many["streams_sustained"],
-            "stream_runs": many["runs"]}
+            "stream_x_realtime": one["x_realtime"], "streams_sustained": served["sessions_sustained"],
+            "stream_processes_sustained": many["streams_sustained"],
+            "stream_runs": {"server": served["runs"], "processes": many["runs"]}}
 
 
 TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",

@@ -52,6 +52,15 @@ class DecoderPool:
         with self._lock:
             self._free.append(decoder)
 
+    def fill(self, n: int) -> None:
+        """Build decoders until ``n`` are free (a server does it before its first session: building
+        one holds the interpreter for ≈ 0.2 s, which a running session would feel as latency)."""
+        while True:
+            with self._lock:
+                if len(self._free) >= n:
+                    return
+            self.give(phone_decoder())
+
 
 class GenericFrontEnd:
     """Streaming phone recognition by pocketsphinx. pocketsphinx's hypothesis covers its whole

@@ -89,45 +89,52 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     return {"streams_sustained": best, "runs": runs}
 
 
-def server_sessions(model, wav: str | Path, *, most: int = 8, cfg: LiveConfig = LiveConfig(),
-                    aligner: str = "auto", say=None) -> dict:
-    """How many paced WebSocket sessions one ``avdb live`` server (one synthesis thread) serves at
-    once without dropping a frame: n = 1, 2, 3, 4, 6, 8 clients sending ``wav`` at real time in
-    20 ms messages, all at once, on 127.0.0.1."""
+def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", say=None) -> dict:
+    """How many paced sessions one ``avdb live`` server (its own process, sessions in lock-step)
+    serves at once without dropping a frame: n = 1 … ``LiveConfig.max_sessions`` clients (this
+    process) sending ``wav`` at real time in 20 ms messages, all at once, on 127.0.0.1."""
     import asyncio
+    import re
 
     from avdb.corpus.audio import read_wav
-    from avdb.live.server import LiveServer, ServerThread
 
     say = say or (lambda _m: None)
     pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
     step = 640
-    server = ServerThread(LiveServer(model, cfg=LiveConfig(**{**_fields(cfg), "max_sessions": most}), aligner=aligner))
-
-    async def client(start: float) -> dict:
-        from websockets.asyncio.client import connect
-
-        async with connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=30) as ws:
-            async def send():
-                t0 = time.perf_counter()
-                for i, a in enumerate(range(0, len(pcm), step)):
-                    await asyncio.sleep(max(0.0, t0 + (i + 1) * step / 2 / 16000 - time.perf_counter()))
-                    await ws.send(pcm[a:a + step])
-                await ws.send(json.dumps({"end": True}))
-
-            task = asyncio.create_task(send())
-            while True:
-                m = json.loads(await ws.recv())
-                if m.get("end"):
-                    await task
-                    return m["summary"]
-
-    runs, best = [], 0
+    proc = subprocess.Popen([sys.executable, "-m", "avdb", "live", "--db", str(db), "--port", "0",
+                             "--aligner", aligner], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        for n in [k for k in (1, 2, 3, 4, 6, 8) if k <= most]:
-            async def all_at_once(n=n):
-                return await asyncio.wait_for(asyncio.gather(*[client(0.0) for _ in range(n)]), timeout=120)
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        if not m:
+            raise RuntimeError(f"avdb live did not start: {line}{proc.stderr.read()[-2000:]}")
+        port = int(m.group(1))
 
+        async def client() -> dict:
+            from websockets.asyncio.client import connect
+
+            async with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=30) as ws:
+                async def send():
+                    t0 = time.perf_counter()
+                    for i, a in enumerate(range(0, len(pcm), step)):
+                        await asyncio.sleep(max(0.0, t0 + (i + 1) * step / 2 / 16000 - time.perf_counter()))
+                        await ws.send(pcm[a:a + step])
+                    await ws.send(json.dumps({"end": True}))
+
+                task = asyncio.create_task(send())
+                while True:
+                    msg = json.loads(await ws.recv())
+                    if msg.get("end"):
+                        await task
+                        return msg["summary"]
+
+        runs, best = [], 0
+        for n in range(1, LiveConfig().max_sessions + 1):
+            async def all_at_once(n=n):
+                return await asyncio.wait_for(asyncio.gather(*[client() for _ in range(n)]), timeout=120)
+
+            time.sleep(1.0)                    # the server has closed the sessions before
             res = asyncio.run(all_at_once())
             dropped = sum(r["dropped"] for r in res)
             p95 = max(r["latency_ms"]["p95"] for r in res if r["latency_ms"])
@@ -137,7 +144,11 @@ def server_sessions(model, wav: str | Path, *, most: int = 8, cfg: LiveConfig = 
                 break
             best = n
     finally:
-        server.stop()
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
     return {"sessions_sustained": best, "runs": runs}
 
 

@@ -172,6 +172,8 @@ class LiveServer:
         self._next = 1
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
         self.batcher = Batcher(self.executor)
+        if model.decoders is not None and model.front_end_kind(aligner) in ("auto", "generic"):
+            model.decoders.fill(cfg.max_sessions)        # one pocketsphinx decoder ready per session
         self.page = page_html(cfg).encode("utf-8")
         self.worklet = (PAGE / "worklet.js").read_bytes()
         self.log: list[str] = []
@@ -213,13 +215,13 @@ class LiveServer:
         stats = SessionStats(sid, peer)
         _small_send_buffer(ws)
         loop = asyncio.get_running_loop()
+        inbox = Inbox()                       # reading (and the clock of the first audio) starts now
+        reader = asyncio.create_task(inbox.read(ws))
         engine = await loop.run_in_executor(self.executor, lambda: self.model.stream(aligner=self.aligner,
                                                                                       cfg=self.cfg))
         out: asyncio.Queue = asyncio.Queue()
-        inbox = Inbox()
         origin: list[float] = []
         sender = asyncio.create_task(self._send_frames(ws, out, stats))
-        reader = asyncio.create_task(inbox.read(ws))
         how = "ended by the client"
         code: int | None = 1000
         try:
@@ -231,8 +233,8 @@ class LiveServer:
                 audio, item = inbox.take_audio(item)          # every audio message already in, at once
                 if audio:
                     x = np.concatenate([_pcm(m) for m in audio])
-                    if not origin:
-                        origin.append(time.perf_counter() - len(_pcm(audio[0])) / RATE)
+                    if not origin:                   # the stream's start: its first audio's arrival
+                        origin.append(inbox.first_audio if inbox.first_audio is not None else time.perf_counter())
                     stats.audio_s += len(x) / RATE
                     if out.empty():                  # a sender with nothing to send is not stalled
                         stats.progress = time.perf_counter()
@@ -344,6 +346,7 @@ class Inbox:
     def __init__(self):
         self.queue: asyncio.Queue = asyncio.Queue()
         self.audio_bytes = 0
+        self.first_audio: float | None = None      # when the first audio arrived, less its duration
 
     async def read(self, ws) -> None:
         """Every message of the session, then the exception that ended the connection."""
@@ -352,6 +355,8 @@ class Inbox:
                 msg = await ws.recv()
                 if isinstance(msg, (bytes, bytearray)):
                     self.audio_bytes += len(msg)
+                    if self.first_audio is None:
+                        self.first_audio = time.perf_counter() - len(msg) / 2 / RATE
                 self.queue.put_nowait(msg)
         except Exception as exc:     # noqa: BLE001 — ConnectionClosed above all: the session handles it
             self.queue.put_nowait(exc)
@@ -447,20 +452,24 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
     from avdb.live.model import load_live_model
 
     cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps)
-    if not 0 < port < 65536:
-        raise AvdbError(f"--port {port}: must be 1…65535")
+    if not 0 <= port < 65536:
+        raise AvdbError(f"--port {port}: must be 1…65535 (0: any free port)")
     model = load_live_model(store)
+    store.close()                                      # serving needs no store: others may open it
     kind = model.front_end_kind(aligner)
     server = LiveServer(model, cfg=cfg, aligner=aligner, say=say)
     say = say or print
-    where = f"http://{host if ':' not in host else '[' + host + ']'}:{port}/"
-    say(f"avdb live: open {where} (front end {kind}, look-ahead {lookahead_ms:g} ms, {fps:g} fps; "
-        f"at most {cfg.max_sessions} sessions at once) — Ctrl-C stops")
-    if host not in ("127.0.0.1", "localhost", "::1"):
-        say(f"note: listening on {host}, not only this machine; browsers allow the microphone on http:// pages "
-            "from 127.0.0.1 / localhost only")
+
+    def ready(bound: int) -> None:
+        where = f"http://{host if ':' not in host else '[' + host + ']'}:{bound}/"
+        say(f"avdb live: open {where} (front end {kind}, look-ahead {lookahead_ms:g} ms, {fps:g} fps; "
+            f"at most {cfg.max_sessions} sessions at once) — Ctrl-C stops")
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            say(f"note: listening on {host}, not only this machine; browsers allow the microphone on http:// "
+                "pages from 127.0.0.1 / localhost only")
+
     try:
-        asyncio.run(server.run(host, port))
+        asyncio.run(server.run(host, port, ready=ready))
     except OSError as exc:
         raise AvdbError(f"--host {host} --port {port}: cannot listen there ({exc.strerror}) — is another server "
                         "using the port? try --port 0 or another") from None
