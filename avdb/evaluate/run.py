@@ -16,7 +16,7 @@ from avdb.config import EVAL_SPLITS, FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
-from avdb.evaluate.perceptual import perceptual
+from avdb.evaluate.perceptual import closed_levels, perceptual
 from avdb.store import frames_io, runs_io, stats
 from avdb.store.db import Store
 from avdb.store.frames_io import mfcc_by_take
@@ -201,8 +201,12 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
         for k, (sp, fr) in enumerate(per_split.items()):
             report(progress, "scoring the run and the baselines", k, len(per_split))
             ph = split_phones(conn, sp)
+            tk = frames_io.split_takes(conn, sp)
+            spk = {int(i): str(n) for i, n in zip(tk["id"], tk["speaker"])}
+            levels = closed_levels(fr.recorded, fr.take, fr.t_s, ph["take_id"], ph["phone"], ph["start_s"],
+                                   ph["end_s"], spk)          # each speaker's closed lips, from the recording
             s = score(fr.synth, fr.recorded, fr.take)
-            p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph)
+            p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph, speaker_of_take=spk, levels=levels)
             result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s,
                                     "perceptual": p}
             save_scores(conn, rid, sp, "run", s, len(fr.take))
@@ -212,7 +216,8 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                     continue
                 b = score(pred, fr.recorded, fr.take)
                 if name != "train_mean":
-                    b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph)
+                    b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph, speaker_of_take=spk,
+                                                 levels=levels)
                     runs_io.save_perceptual(conn, rid, sp, name, b["perceptual"])
                 result["baselines"].setdefault(name, {})[sp] = b
                 save_scores(conn, rid, sp, name, b, len(fr.take))

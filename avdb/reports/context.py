@@ -48,6 +48,8 @@ class IndexPage:
     ablation: list[dict]                # name, validation, test (ablation runs, then the baselines)
     perceptual: list[dict] = field(default_factory=list)   # method, <split>_closure, <split>_lag
     tuned: dict | None = None           # the store's tuned avdb default: levers, tuned_at, stale, search
+    perceptual_defs: dict = field(default_factory=lambda: perceptual_definitions())   # measure → one line
+    ceiling: dict | None = None         # a demo store's headroom: split → CC of the drift-free generator
 
 
 @dataclass
@@ -159,13 +161,29 @@ def take_list(conn, run_id: int, split: str) -> list[dict]:
              "page": f"take-{slug(str(n))}.html"} for i, n, du, t in zip(d["id"], d["name"], d["duration_s"], d["text"])]
 
 
+# The measures shown beside closure and lag (avdb.evaluate.perceptual.DEFINITIONS); shares in %.
+PERCEPTUAL_EXTRA: tuple[str, ...] = ("labiodental_contact", "rounding", "interpenetration", "silence_stillness",
+                                     "jitter")
+PERCEPTUAL_SHARES = frozenset({"labiodental_contact", "rounding", "interpenetration"})
+
+
+def perceptual_definitions() -> dict[str, str]:
+    """One line per measure shown (the report's legend)."""
+    from avdb.evaluate.perceptual import DEFINITIONS
+
+    return {k: DEFINITIONS[k] for k in ("bilabial_closure", *PERCEPTUAL_EXTRA, "lag_frames")}
+
+
 def perceptual_rows(conn, run_id: int) -> list[dict]:
-    """Bilabial closure (share) and lag (frames) of the run and each baseline, per split."""
+    """Bilabial closure (share), lag (frames) and the issue-25 measures of the run and each baseline,
+    per split (keys ``<split>_<measure>``)."""
     rows: dict[str, dict] = {}
     for r in runs_io.perceptual_of(conn, run_id):
         d = rows.setdefault(r["method"], {"method": r["method"]})
         d[f"{r['split']}_closure"] = r["bilabial_closure"]
         d[f"{r['split']}_lag"] = r["lag_frames"]
+        for k in PERCEPTUAL_EXTRA:            # issue 25 (rows stored before it: absent, shown as –)
+            d[f"{r['split']}_{k}"] = r.get(k)
     order = ["run"] + sorted(m for m in rows if m != "run")
     return [rows[m] for m in order if m in rows]
 

@@ -28,6 +28,8 @@ MIGRATIONS: list[tuple[int, str, list[str]]] = [
     (4, "v4_issue17_phone_source", ["ALTER TABLE phones ADD COLUMN IF NOT EXISTS source VARCHAR DEFAULT 'textgrid'"]),
     # issue 27: each chosen unit's running total cost (units stored before it have none: NULL)
     (5, "v5_issue27_running_cost", ["ALTER TABLE synth_units ADD COLUMN IF NOT EXISTS running_cost DOUBLE"]),
+    # issue 25: every perceptual measure of an evaluated method, as JSON (rows stored before it: NULL)
+    (6, "v6_issue25_perceptual_measures", ["ALTER TABLE perceptual ADD COLUMN IF NOT EXISTS measures_json VARCHAR"]),
 ]
 
 # The schema version of a store this avdb creates or migrates to.

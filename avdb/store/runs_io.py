@@ -208,12 +208,20 @@ def save_perceptual(conn, run_id: int, split: str, method: str, p: dict) -> None
     conn.execute(s.perceptual.insert().values(run_id=run_id, split=split, method=method,
                                               bilabial_closure=p.get("bilabial_closure"),
                                               bilabial_phones=p.get("bilabial_phones"),
-                                              lag_frames=p.get("lag_frames"), cc_at_lag=p.get("cc_at_lag")))
+                                              lag_frames=p.get("lag_frames"), cc_at_lag=p.get("cc_at_lag"),
+                                              measures_json=json.dumps(p)))
 
 
 def perceptual_of(conn, run_id: int) -> list[dict]:
+    """The perceptual rows of run ``run_id``: its columns, and every measure of ``measures_json``
+    (issue 25; rows stored before it have only the columns)."""
     q = sa.select(s.perceptual).where(s.perceptual.c.run_id == run_id)
-    return [dict(r) for r in conn.execute(q).mappings()]
+    out = []
+    for r in conn.execute(q).mappings():
+        d = dict(r)
+        d.update(json.loads(d.pop("measures_json", None) or "{}"))
+        out.append(d)
+    return out
 
 
 def put_tuned(conn, method: str, config_json: str, search: list[dict], state: str) -> None:

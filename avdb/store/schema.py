@@ -213,6 +213,7 @@ perceptual = sa.Table(
     sa.Column("bilabial_phones", sa.Integer),
     sa.Column("lag_frames", sa.Integer),
     sa.Column("cc_at_lag", sa.Double),
+    sa.Column("measures_json", sa.String),             # every measure (issue 25: labiodental, rounding, …)
 )
 
 # ``avdb tune``: a method's configuration chosen on the validation split (the store's default).

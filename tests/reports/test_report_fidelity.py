@@ -18,3 +18,20 @@ def test_index_shows_perceptual_measures_and_phone_window(built_store, tmp_path)
     assert "phone_window" in section and "closure test" in section
     c = res["splits"]["test"]["perceptual"]["bilabial_closure"]
     assert c is None or f"{100 * c:.1f} %" in section
+
+
+def test_index_defines_and_shows_every_issue_25_measure(built_store, tmp_path):
+    """Labiodental contact, rounding, interpenetration, silence motion and jitter: one line of
+    definition each, and the run's figure in the table."""
+    from avdb.evaluate.perceptual import DEFINITIONS
+    from avdb.evaluate.run import evaluate_run
+
+    store, _ = built_store
+    res = evaluate_run(store, "paper")
+    html = render_report(store, tmp_path / "rep", run="paper").read_text(encoding="utf-8")
+    section = html.split("Lips as animators judge them")[1].split("</table>")[0]
+    for k in ("labiodental_contact", "rounding", "interpenetration", "silence_stillness", "jitter"):
+        assert f"<em>{k}</em>" in section and DEFINITIONS[k].split()[0] in section
+    p = res["splits"]["test"]["perceptual"]
+    assert "interpen. test" in section and f"{100 * p['interpenetration']:.1f} %" in section
+    assert f"{p['jitter']:.2f}×" in section

@@ -54,7 +54,7 @@ def test_a_version_3_store_gains_phones_source_as_textgrid(tmp_path):
         rows = conn.exec_driver_sql("SELECT phone, source FROM phones").fetchall()
         names = [r[0] for r in conn.exec_driver_sql("SELECT migration FROM schema_version ORDER BY version")]
     assert rows == [("ah", "textgrid")] and "v4_issue17_phone_source" in names
-    assert names[-2:] == ["v4_issue17_phone_source", "v5_issue27_running_cost"]
+    assert names[names.index("v4_issue17_phone_source") + 1] == "v5_issue27_running_cost"
 
 
 def test_a_version_4_store_gains_running_cost_as_null(tmp_path):
@@ -72,7 +72,28 @@ def test_a_version_4_store_gains_running_cost_as_null(tmp_path):
         rows = conn.exec_driver_sql("SELECT unit_id, target_cost, running_cost FROM synth_units").fetchall()
         version = conn.exec_driver_sql("SELECT max(version) FROM schema_version").scalar()
     s.close()
-    assert rows == [(7, 0.5, None)] and version == SCHEMA_VERSION == 5
+    assert rows == [(7, 0.5, None)] and version == SCHEMA_VERSION >= 5
+
+
+def test_a_version_5_store_keeps_its_perceptual_rows_and_gains_every_measure(tmp_path):
+    """Migration v6_issue25_perceptual_measures: rows stored before it read back with their columns;
+    rows stored after it carry every measure (labiodental contact, rounding, …)."""
+    from avdb.store import runs_io
+
+    s = init_store(tmp_path / "a.duckdb")
+    with s.begin() as conn:
+        conn.exec_driver_sql("ALTER TABLE perceptual DROP COLUMN measures_json")
+        conn.exec_driver_sql("DELETE FROM schema_version WHERE version >= 6")
+        conn.exec_driver_sql("INSERT INTO perceptual VALUES (1, 'test', 'run', 0.9, 10, 0, 0.8)")
+    s.close()
+    s = open_store(tmp_path / "a.duckdb")
+    with s.begin() as conn:
+        old = runs_io.perceptual_of(conn, 1)
+        runs_io.save_perceptual(conn, 2, "test", "run", {"bilabial_closure": 1.0, "rounding": 0.5})
+        new = runs_io.perceptual_of(conn, 2)
+    s.close()
+    assert old[0]["bilabial_closure"] == 0.9 and "rounding" not in old[0]
+    assert new[0]["rounding"] == 0.5 and new[0]["bilabial_closure"] == 1.0
 
 
 def test_schema_version_is_the_last_migration():
