@@ -16,13 +16,16 @@ from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
-from avdb.config import SelectConfig
+from avdb.config import FAP_IDS, SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
 from avdb.select.trajectory import (
     TrajectoryGuide,
     WindowGuide,
+    closed_level,
+    constrained_smoothing,
+    contact_frames,
     fap_time_constants,
     fit_window_model,
     min_acceleration,
@@ -32,6 +35,11 @@ from avdb.select.viterbi import viterbi
 from avdb.store.units_io import UnitTable
 
 UTTERANCE_SPACING_S = 100_000.0
+BILABIAL_PHONES = ("p", "b", "m")
+# lever contact_keep: (phones, FAPs kept at the unit's peak, the peak's score weights per FAP)
+CONTACTS = ((BILABIAL_PHONES, (51, 52), (1.0, 1.0)),
+            (("f", "v"), (52, 57, 58), (1.0, 1.0, 1.0)),
+            (("uw", "ow", "w"), (16, 17, 53, 54), (1.0, 1.0, -1.0, -1.0)))
 UNIT_ARRAYS = ("id", "take_id", "idx", "is_vowel", "start_s", "end_s", "fap_first", "fap_last",
                "prev_row", "next_row", "mfcc_std", "bank_t", "bank")
 
@@ -193,6 +201,7 @@ class Selector:
         self._fap_tau = None
         self._duck = None
         self._unit_norm = None
+        self._lip_level = None
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
         """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
@@ -201,6 +210,7 @@ class Selector:
         self.unit_speaker = np.array([code.get(speaker_of_take.get(int(t), ""), -1) for t in self.units.take_id],
                                      dtype=np.int64)
         self._unit_norm = None
+        self._lip_level = None
 
     @property
     def unit_norm(self) -> np.ndarray:
@@ -253,6 +263,29 @@ class Selector:
         if getattr(self, "_fap_tau", None) is None:
             self._fap_tau = fap_time_constants(self.units.bank_t, self.units.bank)
         return self._fap_tau
+
+    @property
+    def lip_level(self) -> np.ndarray:
+        """[N] the most lip closure (FAPU of FAP 51 + 52) lever ``lip_floor`` lets each training unit's
+        speaker reach: their closed level + ``lip_floor_margin`` × their opening range (one level for
+        all when the selector does not know its units' speakers)."""
+        if getattr(self, "_lip_level", None) is None:
+            codes = [self.vocab[p] for p in BILABIAL_PHONES if p in self.vocab]
+            level, rng = closed_level(self.units, self.offsets, self.phone_code, codes,
+                                      getattr(self, "unit_speaker", None))
+            self._lip_level = level + self.cfg.lip_floor_margin * rng
+        return self._lip_level
+
+    def contact_groups(self) -> dict[int, tuple[tuple[int, ...], np.ndarray]]:
+        """Phone code → (columns kept, score weights [15]) of lever ``contact_keep``."""
+        out = {}
+        for names, cols, signs in CONTACTS:
+            w = np.zeros(len(FAP_IDS))
+            for f, sg in zip(cols, signs):
+                w[FAP_IDS.index(f)] = sg
+            idx = tuple(FAP_IDS.index(f) for f in cols)
+            out.update({self.vocab[p]: (idx, w) for p in names if p in self.vocab})
+        return out
 
     @property
     def tiers(self):
@@ -491,6 +524,7 @@ class Selector:
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
                              u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
                              natural_speed=self.cfg.warp_natural)
+        unit_frames = frames                  # the chosen units' own motion (before the guide's blend)
         if self.cfg.guide_blend > 0:
             starts, t_frames = np.concatenate(tstart), np.concatenate(t_all)
             target = self.guide.trajectory(b, starts, np.concatenate(tend), t_frames)
@@ -499,16 +533,30 @@ class Selector:
                 of = np.clip(np.searchsorted(starts, t_frames, side="right") - 1, 0, len(starts) - 1)
                 w = (w * self.guide_trust(b)[of])[:, None]
             frames = np.where(np.isnan(frames), frames, (1 - w) * frames + w * np.where(np.isnan(frames), 0, target))
-        if self.cfg.trajectory_smooth > 0:
+        keep = bool(self.cfg.contact_keep or self.cfg.lip_floor)
+        if self.cfg.trajectory_smooth > 0 or keep:
             frames = frames.copy()
+            q0 = np.r_[0, np.cumsum(b.lengths)]
+            groups = self.contact_groups() if self.cfg.contact_keep else {}
+            level = self.lip_level[rows] if self.cfg.lip_floor else None
             for k, a in enumerate(np.cumsum([0] + spans[:-1])):
                 seg = frames[a:a + spans[k]]
-                if len(seg) > 4:
-                    dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
-                    tau = self.cfg.trajectory_smooth / 1000.0 / dt
+                dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
+                tau = self.cfg.trajectory_smooth / 1000.0 / dt if len(seg) > 4 else 0.0
+                taus = tau * (self.fap_tau_ratio ** self.cfg.fap_smooth if self.cfg.fap_smooth else np.ones(seg.shape[1]))
+                if keep:       # levers contact_keep / lip_floor: the solve with constraints (trajectory.py)
+                    tk, st, en = t_all[k], tstart[k], tend[k]
+                    pins = contact_frames(b.phone[q0[k]:q0[k + 1]], st, en, tk, unit_frames[a:a + spans[k]],
+                                          groups) if groups else {}
+                    cap = None
+                    if level is not None:
+                        of = np.clip(np.searchsorted(st, tk, side="right") - 1, 0, len(st) - 1)
+                        cap = level[q0[k]:q0[k + 1]][of]
+                    frames[a:a + spans[k]] = constrained_smoothing(seg, taus, pins, cap)
+                elif tau > 0:
                     if self.cfg.fap_smooth:     # lever: each FAP by its own recorded time constant
-                        for j, r in enumerate(self.fap_tau_ratio ** self.cfg.fap_smooth):
-                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tau * r)[:, 0]
+                        for j, tj in enumerate(taus):
+                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tj)[:, 0]
                     else:
                         frames[a:a + spans[k]] = min_acceleration(seg, tau)
         result, f0 = [], 0

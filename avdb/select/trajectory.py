@@ -95,33 +95,144 @@ def _group_means(keys: np.ndarray, x: np.ndarray):
 DENSE_MAX = 320   # frames (≈ 4 s at 75 fps): up to here min_acceleration solves densely (numpy only)
 
 
-def min_acceleration(y: np.ndarray, tau_frames: float) -> np.ndarray:
-    """Minimum-acceleration smoothing of each column: argmin_x ‖x − y‖² + λ‖D²x‖², λ = τ⁴
-    (τ in frames). [n, d] → [n, d]; NaN columns stay NaN."""
+def min_acceleration(y: np.ndarray, tau_frames: float, w: np.ndarray | None = None) -> np.ndarray:
+    """Minimum-acceleration smoothing of each column: argmin_x Σ_i w_i (x_i − y_i)² + λ‖D²x‖², λ = τ⁴
+    (τ in frames; ``w`` [n] per-frame weights, default 1: a heavy weight pins a frame to its y).
+    [n, d] → [n, d]; NaN columns stay NaN."""
     n = len(y)
     lam = float(tau_frames) ** 4
-    d2 = np.zeros((3, n))                       # upper banded form of I + λ DᵀD
+    w = np.ones(n) if w is None else np.asarray(w, dtype=float)
+    d2 = np.zeros((3, n))                       # upper banded form of W + λ DᵀD
     main = np.full(n, 6.0)
     main[[0, -1]] = 1.0
     main[[1, -2]] = 5.0
     off1 = np.full(n - 1, -4.0)
     off1[[0, -1]] = -2.0
-    d2[2] = 1.0 + lam * main
+    d2[2] = w + lam * main
     d2[1, 1:] = lam * off1
     d2[0, 2:] = lam * 1.0
     out = np.array(y, dtype=float, copy=True)
     ok = np.isfinite(out).all(axis=0)
+    rhs = out[:, ok] * w[:, None]
     if ok.any() and n <= DENSE_MAX:
         # a short utterance: numpy's dense solve of the same system (scipy.linalg's import costs a
         # cold one-file ``avdb synth`` 0.2–0.4 s); the path depends on n alone
         a = np.diag(d2[2]) + np.diag(d2[1, 1:], 1) + np.diag(d2[1, 1:], -1) + np.diag(d2[0, 2:], 2) \
             + np.diag(d2[0, 2:], -2)
-        out[:, ok] = np.linalg.solve(a, out[:, ok])
+        out[:, ok] = np.linalg.solve(a, rhs)
     elif ok.any():
         from scipy.linalg import solveh_banded
 
-        out[:, ok] = solveh_banded(d2, out[:, ok])
+        out[:, ok] = solveh_banded(d2, rhs)
     return out
+
+
+PIN_WEIGHT = 1e6    # the point weight of a pinned frame (≈ an equality constraint of the solve)
+_C51, _C52 = 5, 6   # FAP 51 and 52 in FAP_IDS order (avdb.mpeg4)
+
+
+def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int, dict[int, float]],
+                          cap: np.ndarray | None = None, *, iterations: int = 6) -> np.ndarray:
+    """Minimum-acceleration smoothing (:func:`min_acceleration`) with constraints.
+
+    y : [n, 15] the signal; tau_frames : [15] each column's time constant (frames; 0: no smoothing).
+    pins : column → {frame: value}: equality constraints (each a point weight of :data:`PIN_WEIGHT`).
+    cap : [n] the most the lip closure c = FAP 51 + FAP 52 may reach (NaN: no bound), an inequality
+    constraint solved by an active set: frames above it are pinned, the excess taken half from each
+    lip, and the solve repeated (``iterations`` at most, then the remainder, a numerical residue,
+    is taken off the same way). Returns [n, 15]."""
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    pins = {j: dict(p) for j, p in pins.items()}
+    out = y.copy()
+
+    def solve(cols):
+        for j in cols:
+            p = pins.get(j)
+            if not p and tau_frames[j] <= 0:
+                out[:, j] = y[:, j]
+                continue
+            w, yj = np.ones(n), y[:, j].copy()
+            if p:
+                idx = np.fromiter(p, dtype=np.int64)
+                w[idx], yj[idx] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
+            out[:, j] = min_acceleration(yj[:, None], tau_frames[j], w)[:, 0] if tau_frames[j] > 0 else yj
+
+    if cap is not None:               # a kept closure above the closed level: kept at the level
+        p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
+        for i in set(p51) & set(p52):
+            e = p51[i] + p52[i] - cap[i]
+            if np.isfinite(e) and e > 0:
+                p51[i] -= 0.5 * e
+                p52[i] -= 0.5 * e
+    solve(range(y.shape[1]))
+    if cap is None or not np.isfinite(out[:, [_C51, _C52]]).all():
+        return out
+    bound = np.where(np.isfinite(cap), cap, np.inf)
+    for _ in range(iterations):
+        excess = out[:, _C51] + out[:, _C52] - bound
+        over = np.flatnonzero(excess > 1e-6 * (1.0 + np.abs(bound[np.isfinite(bound)]).max(initial=0.0)))
+        if not len(over):
+            break
+        for j in (_C51, _C52):
+            pj = pins.setdefault(j, {})
+            for i in over.tolist():
+                pj[i] = float(out[i, j] - 0.5 * excess[i])
+        solve((_C51, _C52))
+    excess = np.maximum(out[:, _C51] + out[:, _C52] - bound, 0.0)
+    out[:, _C51] -= 0.5 * excess
+    out[:, _C52] -= 0.5 * excess
+    return out
+
+
+def contact_frames(phone: np.ndarray, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray,
+                   unit_frames: np.ndarray, groups: dict[int, tuple[tuple[int, ...], np.ndarray]]) -> dict:
+    """The equality constraints of ``contact_keep``: for each target whose phone code is in a group,
+    the frame where the chosen unit's stream ``unit_frames`` [n, 15] peaks in that group's score, and
+    the unit's values of the group's columns there. ``groups``: phone code → (columns, score weights
+    [15]: the score is unit_frames · weights). → column → {frame: value}."""
+    pins: dict[int, dict[int, float]] = {}
+    if not len(times):
+        return pins
+    F = np.nan_to_num(unit_frames)
+    for q in np.flatnonzero(np.isin(phone, list(groups))):
+        cols, weights = groups[int(phone[q])]
+        a, b = np.searchsorted(times, [start_s[q], end_s[q]], side="left")
+        idx = np.arange(a, b) if b > a else np.array([min(int(np.argmin(np.abs(times - 0.5 * (start_s[q] + end_s[q])))),
+                                                          len(times) - 1)])
+        i = int(idx[np.argmax(F[idx] @ weights)])
+        for j in cols:
+            if np.isfinite(unit_frames[i, j]):
+                pins.setdefault(j, {})[i] = float(unit_frames[i, j])
+    return pins
+
+
+def closed_level(units, offsets: np.ndarray, phone_code: np.ndarray, bilabial_codes: list[int],
+                 speaker: np.ndarray | None = None, *, open_percentile: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Each training unit's speaker's closed lip level: (level [N], range [N], FAPU of closure c = FAP 51 + 52).
+
+    The level is the median c at the middle of the speaker's /p b m/ units (the outer mid-lips
+    pressed together: thickness remains, so the lip gap g = g₀ − c is not 0 there); the range is the
+    level minus the ``open_percentile`` percentile of c over the bank (the opening range). NaN where
+    a speaker has no bilabial (or 51/52 are not captured). ``speaker`` [N] codes (None: one speaker)."""
+    from avdb.select.concatenate import sample_bank
+
+    bank_c = units.bank[:, _C51].astype(float) + units.bank[:, _C52]
+    mid = 0.5 * (units.start_s + units.end_s) + offsets
+    c_mid = sample_bank(units.bank_t, units.bank[:, [_C51, _C52]], mid).sum(axis=1)
+    spk = np.zeros(len(phone_code), dtype=np.int64) if speaker is None else np.asarray(speaker)
+    level, rng = np.full(len(phone_code), np.nan), np.full(len(phone_code), np.nan)
+    bil = np.isin(phone_code, bilabial_codes) & np.isfinite(c_mid)
+    finite = np.isfinite(bank_c)
+    if not finite.any():
+        return level, rng
+    lo = float(np.percentile(bank_c[finite], open_percentile))
+    for k in np.unique(spk):
+        m = spk == k
+        if (bil & m).any():
+            level[m] = float(np.median(c_mid[bil & m]))
+            rng[m] = max(level[m][0] - lo, 0.0)
+    return level, rng
 
 
 def window_stat_key(kind: str, fps: float) -> str:
