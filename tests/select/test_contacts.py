@@ -1,0 +1,76 @@
+"""Levers contact_keep and lip_floor (issue 25): the smoothing solve keeps the chosen units' lip
+contacts and never lets the lips pass through each other."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avdb.config import FAP_IDS, replace
+from avdb.select.lockstep import build_selector
+from avdb.select.methods import AVDB
+from avdb.select.trajectory import constrained_smoothing, min_acceleration
+from avdb.synthesis.synthesizer import synth_file
+
+C51, C52 = FAP_IDS.index(51), FAP_IDS.index(52)
+
+
+@pytest.fixture
+def take(demo_corpus):
+    return demo_corpus / "t002_r1.wav", demo_corpus / "t002_r1.TextGrid"
+
+
+def test_the_constrained_solve_meets_its_pins_and_its_bound():
+    rng = np.random.default_rng(0)
+    y = np.cumsum(rng.normal(0, 5, (200, 15)), axis=0)
+    tau = np.full(15, 2.0)
+    np.testing.assert_allclose(constrained_smoothing(y, tau, {}), min_acceleration(y, 2.0), atol=1e-9)
+    pins = {C51: {50: 400.0}, C52: {50: 300.0}, 0: {120: -80.0}}
+    cap = np.full(200, 500.0)
+    x = constrained_smoothing(y, tau, pins, cap)
+    assert x[120, 0] == pytest.approx(-80.0, abs=0.01)
+    assert x[50, C51] + x[50, C52] == pytest.approx(500.0, abs=0.01)     # the pin held at the bound
+    assert (x[:, C51] + x[:, C52] <= cap + 1e-9).all()
+    plain = min_acceleration(y, 2.0)
+    far = np.abs(np.arange(200) - 50) > 40
+    np.testing.assert_allclose(x[far][:, 3], plain[far][:, 3], atol=1e-6)   # other FAPs untouched
+
+
+def closures(frames, targets, times, phones=("p", "b", "m")):
+    c = frames[:, C51] + frames[:, C52]
+    out = []
+    for p, a, b in zip(targets.phone, targets.start_s, targets.end_s):
+        if str(p) in phones:
+            i = np.flatnonzero((times >= a) & (times < b))
+            i = i if len(i) else [int(np.argmin(np.abs(times - 0.5 * (a + b))))]
+            out.append(float(np.max(c[i])))
+    return np.array(out)
+
+
+def test_bilabials_reach_the_closure_of_their_units(built_store, take):
+    """Blend and smoothing shave closures off; contact_keep gives each /p b m/ its unit's peak back."""
+    store, _ = built_store
+    keep = replace(AVDB, contact_keep=1.0)
+    raw = replace(keep, contact_keep=0.0, guide_blend=0.0, trajectory_smooth=0.0)   # same choice, unit motion
+    k, r, off = (synth_file(store, *take, cfg=c) for c in (keep, raw, replace(keep, contact_keep=0.0)))
+    np.testing.assert_array_equal(k.selection.rows, r.selection.rows)
+    times = np.arange(len(k.selection.frames)) / keep.fps
+    ck, cr, co = (closures(x.selection.frames, k.targets, times) for x in (k, r, off))
+    assert len(ck) >= 2
+    assert (ck >= cr - 0.5).all()                 # every kept closure as deep as the unit's (FAPU)
+    assert (co < cr - 0.5).any()                  # without the lever some were shaved off
+
+
+def test_the_lips_never_close_past_the_speakers_closed_level(built_store, take):
+    store, _ = built_store
+    for margin in (0.05, -0.3):                   # -0.3: a bound that binds on this take
+        cfg = replace(AVDB, lip_floor=1.0, contact_keep=1.0, lip_floor_margin=margin)
+        r = synth_file(store, *take, cfg=cfg)
+        with store.connect() as conn:
+            cap = build_selector(conn, cfg).lip_level[r.selection.rows]
+        times = np.arange(len(r.selection.frames)) / cfg.fps
+        of = np.clip(np.searchsorted(r.targets.start_s, times + cfg.lead_ms / 1000, side="right") - 1, 0, None)
+        c = r.selection.frames[:, C51] + r.selection.frames[:, C52]
+        assert np.isfinite(cap).all() and (c <= cap[of] + 1e-6).all()
+    free = synth_file(store, *take, cfg=replace(cfg, lip_floor=0.0))
+    assert ((free.selection.frames[:, C51] + free.selection.frames[:, C52]) > cap[of] + 1).any()
