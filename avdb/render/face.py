@@ -242,3 +242,63 @@ def face_mesh(*, cols: int = 23, rows_upper: int = 8, rows_lower: int = 12) -> M
                 # upper patch rows run upward, lower patch rows downward: keep both facing +z
                 faces += [(a, b, e), (a, e, d)] if not flip else [(a, e, b), (a, d, e)]
     return Mesh(np.vstack(verts).astype(np.float32), np.array(faces, np.uint16), np.vstack(weights))
+
+
+# --- lips that never cross in the drawing ----------------------------------------------------
+
+# The FAPs that bring the lips together vertically (a positive value closes): 51/55/56 lower the upper
+# lip, 52/57/58 raise the lower lip. The drawing opens the lips along these, never along the others.
+CLOSING_FAPS: tuple[int, ...] = (51, 52, 55, 56, 57, 58)
+
+
+def _lip_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows of the drawn outlines that face each other across the mouth: (neutral y of the upper point
+    − neutral y of the lower point [P] mm, its control weights W_up − W_low [P, n_controls], and
+    whether the pair's neutral gap is 0 (the corners, where both halves share a point) [P]).
+
+    The outer and inner lip loops run corner_r → top → corner_l → bottom → corner_r: point i of the
+    upper half faces point n − i of the lower half (the template is symmetric, so they share x at rest,
+    and the corners move both alike). The profile's last upper-lip points face its first lower-lip points."""
+    dy, dw = [], []
+    for o in FRONT[:2]:
+        n = len(o.v0)
+        half = n // 2
+        up = np.arange(1, half)
+        low = n - up
+        dy.append(o.v0[up, 1] - o.v0[low, 1])
+        dw.append(o.W[up] - o.W[low])
+    u, lo = PROFILE
+    for a, b in ((-1, 0), (-5, 4)):      # the lip ends (z −4) and the red of the lips (z 2.5) facing each other
+        dy.append(np.array([u.v0[a, 1] - lo.v0[b, 1]]))
+        dw.append((u.W[a] - lo.W[b])[None])
+    dy, dw = np.concatenate(dy), np.vstack(dw)
+    return dy, dw, np.abs(dy) < 1e-9
+
+
+def lip_gaps(faps: np.ndarray, fapu: dict[str, float | None] | None = None) -> np.ndarray:
+    """[n, P] mm: upper minus lower lip height of every facing pair of drawn points (:func:`_lip_pairs`)
+    on each frame, for a speaker's FAPU (the player's and the video's scaling). < 0: the drawn lips cross."""
+    units = {k: v for k, v in (fapu or {}).items() if v}
+    dy, dw, _ = _lip_pairs()
+    D = control_displacements(faps, {**TEMPLATE_FAPU, **units})
+    return dy[None] * speaker_scale(fapu)[1] + np.einsum("pc,nc->np", dw, D[:, :, 1])
+
+
+def uncrossed(faps: np.ndarray, fapu: dict[str, float | None] | None = None) -> np.ndarray:
+    """The FAP stream as drawn: on a frame whose drawn lips would cross (:func:`lip_gaps` < 0), the
+    closing part of the closing FAPs (:data:`CLOSING_FAPS`, their positive values) is scaled down by
+    the one factor that brings the deepest crossing to contact (gap 0): the lips are drawn pressed
+    together in the frame's own shape, never through each other. Every other frame and FAP is
+    unchanged (with no closing FAP positive the drawn lips are apart: the template's neutral gaps are
+    positive and no other FAP moves the facing points apart differently). [n, 15] → [n, 15], NaN stays."""
+    F = np.array(faps, dtype=float, copy=True).reshape(-1, len(FAP_IDS))
+    gaps = lip_gaps(F, fapu)
+    _, _, corner = _lip_pairs()
+    cols = [FAP_IDS.index(f) for f in CLOSING_FAPS]
+    pos = np.zeros_like(F)
+    pos[:, cols] = np.clip(np.nan_to_num(F[:, cols]), 0.0, None)
+    opening = lip_gaps(np.nan_to_num(F) - pos, fapu) - gaps          # what removing all closing opens: ≥ 0
+    cross = (gaps < 0) & ~corner[None] & (opening > 1e-12)
+    lam = np.where(cross, -gaps / np.maximum(opening, 1e-12), 0.0).max(axis=1, initial=0.0)
+    F[:, cols] -= np.clip(lam, 0.0, 1.0)[:, None] * pos[:, cols]
+    return F

@@ -15,7 +15,7 @@ import numpy as np
 from avdb.config import ExportConfig
 from avdb.errors import AvdbError, InputError
 from avdb.formats.outpath import atomic_output
-from avdb.render.face import FRONT, PROFILE, control_displacements, is_midsagittal, pose, speaker_scale
+from avdb.render.face import FRONT, PROFILE, control_displacements, is_midsagittal, pose, speaker_scale, uncrossed
 from avdb.render.raster import Canvas, blank
 
 SKIN, LINE, LIP, MOUTH, GUIDE = (0.97, 0.93, 0.90), (0.20, 0.20, 0.22), (0.80, 0.38, 0.36), (0.25, 0.08, 0.10), \
@@ -50,7 +50,7 @@ def render_frames(faps: np.ndarray, *, fapu: dict | None = None, size: tuple[int
     w, h = size
     scale = speaker_scale(fapu)
     mid = is_midsagittal(faps) if midsagittal is None else midsagittal
-    D = control_displacements(faps, fapu or {})
+    D = control_displacements(uncrossed(faps, fapu), fapu or {})     # drawn lips never cross (issue 25)
     zero = np.zeros((1,) + D.shape[1:])
     front0 = [pose(o, zero, scale)[0] for o in FRONT]
     prof0 = [pose(o, zero, scale)[0] for o in PROFILE]

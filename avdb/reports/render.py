@@ -116,11 +116,15 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
                      "w": round(100 * float(units["end_s"][i] - units["start_s"][i]) / dur, 3),
                      "hue": (sources.index(str(units["source"][i])) * 47) % 360})
     audio = copy_audio(conn, take, out)
-    from avdb.render.face import is_midsagittal, player_geometry
+    from avdb.render.face import is_midsagittal, player_geometry, uncrossed
 
-    player = {**ctx.session_player(conn, take["id"]), "geometry": player_geometry(),
-              "midsagittal": bool(len(R)) and is_midsagittal(R), "recorded": ctx.stream_json(rec),
-              "synth": ctx.stream_json(syn), "cc_mean": nanmean(per_fap) if np.isfinite(per_fap).any() else None}
+    face = ctx.session_player(conn, take["id"])
+    drawn = {k: {**d, **dict(zip(FAP_COLUMNS, uncrossed(M, face["fapu"]).T))}      # the lips never cross
+             for k, d, M in (("recorded", rec, R), ("synth", syn, S))}
+    player = {**face, "geometry": player_geometry(),
+              "midsagittal": bool(len(R)) and is_midsagittal(R), "recorded": ctx.stream_json(drawn["recorded"]),
+              "synth": ctx.stream_json(drawn["synth"]),
+              "cc_mean": nanmean(per_fap) if np.isfinite(per_fap).any() else None}
     return ctx.TakePage(f"{take['name']} — {run_name}", take["name"], split, run_name, take["text"], audio,
                         plots, rows, rows, player)
 
