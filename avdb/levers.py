@@ -79,10 +79,11 @@ TABLE: tuple[Lever, ...] = (
     Lever("contact_keep", 0.0, 1.0, (0.0, 1.0),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "
-          "protrusion (FAP 53, 54, 16, 17) of each /uw ow w/, at the unit's own peak frame"),
+          "protrusion (FAP 53, 54, 16, 17) of each /uw ow w/, at the unit's own peak frame", builtin=True),
     Lever("lip_floor", 0.0, 1.0, (0.0, 1.0),
           "1: the lip closure FAP 51 + 52 never exceeds the training speaker's closed level (median at mid "
-          "/p b m/): the lips never pass through each other (an inequality constraint of the smoothing solve)"),
+          "/p b m/): the lips never pass through each other (an inequality constraint of the smoothing solve)",
+          builtin=True),
     Lever("alpha", 0.5, None, (0.3, 0.5, 0.7),
           "Eq. 2: the weight of the target cost against the join cost (each over its training median)"),
     Lever("candidates", 30, None, (15, 30, 60),

@@ -68,6 +68,10 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     run_sweep(store, "alpha", [0.0, 0.25, 0.5, 0.75, 1.0], method="avdb")
     say("ablation (validation / test CC): " + ", ".join(
         f"{k} {v['validation']:.3f}/{v['test']:.3f}" for k, v in ablation.items()))
+    from avdb.corpus.demo.ceiling import demo_ceiling, describe
+
+    ceiling = demo_ceiling(store, folder)          # the headroom: what phones and audio can predict at all
+    say(describe(ceiling))
     index = render_report(store, out / "report", run="avdb")
     for method in ("paper", "avdb"):
         say("")
@@ -75,7 +79,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     say("")
     say(f"report: {index}  (open it in a browser; the player is on each take page)")
     say(f"store: {db}   total {time.perf_counter() - t0:.1f} s")
-    return {"report": str(index), "store": str(db), "ablation": ablation,
+    return {"report": str(index), "store": str(db), "ablation": ablation, "ceiling": ceiling,
             "runs": {m: {sp: v["cc_mean"] for sp, v in r["splits"].items()} for m, r in results.items()},
             "baselines": {b: {sp: v["cc_mean"] for sp, v in d.items()}
                           for b, d in results["avdb"]["baselines"].items()}}

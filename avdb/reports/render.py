@@ -80,7 +80,7 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
                               json.loads(row["config_json"]), summaries, columns, table, means, split_pages,
                               {k: sweep_chart(v) for k, v in ctx.sweeps(summaries).items()}, not_captured,
                               ctx.ablation_rows(summaries, means), ctx.perceptual_rows(conn, rid),
-                              ctx.tuned_summary(conn))
+                              ctx.tuned_summary(conn), ceiling=_ceiling(conn))
     return _safe_write(out, "index.html", env.get_template("index.html").render(page=index))
 
 
@@ -127,6 +127,13 @@ def take_page(conn, run_id: int, run_name: str, split: str, take: dict, out: Pat
               "cc_mean": nanmean(per_fap) if np.isfinite(per_fap).any() else None}
     return ctx.TakePage(f"{take['name']} — {run_name}", take["name"], split, run_name, take["text"], audio,
                         plots, rows, rows, player)
+
+
+def _ceiling(conn) -> dict | None:
+    """A demo store's headroom (avdb.corpus.demo.ceiling), None elsewhere."""
+    from avdb.corpus.demo.ceiling import stored_ceiling
+
+    return stored_ceiling(conn)
 
 
 def _finite(v) -> float | None:

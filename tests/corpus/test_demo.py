@@ -72,3 +72,10 @@ def test_small_demo_runs_end_to_end(tmp_path):
         used = con.execute("SELECT config_json FROM synth_runs WHERE name = 'avdb'").fetchone()[0]
     assert json.loads(tuned) == json.loads(used)
     assert any(ln.startswith("tune: default avdb configuration") for ln in lines)
+    # the headroom (issue 25): the drift-free generator's CC, in the output and in the report
+    for split in ("validation", "test"):
+        c = res["ceiling"][split]
+        assert 0.5 < c["ceiling"] < c["generator"] < 1.0       # the drift is in the recording, not predictable
+    assert any(ln.startswith("ceiling, the generator's trajectory without its drift") for ln in lines)
+    html = (tmp_path / "d" / "report" / "index.html").read_text(encoding="utf-8")
+    assert "Headroom" in html and f"{res['ceiling']['test']['ceiling']:.3f}" in html

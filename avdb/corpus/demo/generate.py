@@ -18,6 +18,9 @@ from avdb.corpus.mocap import Markers, write_trc
 GENERATOR_VERSION = 4   # bump when the generator's output changes (invalidates cached corpora)
 
 
+NODRIFT = "faps-nodrift.csv"   # beside each take: the generator's trajectory without its per-take drift
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """Size and realism of a demo corpus. Defaults: shaped like the paper's, laptop-sized."""
@@ -117,8 +120,9 @@ def write_take(folder: Path, name: str, sentence, rng: np.random.Generator, cfg:
     faps = visual.dominance_blend(t, segs, strength=float(rng.uniform(0.85, 1.15)))
     if not sentence:
         faps[:] = 0.0
-    elif cfg.drift:
-        faps += visual.corner_drift(n, cfg.mocap_rate, rng)
+    write_truth(folder / f"{name}.{NODRIFT}", t, faps)   # the ceiling: what phones and audio can predict
+    if sentence and cfg.drift:
+        faps = faps + visual.corner_drift(n, cfg.mocap_rate, rng)
     write_truth(folder / f"{name}.faps.csv", t, faps)
     xyz = markers.face_markers(faps)
     if cfg.head_motion:
