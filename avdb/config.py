@@ -113,8 +113,8 @@ class SelectConfig:
     mfcc_normalise: float = _paper("mfcc_normalise")
     contact_keep: float = _paper("contact_keep")
     lip_floor: float = _paper("lip_floor")
-    lip_floor_margin: float = 0.05   # lip_floor: closure allowed past the closed level, × the opening range
-                                     # (half the 10 % the interpenetration measure tolerates; not a lever)
+    lip_floor_margin: float = 0.1    # lip_floor: closure allowed past the closed level, × the opening range
+                                     # (the 10 % the interpenetration measure tolerates; not a lever)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):

@@ -26,7 +26,8 @@ class Lever:
     paper_value: float            # its value in ``paper`` (and the field's default): 0 = off for a lever
     on_value: float | None        # the value the ablation switches it on to (``avdb+X``, ``paper+X``);
                                   # None: not a lever (a weight of the paper's selection)
-    grid: tuple[float, ...]       # the values ``avdb tune`` tries (empty: never tuned)
+    grid: tuple[float, ...]       # the values ``avdb tune`` tries (empty: never tuned; a constraint such as
+                                  # contact_keep stays at its built-in value, whatever CC a tune would gain)
     doc: str                      # one line: what it does
     builtin: bool = False         # on (at ``on_value``) in the built-in ``avdb`` method
     through: tuple[str, ...] = ()  # levers it only acts through: ``paper+X`` switches them on too
@@ -76,11 +77,11 @@ TABLE: tuple[Lever, ...] = (
     Lever("duration_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost of |log(unit duration / target duration)| (x d_med): units of the target's length "
           "need less time warping"),
-    Lever("contact_keep", 0.0, 1.0, (0.0, 1.0),
+    Lever("contact_keep", 0.0, 1.0, (),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "
           "protrusion (FAP 53, 54, 16, 17) of each /uw ow w/, at the unit's own peak frame", builtin=True),
-    Lever("lip_floor", 0.0, 1.0, (0.0, 1.0),
+    Lever("lip_floor", 0.0, 1.0, (),
           "1: the lip closure FAP 51 + 52 never exceeds the training speaker's closed level (median at mid "
           "/p b m/): the lips never pass through each other (an inequality constraint of the smoothing solve)",
           builtin=True),

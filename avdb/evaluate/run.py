@@ -195,6 +195,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
             report(progress, "training the baselines", 0, 0)
         base = Baselines(conn, load_units(conn, split="train"), cfg, store) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
+        result["unit_share"] = 1.0 - float(result["config"].get("guide_blend", 0.0) or 0.0)   # select.methods.unit_share
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}
         runs_io.clear_evaluations(conn, rid)

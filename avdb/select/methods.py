@@ -76,3 +76,10 @@ def store_config(store, name: str, **overrides) -> SelectConfig:
             base = from_dict(SelectConfig, stored)
     changes = {k: v for k, v in overrides.items() if v is not None}
     return replace(base, **changes) if changes else base
+
+
+def unit_share(cfg: SelectConfig) -> float:
+    """The least share of each output frame's motion that comes from the chosen units rather than the
+    trajectory guide: 1 − ``guide_blend`` (``guide_evidence`` only lowers the guide's share; the frames
+    ``contact_keep`` pins are the units' own). 1 for ``paper``."""
+    return 1.0 - float(cfg.guide_blend)

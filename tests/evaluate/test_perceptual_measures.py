@@ -116,3 +116,12 @@ def test_the_evaluation_reports_every_measure_for_the_run_and_each_baseline(buil
         assert p["jitter"] is not None and p["jitter"] > 0
         pw = ev["baselines"]["phone_window"][sp]["perceptual"]
         assert all(k in pw for k in keys)
+
+
+def test_the_evaluation_states_the_unit_share(built_store):
+    """paper's frames are all units; avdb's built-in keeps at least half of every frame from units."""
+    from avdb.select.methods import AVDB, PAPER, unit_share
+
+    _, ev = built_store
+    assert ev["unit_share"] == 1.0 == unit_share(PAPER)
+    assert unit_share(AVDB) >= 0.5
