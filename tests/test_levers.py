@@ -13,7 +13,7 @@ from avdb.select.methods import ALL_LEVERS, AVDB, ON_VALUES, PAPER, ablations, l
 
 # SelectConfig fields that are not tunables (structure of the method, not a weight to choose)
 NOT_TUNABLES = {"context_weights", "edge_penalty", "backoff_penalty", "add_successors", "smooth_ms", "fps",
-                "brute_force", "method", "window_model"}
+                "brute_force", "method", "window_model", "lip_floor_margin"}
 
 
 def test_every_tunable_of_select_config_has_one_row_and_its_default():
@@ -33,7 +33,10 @@ def test_every_lever_is_off_in_paper_and_tried_by_ablation_and_tune():
         assert getattr(PAPER, k) == 0.0 and lever.on_value, k
         assert ON_VALUES[k] == lever.on_value
         assert f"avdb-{k}" in names or f"avdb+{k}" in names, k          # the ablation tries it
-        assert k in GRID and 0.0 in GRID[k] and len(GRID[k]) >= 2, k     # tune tries it, and off
+        if lever.grid:                                                   # tune tries it, and off
+            assert k in GRID and 0.0 in GRID[k] and len(GRID[k]) >= 2, k
+        else:                    # a constraint (contact_keep, lip_floor): built in, never tuned off
+            assert lever.builtin and k not in GRID, k
         assert SWEEPABLE[k] is float
     assert set(levers_of(AVDB)) == {t.name for t in levers.TABLE if t.builtin}
 
