@@ -147,10 +147,13 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
     out = y.copy()
 
     def solve(cols):
+        free = [j for j in cols if not pins.get(j)]
+        for t in np.unique(tau_frames[free]) if free else ():     # unpinned columns: one solve per τ
+            js = [j for j in free if tau_frames[j] == t]
+            out[:, js] = min_acceleration(y[:, js], t) if t > 0 else y[:, js]
         for j in cols:
             p = pins.get(j)
-            if not p and tau_frames[j] <= 0:
-                out[:, j] = y[:, j]
+            if not p:
                 continue
             w, yj = np.ones(n), y[:, j].copy()
             if p:
