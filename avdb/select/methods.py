@@ -72,8 +72,10 @@ def store_config(store, name: str, **overrides) -> SelectConfig:
     if name == "avdb":
         with store.read() as duck:
             stored = tuned_config(duck, "avdb")
-        if stored is not None:
-            base = from_dict(SelectConfig, stored)
+        if stored is not None:       # a lever added since that tune takes its built-in value
+            from avdb.config import to_dict
+
+            base = from_dict(SelectConfig, {**to_dict(AVDB), **stored})
     changes = {k: v for k, v in overrides.items() if v is not None}
     return replace(base, **changes) if changes else base
 
