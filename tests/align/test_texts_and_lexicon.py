@@ -6,25 +6,11 @@ coverage check. Each failure is one InputError and the store stays as it was."""
 from __future__ import annotations
 
 import os
-import signal
-from contextlib import contextmanager
 
 import pytest
 
 from avdb.errors import InputError
-
-
-@contextmanager
-def no_hang(seconds: int = 120):
-    def alarm(*_):
-        raise TimeoutError(f"hung for {seconds} s")
-    old = signal.signal(signal.SIGALRM, alarm)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
+from tests.guards import no_hang
 
 
 def counts(store):
@@ -63,7 +49,7 @@ def refused(store, folder, match):
     from avdb.importer import import_path
 
     before = counts(store)
-    with no_hang(), pytest.raises(InputError, match=match) as e:
+    with no_hang(120), pytest.raises(InputError, match=match) as e:
         import_path(store, folder, align=True)
     assert "\n" not in str(e.value)
     assert counts(store) == before
@@ -175,7 +161,7 @@ def test_silence_text_for_a_silent_take_is_accepted(session_copy, demo_corpus, s
     from avdb.importer import import_path
 
     folder = with_quiet_take(text_only(session_copy, demo_corpus, "silok", takes=SIL_TAKES))
-    with no_hang():
+    with no_hang(120):
         assert import_path(store, folder, align=True).status == "imported"
     with store.connect() as conn:
         labels = conn.exec_driver_sql("SELECT p.label FROM phones p JOIN takes t ON t.id = p.take_id "

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -24,26 +22,13 @@ from avdb.errors import StoreError
 from avdb.select.methods import method_config
 from avdb.store import cache_io
 from tests.cli_runner import run_avdb
+from tests.guards import no_hang
 
 EXAMPLES = int(os.environ.get("AVDB_FUZZ_EXAMPLES", "25"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize="AVDB_FUZZ_EXAMPLES" not in os.environ,
                 database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                                       HealthCheck.function_scoped_fixture])
 PAPER = method_config("paper")
-
-
-@contextmanager
-def no_hang(seconds: int = 60):
-    """Fail (instead of hanging the suite) if the block takes longer than ``seconds``."""
-    def alarm(*_):
-        raise TimeoutError(f"hung for {seconds} s")
-    old = signal.signal(signal.SIGALRM, alarm)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
 
 
 @pytest.fixture(scope="module")
