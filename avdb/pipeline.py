@@ -13,6 +13,27 @@ from avdb.errors import AvdbError
 from avdb.progress import Progress
 
 
+class StageClock:
+    """Wall time per demo stage (a stage entered twice adds up), for the closing line of the demo
+    and ``avdb bench``'s ``demo_stages``."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, stage: str) -> float:
+        """Charge the time since the previous lap to ``stage``; returns that time."""
+        now = time.perf_counter()
+        dt, self._t = now - self._t, now
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + dt
+        return dt
+
+    def line(self) -> str:
+        """One line: every stage's seconds, in the order they ran, and the total."""
+        parts = ", ".join(f"{k} {v:.1f}" for k, v in self.seconds.items())
+        return f"stage times (s): {parts}; total {sum(self.seconds.values()):.1f}"
+
+
 def _after_bar(say: Callable[[str], None], bar) -> Callable[[str], None]:
     def said(message: str) -> None:
         getattr(bar, "close", lambda: None)()
@@ -42,40 +63,51 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     say = say or (lambda _m: None)
     out = Path(out)
     t0 = time.perf_counter()
+    clock = StageClock()
     folder = generate_corpus(out / "corpus", DemoConfig(sentences=sentences, reps=reps,
                                                          test_sentences=test_sentences, seed=seed),
                              progress=progress)
-    say(f"generated the demo talker's corpus in {folder} ({time.perf_counter() - t0:.1f} s)")
+    say(f"generated the demo talker's corpus in {folder} ({clock.lap('generate'):.1f} s)")
     db = out / "avdb.duckdb"
     store = init_store(db)
     r = import_path(store, folder, replace=True, progress=progress)
+    clock.lap("import")
     say(r.message)
     with store.begin() as conn:
         counts = paper_split(conn)
+    clock.lap("split")
     say("split (paper scheme): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     results = {}
     for method in ("paper", "avdb"):
         if method == "avdb":      # the store's own levers, chosen on validation only (issue 18)
-            say("tune: " + tune_summary(tune(store)))
+            tuned = tune(store)
+            clock.lap("tune")
+            say("tune: " + tune_summary(tuned))
         cfg = store_config(store, method)      # paper: always the paper's
         for split in ("validation", "test"):
             s = synth_split(store, split, run=method, cfg=cfg)
             say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")
+        clock.lap("synth")
         results[method] = evaluate_run(store, method)
+        clock.lap("evaluate")
     from avdb.evaluate.sweep import run_ablation, run_sweep
 
     ablation = run_ablation(store)
+    clock.lap("ablation")
     run_sweep(store, "alpha", [0.0, 0.25, 0.5, 0.75, 1.0], method="avdb")
+    clock.lap("sweep")
     say("ablation (validation / test CC): " + ", ".join(
         f"{k} {v['validation']:.3f}/{v['test']:.3f}" for k, v in ablation.items()))
     index = render_report(store, out / "report", run="avdb")
+    clock.lap("report")
     for method in ("paper", "avdb"):
         say("")
         say(cc_table(results[method]))
     say("")
     say(f"report: {index}  (open it in a browser; the player is on each take page)")
     say(f"store: {db}   total {time.perf_counter() - t0:.1f} s")
-    return {"report": str(index), "store": str(db), "ablation": ablation,
+    say(clock.line())
+    return {"stages": dict(clock.seconds), "report": str(index), "store": str(db), "ablation": ablation,
             "runs": {m: {sp: v["cc_mean"] for sp, v in r["splits"].items()} for m, r in results.items()},
             "baselines": {b: {sp: v["cc_mean"] for sp, v in d.items()}
                           for b, d in results["avdb"]["baselines"].items()}}
