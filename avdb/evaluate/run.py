@@ -193,7 +193,7 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                              "run `avdb synth --split validation` (and test) first")
         if baselines:
             report(progress, "training the baselines", 0, 0)
-        base = Baselines(conn, load_units(conn, split="train"), cfg, store) if baselines else None
+        base = _baselines(store, conn, cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}
@@ -207,14 +207,49 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                                     "perceptual": p}
             save_scores(conn, rid, sp, "run", s, len(fr.take))
             runs_io.save_perceptual(conn, rid, sp, "run", p)
-            for name, pred in (base.predict(conn, sp, fr).items() if base else ()):
-                if name != "train_mean" and name not in cfg.baselines:
-                    continue
-                b = score(pred, fr.recorded, fr.take)
+            for name, b in (_baseline_scores(store, conn, base, sp, fr, ph).items() if base else ()):
                 if name != "train_mean":
-                    b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph)
                     runs_io.save_perceptual(conn, rid, sp, name, b["perceptual"])
                 result["baselines"].setdefault(name, {})[sp] = b
                 save_scores(conn, rid, sp, name, b, len(fr.take))
     return result
 
+
+
+# -- the baselines of a run's evaluation: the same for every run of a store (issue 26) -----------------
+def _baselines(store: Store, conn, cfg: EvalConfig) -> Baselines:
+    """The baselines fitted on the training split, once per training content, validation content and
+    ``cfg`` in this process (a demo evaluates several runs of one store)."""
+    from avdb.store.db import raw
+    from avdb.store.units_io import content_fingerprint
+
+    state = "|".join(content_fingerprint(raw(conn), split=sp) for sp in ("train", "validation"))
+    return store.memoised(f"baselines:{cfg!r}", state,
+                          lambda: Baselines(conn, load_units(conn, split="train"), cfg, store))
+
+
+def _baseline_scores(store: Store, conn, base: Baselines, sp: str, fr: SplitFrames, ph: dict) -> dict[str, dict]:
+    """Every baseline's scores (and perceptual measures) on split ``sp``: predictions depend on the
+    training data and the split's recorded data only, never on the run, so they are computed once per
+    fitted ``base``, split content and frame grid in this process (copies returned)."""
+    import copy
+    import hashlib
+
+    from avdb.store.db import raw
+    from avdb.store.units_io import content_fingerprint
+
+    grid = hashlib.sha1(np.ascontiguousarray(fr.take).tobytes() + np.ascontiguousarray(fr.t_s).tobytes()).hexdigest()
+    state = f"{id(base)}|{content_fingerprint(raw(conn), split=sp)}|{grid}"
+
+    def make() -> dict[str, dict]:
+        out = {}
+        for name, pred in base.predict(conn, sp, fr).items():
+            if name != "train_mean" and name not in base.cfg.baselines:
+                continue
+            b = score(pred, fr.recorded, fr.take)
+            if name != "train_mean":
+                b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph)
+            out[name] = b
+        return out
+
+    return copy.deepcopy(store.memoised(f"baseline_scores:{sp}", state, make))

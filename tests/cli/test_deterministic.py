@@ -65,7 +65,9 @@ def test_synth_of_a_file_writes_the_same_bytes_every_time(db, demo_corpus, tmp_p
     files = []
     for k in (1, 2):
         out = tmp_path / f"run{k}{suffix}"
-        r = run_avdb("synth", wav, "--labels", grid, "-o", out, "--db", db)
+        # video at 10 frames per second: the same encoder and renderer, a third of the frames to draw
+        fps = ("--fps", "10") if suffix == ".mp4" else ()
+        r = run_avdb("synth", wav, "--labels", grid, "-o", out, *fps, "--db", db)
         assert r.returncode == 0, r.stderr
         files.append(out.read_bytes())
     assert files[0], f"{suffix}: nothing written"
