@@ -259,12 +259,46 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
             f"{size['batch_aligned_x_realtime']}x")
         sizes.append(size)
     last = out / f"bench-{hours[-1]:g}h.duckdb"
-    return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
+    demo = demo_fields(say=say)
+    return {**demo, "cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
             "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
             "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
 
 
-TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
+_DEMO_CHILD = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+from avdb.pipeline import run_demo
+res = run_demo(sys.argv[1], say=None)
+wall = time.perf_counter() - t0
+cpu = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"wall": wall, "cpu": cpu.ru_utime + cpu.ru_stime, "stages": res["stages"]}))
+"""
+
+
+def demo_fields(*, say: Callable[[str], None] | None = None) -> dict:
+    """``demo_s``: a fresh ``avdb demo`` (default size) in a temporary folder and a new process, as a new
+    user runs it, start-up included; ``demo_stages`` its stage times; ``demo_cpu_s`` its CPU time (on a
+    shared machine wall time ≫ CPU time says the machine was busy); ``tune_s`` its tune stage, over the
+    full lever table's grid."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="avdb-bench-demo-") as tmp:
+        r = subprocess.run([sys.executable, "-c", _DEMO_CHILD, str(Path(tmp) / "demo")], capture_output=True,
+                           text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"avdb demo failed:\n{r.stderr[-3000:]}")
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    stages = {k: round(v, 2) for k, v in d["stages"].items()}
+    out = {"demo_s": round(d["wall"], 1), "demo_cpu_s": round(d["cpu"], 1), "demo_stages": stages,
+           "tune_s": stages.get("tune")}
+    if say is not None:
+        say(f"demo: {out['demo_s']} s ({out['demo_cpu_s']} s CPU), tune {out['tune_s']} s; stages "
+            + ", ".join(f"{k} {v}" for k, v in stages.items()))
+    return out
+
+
+TARGETS = {"demo_s": "<= 60", "tune_s": "<= 15", "import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
            "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
            "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
            "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5"}
@@ -284,6 +318,8 @@ def format_table(res: dict) -> str:
     lines = [f"avdb bench — {res['machine']}, {res['date']}", "  ".join(f"{c:>12}" for c in cols)]
     for s in res["sizes"]:
         lines.append("  ".join(f"{s[c]:>12}" for c in cols))
+    if "demo_s" in res:
+        lines.append(f"avdb demo: {res['demo_s']} s ({res.get('demo_cpu_s')} s CPU), tune {res.get('tune_s')} s")
     lines.append(f"avdb --help: {res['cli_help_s']} s; cold avdb info {res.get('cold_info_s')} s, "
                  f"split {res.get('cold_split_s')} s (on the largest store)")
     return "\n".join(lines)
