@@ -335,7 +335,8 @@ from avdb.pipeline import run_demo
 res = run_demo(sys.argv[1], say=None)
 wall = time.perf_counter() - t0
 cpu = resource.getrusage(resource.RUSAGE_SELF)
-print(json.dumps({"wall": wall, "cpu": cpu.ru_utime + cpu.ru_stime, "stages": res["stages"]}))
+print(json.dumps({"wall": wall, "cpu": cpu.ru_utime + cpu.ru_stime, "stages": res["stages"],
+                  "stages_cpu": res["stages_cpu"]}))
 """
 
 
@@ -354,7 +355,7 @@ def demo_fields(*, say: Callable[[str], None] | None = None) -> dict:
     d = json.loads(r.stdout.strip().splitlines()[-1])
     stages = {k: round(v, 2) for k, v in d["stages"].items()}
     out = {"demo_s": round(d["wall"], 1), "demo_cpu_s": round(d["cpu"], 1), "demo_stages": stages,
-           "tune_s": stages.get("tune")}
+           "demo_stages_cpu": {k: round(v, 2) for k, v in d["stages_cpu"].items()}, "tune_s": stages.get("tune")}
     if say is not None:
         say(f"demo: {out['demo_s']} s ({out['demo_cpu_s']} s CPU), tune {out['tune_s']} s; stages "
             + ", ".join(f"{k} {v}" for k, v in stages.items()))

@@ -19,13 +19,16 @@ class StageClock:
 
     def __init__(self):
         self.seconds: dict[str, float] = {}
-        self._t = time.perf_counter()
+        self.cpu: dict[str, float] = {}         # CPU seconds of this process per stage (all threads)
+        self._t, self._c = time.perf_counter(), time.process_time()
 
     def lap(self, stage: str) -> float:
-        """Charge the time since the previous lap to ``stage``; returns that time."""
-        now = time.perf_counter()
+        """Charge the time since the previous lap to ``stage``; returns that (wall) time."""
+        now, cpu = time.perf_counter(), time.process_time()
         dt, self._t = now - self._t, now
         self.seconds[stage] = self.seconds.get(stage, 0.0) + dt
+        self.cpu[stage] = self.cpu.get(stage, 0.0) + cpu - self._c
+        self._c = cpu
         return dt
 
     def line(self) -> str:
@@ -107,7 +110,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     say(f"report: {index}  (open it in a browser; the player is on each take page)")
     say(f"store: {db}   total {time.perf_counter() - t0:.1f} s")
     say(clock.line())
-    return {"stages": dict(clock.seconds), "report": str(index), "store": str(db), "ablation": ablation,
+    return {"stages": dict(clock.seconds), "stages_cpu": dict(clock.cpu), "report": str(index), "store": str(db), "ablation": ablation,
             "runs": {m: {sp: v["cc_mean"] for sp, v in r["splits"].items()} for m, r in results.items()},
             "baselines": {b: {sp: v["cc_mean"] for sp, v in d.items()}
                           for b, d in results["avdb"]["baselines"].items()}}

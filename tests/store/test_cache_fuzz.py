@@ -47,17 +47,18 @@ def no_hang(seconds: int = 60):
 
 
 @pytest.fixture(scope="module")
-def cached(tmp_path_factory, demo_corpus):
-    """(store, wav, TextGrid, the clean synthesis, the cache file, its clean bytes)."""
-    from avdb.importer import import_path
-    from avdb.store import init_store
-    from avdb.store.corpus_ops import paper_split
+def cached(tmp_path_factory, demo_corpus, built_store):
+    """(store, wav, TextGrid, the clean synthesis, the cache file, its clean bytes), on a copy of the
+    shared demo store without its cache folder (imported and split once for the whole suite)."""
+    from avdb.store import open_store
     from avdb.synthesis.synthesizer import synth_file
 
-    store = init_store(tmp_path_factory.mktemp("cachefuzz") / "avdb.duckdb")
-    import_path(store, demo_corpus)
-    with store.begin() as conn:
-        paper_split(conn)
+    shared, _ = built_store
+    with shared.begin() as conn:
+        conn.exec_driver_sql("CHECKPOINT")
+    path = tmp_path_factory.mktemp("cachefuzz") / "avdb.duckdb"
+    shutil.copy(shared.path, path)
+    store = open_store(path)
     wav, tg = demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid"
     clean = synth_file(store, wav, tg, cfg=PAPER)                 # built, then saved in the cache
     files = list(cache_io.cache_dir(store.path).glob("selector-*.arrays"))
