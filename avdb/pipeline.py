@@ -57,7 +57,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.show import tune_summary
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
-    from avdb.synthesis.synthesizer import synth_split
+    from avdb.synthesis.synthesizer import Synthesizer
 
     if sentences < 1 or reps < 2:
         raise AvdbError("--sentences must be >= 1 and --reps >= 2 (one repetition is kept for validation)")
@@ -87,8 +87,9 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
             clock.lap("tune")
             say("tune: " + tune_summary(tuned))
         cfg = store_config(store, method)      # paper: always the paper's
+        synth = Synthesizer(store, cfg, writes=True)      # one warm selector for both splits
         for split in ("validation", "test"):
-            s = synth_split(store, split, run=method, cfg=cfg)
+            s = synth.split(split, run=method)
             say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")
         clock.lap("synth")
         results[method] = evaluate_run(store, method)

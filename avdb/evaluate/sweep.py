@@ -14,7 +14,7 @@ from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
 from avdb.select.methods import ablations, store_config
 from avdb.store.db import Store
-from avdb.synthesis.synthesizer import synth_split
+from avdb.synthesis.synthesizer import Synthesizer
 
 # What may be swept, with the type its values are parsed as: every row of the lever table.
 SWEEPABLE: dict[str, type] = dict(_levers.SWEEPABLE)
@@ -36,8 +36,9 @@ def parse_sweep(text: str) -> tuple[str, list]:
 
 def score_config(store: Store, name: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> dict:
     """Synthesize validation and test as run ``name`` and score it: {split: CC mean, perceptual}."""
+    synth = Synthesizer(store, cfg, writes=True)       # one warm selector for both splits (as synth_split builds)
     for split in ("validation", "test"):
-        synth_split(store, split, run=name, cfg=cfg, kind=kind, log=log)
+        synth.split(split, run=name, kind=kind, log=log)
     res = evaluate_run(store, name, baselines=False)
     out = {sp: res["splits"].get(sp, {}).get("cc_mean") for sp in ("validation", "test")}
     out["perceptual"] = {sp: res["splits"][sp].get("perceptual") for sp in res["splits"]}
