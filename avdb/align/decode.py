@@ -1,4 +1,4 @@
-"""Viterbi over a composed phone graph (numpy, log domain, vectorised over states).
+"""Viterbi over a composed phone graph (log domain; compiled, with a numpy oracle vectorised over states).
 
 The graph has N nodes (one phone each, 3 emitting states left to right). ``arcs[n, m]`` is the log
 weight of leaving node n's last state into node m's first state (−inf: no arc); ``start[m]`` and
@@ -34,7 +34,32 @@ class Alignment:
 
 
 def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
-    """Best path through ``g`` for emissions ``emit`` [T, N, 3] (log domain)."""
+    """Best path through ``g`` for emissions ``emit`` [T, N, 3] (log domain), compiled
+    (:mod:`avdb.align.kernels`); :func:`viterbi_graph_numpy` is the same in numpy (the oracle)."""
+    from avdb.align.kernels import graph_viterbi
+
+    T, N, _ = emit.shape
+    if T == 0:
+        raise ValueError("emit has no frames")
+    preds, pred_w = _sparse_arcs(g.arcs)
+    if preds is None:                                 # dense: every node is a predecessor, in order
+        preds, pred_w = np.tile(np.arange(N), (N, 1)), np.ascontiguousarray(g.arcs.T)
+    node_of, state_of, score = graph_viterbi(emit, g.start, g.final, g.loop, g.step, preds, pred_w)
+    if score <= NEG / 2:
+        raise ValueError("no path through the graph (too few frames for its phones?)")
+    return _segments(node_of, state_of, score)
+
+
+def _segments(node_of: np.ndarray, state_of: np.ndarray, score: float) -> Alignment:
+    T = len(node_of)
+    change = np.r_[True, (np.diff(node_of) != 0) | (np.diff(state_of) < 0)]
+    starts = np.flatnonzero(change)
+    ends = np.r_[starts[1:], T]
+    return Alignment(node_of[starts], starts, ends, state_of, score)
+
+
+def viterbi_graph_numpy(emit: np.ndarray, g: Graph) -> Alignment:
+    """:func:`viterbi_graph` in numpy, vectorised over states (the kernel's test oracle)."""
     T, N, _ = emit.shape
     if T == 0:
         raise ValueError("emit has no frames")
@@ -81,10 +106,7 @@ def viterbi_graph(emit: np.ndarray, g: Graph) -> Alignment:
             k -= 1
         elif b >= 0:
             n, k = int(b), 2
-    change = np.r_[True, (np.diff(node_of) != 0) | (np.diff(state_of) < 0)]
-    starts = np.flatnonzero(change)
-    ends = np.r_[starts[1:], T]
-    return Alignment(node_of[starts], starts, ends, state_of, score)
+    return _segments(node_of, state_of, score)
 
 
 def _sparse_arcs(arcs: np.ndarray, max_preds: int = 8):

@@ -24,7 +24,7 @@ import numpy as np
 
 from avdb.align.decode import viterbi_graph
 from avdb.align.graphs import text_graph
-from avdb.align.model import PhoneHMM, bigram, flat_states
+from avdb.align.model import PhoneHMM, bigram, flat_states, logsumexp_components, squares
 from avdb.config import SelfLabelConfig
 
 NEG = -1e30
@@ -52,7 +52,19 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
 
     ``emit`` [T, S] log emissions, ``loop``/``step`` [S] log self-loop / forward probabilities.
     Returns (γ [T, S] state occupancies, expected self-loop counts [S], expected forward counts
-    [S] (the last state's exit counts 1), log P(X))."""
+    [S] (the last state's exit counts 1), log P(X)). The recursions over frames run compiled
+    (:mod:`avdb.align.kernels`); :func:`forward_backward_numpy` is the same in numpy (the oracle).
+    They stay in the log domain: scaled recursions (probabilities renormalised per frame) were
+    measured to lose the path on flat-start models, whose states' forward probabilities within
+    a frame can differ by more than float64 holds (10^308) and later trade places."""
+    from avdb.align.kernels import chain_forward_backward
+
+    alpha, beta = chain_forward_backward(emit, loop, step)
+    return _posteriors(alpha, beta, emit, loop, step)
+
+
+def forward_backward_numpy(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
+    """:func:`forward_backward` with the recursions in numpy (the kernels' test oracle)."""
     T, S = emit.shape
     alpha = np.full((T, S), NEG)
     alpha[0, 0] = emit[0, 0]
@@ -61,7 +73,6 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
         prev = alpha[t - 1]
         move[1:] = prev[:-1] + step[:-1]
         alpha[t] = np.logaddexp(prev + loop, move) + emit[t]
-    log_p = float(alpha[T - 1, S - 1])
     beta = np.full((T, S), NEG)
     beta[T - 1, S - 1] = 0.0
     move = np.full(S, NEG)
@@ -69,6 +80,13 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
         nxt = emit[t + 1] + beta[t + 1]
         move[:-1] = step[:-1] + nxt[1:]
         beta[t] = np.logaddexp(loop + nxt, move)
+    return _posteriors(alpha, beta, emit, loop, step)
+
+
+def _posteriors(alpha, beta, emit, loop, step):
+    """(γ, expected self-loops, expected forward moves, log P(X)) from α and β."""
+    T, S = emit.shape
+    log_p = float(alpha[T - 1, S - 1])
     gamma = np.exp(np.minimum(alpha + beta - log_p, 0.0))
     nxt = emit[1:] + beta[1:]                                          # [T-1, S]
     xi_loop = np.exp(alpha[:-1] + loop + nxt - log_p).sum(0)
@@ -94,16 +112,15 @@ class Accumulators:
     def zeros(cls, G: int, M: int, D: int) -> Accumulators:
         return cls(np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D)), np.zeros(G), np.zeros(G))
 
-    def add(self, g: np.ndarray, post: np.ndarray, x: np.ndarray) -> None:
-        """Add component posteriors ``post`` [T, S, M] of utterance states mapped to global states ``g`` [S]."""
-        T, S, M = post.shape
-        uniq, inv = np.unique(g, return_inverse=True)
-        merge = (inv[None, :] == np.arange(len(uniq))[:, None]).astype(post.dtype)      # [U, S] one-hot
-        pg = (post.transpose(0, 2, 1) @ merge.T).transpose(0, 2, 1)                       # [T, U, M]
-        flat = pg.reshape(T, len(uniq) * M)
-        self.occ[uniq] += pg.sum(0)
-        self.first[uniq] += (flat.T @ x).reshape(len(uniq), M, -1)
-        self.second[uniq] += (flat.T @ (x * x)).reshape(len(uniq), M, -1)
+    def add(self, states: np.ndarray, post: np.ndarray, xx: np.ndarray) -> None:
+        """Add component posteriors ``post`` [T, U, M] of the distinct global ``states`` [U] for
+        frames ``xx`` = [x², x] [T, 2D] (:func:`avdb.align.model.squares`)."""
+        T, U, M = post.shape
+        D = xx.shape[1] // 2
+        stats = (post.reshape(T, U * M).T @ xx).reshape(U, M, 2 * D)
+        self.occ[states] += post.sum(0, dtype=np.float64)
+        self.second[states] += stats[..., :D]
+        self.first[states] += stats[..., D:]
 
 
 def state_ids(hmm: PhoneHMM, seq: list[str]) -> np.ndarray:
@@ -112,34 +129,43 @@ def state_ids(hmm: PhoneHMM, seq: list[str]) -> np.ndarray:
     return (p[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
 
 
-def em_pass(hmm: PhoneHMM, X: list[np.ndarray], seqs: list[list[str]]) -> Accumulators:
-    """One embedded re-estimation pass (E step) over every utterance (standardised features)."""
+def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
+    """E step of one utterance whose chain visits global states ``g`` [S] (a state may recur):
+    (distinct states [U], component posteriors [T, U, M] summed over the state's visits,
+    expected self-loops [S], expected forward moves [S], log P(X)) — posteriors None when no path."""
+    uniq, inv = np.unique(g, return_inverse=True)
+    from avdb.align.kernels import mixture_logsumexp
+
+    comp = hmm.gaussians().scores(xx, uniq)                                   # [T, U, M]
+    tot, resp = mixture_logsumexp(comp, posteriors=True)                      # [T, U], [T, U, M]
+    loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
+    gamma, xl, xs, log_p = forward_backward(tot[:, inv], loop, step)
+    if log_p <= NEG / 2:
+        return uniq, None, xl, xs, log_p
+    merge = (inv[:, None] == np.arange(len(uniq))[None, :]).astype(np.float64)  # [S, U] one-hot
+    post = (gamma @ merge)[..., None] * resp
+    return uniq, post, xl, xs, log_p
+
+
+def em_pass(hmm: PhoneHMM, XX: list[np.ndarray], seqs: list[list[str]]) -> Accumulators:
+    """One embedded re-estimation pass (E step) over every utterance (``XX``: [x², x] of the
+    standardised features, :func:`avdb.align.model.squares`)."""
     G, M, D = hmm.means.shape
     acc = Accumulators.zeros(G, M, D)
-    for x, seq in zip(X, seqs):
+    for xx, seq in zip(XX, seqs):
         g = state_ids(hmm, seq)
-        if len(x) < len(g):
+        if len(xx) < len(g):
             acc.skipped += 1
             continue
-        sel = sorted(set(hmm.index(q) for q in seq))
-        col = {p: i for i, p in enumerate(sel)}
-        comp = hmm.component_scores(x, sel, standardised=True)                 # [T, 3·|sel|, M]
-        local = np.array([col[hmm.index(q)] * 3 + k for q in seq for k in range(3)])
-        comp = comp[:, local, :]                                               # [T, S, M]
-        top = comp.max(2, keepdims=True)
-        tot = np.log(np.exp(comp - top).sum(2, keepdims=True)) + top          # [T, S, 1]
-        emit = tot[..., 0].astype(np.float64)
-        loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
-        gamma, xl, xs, log_p = forward_backward(emit, loop, step)
-        if log_p <= NEG / 2:
+        uniq, post, xl, xs, log_p = chain_posteriors(hmm, xx, g)
+        if post is None:
             acc.skipped += 1
             continue
-        post = gamma[..., None] * np.exp(comp - tot)
-        acc.add(g, post, x)
+        acc.add(uniq, post, xx)
         np.add.at(acc.loops, g, xl)
         np.add.at(acc.steps, g, xs)
         acc.log_p += log_p
-        acc.frames += len(x)
+        acc.frames += len(xx)
     return acc
 
 
@@ -258,13 +284,16 @@ def initial_models(phones: list[str], X, seqs, utts: list[Utterance], *, var_flo
                     np.zeros(D), np.ones(D))
 
 
-def realign(hmm: PhoneHMM, x: np.ndarray, utt: Utterance, optional_silence: float) -> list[str] | None:
+def realign(hmm: PhoneHMM, xx: np.ndarray, utt: Utterance, optional_silence: float) -> list[str] | None:
     """The phone sequence (pauses and pronunciations chosen) of the best path through the
-    utterance's transcript graph; None when the frames are too few for it."""
+    utterance's transcript graph (``xx``: [x², x] of its standardised features); None when the
+    frames are too few for it."""
     tg = text_graph(hmm, utt.prons, optional_silence)
-    sel = sorted({hmm.index(m) for m in tg.models})
+    sel = np.array(sorted({hmm.index(m) for m in tg.models}))
     col = {p: i for i, p in enumerate(sel)}
-    emit = hmm.emissions(x, sel, standardised=True)[:, [col[hmm.index(m)] for m in tg.models], :]
+    states = (sel[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+    emit = logsumexp_components(hmm.gaussians().scores(xx, states)).reshape(len(xx), len(sel), 3)
+    emit = emit[:, [col[hmm.index(m)] for m in tg.models], :].astype(np.float64)
     try:
         a = viterbi_graph(emit, tg.graph)
     except ValueError:
@@ -282,6 +311,7 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     allx = np.vstack([u.feats for u in utts])
     mean, std = allx.mean(0), allx.std(0) + 1e-6
     X = [((u.feats - mean) / std).astype(np.float32) for u in utts]
+    XX = [squares(x) for x in X]
     seqs = [u.first_sequence() for u in utts]
     hmm = initial_models(phones, X, seqs, utts, var_floor=cfg.var_floor)
     n_lab = sum(u.labelled is not None for u in utts)
@@ -291,7 +321,7 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     total = len(cfg.schedule)
     for k, step in enumerate(cfg.schedule, 1):
         if step == "em":
-            acc = em_pass(hmm, X, seqs)
+            acc = em_pass(hmm, XX, seqs)
             hmm = m_step(hmm, acc, var_floor=cfg.var_floor, min_occupancy=cfg.min_occupancy)
             m = int((hmm.weights > 0).sum(1).max())
             say(f"aligner round {k}/{total}: embedded re-estimation, ≤{m} Gaussians/state, "
@@ -299,16 +329,16 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
                 + (f" ({acc.skipped} takes too short for their text)" if acc.skipped else ""))
         elif step == "realign":
             pauses = 0
-            for i, (x, u) in enumerate(zip(X, utts)):
+            for i, (xx, u) in enumerate(zip(XX, utts)):
                 if u.labelled is None:
-                    seq = realign(hmm, x, u, cfg.optional_silence)
+                    seq = realign(hmm, xx, u, cfg.optional_silence)
                     if seq is not None:
                         seqs[i] = seq
                         pauses += max(0, sum(q == "sil" for q in seq[1:-1]))
             say(f"aligner round {k}/{total}: Viterbi realignment, {pauses} pauses between words")
         elif step.startswith("split"):
             if acc is None:
-                acc = em_pass(hmm, X, seqs)
+                acc = em_pass(hmm, XX, seqs)
             hmm = split_mixtures(hmm, int(step[5:]), acc.occ, min_occupancy=cfg.min_occupancy)
             say(f"aligner round {k}/{total}: mixtures split to ≤{int(step[5:])} Gaussians/state")
         else:

@@ -32,6 +32,44 @@ def features(mfcc: np.ndarray) -> np.ndarray:
     return np.vstack([m, d1, d2]).T[: len(mfcc)]
 
 
+def squares(x: np.ndarray) -> np.ndarray:
+    """[x², x] [T, 2D] (float32): what :class:`GaussianTable` scores."""
+    x = np.asarray(x, np.float32)
+    return np.hstack([x * x, x])
+
+
+def logsumexp_components(ll: np.ndarray) -> np.ndarray:
+    """log Σ_m exp(ll[..., m]) over the last axis (the mixture's log-likelihood), compiled."""
+    from avdb.align.kernels import mixture_logsumexp
+
+    return mixture_logsumexp(ll)
+
+
+@dataclass(frozen=True)
+class GaussianTable:
+    """The diagonal Gaussians of G states × M components as ``[x², x] @ A + b`` (float32):
+    ``A = [−½ σ⁻²; μ σ⁻²]`` [2D, G · M], ``b = −½ (Σ μ² σ⁻² + Σ log 2πσ²) + log w`` [G · M]."""
+
+    A: np.ndarray
+    b: np.ndarray
+    M: int
+
+    @classmethod
+    def of(cls, weights: np.ndarray, means: np.ndarray, variances: np.ndarray) -> GaussianTable:
+        G, M, D = means.shape
+        inv = 1.0 / variances
+        A = np.concatenate([-0.5 * inv, means * inv], axis=2).reshape(G * M, 2 * D).T
+        b = -0.5 * ((means ** 2 * inv).sum(-1) + np.log(2 * np.pi * variances).sum(-1)) \
+            + np.log(np.maximum(weights, 1e-12))
+        return cls(np.ascontiguousarray(A, dtype=np.float32), b.reshape(-1).astype(np.float32), M)
+
+    def scores(self, xx: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Log ``w N(x)`` [T, len(states), M] of the components of ``states`` (global indices) for
+        ``xx`` = :func:`squares` of standardised features."""
+        cols = (np.asarray(states)[:, None] * self.M + np.arange(self.M)[None, :]).reshape(-1)
+        return (xx @ self.A[:, cols] + self.b[cols]).reshape(len(xx), len(states), self.M)
+
+
 @dataclass
 class PhoneHMM:
     phones: list[str]
@@ -46,9 +84,16 @@ class PhoneHMM:
     feat_std: np.ndarray     # [D]
     config: dict = field(default_factory=dict)
     summary: dict = field(default_factory=dict)
+    _table: GaussianTable | None = field(default=None, init=False, repr=False, compare=False)
 
     def index(self, phone: str) -> int:
         return self.phones.index(phone)
+
+    def gaussians(self) -> GaussianTable:
+        """Every Gaussian's log-density as one linear map of [x², x] (computed once per model)."""
+        if self._table is None:
+            self._table = GaussianTable.of(self.weights, self.means, self.variances)
+        return self._table
 
     def component_scores(self, feats: np.ndarray, phones: list[int] | None = None, *,
                          standardised: bool = False) -> np.ndarray:
@@ -58,19 +103,12 @@ class PhoneHMM:
         x = (feats if standardised else (feats - self.feat_mean) / self.feat_std).astype(np.float32)
         sel = np.arange(len(self.phones)) if phones is None else np.asarray(phones)
         states = (sel[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
-        mu, var, w = self.means[states], self.variances[states], self.weights[states]
-        inv = (1.0 / var).astype(np.float32)                          # [S, M, D]
-        S, M, D = mu.shape
-        quad = (x * x) @ inv.reshape(S * M, D).T - 2.0 * x @ (mu * inv).reshape(S * M, D).T
-        const = (mu ** 2 * inv).sum(-1) + np.log(2 * np.pi * var).sum(-1)                  # [S, M]
-        return -0.5 * (quad.reshape(len(x), S, M) + const[None]) + np.log(np.maximum(w, 1e-12))[None]
+        return self.gaussians().scores(squares(x), states)
 
     def emissions(self, feats: np.ndarray, phones: list[int] | None = None, *,
                   standardised: bool = False) -> np.ndarray:
         """Log emission scores [T, P, 3] of every state (or of ``phones`` only: [T, len(phones), 3])."""
-        ll = self.component_scores(feats, phones, standardised=standardised)
-        top = ll.max(axis=2, keepdims=True)
-        out = top[..., 0] + np.log(np.exp(ll - top).sum(axis=2))
+        out = logsumexp_components(self.component_scores(feats, phones, standardised=standardised))
         n = len(self.phones) if phones is None else len(phones)
         return out.reshape(len(feats), n, 3).astype(np.float64)
 

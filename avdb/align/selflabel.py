@@ -130,12 +130,41 @@ def _silence(take) -> list[Interval]:
     return [Interval(0.0, take.audio.duration_s, "sil")]
 
 
+def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
+    """Force-align every take of ``plan`` with ``hmm``: (takes, refused take notes, phone back-offs)."""
+    from avdb.align.coverage import text_coverage
+    from avdb.align.graphs import force_align
+
+    HOP_S = FEATURE_HOP_S
+    out, refused, backoff = [], [], {}
+    for t in plan.data.takes:
+        if t.name in plan.silent:
+            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
+            continue
+        if t.name not in plan.to_align:
+            out.append(t)
+            continue
+        words, labels = plan.transcripts[t.name]
+        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
+        try:
+            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
+                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
+        except ValueError:
+            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
+                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
+        backoff.update(fa.backoff)
+        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
+        if cov.share > cfg.coverage_refuse:
+            refused.append(f"{t.name} ({cov.describe()})")
+        out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
+    return out, refused, backoff
+
+
 def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                   say: Callable[[str], None] | None = None):
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
-    from avdb.align.coverage import text_coverage
     from avdb.align.flatstart import Utterance, train_flat_start
-    from avdb.align.graphs import force_align
+    from avdb.align.kernels import one_blas_thread
 
     HOP_S = FEATURE_HOP_S
     data = plan.data
@@ -159,29 +188,10 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                       min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
             if T >= 3 * len(spans):
                 utts.append(Utterance(t.name, x, [], labelled=spans))
-    hmm = train_flat_start(utts, cfg=cfg, say=say)
-    say(f"aligner: aligning {len(plan.to_align)} takes")
-    out, refused, backoff = [], [], {}
-    for t in data.takes:
-        if t.name in plan.silent:
-            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
-            continue
-        if t.name not in plan.to_align:
-            out.append(t)
-            continue
-        words, labels = plan.transcripts[t.name]
-        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
-        try:
-            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
-                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
-        except ValueError:
-            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
-                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
-        backoff.update(fa.backoff)
-        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
-        if cov.share > cfg.coverage_refuse:
-            refused.append(f"{t.name} ({cov.describe()})")
-        out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
+    with one_blas_thread():
+        hmm = train_flat_start(utts, cfg=cfg, say=say)
+        say(f"aligner: aligning {len(plan.to_align)} takes")
+        out, refused, backoff = _align_takes(plan, hmm, feats, cfg)
     if refused:
         raise InputError(data.spec.folder / "takes.tsv",
                          f"the text of {len(refused)} take{'s' if len(refused) > 1 else ''} plainly does not cover "
@@ -195,7 +205,6 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         notes.append("phones aligned with a model of their class: "
                      + ", ".join(f"{p}→{q}" for p, q in sorted(backoff.items())))
     return dataclasses.replace(data, takes=out, warnings=tuple(data.warnings) + tuple(notes)), summary
-
 
 
 def restore_labels(conn, session_id: int, data):

@@ -327,23 +327,38 @@ def test_forward_backward_equals_brute_force_over_all_paths():
     np.testing.assert_allclose(xl + xs, gamma.sum(0))   # every visit stays, moves on or (last state) ends
 
 
-def test_accumulators_sum_every_occurrence_of_a_repeated_phone():
-    from avdb.align.flatstart import Accumulators
+def test_em_statistics_sum_every_occurrence_of_a_repeated_phone():
+    """The E step merges a phone's visits (phone 1, phone 0, phone 1 again) into its one model's
+    statistics: equal to summing the posteriors of each visit on its own."""
+    from avdb.align.flatstart import Accumulators, chain_posteriors, forward_backward_numpy
+    from avdb.align.model import PhoneHMM, squares
 
     rng = np.random.default_rng(0)
-    T, M, D, G = 50, 3, 4, 12
-    g = np.array([3, 4, 5, 0, 1, 2, 3, 4, 5])          # phone 1, phone 0, phone 1 again
-    post, x = rng.random((T, len(g), M)), rng.random((T, D))
-    acc = Accumulators.zeros(G, M, D)
-    acc.add(g, post, x)
-    occ, first, second = np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D))
+    T, M, D, P = 50, 3, 4, 4
+    hmm = PhoneHMM([f"p{i}" for i in range(P)], rng.dirichlet(np.ones(M), 3 * P), rng.normal(0, 1, (3 * P, M, D)),
+                   rng.uniform(0.5, 2, (3 * P, M, D)), np.log(np.full((P, 3), 0.7)), np.log(np.full((P, 3), 0.3)),
+                   np.zeros((P, P)), np.zeros(P), np.zeros(D), np.ones(D))
+    g = np.array([3, 4, 5, 0, 1, 2, 3, 4, 5])
+    x = rng.normal(0, 1, (T, D)).astype(np.float32)
+    xx = squares(x)
+    acc = Accumulators.zeros(3 * P, M, D)
+    uniq, post, xl, xs, log_p = chain_posteriors(hmm, xx, g)
+    acc.add(uniq, post, xx)
+    comp = hmm.gaussians().scores(xx, g).astype(np.float64)             # [T, S, M], one column per visit
+    emit = np.logaddexp.reduce(comp, axis=2)
+    gamma, xl_ref, xs_ref, lp_ref = forward_backward_numpy(emit, hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g])
+    visit = gamma[..., None] * np.exp(comp - emit[..., None])
+    occ, first, second = np.zeros((3 * P, M)), np.zeros((3 * P, M, D)), np.zeros((3 * P, M, D))
     for s, gs in enumerate(g):
-        occ[gs] += post[:, s].sum(0)
-        first[gs] += post[:, s].T @ x
-        second[gs] += post[:, s].T @ (x * x)
-    np.testing.assert_allclose(acc.occ, occ)
-    np.testing.assert_allclose(acc.first, first)
-    np.testing.assert_allclose(acc.second, second)
+        occ[gs] += visit[:, s].sum(0)
+        first[gs] += visit[:, s].T @ x
+        second[gs] += visit[:, s].T @ (x * x)
+    assert log_p == pytest.approx(lp_ref, rel=1e-6)
+    np.testing.assert_allclose(xl, xl_ref, rtol=1e-5)
+    np.testing.assert_allclose(acc.occ, occ, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(acc.first, first, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(acc.second, second, rtol=1e-4, atol=1e-6)
+    assert acc.occ.sum() == pytest.approx(T)                            # every frame is counted once
 
 
 def test_a_phone_without_a_model_backs_off_to_its_class_or_names_the_word():
