@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from avdb.errors import ConfigError
+from avdb.levers import paper_value as _paper
+from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS  # noqa: F401  (defined in avdb.mpeg4; many modules import them from here)
 
-FAP_IDS: tuple[int, ...] = (3, 14, 15, 16, 17, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60)
-FAP_COLUMNS: tuple[str, ...] = tuple(f"fap{i}" for i in FAP_IDS)
 N_MFCC = 16
 MFCC_COLUMNS: tuple[str, ...] = tuple(f"c{i}" for i in range(1, N_MFCC + 1))
 SPLITS: tuple[str, ...] = ("train", "validation", "test", "none")   # takes.split
@@ -82,12 +82,14 @@ class SelectConfig:
     """Unit selection (DESIGN.md §5, paper Eq. 2–4).
 
     ``method`` is ``"paper"`` (Eq. 2–4 only) or ``"avdb"`` (the improved selection; its levers
-    are the fields below ``method``, each of which can be switched off).
+    are the fields below ``method``, each of which can be switched off). The defaults of ``alpha``,
+    ``candidates``, ``prefilter`` and every lever, and what each one does, are their rows of the
+    lever table :data:`avdb.levers.TABLE` (the ``paper`` values).
     """
 
-    alpha: float = 0.5
-    candidates: int = 30
-    prefilter: int = 200
+    alpha: float = _paper("alpha")
+    candidates: int = _paper("candidates")
+    prefilter: int = _paper("prefilter")
     context_weights: tuple[float, float, float] = (1.0, 0.5, 0.25)  # w0, w±1, w±2
     edge_penalty: float = 1.0    # cost of a missing context neighbour (units of d_med, the median
     backoff_penalty: float = 1.0  # one-phone acoustic distance); added cost per back-off level
@@ -96,25 +98,19 @@ class SelectConfig:
     fps: float = 75.0
     brute_force: bool = False    # no pre-filter and no candidate limit (bench only)
     method: str = "paper"
-    # avdb levers (all 0 in "paper"; each one off restores the paper's selection exactly):
-    class_weight: float = 0.0    # cost per neighbour whose phone class (viseme) differs (× d_med)
-    duration_weight: float = 0.0  # cost of |log(unit duration / target duration)| (× d_med)
-    guide_weight: float = 0.0    # distance of the unit's FAPs to the mean trajectory of its phone in
-                                 # this class context (the statistical trajectory target), × d_med
-    guide_blend: float = 0.0     # share of the statistical trajectory target mixed into the output
-    trajectory_smooth: float = 0.0  # min-acceleration smoothing of the output, time constant in ms
-    guide_window: float = 0.0    # 1: the phone_window regressor (Taylor et al. 2017) is the guide of
-                                 # guide_weight / guide_blend instead of the 3-knot means
-    join_velocity: float = 0.0   # weight of the velocity (Δ FAP, FAPU per frame) mismatch in Eq. 4
-    warp_natural: float = 0.0    # 0: linear warp of each unit; 1: units play at their own recorded
-                                 # speed about their centre (phone-internal timing kept)
-    fap_smooth: float = 0.0      # 1: trajectory_smooth per FAP, scaled by each FAP's recorded time
-                                 # constant (training split); 0: one time constant for all
-    lead_ms: float = 0.0         # the output at t shows the selected motion at t + lead_ms (lips lead
-                                 # the sound: a talker's own audio-visual timing), ms
-    guide_evidence: float = 0.0  # k (units): the guide's weight (guide_weight, guide_blend) for a target
-                                 # × n/(n + k), n = training units of its phone (a guide of few units
-                                 # is trusted less); 0: full weight whatever n
+    # avdb levers (all 0 in "paper"; each one off restores the paper's selection exactly; see avdb.levers):
+    class_weight: float = _paper("class_weight")
+    duration_weight: float = _paper("duration_weight")
+    guide_weight: float = _paper("guide_weight")
+    guide_blend: float = _paper("guide_blend")
+    trajectory_smooth: float = _paper("trajectory_smooth")
+    guide_window: float = _paper("guide_window")
+    join_velocity: float = _paper("join_velocity")
+    warp_natural: float = _paper("warp_natural")
+    fap_smooth: float = _paper("fap_smooth")
+    lead_ms: float = _paper("lead_ms")
+    guide_evidence: float = _paper("guide_evidence")
+    mfcc_normalise: float = _paper("mfcc_normalise")
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
@@ -153,17 +149,21 @@ class ExportConfig:
     video_fps: float = 30.0       # .mp4 (players and editors expect a video rate)
     timecode_fps: float = 60.0    # Live Link Face timecode frames (FF) per second
     video_size: tuple[int, int] = (960, 480)   # width, height in pixels (front + profile)
-    anticipation_s: float = 0.04  # mouth cues start this much before their phone (Rhubarb-style)
-    tween_s: float = 0.04         # in-between cue length (C between A/B and D, E between C/D and F)
-    min_cue_s: float = 0.03       # shorter cues merge into a neighbour
+    anticipation_s: float = 0.04  # mouth cues and visemes start this much before their phone (Rhubarb-style)
+    tween_s: float = 0.06         # in-between cue length (C between A/B and D, E between C/D and F), room allowing
+    min_tween_s: float = 0.05     # an in-between that cannot last this long is left out (24 fps: 0.0417 s a frame)
+    min_cue_s: float = 0.07       # every other cue lasts at least this long (Rhubarb's own); a closure A is kept
+    viseme_fade_s: float = 0.04   # visemes cross-fade over this long around each phone boundary
     long_l_s: float = 0.09        # an L at least this long is shape H
     open_d: float = 0.55          # JawOpen over a vowel at or above which C becomes D
     open_c: float = 0.15          # … below which an open vowel is only B
 
     def __post_init__(self):
-        for k in ("fps", "arkit_fps", "video_fps", "timecode_fps"):
+        for k in ("fps", "arkit_fps", "video_fps", "timecode_fps", "min_tween_s", "min_cue_s"):
             if getattr(self, k) <= 0:
                 raise ConfigError(f"{k}={getattr(self, k)} must be positive")
+        if self.tween_s < self.min_tween_s:
+            raise ConfigError(f"tween_s={self.tween_s} must be at least min_tween_s={self.min_tween_s}")
 
 
 @dataclass(frozen=True)
@@ -193,6 +193,7 @@ class SelfLabelConfig:
     var_floor: float = 0.01          # variance floor, × the global variance of each feature
     min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
+    silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
 
 
 T = TypeVar("T")
@@ -227,3 +228,66 @@ def replace(cfg: T, **changes) -> T:
     return from_dict(type(cfg), {**to_dict(cfg), **changes})
 
 
+
+
+@dataclass(frozen=True)
+class GenericConfig:
+    """The generic English front end for voices outside the corpus (``--aligner generic``, DESIGN.md
+    §13, ``align/generic.py``): pocketsphinx's en-us model, and the confidence that refuses labels it
+    cannot vouch for (``align/confidence.py``; each threshold below was set on generated cases, see
+    issue 23's notes)."""
+
+    # pocketsphinx search (alignment of one known text is a small search: wide beams cost little and
+    # keep fast speech from being pruned away; pocketsphinx's own defaults are 1e-48 / 7e-29)
+    beam: float = 1e-100          # every frame, and phone transitions
+    word_beam: float = 1e-80      # word exits
+    silence_prob: float = 0.005   # probability of a pause between two words (pocketsphinx ``silprob``)
+    phone_pass: bool = True       # False: skip pocketsphinx's phone pass, split phones within words
+    # speech detector (loud, voiced frames of the audio itself, for the share of speech explained)
+    vad_window_s: float = 0.04    # analysis window (two periods of a 50 Hz voice)
+    vad_hop_s: float = 0.010      # hop
+    vad_floor_percentile: float = 10.0  # the noise floor: this percentile of the frame energies (dB)
+    vad_margin_db: float = 12.0   # a frame is speech when its energy is this far above the floor …
+    vad_range_db: float = 35.0    # … and no further than this below the loudest frames (99th percentile)
+    vad_highpass_hz: float = 70.0  # the detector hears the audio above this (rumble and thumps are not speech)
+    vad_voicing: float = 0.5      # … and voiced: normalised autocorrelation at the pitch period (noise ≈ 0.2)
+    # confidence: labels are refused (``Confidence.ok`` false) when any check fails; set on the
+    # generated cases of tools/measure_generic.py (flite and espeak-ng voices, noise)
+    min_explained: float = 0.80   # share of the speech frames inside non-silence phones (right texts ≥ 0.855)
+    max_implausible: float = 0.15  # share of the phones' speech time in phones longer than their limit
+    min_fit: float = -3.9         # mean log-likelihood per speech frame of the aligned phones, nats below
+                                  # the best-scoring model state of that frame (generated right texts
+                                  # −0.8 … −3.8, another sentence's text −4.0 … −8.0)
+    min_agreement: float = 0.5    # recognition against a given text: 1 − word error rate
+    # the longest plausible phone per phone class (avdb/corpus/phones.py), s
+    max_phone_s: tuple[tuple[str, float], ...] = (
+        ("rounded_vowel", 0.6), ("open_vowel", 0.6), ("front_vowel", 0.6), ("central_vowel", 0.6),
+        ("bilabial", 0.4), ("labiodental", 0.4), ("dental", 0.3), ("alveolar", 0.45),
+        ("postalveolar", 0.4), ("palatal", 0.3), ("labiovelar", 0.3), ("velar", 0.35), ("glottal", 0.3))
+    max_other_s: float = 0.4      # a phone of no class above
+    # speaker detection for --aligner auto (align/speaker.py): one diagonal GMM per store speaker
+    speaker_components: int = 8   # Gaussians per speaker (fewer for a speaker of few frames)
+    speaker_max_frames: int = 20000  # frames per speaker the mixtures are fitted on (a seeded sample)
+    speaker_holdout: int = 4      # every 4th take of a speaker is held out to calibrate its threshold
+    speaker_margin: float = 3.0   # threshold = lowest held-out score − margin × their spread (MAD) …
+    speaker_min_spread: float = 1.0  # … the spread taken as at least this (nats per frame)
+    speaker_segment_s: float = 1.0   # held-out takes are scored in stretches this long (s)
+    speaker_max_spread: float = 0.3  # |mean log(cepstral std / the speaker's)| a recording of the speaker may
+                                     # show (held-out demo takes: within ±0.06; white noise −0.57)
+
+    @property
+    def speaker_segment_frames(self) -> int:
+        return max(10, int(round(self.speaker_segment_s / 0.01)))
+
+    def __post_init__(self):
+        # a config read back from JSON holds lists: keep the pairs hashable
+        object.__setattr__(self, "max_phone_s", tuple((str(c), float(v)) for c, v in self.max_phone_s))
+        for k in ("min_explained", "max_implausible", "min_agreement"):
+            if not 0.0 <= getattr(self, k) <= 1.0:
+                raise ConfigError(f"{k}={getattr(self, k)} must be between 0 and 1")
+        if self.min_fit >= 0:
+            raise ConfigError(f"min_fit={self.min_fit} must be negative (nats per frame below the best state)")
+        if self.speaker_components < 1 or self.speaker_holdout < 2 or self.speaker_max_frames < 100:
+            raise ConfigError("speaker_components ≥ 1, speaker_holdout ≥ 2 and speaker_max_frames ≥ 100 are needed")
+        if not 0 < self.beam < 1 or not 0 < self.word_beam < 1:
+            raise ConfigError("beam and word_beam must be between 0 and 1 (pocketsphinx beam widths)")

@@ -22,12 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from avdb.align.decode import viterbi_graph
+from avdb.align.decode import NEG_INF, viterbi_graph
 from avdb.align.graphs import text_graph
 from avdb.align.model import PhoneHMM, bigram, flat_states, logsumexp_components, squares
 from avdb.config import SelfLabelConfig
-
-NEG = -1e30
 
 
 @dataclass
@@ -66,16 +64,16 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
 def forward_backward_numpy(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
     """:func:`forward_backward` with the recursions in numpy (the kernels' test oracle)."""
     T, S = emit.shape
-    alpha = np.full((T, S), NEG)
+    alpha = np.full((T, S), NEG_INF)
     alpha[0, 0] = emit[0, 0]
-    move = np.full(S, NEG)
+    move = np.full(S, NEG_INF)
     for t in range(1, T):
         prev = alpha[t - 1]
         move[1:] = prev[:-1] + step[:-1]
         alpha[t] = np.logaddexp(prev + loop, move) + emit[t]
-    beta = np.full((T, S), NEG)
+    beta = np.full((T, S), NEG_INF)
     beta[T - 1, S - 1] = 0.0
-    move = np.full(S, NEG)
+    move = np.full(S, NEG_INF)
     for t in range(T - 2, -1, -1):
         nxt = emit[t + 1] + beta[t + 1]
         move[:-1] = step[:-1] + nxt[1:]
@@ -140,7 +138,7 @@ def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
     tot, resp = mixture_logsumexp(comp, posteriors=True)                      # [T, U], [T, U, M]
     loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
     gamma, xl, xs, log_p = forward_backward(tot[:, inv], loop, step)
-    if log_p <= NEG / 2:
+    if log_p <= NEG_INF / 2:
         return uniq, None, xl, xs, log_p
     merge = (inv[:, None] == np.arange(len(uniq))[None, :]).astype(np.float64)  # [S, U] one-hot
     post = (gamma @ merge)[..., None] * resp

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-NEG = -1e30
+from avdb.align.decode import NEG_INF as NEG
 
 
 def _build():

@@ -19,30 +19,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avdb import levers as _levers
 from avdb.config import FAP_COLUMNS, SelectConfig, replace, to_dict, to_json
 from avdb.errors import StoreError
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.evaluate.perceptual import perceptual
 from avdb.evaluate.run import evaluate_run
-from avdb.store import runs_io
+from avdb.store import frames_io, runs_io
 from avdb.store.db import Store
 
 SPLIT = "validation"
-# The levers and the values tried (0 = off). Order matters little: rounds repeat.
-GRID: dict[str, tuple] = {
-    "guide_window": (0.0, 1.0),
-    "guide_blend": (0.0, 0.25, 0.5, 0.75),     # < 1: part of every frame stays from recorded units
-    "guide_weight": (0.0, 3.0, 10.0, 30.0),
-    "trajectory_smooth": (0.0, 15.0, 25.0, 40.0),
-    "class_weight": (0.0, 0.5, 1.0, 2.0),
-    "join_velocity": (0.0, 1.0, 3.0),
-    "warp_natural": (0.0, 0.5, 1.0),
-    "fap_smooth": (0.0, 1.0),
-    "lead_ms": (-20.0, -10.0, 0.0, 10.0, 20.0, 30.0),
-    "guide_evidence": (0.0, 3.0, 10.0, 30.0),
-    "alpha": (0.3, 0.5, 0.7),
-    "candidates": (15, 30, 60),
-}
+# The levers and the values tried (0 = off), in the order visited: the ``grid`` of every row of the
+# lever table (avdb/levers.py). Order matters little: rounds repeat.
+GRID: dict[str, tuple] = dict(_levers.GRID)
 
 
 @dataclass(frozen=True)
@@ -61,10 +50,10 @@ class ValidationData:
 def validation_data(conn) -> ValidationData:
     """Read the validation split (and nothing else held out)."""
     from avdb.evaluate.run import split_phones
-    from avdb.select.synth import split_items
+    from avdb.synthesis.synthesizer import split_items
 
     items = split_items(conn, SPLIT)
-    rec = runs_io.frames_of(conn, "fap_frames", "take_id IN (SELECT id FROM takes WHERE split = ?)", (SPLIT,))
+    rec = frames_io.recorded_frames(conn, split=SPLIT)
     return ValidationData([it.take_id for it in items], [it.targets for it in items], [it.times for it in items],
                           rec["take_id"].astype(np.int64), rec["t_s"],
                           np.column_stack([rec[c] for c in FAP_COLUMNS]), split_phones(conn, SPLIT))
@@ -72,9 +61,9 @@ def validation_data(conn) -> ValidationData:
 
 def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -> dict:
     """Synthesize every validation take with ``cfg`` (in memory) and score it."""
-    from avdb.select.synth import Synthesizer
+    from avdb.synthesis.synthesizer import Synthesizer
 
-    res = Synthesizer(store, cfg, speaker="all").select(data.targets, data.times)
+    res = Synthesizer(store, cfg, speaker="all", writes=True).select(data.targets, data.times)
     synth = np.vstack([r.frames for r in res])
     p = perceptual(synth, data.recorded, data.take, data.t_s, data.phones)
     return {"cc": nanmean(cc(synth, data.recorded)), "bilabial_closure": p["bilabial_closure"],
@@ -118,22 +107,40 @@ def coordinate_search(score: Callable[[SelectConfig], dict], start: SelectConfig
     return best, table, value(best)
 
 
+def no_validation_message(c: dict[str, int]) -> str:
+    """Why there is nothing to tune on, and what would help (a store of one take cannot be split);
+    ``c`` is :func:`avdb.store.splits.repetition_counts`."""
+    from avdb.wording import plural
+
+    if c["repeated"] == 0:
+        held = (f"its {plural(c['sentences'], 'sentence')} {'is' if c['sentences'] == 1 else 'are each'} recorded once"
+                if c["sentences"] else "no take records a sentence")
+        return (f"no validation takes: tuning scores each setting on a held-out repetition of a sentence whose other "
+                f"repetitions train, and the store has {plural(c['takes'], 'take')}: {held} — import at least two "
+                "takes of one sentence (more repetitions of more sentences tune better), then `avdb split`")
+    return (f"no validation takes although {plural(c['repeated'], 'sentence')} "
+            f"{'is' if c['repeated'] == 1 else 'are'} recorded more than once — run `avdb split` "
+            "(or `avdb split --set TAKE=validation`)")
+
+
 def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2, progress=None) -> dict:
     """Tune ``avdb`` on validation; store it as the default ``avdb`` configuration.
 
     Returns {"config", "start", "search" (the table), "validation" (the best's scores), "seconds"}."""
     from avdb.select.methods import method_config
-    from avdb.select.synth import synth_split
+    from avdb.store.splits import repetition_counts
     from avdb.store.units_io import training_state
+    from avdb.synthesis.synthesizer import synth_split
 
     t0 = time.perf_counter()
     grid = GRID if grid is None else grid
     with store.connect() as conn:
+        counts = repetition_counts(conn)
+        if not counts["validation"]:           # (before validation_data, whose error only says "split")
+            raise StoreError(no_validation_message(counts))
         start = method_config("avdb")
         data = validation_data(conn)
         state = training_state(conn)
-    if not data.take_ids:
-        raise StoreError("no validation takes — run `avdb split` first")
 
     def score(cfg):
         s = score_on_validation(store, data, cfg)
@@ -144,20 +151,12 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
     best, table, best_score = coordinate_search(score, replace(start, method="avdb"), grid, rounds=rounds)
     with store.begin() as conn:
         runs_io.put_tuned(conn, "avdb", json.dumps(to_dict(best), sort_keys=True), table, state)
+        from avdb.calibration import refresh_calibration
+
+        refresh_calibration(conn)
     synth_split(store, SPLIT, run="tune", cfg=best, kind="tune", log={"tune": {"rounds": rounds}})
     evaluate_run(store, "tune", baselines=False)      # its validation CC, for the report's run list
     return {"config": to_dict(best), "start": to_dict(start), "search": table,
             "validation": best_score,
             "seconds": time.perf_counter() - t0}
 
-
-def search_table(table: list[dict]) -> str:
-    """The search as a plain-text table (rounded for printing)."""
-    f = lambda v: "   -  " if v is None else f"{v:6.3f}"  # noqa: E731
-    lines = [f"{'round':>5}  {'lever':<18} {'value':>7}  {'val CC':>6}  {'closure':>7}  {'lag':>3}  chosen"]
-    for r in table:
-        v = "" if r["value"] is None else f"{r['value']:g}"
-        lag = "-" if r.get("lag_frames") is None else str(r["lag_frames"])
-        lines.append(f"{r['round']:>5}  {r['lever']:<18} {v:>7}  {f(r['cc'])}  {f(r.get('bilabial_closure'))}  "
-                     f"{lag:>3}  {'*' if r['chosen'] else ''}")
-    return "\n".join(lines)

@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 from avdb.config import ExportConfig
+from avdb.formats.outpath import write_text
 
 
 def _t(cs: int) -> str:
@@ -42,10 +43,10 @@ def rhubarb_tsv(cues: list[tuple[int, int, str]], *, duration_cs: int) -> str:
 
 
 def cues_of(anim, cfg: ExportConfig = ExportConfig()) -> list[tuple[int, int, str]]:
-    from avdb.formats.animation import mouth_channels
+    from avdb.formats.channels import mouth_channels
     from avdb.retarget.mouth import mouth_cues
 
-    ch = mouth_channels(anim)
+    ch = mouth_channels(anim, cfg)
     return mouth_cues(anim.phones, duration_s=anim.duration_s, times=anim.times, jaw_open=ch["jaw_open"],
                       protrusion=ch["protrusion"], cfg=cfg)
 
@@ -59,5 +60,5 @@ def write_rhubarb(path: str | Path, anim, *, cfg: ExportConfig = ExportConfig())
     else:
         sound = str(Path(anim.audio_path).resolve()) if anim.audio_path else ""
         text = rhubarb_json(cues, sound_file=sound, duration_cs=duration_cs)
-    Path(path).write_text(text, encoding="utf-8")
+    write_text(path, text, encoding="utf-8")
     return len(cues)
