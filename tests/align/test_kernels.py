@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from avdb.align.decode import NEG, Graph, viterbi_graph, viterbi_graph_numpy
+from avdb.align.decode import NEG_INF as NEG
+from avdb.align.decode import Graph, viterbi_graph, viterbi_graph_numpy
 from avdb.align.flatstart import forward_backward, forward_backward_numpy
 
 
