@@ -57,8 +57,7 @@ def forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
     a frame can differ by more than float64 holds (10^308) and later trade places."""
     from avdb.align.kernels import chain_forward_backward
 
-    alpha, beta = chain_forward_backward(emit, loop, step)
-    return _posteriors(alpha, beta, emit, loop, step)
+    return chain_forward_backward(emit, loop, step)
 
 
 def forward_backward_numpy(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):

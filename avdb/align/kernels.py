@@ -58,6 +58,27 @@ def _build():
         return alpha, beta
 
     @numba.njit(cache=True)
+    def chain_posteriors(alpha, beta, emit, loop, step, log_p):  # pragma: no cover
+        """γ, expected self-loops and forward moves from α and β, in the order numpy computes
+        ``flatstart._posteriors`` (sums over frames in frame order)."""
+        T, S = emit.shape
+        gamma = np.empty((T, S))
+        for t in range(T):
+            for s in range(S):
+                gamma[t, s] = math.exp(min(alpha[t, s] + beta[t, s] - log_p, 0.0))
+        xl = np.zeros(S)
+        xs = np.ones(S)
+        for s in range(S - 1):
+            xs[s] = 0.0
+        for t in range(T - 1):
+            for s in range(S):
+                nxt = emit[t + 1, s] + beta[t + 1, s]
+                xl[s] += math.exp(alpha[t, s] + loop[s] + nxt - log_p)
+                if s < S - 1:
+                    xs[s] += math.exp(alpha[t, s] + step[s] + (emit[t + 1, s + 1] + beta[t + 1, s + 1]) - log_p)
+        return gamma, xl, xs
+
+    @numba.njit(cache=True)
     def mixture_logsumexp(ll, resp):  # pragma: no cover
         """log Σ_m exp(ll[r, m]) per row of ll [R, M] (float32); with ``resp`` [R, M] (else [0, 0]) also
         the component posteriors exp(ll − that), from one exp per component."""
@@ -138,7 +159,7 @@ def _build():
                 n, k = b, 2
         return node_of, state_of, score
 
-    return chain_forward_backward, graph_viterbi, mixture_logsumexp
+    return chain_forward_backward, graph_viterbi, mixture_logsumexp, chain_posteriors
 
 
 _KERNELS = None
@@ -151,10 +172,13 @@ def _kernels():
     return _KERNELS
 
 
-def chain_forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(α [T, S], β [T, S]) of :func:`avdb.align.flatstart.forward_backward`, compiled."""
-    return _kernels()[0](np.ascontiguousarray(emit, dtype=np.float64), np.ascontiguousarray(loop, dtype=np.float64),
-                         np.ascontiguousarray(step, dtype=np.float64))
+def chain_forward_backward(emit: np.ndarray, loop: np.ndarray, step: np.ndarray):
+    """(γ [T, S], expected self-loops [S], expected forward moves [S], log P(X)) of
+    :func:`avdb.align.flatstart.forward_backward`, compiled."""
+    emit, loop, step = (np.ascontiguousarray(a, dtype=np.float64) for a in (emit, loop, step))
+    alpha, beta = _kernels()[0](emit, loop, step)
+    log_p = float(alpha[-1, -1])
+    return (*_kernels()[3](alpha, beta, emit, loop, step, log_p), log_p)
 
 
 def mixture_logsumexp(ll: np.ndarray, *, posteriors: bool = False):
