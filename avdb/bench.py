@@ -11,6 +11,7 @@ Stages:
     batch    — one ``avdb synth MANIFEST -o OUT`` over ≤ 1 h of the size's recordings, with their
                TextGrids, then with their transcripts (forced alignment by an aligner trained once)
   cli      — cold start of ``avdb --help``; cold ``avdb info`` and ``avdb split`` on the largest store
+  labels   — on the default demo talker: ``avdb import --align`` without its TextGrids, ``train-aligner``
 Targets (DESIGN §9): import ≥ 300× real time; synth ≥ 1000× real time at 1 h, growing ≤ 2× from
 1 h to 8 h; peak RSS ≤ 1.5 GB at 8 h; ``avdb --help`` ≤ 0.5 s; cold one-file synth ≤ 1.0 s at 1 h;
 cold info / split ≤ 0.5 s; batch of 1 h ≤ 15 s with labels, ≤ 60 s with transcripts.
@@ -225,6 +226,56 @@ def cold_command_seconds(args: list[str], repeat: int = 3) -> float:
     return round(sorted(times)[len(times) // 2], 3)
 
 
+def self_labelling(work: Path, *, say: Callable[[str], None] = lambda _m: None) -> dict:
+    """``avdb import DIR --align`` on the default demo talker without its TextGrids, and
+    ``avdb train-aligner`` on the demo imported with them and split, each timed as a user runs it
+    (a fresh process, start-up included); the self-labels are scored against the generator's
+    TextGrids (the one boundary rule). Targets: ≥ 20× real time, ≤ 20 s."""
+    from avdb.corpus.demo import DemoConfig, generate_corpus
+    from avdb.corpus.demo.generate import GENERATOR_VERSION
+    from avdb.evaluate.labels import evaluate_reference
+    from avdb.store import init_store
+
+    folder, done = work / "demo" / DemoConfig().session, work / "demo" / ".complete"
+    if not done.exists() or done.read_text() != f"{GENERATOR_VERSION} {DemoConfig()}":
+        generate_corpus(work / "demo", DemoConfig())
+        done.write_text(f"{GENERATOR_VERSION} {DemoConfig()}")
+    text_only = work / "demo-text" / folder.name
+    shutil.rmtree(text_only.parent, ignore_errors=True)
+    text_only.mkdir(parents=True)
+    for p in folder.iterdir():
+        if p.suffix != ".TextGrid" and not p.name.endswith(".faps.csv"):
+            shutil.copy(p, text_only / p.name)
+    avdb = [sys.executable, "-m", "avdb"]
+
+    def timed(args: list[str]) -> float:
+        t0 = time.perf_counter()
+        r = subprocess.run(avdb + args, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise RuntimeError(f"avdb {' '.join(args)} failed:\n{r.stderr[-3000:]}")
+        return time.perf_counter() - t0
+
+    out = {}
+    for name, args in (("aligned", ["import", str(text_only), "--align"]), ("labelled", ["import", str(folder)])):
+        db = work / f"demo-{name}.duckdb"
+        for q in (db, db.with_name(db.name + ".wal")):
+            q.unlink(missing_ok=True)
+        out[name] = (db, timed(args + ["--db", str(db)]))
+    db, align_s = out["aligned"]
+    store = init_store(db)
+    with store.connect() as conn:
+        speech = float(conn.exec_driver_sql("SELECT sum(duration_s) FROM takes").scalar())
+    within = evaluate_reference(store, folder)["within_20ms"]
+    labelled = str(out["labelled"][0])
+    timed(["split", "--db", labelled])
+    train_s = timed(["train-aligner", "--db", labelled])
+    say(f"demo self-labelling: import --align {speech:.0f} s of speech in {align_s:.1f} s "
+        f"({speech / align_s:.1f}x real time, {100 * within:.1f}% of boundaries within 20 ms); "
+        f"train-aligner {train_s:.1f} s")
+    return {"align_import_s": round(align_s, 2), "align_import_x_realtime": round(speech / align_s, 1),
+            "align_within_20ms": within, "train_aligner_s": round(train_s, 2)}
+
+
 def parse_sizes(sizes: str | None, *, full: bool = False) -> list[float]:
     """``--sizes 0.25,1`` → hours; default 0.25, 1, 4 (+ 8 with ``--full``)."""
     if not sizes:
@@ -260,14 +311,16 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
         sizes.append(size)
     last = out / f"bench-{hours[-1]:g}h.duckdb"
     return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
-            "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
+            "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes,
+            **self_labelling(out, say=say), "machine": machine(),
             "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
 
 
 TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
            "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
            "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
-           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5"}
+           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5", "align_import_x_realtime": ">= 20 (demo)",
+           "train_aligner_s": "<= 20 (demo)"}
 
 
 def machine() -> str:
@@ -286,6 +339,10 @@ def format_table(res: dict) -> str:
         lines.append("  ".join(f"{s[c]:>12}" for c in cols))
     lines.append(f"avdb --help: {res['cli_help_s']} s; cold avdb info {res.get('cold_info_s')} s, "
                  f"split {res.get('cold_split_s')} s (on the largest store)")
+    if "align_import_x_realtime" in res:
+        lines.append(f"demo: import --align {res['align_import_x_realtime']}x real time "
+                     f"({res['align_within_20ms']:.1%} of boundaries within 20 ms), "
+                     f"train-aligner {res['train_aligner_s']} s")
     return "\n".join(lines)
 
 

@@ -202,10 +202,12 @@ def graph_viterbi(emit: np.ndarray, start, final, loop, step, preds, pred_w) -> 
     return node_of, state_of, float(score)
 
 
-def one_blas_thread():
-    """BLAS on one thread while training or aligning: the aligner's matrices are small (a take's
-    frames × its states' Gaussians), and OpenBLAS threads competing with other processes made a
-    400 × 102 × 480 product 46 ms instead of 1.2 ms on a loaded 2-core machine (measured)."""
+def one_thread():
+    """BLAS and OpenMP on one thread while training or aligning: the aligner's matrices are small
+    (a take's frames × its states' Gaussians), and threads competing with other processes made a
+    400 × 102 × 480 product 46 ms instead of 1.2 ms on a loaded 2-core machine, and scikit-learn's
+    mixture fits 2.55 s instead of 0.07 s each (measured). The limit reaches the libraries loaded
+    when it is set: import scikit-learn first."""
     from threadpoolctl import threadpool_limits
 
-    return threadpool_limits(1, user_api="blas")
+    return threadpool_limits(1)

@@ -158,6 +158,15 @@ def train_hmm(utts: list[tuple[np.ndarray, list[str], list[tuple[int, int]]]], *
     """Train from (features [T, 48], phones, frame spans) of every training utterance.
 
     ``progress(stage, done, total)`` hears each round's state fits (``avdb.progress``)."""
+    import sklearn.mixture  # noqa: F401  (loaded before the thread limit, which only reaches loaded libraries)
+
+    from avdb.align.kernels import one_thread
+
+    with one_thread():
+        return _train_hmm(utts, cfg, progress)
+
+
+def _train_hmm(utts, cfg: AlignerConfig, progress) -> PhoneHMM:
     from sklearn.mixture import GaussianMixture
 
     phones = sorted({p for _, ps, _ in utts for p in ps})

@@ -205,7 +205,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                   say: Callable[[str], None] | None = None):
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
     from avdb.align.flatstart import Utterance, train_flat_start
-    from avdb.align.kernels import one_blas_thread
+    from avdb.align.kernels import one_thread
 
     HOP_S = FEATURE_HOP_S
     data = plan.data
@@ -232,7 +232,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                       min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
             if T >= 3 * len(spans):
                 utts.append(Utterance(t.name, x, [], labelled=spans))
-    with one_blas_thread():
+    with one_thread():
         hmm = train_flat_start(utts, cfg=cfg, say=say)
         say(f"aligner: aligning {len(plan.to_align)} takes")
         out, not_covered, backoff = _align_takes(plan, hmm, feats, cfg)

@@ -34,6 +34,7 @@ class DemoConfig:
     speaker: str = "demo"
     session: str = "demo"
     sentence_prefix: str = ""    # sentence codes are <prefix>s001 …; keeps sessions' codes apart
+    speaking_rate: float = 1.0   # the talker's tempo: 1.25 speaks every phone 25 % faster (pauses keep their length)
 
 
 def word_pool(rng: np.random.Generator, size: int = 4000) -> list[tuple[str, list[str]]]:
@@ -101,7 +102,7 @@ def timing(sentence, rng: np.random.Generator, rate: float) -> tuple[list[tuple[
 def write_take(folder: Path, name: str, sentence, rng: np.random.Generator, cfg: DemoConfig) -> float:
     """One take's WAV, TextGrid, TRC and ground truth. An empty ``sentence`` is the neutral take:
     1.5 s of silence with a still face (FAPs exactly 0), moving only the head."""
-    rate = float(rng.uniform(0.85, 1.15))
+    rate = float(rng.uniform(0.85, 1.15)) / cfg.speaking_rate     # duration factor of this take's phones
     if sentence:
         segs, words = timing(sentence, rng, rate)
     else:
