@@ -194,6 +194,7 @@ class SelfLabelConfig:
     min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
+    refine_boundaries: bool = True   # move each boundary to the steepest spectral change within ±½ frame (align/refine.py)
 
 
 T = TypeVar("T")

@@ -30,7 +30,7 @@ from avdb.corpus.labels import Interval
 from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
 from avdb.errors import InputError
 
-ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
+ALIGNER_VERSION = 2     # bump when self-labelling's output changes for the same input (2: boundary refinement)
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
 TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
                         # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
@@ -145,6 +145,7 @@ def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
     """Force-align every take of ``plan`` with ``hmm``: (takes, refused take notes, phone back-offs)."""
     from avdb.align.coverage import text_coverage
     from avdb.align.graphs import force_align
+    from avdb.align.refine import move_edges, refine_boundaries
 
     HOP_S = FEATURE_HOP_S
     out, refused, backoff = [], [], {}
@@ -167,7 +168,11 @@ def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
         cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
         if cov.share > cfg.coverage_refuse:
             refused.append(f"{t.name} ({cov.describe()})")
-        out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
+        phones, words = fa.phones, fa.words
+        if cfg.refine_boundaries:
+            phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=HOP_S)
+            words = move_edges(words, moved)
+        out.append(dataclasses.replace(t, phones=phones, words=words, label_source="aligned"))
     return out, refused, backoff
 
 
