@@ -57,6 +57,11 @@ def _build():
                 beta[t, s] = logaddexp(loop[s] + nxt, move)
         return alpha, beta
 
+    @numba.njit(cache=True, inline="always")
+    def exp0(x):  # pragma: no cover
+        """exp(x), with the call skipped where it underflows to 0.0 anyway (x < −746)."""
+        return 0.0 if x < -746.0 else math.exp(x)
+
     @numba.njit(cache=True)
     def chain_posteriors(alpha, beta, emit, loop, step, log_p):  # pragma: no cover
         """γ, expected self-loops and forward moves from α and β, in the order numpy computes
@@ -65,7 +70,7 @@ def _build():
         gamma = np.empty((T, S))
         for t in range(T):
             for s in range(S):
-                gamma[t, s] = math.exp(min(alpha[t, s] + beta[t, s] - log_p, 0.0))
+                gamma[t, s] = exp0(min(alpha[t, s] + beta[t, s] - log_p, 0.0))
         xl = np.zeros(S)
         xs = np.ones(S)
         for s in range(S - 1):
@@ -73,9 +78,9 @@ def _build():
         for t in range(T - 1):
             for s in range(S):
                 nxt = emit[t + 1, s] + beta[t + 1, s]
-                xl[s] += math.exp(alpha[t, s] + loop[s] + nxt - log_p)
+                xl[s] += exp0(alpha[t, s] + loop[s] + nxt - log_p)
                 if s < S - 1:
-                    xs[s] += math.exp(alpha[t, s] + step[s] + (emit[t + 1, s + 1] + beta[t + 1, s + 1]) - log_p)
+                    xs[s] += exp0(alpha[t, s] + step[s] + (emit[t + 1, s + 1] + beta[t + 1, s + 1]) - log_p)
         return gamma, xl, xs
 
     @numba.njit(cache=True)
@@ -93,7 +98,8 @@ def _build():
                     top = ll[i, m]
             tot = 0.0
             for m in range(M):
-                r[m] = math.exp(ll[i, m] - top)
+                x = ll[i, m] - top
+                r[m] = 0.0 if x < -104.0 else math.exp(x)      # float32: exp underflows to 0 below −103.98
                 tot += r[m]
             out[i] = top + math.log(tot)
             if want:
