@@ -267,8 +267,10 @@ def self_labelling(work: Path, *, say: Callable[[str], None] = lambda _m: None) 
         out[name] = (db, timed(args + ["--db", str(db)]))
     db, align_s = out["aligned"]
     store = init_store(db)
+    from avdb.store.corpus_io import speech_totals
+
     with store.connect() as conn:
-        speech = float(conn.exec_driver_sql("SELECT sum(duration_s) FROM takes").scalar())
+        speech = speech_totals(conn)[0]
     within = evaluate_reference(store, folder)["within_20ms"]
     labelled = str(out["labelled"][0])
     timed(["split", "--db", labelled])

@@ -38,8 +38,6 @@ ONLY = {
 PENDING_IMPORTS = {
 }
 PENDING_SQL = {
-    "avdb.align.selflabel": "restore_labels: takes and the label query (store.labels_io.session_labels)",
-    "avdb.evaluate.labels": "label evaluation's take, frame and phone reads",
 }
 SQL = re.compile(r"\bSELECT\b[\s\S]*\bFROM\b|\bINSERT\s+INTO\b|\bUPDATE\s+\w+\s+SET\b|\bDELETE\s+FROM\b"
                  r"|\bCREATE\s+(?:TABLE|VIEW|INDEX)\b|\bALTER\s+TABLE\b")

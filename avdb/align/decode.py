@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NEG_INF = -1e30   # log(0) in every HMM score of align/ (finite: sums and maxima stay defined)
+from avdb.align.kernels import NEG_INF  # log(0) of every HMM score (defined in the leaf, kernels.py)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from avdb.align.decode import NEG_INF as NEG
+NEG_INF = -1e30   # log(0) in every HMM score of align/ (finite: sums and maxima stay defined)
+NEG = NEG_INF
 
 
 def _build():

@@ -42,24 +42,24 @@ def change_curve(cepstra: np.ndarray, window: int) -> np.ndarray:
     return d
 
 
-def fine_cepstra(samples, *, hop_s: float) -> np.ndarray:
-    """CMS cepstra c1…c16 [T, 16] at ``hop_s`` (the self-labelling log-mel floor), standardised."""
-    from avdb.align.selflabel import TOP_DB
+def fine_cepstra(samples, *, hop_s: float, top_db: float) -> np.ndarray:
+    """CMS cepstra c1…c16 [T, 16] at ``hop_s`` (log-mel floored ``top_db`` below the loudest band, as
+    the self-labelling features are), standardised."""
     from avdb.config import MfccConfig
     from avdb.featurize.mfcc import take_mfcc
 
-    _, c = take_mfcc(samples, cfg=MfccConfig(hop_s=hop_s), top_db=TOP_DB)
+    _, c = take_mfcc(samples, cfg=MfccConfig(hop_s=hop_s), top_db=top_db)
     return (c - c.mean(0)) / (c.std(0) + 1e-6)
 
 
-def refine_boundaries(phones: list[Interval], samples, *, hop_s: float) -> tuple[list[Interval], dict]:
+def refine_boundaries(phones: list[Interval], samples, *, hop_s: float, top_db: float) -> tuple[list[Interval], dict]:
     """``phones`` (tiling the take, boundaries from an HMM at frame step ``hop_s``) with every
     inner boundary moved to the steepest spectral change within ``REACH`` frame steps; and the map
     old boundary time → new, for the word tier."""
     if len(phones) < 2:
         return list(phones), {}
     fine = hop_s / FINE
-    d = change_curve(fine_cepstra(samples, hop_s=fine), int(round(WINDOW * FINE)))
+    d = change_curve(fine_cepstra(samples, hop_s=fine, top_db=top_db), int(round(WINDOW * FINE)))
     reach = int(round(REACH * FINE))
     # an edge before fine frame j sits at (j − 0.5) · fine (frame k is centred at k · fine)
     old = np.array([iv.end_s for iv in phones[:-1]])

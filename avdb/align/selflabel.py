@@ -164,7 +164,7 @@ def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
             refused.append(f"{t.name} ({cov.describe()})")
         phones, words = fa.phones, fa.words
         if cfg.refine_boundaries:
-            phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=HOP_S)
+            phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=HOP_S, top_db=TOP_DB)
             words = move_edges(words, moved)
         out.append(dataclasses.replace(t, phones=phones, words=words, label_source="aligned"))
     return out, refused, backoff
@@ -251,18 +251,14 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
 def restore_labels(conn, session_id: int, data):
     """``data`` (loaded without TextGrids) with the phones and words stored for its takes: what
     ``avdb featurize`` needs to recompute an aligned session's features without re-aligning."""
-    from avdb.store.db import fetch_arrays
-    from avdb.store.frames_io import split_by_take
+    from avdb.store import labels_io
 
-    names = {int(k): str(n) for k, n in conn.exec_driver_sql(
-        "SELECT id, name FROM takes WHERE session_id = ?", (session_id,)).fetchall()}
+    tk = labels_io.session_takes(conn, session_id)
+    names = {int(k): str(n) for k, n in zip(tk["id"], tk["name"])}
     per: dict[str, dict[str, list[Interval]]] = {}
     for table in ("phones", "words"):
-        d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
-                         "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (session_id,))
-        for k, sl in split_by_take(d["take_id"]):
-            per.setdefault(names[k], {})[table] = [Interval(float(a), float(b), str(lab)) for lab, a, b in
-                                                  zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+        for k, labels in labels_io.session_labels(conn, session_id, table).items():
+            per.setdefault(names[k], {})[table] = [Interval(a, b, lab) for lab, a, b in labels]
     takes = []
     for t in data.takes:
         if t.phones:

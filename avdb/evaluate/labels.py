@@ -16,8 +16,9 @@ from avdb.config import FAP_COLUMNS
 from avdb.evaluate import boundaries
 from avdb.evaluate.metrics import cc, nanmean
 from avdb.select.methods import store_config
-from avdb.store.db import Store, fetch_arrays
-from avdb.store.frames_io import mfcc_by_take, phones_by_take
+from avdb.store import labels_io
+from avdb.store.db import Store
+from avdb.store.frames_io import mfcc_by_take, phones_by_take, recorded_frames
 from avdb.synthesis.synthesizer import Synthesizer
 from avdb.synthesis.targets import make_targets
 
@@ -45,12 +46,10 @@ def evaluate_labels(store: Store, *, split: str = "test", method: str = "avdb") 
         hmm = load_aligner(conn)
         feats = take_features(conn, "t.split = ?", (split,))
         true = phones_by_take(conn, "t.split = ?", (split,))
-        info = fetch_arrays(conn, "SELECT t.id, t.duration_s, se.text FROM takes t LEFT JOIN sentences se "
-                            "ON se.id = t.sentence_id WHERE t.split = ? ORDER BY t.id", (split,))
+        info = labels_io.split_texts(conn, split)
         prons = pronunciations(conn)
         mf = mfcc_by_take(conn, "t.split = ?", (split,))
-        rec = fetch_arrays(conn, f"SELECT f.take_id, f.t_s, {', '.join(FAP_COLUMNS)} FROM fap_frames f JOIN takes t "
-                           "ON t.id = f.take_id WHERE t.split = ? ORDER BY f.take_id, f.frame", (split,))
+        rec = recorded_frames(conn, split=split)
     errors, sub, ref = [], 0, 0
     labels: dict[str, list[list[tuple[str, float, float]]]] = {"true": [], "aligned": [], "recognized": []}
     speech, t_align, t_recog = 0.0, 0.0, 0.0
@@ -124,19 +123,9 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
     ref = Path(reference)
     if not ref.is_dir():
         raise InputError(ref, "not a folder", fix="pass the folder holding the reference TextGrids")
-    where, params = ["TRUE"], []
-    if split:
-        where.append("t.split = ?")
-        params.append(split)
-    if session:
-        where.append("s.name = ?")
-        params.append(session)
     with store.connect() as conn:
-        info = fetch_arrays(conn, "SELECT t.id, t.name, s.name AS session, s.config_json FROM takes t JOIN sessions s "
-                            f"ON s.id = t.session_id WHERE {' AND '.join(where)} ORDER BY t.id", params)
-        ph = fetch_arrays(conn, "SELECT p.take_id, p.phone, p.start_s, p.end_s, coalesce(p.source, 'textgrid') AS source "
-                          "FROM phones p JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id "
-                          f"WHERE {' AND '.join(where)} ORDER BY p.take_id, p.idx", params)
+        info = labels_io.labelled_takes(conn, split=split, session=session)
+        ph = labels_io.phones_with_source(conn, split=split, session=session)
     from avdb.store.frames_io import split_by_take
 
     labels = {k: (list(zip(map(str, ph["phone"][sl]), ph["start_s"][sl], ph["end_s"][sl])), str(ph["source"][sl][0]))

@@ -50,3 +50,43 @@ def session_takes(conn, session_id: int) -> dict[str, np.ndarray]:
     """The takes of session ``session_id`` in id order: columns ``id``, ``name``, ``duration_s``."""
     return fetch_arrays(conn, "SELECT id, name, duration_s FROM takes WHERE session_id = ? ORDER BY id",
                         (session_id,))
+
+
+def split_texts(conn, split: str) -> dict[str, np.ndarray]:
+    """The takes of ``split`` in id order with their sentence's text: columns ``id``,
+    ``duration_s``, ``text`` (None for a take without a sentence)."""
+    return fetch_arrays(conn, """
+        SELECT t.id, t.duration_s, se.text
+        FROM takes t LEFT JOIN sentences se ON se.id = t.sentence_id
+        WHERE t.split = ? ORDER BY t.id""", (split,))
+
+
+def _take_filter(split: str | None, session: str | None) -> tuple[str, list]:
+    where, params = ["TRUE"], []
+    if split:
+        where.append("t.split = ?")
+        params.append(split)
+    if session:
+        where.append("s.name = ?")
+        params.append(session)
+    return " AND ".join(where), params
+
+
+def labelled_takes(conn, *, split: str | None = None, session: str | None = None) -> dict[str, np.ndarray]:
+    """The takes (of ``split``, of session ``session``, or all) in id order: columns ``id``,
+    ``name``, ``session`` and the session's ``config_json``."""
+    where, params = _take_filter(split, session)
+    return fetch_arrays(conn, f"""
+        SELECT t.id, t.name, s.name AS session, s.config_json
+        FROM takes t JOIN sessions s ON s.id = t.session_id
+        WHERE {where} ORDER BY t.id""", params)
+
+
+def phones_with_source(conn, *, split: str | None = None, session: str | None = None) -> dict[str, np.ndarray]:
+    """The stored phones of those takes with where they came from: columns ``take_id``, ``phone``,
+    ``start_s``, ``end_s``, ``source`` ('textgrid' or 'aligned'), ordered by take and position."""
+    where, params = _take_filter(split, session)
+    return fetch_arrays(conn, f"""
+        SELECT p.take_id, p.phone, p.start_s, p.end_s, coalesce(p.source, 'textgrid') AS source
+        FROM phones p JOIN takes t ON t.id = p.take_id JOIN sessions s ON s.id = t.session_id
+        WHERE {where} ORDER BY p.take_id, p.idx""", params)
