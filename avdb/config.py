@@ -114,6 +114,10 @@ class SelectConfig:
     lead_ms: float = _paper("lead_ms")
     guide_evidence: float = _paper("guide_evidence")
     mfcc_normalise: float = _paper("mfcc_normalise")
+    contact_keep: float = _paper("contact_keep")
+    lip_floor: float = _paper("lip_floor")
+    lip_floor_margin: float = 0.1    # lip_floor: closure allowed past the closed level, × the opening range
+                                     # (the 10 % the interpenetration measure tolerates; not a lever)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
@@ -197,6 +201,7 @@ class SelfLabelConfig:
     min_occupancy: float = 12.0      # frames a Gaussian needs to be re-estimated (and split)
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
+    refine_boundaries: bool = True   # move each boundary to the steepest spectral change within ±½ frame (align/refine.py)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ from avdb.errors import InputError
 if TYPE_CHECKING:
     from avdb.corpus.session import SessionData
 
-ALIGNER_VERSION = 1     # bump when self-labelling's output changes for the same input
+ALIGNER_VERSION = 2     # bump when self-labelling's output changes for the same input (2: boundary refinement)
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
 TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
                         # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
@@ -135,6 +135,41 @@ def _silence(take) -> list[Interval]:
     return [Interval(0.0, take.audio.duration_s, "sil")]
 
 
+def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
+    """Force-align every take of ``plan`` with ``hmm``: (takes, refused take notes, phone back-offs)."""
+    from avdb.align.coverage import text_coverage
+    from avdb.align.graphs import force_align
+    from avdb.align.refine import move_edges, refine_boundaries
+
+    HOP_S = FEATURE_HOP_S
+    out, refused, backoff = [], [], {}
+    for t in plan.data.takes:
+        if t.name in plan.silent:
+            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
+            continue
+        if t.name not in plan.to_align:
+            out.append(t)
+            continue
+        words, labels = plan.transcripts[t.name]
+        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
+        try:
+            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
+                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
+        except ValueError:
+            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
+                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
+        backoff.update(fa.backoff)
+        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
+        if cov.share > cfg.coverage_refuse:
+            refused.append(f"{t.name} ({cov.describe()})")
+        phones, words = fa.phones, fa.words
+        if cfg.refine_boundaries:
+            phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=HOP_S, top_db=TOP_DB)
+            words = move_edges(words, moved)
+        out.append(dataclasses.replace(t, phones=phones, words=words, label_source="aligned"))
+    return out, refused, backoff
+
+
 def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> list[str]:
     """The takes whose text says silence but which sound like the session's speech — more than
     ``coverage_refuse`` of the take, or more than ``silence_speech_s`` (a cough is fine, a sentence is
@@ -168,9 +203,8 @@ def _not_covered(data, refused: list[str]) -> InputError:
 def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                   say: Callable[[str], None] | None = None):
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
-    from avdb.align.coverage import text_coverage
     from avdb.align.flatstart import Utterance, train_flat_start
-    from avdb.align.graphs import force_align
+    from avdb.align.kernels import one_thread
 
     HOP_S = FEATURE_HOP_S
     data = plan.data
@@ -197,29 +231,11 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                       min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
             if T >= 3 * len(spans):
                 utts.append(Utterance(t.name, x, [], labelled=spans))
-    hmm = train_flat_start(utts, cfg=cfg, say=say)
-    say(f"aligner: aligning {len(plan.to_align)} takes")
-    out, backoff = [], {}
-    for t in data.takes:
-        if t.name in plan.silent:
-            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
-            continue
-        if t.name not in plan.to_align:
-            out.append(t)
-            continue
-        words, labels = plan.transcripts[t.name]
-        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
-        try:
-            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
-                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
-        except ValueError:
-            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
-                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
-        backoff.update(fa.backoff)
-        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
-        if cov.share > cfg.coverage_refuse:
-            refused.append(f"{t.name} ({cov.describe()})")
-        out.append(dataclasses.replace(t, phones=fa.phones, words=fa.words, label_source="aligned"))
+    with one_thread():
+        hmm = train_flat_start(utts, cfg=cfg, say=say)
+        say(f"aligner: aligning {len(plan.to_align)} takes")
+        out, not_covered, backoff = _align_takes(plan, hmm, feats, cfg)
+    refused += not_covered
     if refused:
         raise _not_covered(data, refused)
     summary = (f"labelled {len(plan.to_align) + len(plan.silent)} takes with avdb's own aligner (flat start on "
@@ -232,22 +248,17 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     return dataclasses.replace(data, takes=out, warnings=tuple(data.warnings) + tuple(notes)), summary
 
 
-
 def restore_labels(conn, session_id: int, data):
     """``data`` (loaded without TextGrids) with the phones and words stored for its takes: what
     ``avdb featurize`` needs to recompute an aligned session's features without re-aligning."""
-    from avdb.store.db import fetch_arrays
-    from avdb.store.frames_io import split_by_take
+    from avdb.store import labels_io
 
-    names = {int(k): str(n) for k, n in conn.exec_driver_sql(
-        "SELECT id, name FROM takes WHERE session_id = ?", (session_id,)).fetchall()}
+    tk = labels_io.session_takes(conn, session_id)
+    names = {int(k): str(n) for k, n in zip(tk["id"], tk["name"])}
     per: dict[str, dict[str, list[Interval]]] = {}
     for table in ("phones", "words"):
-        d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
-                         "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (session_id,))
-        for k, sl in split_by_take(d["take_id"]):
-            per.setdefault(names[k], {})[table] = [Interval(float(a), float(b), str(lab)) for lab, a, b in
-                                                  zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+        for k, labels in labels_io.session_labels(conn, session_id, table).items():
+            per.setdefault(names[k], {})[table] = [Interval(a, b, lab) for lab, a, b in labels]
     takes = []
     for t in data.takes:
         if t.phones:

@@ -16,7 +16,7 @@ from avdb.config import EVAL_SPLITS, FAP_COLUMNS, FAP_IDS, EvalConfig
 from avdb.errors import StoreError
 from avdb.evaluate import baselines as bl
 from avdb.evaluate.metrics import cc, nanmean, rmse, take_mean_cc
-from avdb.evaluate.perceptual import perceptual
+from avdb.evaluate.perceptual import closed_levels, perceptual
 from avdb.store import frames_io, runs_io, stats
 from avdb.store.db import Store
 from avdb.store.frames_io import mfcc_by_take
@@ -192,28 +192,70 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                              "run `avdb synth --split validation` (and test) first")
         if baselines:
             report(progress, "training the baselines", 0, 0)
-        base = Baselines(conn, load_units(conn, split="train"), cfg, store) if baselines else None
+        base = _baselines(store, conn, cfg) if baselines else None
         result = {"run": row["name"], "config": json.loads(row["config_json"]), "splits": {}, "baselines": {}}
+        result["unit_share"] = 1.0 - float(result["config"].get("guide_blend", 0.0) or 0.0)   # select.methods.unit_share
         if base is not None and base.window_info:
             result["baseline_models"] = {"phone_window": base.window_info}
         runs_io.clear_evaluations(conn, rid)
         for k, (sp, fr) in enumerate(per_split.items()):
             report(progress, "scoring the run and the baselines", k, len(per_split))
             ph = split_phones(conn, sp)
+            tk = frames_io.split_takes(conn, sp)
+            spk = {int(i): str(n) for i, n in zip(tk["id"], tk["speaker"])}
+            levels = closed_levels(fr.recorded, fr.take, fr.t_s, ph["take_id"], ph["phone"], ph["start_s"],
+                                   ph["end_s"], spk)          # each speaker's closed lips, from the recording
             s = score(fr.synth, fr.recorded, fr.take)
-            p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph)
+            p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph, speaker_of_take=spk, levels=levels)
             result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s,
                                     "perceptual": p}
             save_scores(conn, rid, sp, "run", s, len(fr.take))
             runs_io.save_perceptual(conn, rid, sp, "run", p)
-            for name, pred in (base.predict(conn, sp, fr).items() if base else ()):
-                if name != "train_mean" and name not in cfg.baselines:
-                    continue
-                b = score(pred, fr.recorded, fr.take)
+            for name, b in (_baseline_scores(store, conn, base, sp, fr, ph, spk, levels).items() if base else ()):
                 if name != "train_mean":
-                    b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph)
                     runs_io.save_perceptual(conn, rid, sp, name, b["perceptual"])
                 result["baselines"].setdefault(name, {})[sp] = b
                 save_scores(conn, rid, sp, name, b, len(fr.take))
     return result
 
+
+
+# -- the baselines of a run's evaluation: the same for every run of a store (issue 26) -----------------
+def _baselines(store: Store, conn, cfg: EvalConfig) -> Baselines:
+    """The baselines fitted on the training split, once per training content, validation content and
+    ``cfg`` in this process (a demo evaluates several runs of one store)."""
+    from avdb.store.db import raw
+    from avdb.store.units_io import content_fingerprint
+
+    state = "|".join(content_fingerprint(raw(conn), split=sp) for sp in ("train", "validation"))
+    return store.memoised(f"baselines:{cfg!r}", state,
+                          lambda: Baselines(conn, load_units(conn, split="train"), cfg, store))
+
+
+def _baseline_scores(store: Store, conn, base: Baselines, sp: str, fr: SplitFrames, ph: dict,
+                     speaker_of_take: dict[int, str], levels) -> dict[str, dict]:
+    """Every baseline's scores (and perceptual measures) on split ``sp``: predictions depend on the
+    training data and the split's recorded data only, never on the run, so they are computed once per
+    fitted ``base``, split content and frame grid in this process (copies returned)."""
+    import copy
+    import hashlib
+
+    from avdb.store.db import raw
+    from avdb.store.units_io import content_fingerprint
+
+    grid = hashlib.sha1(np.ascontiguousarray(fr.take).tobytes() + np.ascontiguousarray(fr.t_s).tobytes()).hexdigest()
+    state = f"{id(base)}|{content_fingerprint(raw(conn), split=sp)}|{grid}"
+
+    def make() -> dict[str, dict]:
+        out = {}
+        for name, pred in base.predict(conn, sp, fr).items():
+            if name != "train_mean" and name not in base.cfg.baselines:
+                continue
+            b = score(pred, fr.recorded, fr.take)
+            if name != "train_mean":
+                b["perceptual"] = perceptual(pred, fr.recorded, fr.take, fr.t_s, ph, speaker_of_take=speaker_of_take,
+                                             levels=levels)
+            out[name] = b
+        return out
+
+    return copy.deepcopy(store.memoised(f"baseline_scores:{sp}", state, make))
