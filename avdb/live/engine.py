@@ -216,6 +216,9 @@ class OnlineSynthesizer:
         x = self._smooth(y)[: p.last_k + 1 - self.sent]
         k = np.arange(self.sent, self.sent + len(x))
         t = k / self.fps
+        if self.sel.cfg.lip_floor and len(x):           # lever lip_floor: the lips never pass through each other
+            of = np.clip(np.searchsorted(np.asarray(p.starts[w:]), t, side="right") - 1, 0, len(rows) - 1)
+            x = _lip_cap(x, self.sel.lip_level[rows][of])
         for i in range(p.n_c, p.decide):          # the decided phones: fixed for good
             self.phones.append(p.names[i])
             self.starts.append(p.starts[i])
@@ -520,6 +523,23 @@ def _concat_batches(batches: list):
     return Batch(lengths=np.concatenate([x.lengths for x in batches]),
                  start_s=np.concatenate([x.start_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]),
                  end_s=np.concatenate([x.end_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]), **rows)
+
+
+_C51, _C52 = FAP_IDS.index(51), FAP_IDS.index(52)
+
+
+def _lip_cap(x: np.ndarray, cap: np.ndarray) -> np.ndarray:
+    """Frames whose lip closure FAP 51 + 52 exceeds ``cap`` (the speaker's closed level, NaN: none)
+    brought back to it, half from each lip — the bound of lever ``lip_floor``, applied to the frames
+    sent (offline it is an inequality constraint of the whole utterance's smoothing solve)."""
+    excess = np.nan_to_num(x[:, _C51] + x[:, _C52] - cap, nan=0.0)
+    if not (excess > 0).any():
+        return x
+    x = x.copy()
+    e = np.maximum(excess, 0.0)
+    x[:, _C51] -= 0.5 * e
+    x[:, _C52] -= 0.5 * e
+    return x
 
 
 def _slots(q: np.ndarray) -> np.ndarray:

@@ -122,3 +122,31 @@ def test_streams_updated_in_lock_step_get_the_frames_they_get_alone(live_model, 
         assert r1 == r2                                # the same units, decided at the same moments
         np.testing.assert_allclose(f1, f2, rtol=1e-5, atol=1e-4)   # float rounding (float32 guide, time axis)
         np.testing.assert_allclose(w1, w2, atol=1e-5)
+
+
+def test_the_streamed_lips_never_pass_through_each_other(live_model, test_take):
+    """Lever lip_floor (built in): no frame sent closes the lips beyond the speaker's closed level."""
+    from avdb.config import FAP_IDS
+
+    assert live_model.select_cfg.lip_floor
+    x = read_wav(test_take[0]).samples
+    engine = live_model.stream(aligner="corpus")
+    parts = [engine.feed(x[a:a + 320]) for a in range(0, len(x), 320)] + [engine.finish()]
+    engine.close()
+    faps = np.vstack([p.faps for p in parts])
+    closure = faps[:, FAP_IDS.index(51)] + faps[:, FAP_IDS.index(52)]
+    level = np.nanmax(live_model.selector.lip_level)
+    assert closure.max() <= level + 1e-6
+
+
+def test_the_lip_bound_takes_the_excess_half_from_each_lip():
+    from avdb.config import FAP_IDS
+    from avdb.live.engine import _lip_cap
+
+    x = np.zeros((3, 15))
+    j51, j52 = FAP_IDS.index(51), FAP_IDS.index(52)
+    x[:, j51], x[:, j52] = [10, 60, 90], [10, 60, 50]            # closures 20, 120, 140
+    out = _lip_cap(x, np.array([100.0, 100.0, np.nan]))
+    np.testing.assert_allclose(out[:, j51] + out[:, j52], [20, 100, 140])   # NaN: no bound
+    np.testing.assert_allclose(out[1, [j51, j52]], [50, 50])
+    np.testing.assert_allclose(out[0], x[0])
