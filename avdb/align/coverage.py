@@ -39,15 +39,18 @@ class Coverage:
 
 
 def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s: float = 0.3,
-                  threshold: float = 4.0, hop_s: float = HOP_S) -> Coverage:
+                  threshold: float = 4.0, hop_s: float = HOP_S, forced_ll: np.ndarray | None = None) -> Coverage:
     """How much of the speech in ``feats`` [T, D] the forced path (global states [T], model · 3 + k)
-    fails to explain, against free phone recognition (see the module docstring)."""
+    fails to explain, against free phone recognition (see the module docstring). ``forced_ll`` [T]:
+    the forced path's own emission log-likelihoods, when it was scored with states the free
+    recognition does not use (context-dependent ones)."""
     T = len(feats)
     emit = hmm.emissions(feats)                                           # [T, P, 3]
     free = viterbi_graph(emit, loop_graph(hmm))
     free_states = np.repeat(free.nodes, free.end - free.start) * 3 + free.states
     flat = emit.reshape(T, -1)
-    d = flat[np.arange(T), free_states] - flat[np.arange(T), forced_states]
+    forced = flat[np.arange(T), forced_states] if forced_ll is None else forced_ll
+    d = flat[np.arange(T), free_states] - forced
     k = max(1, int(round(window_s / hop_s)))
     smooth = np.convolve(d, np.ones(k) / k, mode="same")
     sil = hmm.phones.index("sil") if "sil" in hmm.phones else -1

@@ -18,13 +18,14 @@ The step order is :class:`avdb.config.SelfLabelConfig`'s ``schedule``. Arrays in
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from avdb.align.decode import NEG_INF, viterbi_graph
 from avdb.align.graphs import text_graph
-from avdb.align.model import PhoneHMM, bigram, flat_states, logsumexp_components, squares
+from avdb.align.model import ENTRY, EXIT, PhoneHMM, bigram, context_of, flat_states, squares
 from avdb.config import SelfLabelConfig
 
 
@@ -109,6 +110,11 @@ class Accumulators:
     def zeros(cls, G: int, M: int, D: int) -> Accumulators:
         return cls(np.zeros((G, M)), np.zeros((G, M, D)), np.zeros((G, M, D)), np.zeros(G), np.zeros(G))
 
+    def merged(self, other: Accumulators) -> Accumulators:
+        return Accumulators(self.occ + other.occ, self.first + other.first, self.second + other.second,
+                            self.loops + other.loops, self.steps + other.steps, self.log_p + other.log_p,
+                            self.frames + other.frames, self.skipped + other.skipped)
+
     def add(self, states: np.ndarray, post: np.ndarray, xx: np.ndarray) -> None:
         """Add component posteriors ``post`` [T, U, M] of the distinct global ``states`` [U] for
         frames ``xx`` = [x², x] [T, 2D] (:func:`avdb.align.model.squares`)."""
@@ -121,9 +127,8 @@ class Accumulators:
 
 
 def state_ids(hmm: PhoneHMM, seq: list[str]) -> np.ndarray:
-    """Global state indices [3 · len(seq)] of a phone sequence."""
-    p = np.array([hmm.index(q) for q in seq])
-    return (p[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+    """Rows [3 · len(seq)] of the states of a phone sequence (:meth:`PhoneHMM.rows`)."""
+    return hmm.rows(seq)
 
 
 def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
@@ -135,7 +140,8 @@ def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
 
     comp = hmm.gaussians().scores(xx, uniq)                                   # [T, U, M]
     tot, resp = mixture_logsumexp(comp, posteriors=True)                      # [T, U], [T, U, M]
-    loop, step = hmm.loop.reshape(-1)[g], hmm.step.reshape(-1)[g]
+    pg = hmm.parent()[g] if hmm.contexts else g
+    loop, step = hmm.loop.reshape(-1)[pg], hmm.step.reshape(-1)[pg]
     gamma, xl, xs, log_p = forward_backward(tot[:, inv], loop, step)
     if log_p <= NEG_INF / 2:
         return uniq, None, xl, xs, log_p
@@ -144,26 +150,40 @@ def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
     return uniq, post, xl, xs, log_p
 
 
-def em_pass(hmm: PhoneHMM, XX: list[np.ndarray], seqs: list[list[str]]) -> Accumulators:
+def accumulate(hmm: PhoneHMM, XX: list[np.ndarray], chains: list[np.ndarray], which, *, pool=None) -> Accumulators:
+    """E step over the utterances ``which`` (indices into ``XX`` [x², x] of standardised features and
+    ``chains``, their state rows): two interleaved halves, on ``pool``'s threads when given, summed in
+    a fixed order (the numbers do not depend on the threads)."""
+    G, M, D = hmm.means.shape
+    which = list(which)
+
+    def run(part: list[int]) -> Accumulators:
+        acc = Accumulators.zeros(G, M, D)
+        for i in part:
+            xx, g = XX[i], chains[i]
+            if len(xx) < len(g):
+                acc.skipped += 1
+                continue
+            uniq, post, xl, xs, log_p = chain_posteriors(hmm, xx, g)
+            if post is None:
+                acc.skipped += 1
+                continue
+            acc.add(uniq, post, xx)
+            np.add.at(acc.loops, g, xl)
+            np.add.at(acc.steps, g, xs)
+            acc.log_p += log_p
+            acc.frames += len(xx)
+        return acc
+
+    parts = [which[0::2], which[1::2]]
+    a, b = pool.map(run, parts) if pool is not None else map(run, parts)
+    return a.merged(b)
+
+
+def em_pass(hmm: PhoneHMM, XX: list[np.ndarray], seqs: list[list[str]], *, pool=None) -> Accumulators:
     """One embedded re-estimation pass (E step) over every utterance (``XX``: [x², x] of the
     standardised features, :func:`avdb.align.model.squares`)."""
-    G, M, D = hmm.means.shape
-    acc = Accumulators.zeros(G, M, D)
-    for xx, seq in zip(XX, seqs):
-        g = state_ids(hmm, seq)
-        if len(xx) < len(g):
-            acc.skipped += 1
-            continue
-        uniq, post, xl, xs, log_p = chain_posteriors(hmm, xx, g)
-        if post is None:
-            acc.skipped += 1
-            continue
-        acc.add(uniq, post, xx)
-        np.add.at(acc.loops, g, xl)
-        np.add.at(acc.steps, g, xs)
-        acc.log_p += log_p
-        acc.frames += len(xx)
-    return acc
+    return accumulate(hmm, XX, [hmm.rows(q) for q in seqs], range(len(XX)), pool=pool)
 
 
 def m_step(hmm: PhoneHMM, acc: Accumulators, *, var_floor: float, min_occupancy: float) -> PhoneHMM:
@@ -178,11 +198,14 @@ def m_step(hmm: PhoneHMM, acc: Accumulators, *, var_floor: float, min_occupancy:
     w = acc.occ / np.maximum(acc.occ.sum(1, keepdims=True), 1e-12)
     W[live] = np.where(hmm.weights[live] > 0, np.maximum(w[live], 1e-5), 0.0)
     W[live] /= W[live].sum(1, keepdims=True)
-    tot = acc.loops + acc.steps
-    p_stay = np.where(tot > 0, acc.loops / np.maximum(tot, 1e-12), np.exp(hmm.loop.reshape(-1)))
+    P3 = hmm.loop.size                         # transitions are per phone state: a context row's count for its phone's
+    loops = np.bincount(hmm.parent(), acc.loops, minlength=P3) if hmm.contexts else acc.loops
+    steps = np.bincount(hmm.parent(), acc.steps, minlength=P3) if hmm.contexts else acc.steps
+    tot = loops + steps
+    p_stay = np.where(tot > 0, loops / np.maximum(tot, 1e-12), np.exp(hmm.loop.reshape(-1)))
     p_stay = np.clip(p_stay, 0.05, 0.95).reshape(-1, 3)
     return PhoneHMM(hmm.phones, W, MU, VAR, np.log(p_stay), np.log1p(-p_stay), hmm.bigram, hmm.initial,
-                    hmm.feat_mean, hmm.feat_std)
+                    hmm.feat_mean, hmm.feat_std, contexts=dict(hmm.contexts))
 
 
 def split_mixtures(hmm: PhoneHMM, target: int, occ: np.ndarray, *, min_occupancy: float) -> PhoneHMM:
@@ -209,7 +232,85 @@ def split_mixtures(hmm: PhoneHMM, target: int, occ: np.ndarray, *, min_occupancy
             MU[g, j] = MU[g, j] - 0.2 * sd
             live += 1
     return PhoneHMM(hmm.phones, W, MU, VAR, hmm.loop, hmm.step, hmm.bigram, hmm.initial,
-                    hmm.feat_mean, hmm.feat_std)
+                    hmm.feat_mean, hmm.feat_std, contexts=dict(hmm.contexts))
+
+
+THREADS = 2          # the E step's two halves and the realignments run on two threads (numba and BLAS release the GIL)
+HELD_OUT = 5          # one take in HELD_OUT (in session order) is held out while context models are chosen
+TYINGS = {"none": (), "entry": (ENTRY,), "exit": (EXIT,), "entry+exit": (ENTRY, EXIT)}
+
+
+def context_keys(seqs: list[list[str]]) -> list[tuple[str, int, str]]:
+    """Every (phone, ENTRY, previous phone's class) and (phone, EXIT, next phone's class) in ``seqs``."""
+    edge = context_of("sil")
+    keys = set()
+    for q in seqs:
+        ctx = [context_of(p) for p in q]
+        for i, p in enumerate(q):
+            keys.add((p, ENTRY, ctx[i - 1] if i else edge))
+            keys.add((p, EXIT, ctx[i + 1] if i + 1 < len(q) else edge))
+    return sorted(keys)
+
+
+def with_contexts(hmm: PhoneHMM, keys: list[tuple[str, int, str]]) -> PhoneHMM:
+    """``hmm`` (phone states only) with a row per context key, each a copy of its phone's state."""
+    P3 = 3 * len(hmm.phones)
+    parent = np.r_[np.arange(P3), [hmm.index(p) * 3 + k for p, k, _ in keys]].astype(np.int64)
+    return PhoneHMM(hmm.phones, hmm.weights[parent], hmm.means[parent], hmm.variances[parent], hmm.loop, hmm.step,
+                    hmm.bigram, hmm.initial, hmm.feat_mean, hmm.feat_std,
+                    contexts={key: P3 + j for j, key in enumerate(keys)})
+
+
+def tie(expanded: PhoneHMM, acc: Accumulators, kinds, *, var_floor: float, min_occupancy: float) -> PhoneHMM:
+    """One tying of ``expanded``'s context rows, re-estimated from ``acc`` (its statistics): the
+    context rows of the state ``kinds`` (ENTRY, EXIT) seen for ≥ ``min_occupancy`` frames keep their
+    own statistics; every phone state gets all its contexts' statistics (the back-off for the rest)."""
+    P3 = 3 * len(expanded.phones)
+    par = expanded.parent()
+    occ = acc.occ.sum(1)
+    keep = [(key, row) for key, row in sorted(expanded.contexts.items(), key=lambda kv: kv[1])
+            if key[1] in kinds and occ[row] >= min_occupancy]
+    rows = np.r_[np.arange(P3), [row for _, row in keep]].astype(np.int64)
+
+    def pooled(a: np.ndarray) -> np.ndarray:
+        out = np.zeros((P3,) + a.shape[1:])
+        np.add.at(out, par, a)
+        return np.concatenate([out, a[rows[P3:]]])
+
+    stats = Accumulators(pooled(acc.occ), pooled(acc.first), pooled(acc.second), pooled(acc.loops) * (rows < P3),
+                         pooled(acc.steps) * (rows < P3), acc.log_p, acc.frames, acc.skipped)
+    base = PhoneHMM(expanded.phones, expanded.weights[rows], expanded.means[rows], expanded.variances[rows],
+                    expanded.loop, expanded.step, expanded.bigram, expanded.initial, expanded.feat_mean,
+                    expanded.feat_std, contexts={key: P3 + j for j, (key, _) in enumerate(keep)})
+    return m_step(base, stats, var_floor=var_floor, min_occupancy=min_occupancy)
+
+
+def choose_contexts(hmm: PhoneHMM, XX: list[np.ndarray], seqs: list[list[str]], *, var_floor: float,
+                    min_occupancy: float, pool=None) -> tuple[PhoneHMM, str, dict]:
+    """Context-dependent entry / exit states (by the neighbour's phone class), the tying chosen by
+    the log-likelihood of held-out takes: one E step of ``hmm`` with every context split off gives
+    each tying of :data:`TYINGS` its re-estimated model from the other takes; the tying whose model
+    explains one take in :data:`HELD_OUT` best is re-estimated from all of them. Returns (model, a
+    line saying what was chosen, held-out log-likelihood per frame of each tying)."""
+    expanded = with_contexts(hmm, context_keys(seqs))
+    chains = [expanded.rows(q) for q in seqs]
+    held = [i for i in range(len(XX)) if i % HELD_OUT == HELD_OUT - 1]
+    rest = [i for i in range(len(XX)) if i % HELD_OUT != HELD_OUT - 1]
+    if not held or not rest:
+        return hmm, "context models: too few takes to choose a tying (kept phone states only)", {}
+    acc_rest = accumulate(expanded, XX, chains, rest, pool=pool)
+    acc_held = accumulate(expanded, XX, chains, held, pool=pool)
+    score = {}
+    for name, kinds in TYINGS.items():
+        m = tie(expanded, acc_rest, kinds, var_floor=var_floor, min_occupancy=min_occupancy)
+        rows = {i: m.rows(seqs[i]) for i in held}
+        a = accumulate(m, XX, [rows.get(i) for i in range(len(XX))], held, pool=pool)
+        score[name] = a.log_p / max(a.frames, 1)
+    best = max(score, key=lambda k: score[k])
+    final = tie(expanded, acc_rest.merged(acc_held), TYINGS[best], var_floor=var_floor, min_occupancy=min_occupancy)
+    told = ", ".join(f"{k} {v:.3f}" for k, v in score.items())
+    return final, (f"context models: {best} ({len(final.contexts)} context states; held-out log-likelihood per "
+                   f"frame {told})"), score
 
 
 def hard_accumulators(hmm_shape: tuple[int, int], X, seqs, labels) -> Accumulators:
@@ -286,13 +387,8 @@ def realign(hmm: PhoneHMM, xx: np.ndarray, utt: Utterance, optional_silence: flo
     utterance's transcript graph (``xx``: [x², x] of its standardised features); None when the
     frames are too few for it."""
     tg = text_graph(hmm, utt.prons, optional_silence)
-    sel = np.array(sorted({hmm.index(m) for m in tg.models}))
-    col = {p: i for i, p in enumerate(sel)}
-    states = (sel[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
-    emit = logsumexp_components(hmm.gaussians().scores(xx, states)).reshape(len(xx), len(sel), 3)
-    emit = emit[:, [col[hmm.index(m)] for m in tg.models], :].astype(np.float64)
     try:
-        a = viterbi_graph(emit, tg.graph)
+        a = viterbi_graph(tg.emissions(hmm, xx), tg.graph)
     except ValueError:
         return None
     return [tg.labels[int(n)] for n in a.nodes]
@@ -314,38 +410,51 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     n_lab = sum(u.labelled is not None for u in utts)
     say(f"aligner: flat start on {len(utts)} takes ({len(allx)} frames, {len(phones)} phones"
         + (f"; {n_lab} labelled takes seed the models" if n_lab else "; uniform segmentation") + ")")
-    acc = None
-    total = len(cfg.schedule)
-    for k, step in enumerate(cfg.schedule, 1):
-        if step == "em":
-            acc = em_pass(hmm, XX, seqs)
-            hmm = m_step(hmm, acc, var_floor=cfg.var_floor, min_occupancy=cfg.min_occupancy)
-            m = int((hmm.weights > 0).sum(1).max())
-            say(f"aligner round {k}/{total}: embedded re-estimation, ≤{m} Gaussians/state, "
-                f"log-likelihood {acc.log_p / max(acc.frames, 1):.3f} per frame"
-                + (f" ({acc.skipped} takes too short for their text)" if acc.skipped else ""))
-        elif step == "realign":
-            pauses = 0
-            for i, (xx, u) in enumerate(zip(XX, utts)):
-                if u.labelled is None:
-                    seq = realign(hmm, xx, u, cfg.optional_silence)
-                    if seq is not None:
-                        seqs[i] = seq
-                        pauses += max(0, sum(q == "sil" for q in seq[1:-1]))
-            say(f"aligner round {k}/{total}: Viterbi realignment, {pauses} pauses between words")
-        elif step.startswith("split"):
-            if acc is None:
-                acc = em_pass(hmm, XX, seqs)
-            hmm = split_mixtures(hmm, int(step[5:]), acc.occ, min_occupancy=cfg.min_occupancy)
-            say(f"aligner round {k}/{total}: mixtures split to ≤{int(step[5:])} Gaussians/state")
-        else:
-            raise ValueError(f"unknown schedule step {step!r}")
+    with ThreadPoolExecutor(THREADS) as pool:
+        hmm, acc, tying = _run_schedule(hmm, XX, seqs, utts, cfg, say, pool)
     pidx = {p: i for i, p in enumerate(phones)}
     hmm.bigram, hmm.initial = bigram([[pidx[p] for p in s] for s in seqs], len(phones))
     hmm.feat_mean, hmm.feat_std = mean, std
     hmm.config = {"schedule": list(cfg.schedule), "optional_silence": cfg.optional_silence}
     hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": len(phones),
                    "labelled": n_lab, "log_likelihood_per_frame": round(acc.log_p / max(acc.frames, 1), 4)
-                   if acc is not None else None}
+                   if acc is not None else None, "contexts": tying, "context_states": len(hmm.contexts)}
     return hmm
+
+
+def _run_schedule(hmm: PhoneHMM, XX, seqs: list[list[str]], utts: list[Utterance], cfg: SelfLabelConfig, say, pool):
+    """The steps of ``cfg.schedule`` (``seqs`` updated in place by realignment): (model, last E step's
+    statistics, the context tying chosen or None)."""
+    acc, tying = None, None
+    total = len(cfg.schedule)
+    for k, step in enumerate(cfg.schedule, 1):
+        if step == "em":
+            acc = em_pass(hmm, XX, seqs, pool=pool)
+            hmm = m_step(hmm, acc, var_floor=cfg.var_floor, min_occupancy=cfg.min_occupancy)
+            m = int((hmm.weights > 0).sum(1).max())
+            say(f"aligner round {k}/{total}: embedded re-estimation, ≤{m} Gaussians/state, "
+                f"log-likelihood {acc.log_p / max(acc.frames, 1):.3f} per frame"
+                + (f" ({acc.skipped} takes too short for their text)" if acc.skipped else ""))
+        elif step == "realign":
+            todo = [i for i, u in enumerate(utts) if u.labelled is None]
+            found = pool.map(realign, [hmm] * len(todo), [XX[i] for i in todo], [utts[i] for i in todo],
+                             [cfg.optional_silence] * len(todo))
+            for i, seq in zip(todo, found):
+                if seq is not None:
+                    seqs[i] = seq
+            pauses = sum(max(0, sum(q == "sil" for q in seqs[i][1:-1])) for i in todo)
+            say(f"aligner round {k}/{total}: Viterbi realignment, {pauses} pauses between words")
+        elif step.startswith("split"):
+            if acc is None:
+                acc = em_pass(hmm, XX, seqs, pool=pool)
+            hmm = split_mixtures(hmm, int(step[5:]), acc.occ, min_occupancy=cfg.min_occupancy)
+            say(f"aligner round {k}/{total}: mixtures split to ≤{int(step[5:])} Gaussians/state")
+        elif step == "context":
+            hmm, line, scores = choose_contexts(hmm, XX, seqs, var_floor=cfg.var_floor,
+                                                min_occupancy=cfg.min_occupancy, pool=pool)
+            tying = max(scores, key=lambda t: scores[t]) if scores else None
+            say(f"aligner round {k}/{total}: {line}")
+        else:
+            raise ValueError(f"unknown schedule step {step!r}")
+    return hmm, acc, tying
 

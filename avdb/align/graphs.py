@@ -35,6 +35,15 @@ class TextGraph:
     pos_of: list[int]
     alt_of: list[int]
     backoff: dict[str, str] = field(default_factory=dict)   # phone without a model → model used
+    rows: np.ndarray | None = None     # [N, 3] the emission rows of each node's states (context-dependent)
+
+    def emissions(self, hmm, xx: np.ndarray) -> np.ndarray:
+        """Log emissions [T, N, 3] of every node's states for ``xx`` ([x², x] of standardised features)."""
+        from avdb.align.model import logsumexp_components
+
+        uniq, inv = np.unique(self.rows, return_inverse=True)
+        tot = logsumexp_components(hmm.gaussians().scores(xx, uniq))
+        return tot[:, inv.reshape(-1)].reshape(len(xx), *self.rows.shape).astype(np.float64)
 
 
 def backoff_phone(phone: str, modelled) -> str | None:
@@ -108,7 +117,13 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
             weight = optional_silence if w < len(prons) - 1 else 0.0
             arcs += [(last, sn, weight) for last in lasts]
             exits.append(sn)
-    N = len(labels)
+    meta = [labels, models, word_of, pos_of, alt_of]
+    if getattr(hmm, "contexts", None):
+        keep, arcs, starts, exits, rows = _in_context(hmm, models, arcs, starts, exits)
+        meta = [[m[n] for n in keep] for m in meta]
+    else:
+        rows = np.array([hmm.index(p) for p in models])[:, None] * 3 + np.arange(3)[None, :]
+    N = len(meta[0])
     a = np.full((N, N), NEG_INF)
     for i, j, wt in arcs:
         a[i, j] = wt
@@ -116,9 +131,52 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
     start[starts] = 0.0
     final = np.full(N, NEG_INF)
     final[exits] = 0.0
-    idx = [hmm.index(p) for p in models]
-    return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), labels, models, word_of, pos_of,
-                     alt_of, backoff)
+    idx = [hmm.index(p) for p in meta[1]]
+    return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), *meta, backoff, rows)
+
+
+def _in_context(hmm, models: list[str], arcs, starts, exits):
+    """The graph with each node copied once per (previous, next) neighbour context that changes its
+    entry or exit state, and arcs only between copies that agree on each other's phone: (node of
+    each copy, arcs, starts, exits, rows [N', 3]). An utterance's edges count as silence."""
+    from avdb.align.model import ENTRY, EXIT, context_of
+
+    N = len(models)
+    preds: list[list[int]] = [[] for _ in range(N)]
+    succs: list[list[int]] = [[] for _ in range(N)]
+    for i, j, _ in arcs:
+        preds[j].append(i)
+        succs[i].append(j)
+    edge = context_of("sil")
+    start_set, exit_set = set(starts), set(exits)
+
+    def eff(n: int, k: int, c: str) -> str | None:          # the context that matters (None: the phone's state)
+        return c if (models[n], k, c) in hmm.contexts else None
+
+    copies: dict[tuple[int, str | None, str | None], int] = {}
+    keep, rows = [], []
+    for n in range(N):
+        lefts = {eff(n, ENTRY, context_of(models[p])) for p in preds[n]} | ({eff(n, ENTRY, edge)} if n in start_set else set())
+        rights = {eff(n, EXIT, context_of(models[q])) for q in succs[n]} | ({eff(n, EXIT, edge)} if n in exit_set else set())
+        for lc in sorted(lefts, key=str):
+            for rc in sorted(rights, key=str):
+                copies[(n, lc, rc)] = len(keep)
+                keep.append(n)
+                rows.append(hmm.node_rows(models[n], lc, rc))
+    by_node: dict[int, list[tuple[int, str | None, str | None]]] = {}
+    for key in copies:
+        by_node.setdefault(key[0], []).append(key)
+    new_arcs = []
+    for i, j, wt in arcs:
+        for (_, li, ri) in by_node[i]:
+            if ri != eff(i, EXIT, context_of(models[j])):
+                continue
+            for (_, lj, rj) in by_node[j]:
+                if lj == eff(j, ENTRY, context_of(models[i])):
+                    new_arcs.append((copies[(i, li, ri)], copies[(j, lj, rj)], wt))
+    new_starts = [copies[(n, lc, rc)] for (n, lc, rc) in copies if n in start_set and lc == eff(n, ENTRY, edge)]
+    new_exits = [copies[(n, lc, rc)] for (n, lc, rc) in copies if n in exit_set and rc == eff(n, EXIT, edge)]
+    return keep, new_arcs, new_starts, new_exits, np.array(rows, dtype=np.int64)
 
 
 def loop_graph(hmm, lm_weight: float = 1.0, insertion_penalty: float = -4.0) -> Graph:
@@ -168,6 +226,7 @@ class ForcedAlignment:
     backoff: dict[str, str]      # phone without a model → phone of its class used instead
     states: np.ndarray           # [T] global state index (model · 3 + k) of every frame
     score: float
+    frame_ll: np.ndarray | None = None   # [T] emission log-likelihood of the path's state (context rows included)
 
 
 def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], prons: list, *,
@@ -177,12 +236,12 @@ def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], pro
     allowed) over ``feats`` [T, D]. ``labels`` mirrors ``prons`` with the labels to write out
     (default: the normalised phones). Raises ValueError when the frames are too few."""
     from avdb.align.decode import viterbi_graph
+    from avdb.align.model import squares
 
     tg = text_graph(hmm, prons, optional_silence, words=words, where=where)
-    used = sorted({hmm.index(m) for m in tg.models})
-    col = {p: i for i, p in enumerate(used)}
-    emit = hmm.emissions(feats, used, standardised=standardised)
-    a = viterbi_graph(emit[:, [col[hmm.index(m)] for m in tg.models], :], tg.graph)
+    x = feats if standardised else (feats - hmm.feat_mean) / hmm.feat_std
+    emit = tg.emissions(hmm, squares(x))
+    a = viterbi_graph(emit, tg.graph)
     out = list(tg.labels)                                   # the label written for each node
     if labels is not None:
         for n, (w, k, i) in enumerate(zip(tg.word_of, tg.alt_of, tg.pos_of)):
@@ -192,5 +251,8 @@ def force_align(hmm, feats: np.ndarray, duration_s: float, words: list[str], pro
     T = len(feats)
     phones = segments(a, out, duration_s, T, hop_s)
     states = np.repeat(np.array([hmm.index(tg.models[int(n)]) for n in a.nodes]), a.end - a.start) * 3 + a.states
+    # (the phone states of the path, context rows or not: what avdb.align.coverage compares with recognition)
+    node_of = np.repeat(a.nodes, a.end - a.start)
     return ForcedAlignment(phones, word_intervals(a, tg, phones, words, duration_s),
-                           [tg.models[int(n)] for n in a.nodes], dict(tg.backoff), states, a.score)
+                           [tg.models[int(n)] for n in a.nodes], dict(tg.backoff), states, a.score,
+                           emit[np.arange(T), node_of, a.states])

@@ -38,7 +38,7 @@ def _build():
             return y + math.log1p(math.exp(tmp))
         return tmp
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)
     def chain_forward_backward(emit, loop, step):  # pragma: no cover
         """α and β of a left-to-right chain (start in state 0, end in state S−1), log domain."""
         T, S = emit.shape
@@ -62,7 +62,7 @@ def _build():
         """exp(x), with the call skipped where it underflows to 0.0 anyway (x < −746)."""
         return 0.0 if x < -746.0 else math.exp(x)
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)
     def chain_posteriors(alpha, beta, emit, loop, step, log_p):  # pragma: no cover
         """γ, expected self-loops and forward moves from α and β, in the order numpy computes
         ``flatstart._posteriors`` (sums over frames in frame order)."""
@@ -83,7 +83,7 @@ def _build():
                     xs[s] += exp0(alpha[t, s] + step[s] + (emit[t + 1, s + 1] + beta[t + 1, s + 1]) - log_p)
         return gamma, xl, xs
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)
     def mixture_logsumexp(ll, resp):  # pragma: no cover
         """log Σ_m exp(ll[r, m]) per row of ll [R, M] (float32); with ``resp`` [R, M] (else [0, 0]) also
         the component posteriors exp(ll − that), from one exp per component."""
@@ -107,7 +107,7 @@ def _build():
                     resp[i, m] = r[m] / tot
         return out
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)
     def graph_viterbi(emit, start, final, loop, step, preds, pred_w):  # pragma: no cover
         """Best (node, state) path of a phone graph; preds [N, K] / pred_w [N, K] list each node's
         incoming arcs (weight ≤ NEG / 2: padding). Returns (node [T], state [T], score)."""

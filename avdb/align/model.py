@@ -15,6 +15,7 @@ import numpy as np
 
 from avdb.align.decode import NEG_INF, Graph, viterbi_graph
 from avdb.config import AlignerConfig
+from avdb.corpus.phones import phone_class
 
 
 def features(mfcc: np.ndarray) -> np.ndarray:
@@ -68,12 +69,26 @@ class GaussianTable:
         return (xx @ self.A[:, cols] + self.b[cols]).reshape(len(xx), len(states), self.M)
 
 
+ENTRY, EXIT = 0, 2     # the states a phone's neighbours may shape (its first and last)
+
+
+def context_of(phone: str) -> str:
+    """What a neighbour contributes to a context-dependent state: its phone class
+    (:data:`avdb.corpus.phones.PHONE_CLASSES`; an utterance's edge counts as silence)."""
+    return phone_class(phone)
+
+
 @dataclass
 class PhoneHMM:
+    """3-state phone HMMs. Rows 0 … 3P − 1 of the emission arrays are the phones' own states
+    (phone · 3 + k); ``contexts`` adds context-dependent rows after them: (phone, k, class) → row,
+    k = ENTRY (shaped by the previous phone's class) or EXIT (by the next one's). A state whose
+    context has no row of its own uses the phone's row. Transitions stay per phone."""
+
     phones: list[str]
-    weights: np.ndarray      # [S, M] (S = 3 · phones)
-    means: np.ndarray        # [S, M, D]
-    variances: np.ndarray    # [S, M, D]
+    weights: np.ndarray      # [G, M] (G = 3 · phones + context rows)
+    means: np.ndarray        # [G, M, D]
+    variances: np.ndarray    # [G, M, D]
     loop: np.ndarray         # [P, 3] log self-loop probabilities
     step: np.ndarray         # [P, 3] log forward probabilities
     bigram: np.ndarray       # [P, P] log P(next | previous)
@@ -82,10 +97,39 @@ class PhoneHMM:
     feat_std: np.ndarray     # [D]
     config: dict = field(default_factory=dict)
     summary: dict = field(default_factory=dict)
+    contexts: dict = field(default_factory=dict)     # (phone, ENTRY | EXIT, class) → row ≥ 3P
     _table: GaussianTable | None = field(default=None, init=False, repr=False, compare=False)
+    _index: dict | None = field(default=None, init=False, repr=False, compare=False)
+    _parent: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def index(self, phone: str) -> int:
-        return self.phones.index(phone)
+        if self._index is None:
+            self._index = {p: i for i, p in enumerate(self.phones)}
+        return self._index[phone] if phone in self._index else self.phones.index(phone)
+
+    def parent(self) -> np.ndarray:
+        """[G] the phone state (phone · 3 + k) every row belongs to."""
+        if self._parent is None:
+            out = np.arange(len(self.weights))
+            for (p, k, _), row in self.contexts.items():
+                out[row] = self.index(p) * 3 + k
+            self._parent = out
+        return self._parent
+
+    def node_rows(self, model: str, left: str | None, right: str | None) -> tuple[int, int, int]:
+        """Rows of the 3 states of ``model`` between a phone of context ``left`` and one of ``right``."""
+        b = self.index(model) * 3
+        return (self.contexts.get((model, ENTRY, left), b), b + 1, self.contexts.get((model, EXIT, right), b + 2))
+
+    def rows(self, seq: list[str]) -> np.ndarray:
+        """Rows [3 · len(seq)] of the states of a phone sequence (its edges count as silence)."""
+        if not self.contexts:
+            p = np.array([self.index(q) for q in seq])
+            return (p[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+        ctx = [context_of(q) for q in seq]
+        edge = context_of("sil")
+        return np.array([r for i, q in enumerate(seq) for r in
+                         self.node_rows(q, ctx[i - 1] if i else edge, ctx[i + 1] if i + 1 < len(seq) else edge)])
 
     def gaussians(self) -> GaussianTable:
         """Every Gaussian's log-density as one linear map of [x², x] (computed once per model)."""
@@ -116,7 +160,9 @@ class PhoneHMM:
                             step=self.step, bigram=self.bigram, initial=self.initial, feat_mean=self.feat_mean,
                             feat_std=self.feat_std,
                             meta=np.frombuffer(json.dumps({"phones": self.phones, "config": self.config,
-                                                           "summary": self.summary}).encode(), dtype=np.uint8))
+                                                           "summary": self.summary,
+                                                           "contexts": [[*k, r] for k, r in self.contexts.items()]
+                                                           }).encode(), dtype=np.uint8))
         return buf.getvalue()
 
     @classmethod
@@ -124,7 +170,8 @@ class PhoneHMM:
         z = np.load(io.BytesIO(data))
         meta = json.loads(bytes(z["meta"]).decode())
         return cls(meta["phones"], z["weights"], z["means"], z["variances"], z["loop"], z["step"], z["bigram"],
-                   z["initial"], z["feat_mean"], z["feat_std"], meta["config"], meta["summary"])
+                   z["initial"], z["feat_mean"], z["feat_std"], meta["config"], meta["summary"],
+                   {(p, int(k), c): int(r) for p, k, c, r in meta.get("contexts", [])})
 
 
 def linear_graph(hmm: PhoneHMM, phone_idx: list[int]) -> tuple[Graph, list[int]]:

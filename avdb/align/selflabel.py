@@ -165,7 +165,8 @@ def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
             raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
                              fix=f"check the text of take {t.name!r} in takes.tsv") from None
         backoff.update(fa.backoff)
-        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S)
+        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S,
+                            forced_ll=fa.frame_ll if hmm.contexts else None)
         if cov.share > cfg.coverage_refuse:
             refused.append(f"{t.name} ({cov.describe()})")
         phones, words = fa.phones, fa.words
