@@ -122,6 +122,10 @@ def reference_labels(res: dict, reference) -> str:
     lines = [f"{plural(res['takes'], 'take')} against {reference}: {line(res)}; "
              f"{res['unmatched_phones']} of {res['reference_phones']} reference phones unmatched"]
     lines += [f"  labels from {src}: {line(r)}" for src, r in res["by_source"].items()]
+    if res.get("by_class"):
+        lines.append("  per phone class (mean drift of the phones' starts / ends, + = later than the reference):")
+        lines += [f"    {c:<14} {line(r)}; starts {r['start_ms']:+.1f} ms, ends {r['end_ms']:+.1f} ms"
+                  for c, r in res["by_class"].items()]
     return "\n".join(lines)
 
 

@@ -104,6 +104,34 @@ def matched_boundary_errors(labels: list[tuple[str, float, float]], reference: l
     return boundaries.boundary_errors(labels, reference)[0], unmatched
 
 
+def signed_errors(labels, reference) -> tuple[np.ndarray, list[str]]:
+    """The boundary errors of ``evaluate/boundaries.py`` with their sign (s; + where ``labels``' nearest
+    boundary is later than the reference's), in its order (start, end of every reference speech
+    phone), and the phone class of each."""
+    err, classes = boundaries.boundary_errors(labels, reference)
+    edges = np.unique([t for _, a, b in boundaries.normalise_labels(labels) for t in (a, b)])
+    ref = np.array([t for p, a, b in boundaries.normalise_labels(reference) if p != "sil" for t in (a, b)], float)
+    if not len(edges) or not len(ref):
+        return err, classes
+    later = np.min(np.abs(edges[None, :] - (ref + err)[:, None]), axis=1) <= np.min(
+        np.abs(edges[None, :] - (ref - err)[:, None]), axis=1)
+    return np.where(later, err, -err), classes
+
+
+def by_class(signed: np.ndarray, classes: list[str]) -> dict:
+    """Per reference phone class: the boundary summary, and the mean signed error (ms, + = later
+    than the reference) of the phones' starts and of their ends — where the boundaries drift."""
+    c = np.asarray(classes, dtype=object)
+    first = np.arange(len(c)) % 2 == 0
+    out = {}
+    for k in sorted(set(classes)):
+        mine = c == k
+        out[k] = {**boundaries.summary(np.abs(signed[mine])),
+                  "start_ms": round(1000 * float(np.mean(signed[mine & first])), 1),
+                  "end_ms": round(1000 * float(np.mean(signed[mine & ~first])), 1)}
+    return out
+
+
 def boundary_summary(errors_s: np.ndarray) -> dict:
     """Share of boundaries within 20 and 50 ms and the mean |error| (ms) of |Δt| values (s)."""
     return boundaries.summary(errors_s)
@@ -113,7 +141,8 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
                        tier: str | None = None) -> dict:
     """``avdb evaluate --labels --reference DIR``: the store's labels (self-labelled or not) against
     reference TextGrids ``DIR/<take>.TextGrid`` (or ``DIR/<session>/<take>.TextGrid``): boundaries
-    within 20 / 50 ms and the mean boundary error, overall and per label source."""
+    within 20 / 50 ms and the mean boundary error, overall, per label source and per phone class of
+    the reference (``by_class``, with the mean signed drift of the phones' starts and ends)."""
     import json
     from pathlib import Path
 
@@ -142,6 +171,8 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
     labels = {k: (list(zip(map(str, ph["phone"][sl]), ph["start_s"][sl], ph["end_s"][sl])), str(ph["source"][sl][0]))
               for k, sl in split_by_take(ph["take_id"])}
     by_source: dict[str, list[np.ndarray]] = {}
+    signed: list[np.ndarray] = []
+    classes: list[str] = []
     missing_phones, ref_phones, scored = 0, 0, 0
     for k, name, sess, config in zip(info["id"], info["name"], info["session"], info["config_json"]):
         path = next((p for p in (ref / f"{name}.TextGrid", ref / str(sess) / f"{name}.TextGrid") if p.exists()), None)
@@ -154,6 +185,9 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
         mine, source = labels[int(k)]
         e, unmatched = matched_boundary_errors(mine, rt)
         by_source.setdefault(source, []).append(e)
+        sgn, cls = signed_errors(mine, rt)
+        signed.append(sgn)
+        classes += cls
         missing_phones += unmatched
         ref_phones += sum(q[0] != "sil" for q in rt)
         scored += 1
@@ -163,5 +197,6 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
     allv = np.concatenate([e for es in by_source.values() for e in es])
     out = {"takes": scored, **boundary_summary(allv), "reference_phones": ref_phones,
            "unmatched_phones": missing_phones,
-           "by_source": {src: boundary_summary(np.concatenate(es)) for src, es in sorted(by_source.items())}}
+           "by_source": {src: boundary_summary(np.concatenate(es)) for src, es in sorted(by_source.items())},
+           "by_class": by_class(np.concatenate(signed), classes)}
     return out
