@@ -42,13 +42,16 @@ def change_curve(cepstra: np.ndarray, window: int) -> np.ndarray:
     return d
 
 
-def fine_cepstra(samples, *, hop_s: float) -> np.ndarray:
-    """CMS cepstra c1…c16 [T, 16] at ``hop_s`` (the self-labelling log-mel floor), standardised."""
+def fine_cepstra(samples, *, hop_s: float, rate: int = 16000) -> np.ndarray:
+    """CMS cepstra c1…c16 [T, 16] (the self-labelling log-mel floor), standardised, of frames
+    centred at (k + ½) · ``hop_s``: the edge between frames j − 1 and j is at j · ``hop_s``, so the
+    edges of a coarser grid whose frames are centred at multiples of its step are on this one."""
     from avdb.align.selflabel import TOP_DB
     from avdb.config import MfccConfig
     from avdb.featurize.mfcc import take_mfcc
 
-    _, c = take_mfcc(samples, cfg=MfccConfig(hop_s=hop_s), top_db=TOP_DB)
+    half = int(round(hop_s * rate / 2))
+    _, c = take_mfcc(np.asarray(samples)[half:], cfg=MfccConfig(hop_s=hop_s), top_db=TOP_DB)
     return (c - c.mean(0)) / (c.std(0) + 1e-6)
 
 
@@ -61,11 +64,10 @@ def refine_boundaries(phones: list[Interval], samples, *, hop_s: float) -> tuple
     fine = hop_s / FINE
     d = change_curve(fine_cepstra(samples, hop_s=fine), int(round(WINDOW * FINE)))
     reach = int(round(REACH * FINE))
-    # an edge before fine frame j sits at (j − 0.5) · fine (frame k is centred at k · fine)
     old = np.array([iv.end_s for iv in phones[:-1]])
-    j0 = np.rint(old / fine + 0.5).astype(int)
+    j0 = np.rint(old / fine).astype(int)                          # the edge before fine frame j is at j · fine
     cand = j0[:, None] + np.arange(-reach, reach + 1)[None, :]                    # [B, 2·reach + 1]
-    t = (cand - 0.5) * fine
+    t = cand * fine
     lo = np.array([iv.start_s for iv in phones[:-1]])[:, None]
     hi = np.array([iv.end_s for iv in phones[1:]])[:, None]
     ok = (cand >= 0) & (cand < len(d)) & (t > lo + fine) & (t < hi - fine)
