@@ -62,8 +62,11 @@ def test_self_labelled_boundaries_land_near_the_generators_truth(aligned, demo_c
     assert result.status == "imported"
     res = evaluate_reference(store, demo_corpus)
     assert res["unmatched_phones"] == 0                  # every true phone is there, in order
-    assert res["within_20ms"] >= 0.7 and res["within_50ms"] >= 0.9, res   # measured 0.79 / 0.94
+    assert res["within_20ms"] >= 0.7 and res["within_50ms"] >= 0.9, res   # measured 0.80 / 0.96 (14 takes)
     assert res["mean_ms"] < 25 and list(res["by_source"]) == ["aligned"]
+    cls = res["by_class"]                                 # where the boundaries drift, per phone class
+    assert {"alveolar", "bilabial", "front_vowel"} <= set(cls) and sum(c["boundaries"] for c in cls.values()) == res["boundaries"]
+    assert all(abs(c["start_ms"]) < 50 and abs(c["end_ms"]) < 50 for c in cls.values())
 
 
 def test_test_split_synthesis_from_self_labels_scores_close_to_true_labels(aligned, built_store):
@@ -392,3 +395,4 @@ def test_cli_import_align_export_and_reference_scores(session_copy, demo_corpus,
     assert (tmp_path / "out" / "cli" / "s001_r1.TextGrid").exists()
     out = run("evaluate", "--labels", "--reference", demo_corpus)
     assert "3 takes against" in out and "within 20 ms" in out and "mean error" in out
+    assert "per phone class" in out and "    bilabial" in out and "starts" in out
