@@ -141,39 +141,50 @@ def _silence(take) -> list[Interval]:
     return [Interval(0.0, take.audio.duration_s, "sil")]
 
 
-def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
-    """Force-align every take of ``plan`` with ``hmm``: (takes, refused take notes, phone back-offs)."""
+def _align_take(t, plan: AlignPlan, hmm, x: np.ndarray, cfg: SelfLabelConfig):
+    """One take force-aligned, coverage-checked and refined: (take, refusal note or None, back-offs)."""
     from avdb.align.coverage import text_coverage
     from avdb.align.graphs import force_align
     from avdb.align.refine import move_edges, refine_boundaries
 
-    HOP_S = FEATURE_HOP_S
+    words, labels = plan.transcripts[t.name]
+    prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
+    try:
+        fa = force_align(hmm, x, t.audio.duration_s, words, prons, labels=labels,
+                         optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=FEATURE_HOP_S)
+    except ValueError:
+        raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
+                         fix=f"check the text of take {t.name!r} in takes.tsv") from None
+    cov = text_coverage(hmm, x, fa.states, hop_s=FEATURE_HOP_S, forced_ll=fa.frame_ll if hmm.contexts else None)
+    refused = f"{t.name} ({cov.describe()})" if cov.share > cfg.coverage_refuse else None
+    phones, words = fa.phones, fa.words
+    if cfg.refine_boundaries:
+        phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=FEATURE_HOP_S)
+        words = move_edges(words, moved)
+    return dataclasses.replace(t, phones=phones, words=words, label_source="aligned"), refused, fa.backoff
+
+
+def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
+    """Force-align every take of ``plan`` with ``hmm`` (two threads; the same labels as one):
+    (takes, refused take notes, phone back-offs)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from avdb.align.flatstart import THREADS
+
+    todo = [t for t in plan.data.takes if t.name in plan.to_align and t.name not in plan.silent]
+    with ThreadPoolExecutor(THREADS) as pool:
+        done = {r[0].name: r for r in pool.map(lambda t: _align_take(t, plan, hmm, feats[t.name], cfg), todo)}
     out, refused, backoff = [], [], {}
     for t in plan.data.takes:
         if t.name in plan.silent:
             out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
-            continue
-        if t.name not in plan.to_align:
+        elif t.name in done:
+            take, note, back = done[t.name]
+            out.append(take)
+            refused += [note] if note else []
+            backoff.update(back)
+        else:
             out.append(t)
-            continue
-        words, labels = plan.transcripts[t.name]
-        prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
-        try:
-            fa = force_align(hmm, feats[t.name], t.audio.duration_s, words, prons, labels=labels,
-                             optional_silence=cfg.optional_silence, where=f"take {t.name}", hop_s=HOP_S)
-        except ValueError:
-            raise InputError(t.audio_path, "its text cannot be aligned to the audio (too short for the text)",
-                             fix=f"check the text of take {t.name!r} in takes.tsv") from None
-        backoff.update(fa.backoff)
-        cov = text_coverage(hmm, feats[t.name], fa.states, hop_s=HOP_S,
-                            forced_ll=fa.frame_ll if hmm.contexts else None)
-        if cov.share > cfg.coverage_refuse:
-            refused.append(f"{t.name} ({cov.describe()})")
-        phones, words = fa.phones, fa.words
-        if cfg.refine_boundaries:
-            phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=HOP_S)
-            words = move_edges(words, moved)
-        out.append(dataclasses.replace(t, phones=phones, words=words, label_source="aligned"))
     return out, refused, backoff
 
 
@@ -224,7 +235,13 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                  if t.name in plan.silent else t for t in data.takes]
         return (dataclasses.replace(data, takes=takes, warnings=tuple(data.warnings) + plan.notes),
                 f"labelled {len(plan.silent)} takes as silence")
-    feats = {t.name: aligner_features(t.audio.samples) for t in data.takes if t.phones or t.name in plan.to_align}
+    from concurrent.futures import ThreadPoolExecutor
+
+    from avdb.align.flatstart import THREADS
+
+    wanted = [t for t in data.takes if t.phones or t.name in plan.to_align]
+    with ThreadPoolExecutor(THREADS) as pool:
+        feats = dict(zip([t.name for t in wanted], pool.map(lambda t: aligner_features(t.audio.samples), wanted)))
     utts = []
     for t in data.takes:
         if t.name in plan.to_align:
