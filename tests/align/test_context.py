@@ -130,3 +130,21 @@ def test_held_out_takes_choose_entry_states_when_the_vowel_onset_follows_the_con
     bil = model.means[model.contexts[("iy", ENTRY, "bilabial")], 0]
     alv = model.means[model.contexts[("iy", ENTRY, "alveolar")], 0]
     assert bil[0] > 1.0 and alv[0] < -1.0          # one re-estimation from the shared state: most of the ±1.5
+
+
+def test_the_e_step_gives_the_same_numbers_on_one_thread_or_two():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from avdb.align.flatstart import accumulate
+
+    rng = np.random.default_rng(3)
+    hmm = _hmm(rng, {})
+    seqs = [["sil", "p", "iy", "t", "sil"], ["sil", "t", "aa", "sil"], ["sil", "p", "aa", "sil"]] * 3
+    XX = [squares(rng.normal(0, 1.5, (30 + 3 * i, 3)).astype(np.float32)) for i in range(len(seqs))]
+    chains = [hmm.rows(q) for q in seqs]
+    one = accumulate(hmm, XX, chains, range(len(XX)))
+    with ThreadPoolExecutor(2) as pool:
+        two = accumulate(hmm, XX, chains, range(len(XX)), pool=pool)
+    for f in ("occ", "first", "second", "loops", "steps"):
+        np.testing.assert_array_equal(getattr(one, f), getattr(two, f))
+    assert one.log_p == two.log_p and one.frames == two.frames == sum(len(x) for x in XX)
