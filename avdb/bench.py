@@ -130,6 +130,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
             "prefilter_speedup": round((r.speech_s / synth_s) / (brute_speech / brute_s), 1),
             "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(rss_brute, 1),
             "cold_synth_s": cold_synth_seconds(db, *one, work),
+            "cold_voice_synth_s": cold_voice_synth_seconds(db, work),
             "batch_speech_s": batch["speech_s"], "batch_s": batch["seconds"],
             "batch_x_realtime": batch["x_realtime"],
             "batch_aligned_s": aligned["seconds"], "batch_aligned_x_realtime": aligned["x_realtime"]}
@@ -141,6 +142,8 @@ def _one_test_take(store) -> tuple[str, str]:
 
     with store.connect() as conn:
         path = corpus_io.take_nearest(conn, "test", 4.0)
+    if path is None:
+        raise AvdbError("bench: the store has no test takes — run `avdb split` first")
     return str(path), str(Path(path).with_suffix(".TextGrid"))
 
 
@@ -163,6 +166,7 @@ def _copy_aligner(work: Path, store, session: str) -> None:
         with al.connect() as conn:
             row = aligner_io.first_aligner(conn)
     al.close()
+    assert row is not None                  # train_aligner stored one
     with store.begin() as conn:
         aligner_io.replace_aligners(conn, row)
 
@@ -263,8 +267,10 @@ def self_labelling(work: Path, *, say: Callable[[str], None] = lambda _m: None) 
         out[name] = (db, timed(args + ["--db", str(db)]))
     db, align_s = out["aligned"]
     store = init_store(db)
+    from avdb.store.corpus_io import speech_totals
+
     with store.connect() as conn:
-        speech = float(conn.exec_driver_sql("SELECT sum(duration_s) FROM takes").scalar())
+        speech = speech_totals(conn)[0]
     within = evaluate_reference(store, folder)["within_20ms"]
     labelled = str(out["labelled"][0])
     timed(["split", "--db", labelled])
@@ -289,6 +295,67 @@ def parse_sizes(sizes: str | None, *, full: bool = False) -> list[float]:
     return hours
 
 
+# A voice no store holds (issue 23): LibriSpeech 61-70968-0000, 4.9 s, with its text (shared data).
+VOICE = Path(__file__).resolve().parents[2] / "shared" / "data" / "voices"
+VOICE_TEXT = ("HE BEGAN A CONFUSED COMPLAINT AGAINST THE WIZARD WHO HAD VANISHED BEHIND THE CURTAIN ON "
+              "THE LEFT")
+
+
+def _voice_wav() -> Path | None:
+    p = VOICE / "61-70968-0000.wav"
+    return p if p.is_file() else None
+
+
+def cold_voice_synth_seconds(db: Path, work: Path, repeat: int = 3) -> float | None:
+    """Wall time of a cold ``avdb synth VOICE.wav --text … -o voice.fap`` of 4.9 s of a voice the
+    store does not hold (``--aligner auto``: the speaker model sends it to the generic front end),
+    median of ``repeat`` after one warm-up (which keeps the speaker model in the cache folder);
+    None without the shared voices."""
+    wav = _voice_wav()
+    if wav is None:
+        return None
+    cmd = [sys.executable, "-m", "avdb", "synth", str(wav), "--text", VOICE_TEXT, "-o", str(work / "voice.fap"),
+           "--db", str(db)]
+    subprocess.run(cmd, capture_output=True, check=True)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, check=True)
+        times.append(time.perf_counter() - t0)
+    return round(sorted(times)[len(times) // 2], 3)
+
+
+def generic_alignment_cost() -> dict | None:
+    """The generic front end's forced alignment of every shared real voice (with its text), warm,
+    in a process pinned to one core: CPU seconds and wall seconds per second of audio."""
+    if _voice_wav() is None:
+        return None
+    code = r"""
+import csv, json, os, sys, time
+from pathlib import Path
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+from avdb.align.generic import aligner, align_text
+from avdb.corpus.audio import read_wav
+aligner()
+d = Path(sys.argv[1]); rows = list(csv.DictReader(open(d / "voices.tsv"), delimiter="	"))
+lex = {"yknow": [["Y", "AH", "N", "OW"]], "aligner": [["AH", "L", "AY", "N", "ER"]]}
+dur = cpu = wall = 0.0
+for r in rows:
+    if r["file"] == "espeak_en.wav":
+        continue
+    x = read_wav(d / r["file"]).samples
+    c0, w0 = time.process_time(), time.perf_counter()
+    align_text(x, r["text"], lexicon=lex)
+    cpu += time.process_time() - c0; wall += time.perf_counter() - w0; dur += len(x) / 16000
+print(json.dumps({"audio_s": round(dur, 2), "cpu_per_audio_s": round(cpu / dur, 4),
+                  "wall_per_audio_s": round(wall / dur, 4)}))
+"""
+    r = subprocess.run([sys.executable, "-c", code, str(VOICE)], capture_output=True, text=True)
+    if r.returncode != 0:
+        return {"error": r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"}
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:
     say = say or (lambda _m: None)
     out = Path(out)
@@ -310,17 +377,77 @@ def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None]
             f"{size['batch_aligned_x_realtime']}x")
         sizes.append(size)
     last = out / f"bench-{hours[-1]:g}h.duckdb"
-    return {"cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
-            "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes,
-            **self_labelling(out, say=say), "machine": machine(),
+    demo = demo_fields(say=say)
+    live = out / f"bench-{min(hours, key=lambda h: abs(h - 1.0)):g}h.duckdb"     # the size nearest 1 h
+    return {**demo, "cli_help_s": cli_help_seconds(), "cold_info_s": cold_command_seconds(["info", "--db", str(last)]),
+            "cold_split_s": cold_command_seconds(["split", "--db", str(last)]), "sizes": sizes, "machine": machine(),
+            "generic_alignment": generic_alignment_cost(), **stream_metrics(live, say=say),
+            **self_labelling(out, say=say),
             "date": time.strftime("%Y-%m-%d"), "targets": TARGETS}
 
 
-TARGETS = {"import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
+_DEMO_CHILD = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+from avdb.pipeline import run_demo
+res = run_demo(sys.argv[1], say=None)
+wall = time.perf_counter() - t0
+cpu = resource.getrusage(resource.RUSAGE_SELF)
+print(json.dumps({"wall": wall, "cpu": cpu.ru_utime + cpu.ru_stime, "stages": res["stages"],
+                  "stages_cpu": res["stages_cpu"]}))
+"""
+
+
+def demo_fields(*, say: Callable[[str], None] | None = None) -> dict:
+    """``demo_s``: a fresh ``avdb demo`` (default size) in a temporary folder and a new process, as a new
+    user runs it, start-up included; ``demo_stages`` its stage times; ``demo_cpu_s`` its CPU time (on a
+    shared machine wall time ≫ CPU time says the machine was busy); ``tune_s`` its tune stage, over the
+    full lever table's grid."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="avdb-bench-demo-") as tmp:
+        r = subprocess.run([sys.executable, "-c", _DEMO_CHILD, str(Path(tmp) / "demo")], capture_output=True,
+                           text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"avdb demo failed:\n{r.stderr[-3000:]}")
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    stages = {k: round(v, 2) for k, v in d["stages"].items()}
+    out = {"demo_s": round(d["wall"], 1), "demo_cpu_s": round(d["cpu"], 1), "demo_stages": stages,
+           "demo_stages_cpu": {k: round(v, 2) for k, v in d["stages_cpu"].items()}, "tune_s": stages.get("tune")}
+    if say is not None:
+        say(f"demo: {out['demo_s']} s ({out['demo_cpu_s']} s CPU), tune {out['tune_s']} s; stages "
+            + ", ".join(f"{k} {v}" for k, v in stages.items()))
+    return out
+
+
+def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dict:
+    """Live streaming (DESIGN §14) on one store: the test take nearest 4 s streamed at real time at
+    the default 100 ms look-ahead (latency p95, dropped frames, × real time of the computing), then
+    how many such paced streams run at once, one process each, without dropping a frame."""
+    from avdb.live.measure import paced_stream, sustained_streams
+    from avdb.live.model import load_live_model
+    from avdb.store import open_store
+
+    with open_store(db) as store:
+        wav, _ = _one_test_take(store)
+        model = load_live_model(store)
+    one = paced_stream(model, wav)
+    del model
+    many = sustained_streams(db, wav, say=say)
+    if say:
+        say(f"stream: latency p95 {one['latency_ms']['p95']} ms, {one['dropped']} dropped, {one['x_realtime']}x "
+            f"real time; {many['streams_sustained']} paced streams at once without a dropped frame")
+    return {"stream_latency_p95_ms": one["latency_ms"]["p95"], "stream_dropped": one["dropped"],
+            "stream_x_realtime": one["x_realtime"], "streams_sustained": many["streams_sustained"],
+            "stream_runs": many["runs"]}
+
+
+TARGETS = {"demo_s": "<= 60", "tune_s": "<= 15", "import_x_realtime": ">= 300", "synth_x_realtime_1h": ">= 1000", "synth_growth_1h_to_8h": "<= 2",
            "peak_rss_mb_8h": "<= 1536", "cli_help_s": "<= 0.5", "cold_synth_s_1h": "<= 1.0",
            "batch_x_realtime_1h": ">= 240 (1 h in 15 s)", "batch_aligned_x_realtime_1h": ">= 60 (1 h in 60 s)",
-           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5", "align_import_x_realtime": ">= 20 (demo)",
-           "train_aligner_s": "<= 20 (demo)"}
+           "cold_info_s": "<= 0.5", "cold_split_s": "<= 0.5", "generic_alignment.wall_per_audio_s": "<= 0.15",
+           "cold_voice_synth_s_1h": "<= 1.5", "stream_latency_p95_ms": "<= 150 (100 ms look-ahead)",
+           "streams_sustained": ">= 4", "align_import_x_realtime": ">= 20 (demo)", "train_aligner_s": "<= 20 (demo)"}
 
 
 def machine() -> str:
@@ -337,8 +464,13 @@ def format_table(res: dict) -> str:
     lines = [f"avdb bench — {res['machine']}, {res['date']}", "  ".join(f"{c:>12}" for c in cols)]
     for s in res["sizes"]:
         lines.append("  ".join(f"{s[c]:>12}" for c in cols))
+    if "demo_s" in res:
+        lines.append(f"avdb demo: {res['demo_s']} s ({res.get('demo_cpu_s')} s CPU), tune {res.get('tune_s')} s")
     lines.append(f"avdb --help: {res['cli_help_s']} s; cold avdb info {res.get('cold_info_s')} s, "
                  f"split {res.get('cold_split_s')} s (on the largest store)")
+    if "stream_latency_p95_ms" in res:
+        lines.append(f"avdb stream: latency p95 {res['stream_latency_p95_ms']} ms at 100 ms look-ahead, "
+                     f"{res['stream_x_realtime']}x real time, {res['streams_sustained']} paced streams at once")
     if "align_import_x_realtime" in res:
         lines.append(f"demo: import --align {res['align_import_x_realtime']}x real time "
                      f"({res['align_within_20ms']:.1%} of boundaries within 20 ms), "

@@ -9,11 +9,14 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from avdb.errors import ConfigError
 from avdb.levers import paper_value as _paper
 from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS  # noqa: F401  (defined in avdb.mpeg4; many modules import them from here)
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 N_MFCC = 16
 MFCC_COLUMNS: tuple[str, ...] = tuple(f"c{i}" for i in range(1, N_MFCC + 1))
@@ -111,6 +114,10 @@ class SelectConfig:
     lead_ms: float = _paper("lead_ms")
     guide_evidence: float = _paper("guide_evidence")
     mfcc_normalise: float = _paper("mfcc_normalise")
+    contact_keep: float = _paper("contact_keep")
+    lip_floor: float = _paper("lip_floor")
+    lip_floor_margin: float = 0.1    # lip_floor: closure allowed past the closed level, × the opening range
+                                     # (the 10 % the interpenetration measure tolerates; not a lever)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
 
     def __post_init__(self):
@@ -122,8 +129,8 @@ class SelectConfig:
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
         if self.window_model not in ("ridge", "mlp"):
             raise ConfigError(f"window_model={self.window_model!r} must be 'ridge' or 'mlp'")
-        if self.fps <= 0:
-            raise ConfigError(f"fps={self.fps} must be positive")
+        if not self.fps > 0 or self.fps == float("inf"):      # (nan compares false)
+            raise ConfigError(f"fps={self.fps} must be a positive finite number")
 
 
 @dataclass(frozen=True)
@@ -204,7 +211,36 @@ class SelfLabelConfig:
     refine_boundaries: bool = True   # move each boundary to the steepest spectral change within ±½ frame (align/refine.py)
 
 
-T = TypeVar("T")
+@dataclass(frozen=True)
+class LiveConfig:
+    """Online synthesis (``avdb stream``, ``avdb live``, DESIGN.md §14)."""
+
+    lookahead_ms: float = 100.0   # a frame (and a phone's unit) is decided once this much later audio is in
+    fps: float = 60.0             # frames out per second of audio
+    chunk_ms: float = 20.0        # audio handed to the synthesizer at a time (a WAV read at real time)
+    drop_margin_ms: float = 50.0  # a frame sent later than look-ahead + this after its audio time is dropped
+    cms_prior_frames: float = 300.0  # weight (frames) of the training audio's mean cepstrum in the running CMS mean
+    expect_duration: bool = True  # the phone still being heard lasts its training median (at least to now)
+    research_ms: float = 20.0     # the units are searched again when a phone boundary moves more than this
+                                  # (or a phone appears, goes or changes)
+    decide_s: float = 1.0         # --aligner auto: seconds of audio both front ends hear before one is chosen
+    max_message_bytes: int = 1 << 20   # one WebSocket message (1 MiB)
+    max_sessions: int = 4         # live sessions served at once (one synthesis thread); more are refused (1013)
+    send_queue_s: float = 2.0     # a client that takes no frame for this long while frames wait is too slow
+    idle_timeout_s: float = 30.0  # a live session that sends nothing this long is closed
+
+    def __post_init__(self):
+        if not 0.0 <= self.lookahead_ms <= 5000.0:
+            raise ConfigError(f"--lookahead-ms {self.lookahead_ms:g}: must be between 0 and 5000")
+        if not 0.0 < self.fps <= 240.0:
+            raise ConfigError(f"--fps {self.fps:g}: must be more than 0 and at most 240")
+        if not 1.0 <= self.chunk_ms <= 1000.0:
+            raise ConfigError(f"chunk_ms={self.chunk_ms:g} must be between 1 and 1000")
+        if self.max_sessions < 1 or self.max_message_bytes < 1024:
+            raise ConfigError("max_sessions must be at least 1 and max_message_bytes at least 1024")
+
+
+T = TypeVar("T", bound="DataclassInstance")   # a config dataclass
 
 
 def to_dict(cfg) -> dict[str, Any]:

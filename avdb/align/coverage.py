@@ -56,11 +56,11 @@ def text_coverage(hmm, feats: np.ndarray, forced_states: np.ndarray, *, window_s
     sil = hmm.phones.index("sil") if "sil" in hmm.phones else -1
     speech = (free_states // 3 != sil) | (forced_states // 3 != sil)
     bad = speech & (smooth > threshold)
-    spans = []
+    spans: list[tuple[float, float]] = []
     if bad.any():
         edges = np.diff(np.r_[0, bad.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-            spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
+            spans.append((round(float(a) * hop_s, 2), round(float(b) * hop_s, 2)))
     n_speech = int(speech.sum())
     return Coverage(float(bad.sum() / max(n_speech, 1)), n_speech * hop_s, float(bad.sum() * hop_s), spans)
 
@@ -71,8 +71,7 @@ def session_levels(takes_samples, *, rate: int = 16000, quantiles: tuple[float, 
                    ) -> tuple[float, float] | None:
     """(pause level, speech level) of a session, dB: the medians over its takes of speech (their
     samples) of each take's low and high ``quantiles`` of frame energy
-    (:func:`avdb.align.selflabel.frame_energy_db`); None without a take of speech."""
-    from avdb.align.selflabel import frame_energy_db
+    (:func:`frame_energy_db`); None without a take of speech."""
 
     qs = [np.quantile(frame_energy_db(x, rate=rate), quantiles) for x in takes_samples if len(x)]
     if not qs:
@@ -93,12 +92,27 @@ def silence_coverage(energy_db: np.ndarray, *, levels: tuple[float, float], min_
     pause_db, speech_db = levels
     loud = np.asarray(energy_db) > (pause_db + speech_db) / 2
     k = max(1, int(round(min_span_s / hop_s)))
-    spans, kept = [], 0
+    spans: list[tuple[float, float]] = []
+    kept = 0
     if loud.any():
         edges = np.diff(np.r_[0, loud.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
             if b - a >= k:
-                spans.append((round(a * hop_s, 2), round(b * hop_s, 2)))
-                kept += b - a
+                spans.append((round(float(a) * hop_s, 2), round(float(b) * hop_s, 2)))
+                kept += int(b - a)
     T = max(len(loud), 1)
     return Coverage(kept / T, T * hop_s, kept * hop_s, spans, of="take")
+
+
+def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
+    """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop: the self-labelling
+    aligner's frames)."""
+    import librosa
+
+    from avdb.config import MfccConfig
+
+    cfg = MfccConfig()                  # the self-labelling features' hop is the MFCC hop
+    hop = int(round(cfg.hop_s * rate))
+    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
+    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
+    return 20 * np.log10(np.maximum(rms, 1e-10))

@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from avdb.align.decode import NEG_INF as NEG
+from avdb.align.logspace import NEG_INF as NEG
 
 
 @numba.njit(cache=True, inline="always")

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from avdb.align.logspace import NEG_INF  # noqa: F401  (log 0 of every HMM score; imported from here by decode.py)
+
 _KERNELS = None
 
 

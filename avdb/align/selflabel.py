@@ -20,6 +20,7 @@ import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from avdb.corpus.files import exists, read_bytes
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
 from avdb.errors import InputError
+
+if TYPE_CHECKING:
+    from avdb.corpus.session import SessionData
 
 ALIGNER_VERSION = 2     # bump when self-labelling's output changes for the same input (2: boundary refinement)
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
@@ -41,7 +45,7 @@ DELTA_WIDTH = 9         # frames of the Δ / ΔΔ regression window (as the labe
 
 @dataclass(frozen=True)
 class AlignPlan:
-    data: object                                  # corpus.session.SessionData (hash updated)
+    data: SessionData                             # (hash updated)
     to_align: tuple[str, ...]                     # takes labelled from their text
     silent: tuple[str, ...]                       # takes labelled as one silence
     transcripts: dict = field(default_factory=dict)   # take → (words, per word alternative labels)
@@ -96,17 +100,6 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     return AlignPlan(new, tuple(transcripts), tuple(silent), transcripts, tuple(notes), tuple(said_silence))
 
 
-def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
-    """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop; the aligner's frames)."""
-    import librosa
-
-    cfg = MfccConfig(hop_s=FEATURE_HOP_S)
-    hop = int(round(cfg.hop_s * rate))
-    win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
-    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
-    return 20 * np.log10(np.maximum(rms, 1e-10))
-
-
 def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     """Self-labelling features [T, 51]: CMS MFCC c1…c16 of a log-mel spectrum floored ``TOP_DB`` below
     its maximum, with Δ and ΔΔ over ``DELTA_WIDTH`` frames (as the label-trained aligner), then log energy (dB below the
@@ -114,6 +107,7 @@ def aligner_features(samples, *, rate: int = 16000) -> np.ndarray:
     stop closures, which c1…c16 lack. Columns: 16 c, 16 Δc, 16 ΔΔc, E, ΔE, ΔΔE."""
     import librosa
 
+    from avdb.align.coverage import frame_energy_db
     from avdb.featurize.mfcc import take_mfcc
 
     cfg = MfccConfig(hop_s=FEATURE_HOP_S)
@@ -159,7 +153,7 @@ def _align_take(t, plan: AlignPlan, hmm, x: np.ndarray, cfg: SelfLabelConfig):
     refused = f"{t.name} ({cov.describe()})" if cov.share > cfg.coverage_refuse else None
     phones, words = fa.phones, fa.words
     if cfg.refine_boundaries:
-        phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=FEATURE_HOP_S)
+        phones, moved = refine_boundaries(phones, t.audio.samples, hop_s=FEATURE_HOP_S, top_db=TOP_DB)
         words = move_edges(words, moved)
     return dataclasses.replace(t, phones=phones, words=words, label_source="aligned"), refused, fa.backoff
 
@@ -193,7 +187,7 @@ def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(
     ``coverage_refuse`` of the take, or more than ``silence_speech_s`` (a cough is fine, a sentence is
     not) — one line each (:func:`avdb.align.coverage.silence_coverage`). Unchecked without a take of
     speech to compare with."""
-    from avdb.align.coverage import session_levels, silence_coverage
+    from avdb.align.coverage import frame_energy_db, session_levels, silence_coverage
 
     data = plan.data
     if not plan.silence_texts:
@@ -275,18 +269,14 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
 def restore_labels(conn, session_id: int, data):
     """``data`` (loaded without TextGrids) with the phones and words stored for its takes: what
     ``avdb featurize`` needs to recompute an aligned session's features without re-aligning."""
-    from avdb.store.db import fetch_arrays
-    from avdb.store.frames_io import split_by_take
+    from avdb.store import labels_io
 
-    names = {int(k): str(n) for k, n in conn.exec_driver_sql(
-        "SELECT id, name FROM takes WHERE session_id = ?", (session_id,)).fetchall()}
-    per = {}
+    tk = labels_io.session_takes(conn, session_id)
+    names = {int(k): str(n) for k, n in zip(tk["id"], tk["name"])}
+    per: dict[str, dict[str, list[Interval]]] = {}
     for table in ("phones", "words"):
-        d = fetch_arrays(conn, f"SELECT x.take_id, x.label, x.start_s, x.end_s FROM {table} x JOIN takes t "
-                         "ON t.id = x.take_id WHERE t.session_id = ? ORDER BY x.take_id, x.idx", (session_id,))
-        for k, sl in split_by_take(d["take_id"]):
-            per.setdefault(names[k], {})[table] = [Interval(float(a), float(b), str(lab)) for lab, a, b in
-                                                  zip(d["label"][sl], d["start_s"][sl], d["end_s"][sl])]
+        for k, labels in labels_io.session_labels(conn, session_id, table).items():
+            per.setdefault(names[k], {})[table] = [Interval(a, b, lab) for lab, a, b in labels]
     takes = []
     for t in data.takes:
         if t.phones:

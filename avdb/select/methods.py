@@ -72,7 +72,16 @@ def store_config(store, name: str, **overrides) -> SelectConfig:
     if name == "avdb":
         with store.read() as duck:
             stored = tuned_config(duck, "avdb")
-        if stored is not None:
-            base = from_dict(SelectConfig, stored)
+        if stored is not None:       # a lever added since that tune takes its built-in value
+            from avdb.config import to_dict
+
+            base = from_dict(SelectConfig, {**to_dict(AVDB), **stored})
     changes = {k: v for k, v in overrides.items() if v is not None}
     return replace(base, **changes) if changes else base
+
+
+def unit_share(cfg: SelectConfig) -> float:
+    """The least share of each output frame's motion that comes from the chosen units rather than the
+    trajectory guide: 1 − ``guide_blend`` (``guide_evidence`` only lowers the guide's share; the frames
+    ``contact_keep`` pins are the units' own). 1 for ``paper``."""
+    return 1.0 - float(cfg.guide_blend)

@@ -208,12 +208,20 @@ def save_perceptual(conn, run_id: int, split: str, method: str, p: dict) -> None
     conn.execute(s.perceptual.insert().values(run_id=run_id, split=split, method=method,
                                               bilabial_closure=p.get("bilabial_closure"),
                                               bilabial_phones=p.get("bilabial_phones"),
-                                              lag_frames=p.get("lag_frames"), cc_at_lag=p.get("cc_at_lag")))
+                                              lag_frames=p.get("lag_frames"), cc_at_lag=p.get("cc_at_lag"),
+                                              measures_json=json.dumps(p)))
 
 
 def perceptual_of(conn, run_id: int) -> list[dict]:
+    """The perceptual rows of run ``run_id``: its columns, and every measure of ``measures_json``
+    (issue 25; rows stored before it have only the columns)."""
     q = sa.select(s.perceptual).where(s.perceptual.c.run_id == run_id)
-    return [dict(r) for r in conn.execute(q).mappings()]
+    out = []
+    for r in conn.execute(q).mappings():
+        d = dict(r)
+        d.update(json.loads(d.pop("measures_json", None) or "{}"))
+        out.append(d)
+    return out
 
 
 def put_tuned(conn, method: str, config_json: str, search: list[dict], state: str) -> None:
@@ -230,3 +238,19 @@ def tuned(conn, method: str) -> dict | None:
         return None
     return {"config": json.loads(row["config_json"]), "search": json.loads(row["search_json"]),
             "state": row["state"], "tuned_at": str(row["tuned_at"])}
+
+
+def run_take_faces(conn, run_id: int) -> dict[str, np.ndarray]:
+    """The takes run ``run_id`` synthesized, in name order, with what drawing them needs: columns
+    ``id``, ``name``, ``duration_s``, ``audio_path`` and their session's ``fapu_mns``, ``fapu_mw``."""
+    return fetch_arrays(conn, """
+        SELECT t.id, t.name, t.duration_s, t.audio_path, s.fapu_mns, s.fapu_mw
+        FROM takes t JOIN sessions s ON s.id = t.session_id
+        WHERE t.id IN (SELECT DISTINCT take_id FROM synth_frames WHERE run_id = ?)
+        ORDER BY t.name""", (run_id,))
+
+
+def run_config(conn, run_id: int) -> dict:
+    """The configuration run ``run_id`` was synthesized with (``{}`` if none is stored)."""
+    row = conn.execute(sa.select(s.synth_runs.c.config_json).where(s.synth_runs.c.id == run_id)).first()
+    return json.loads(row[0]) if row and row[0] else {}

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -24,6 +22,7 @@ from avdb.errors import StoreError
 from avdb.select.methods import method_config
 from avdb.store import cache_io
 from tests.cli_runner import run_avdb
+from tests.guards import no_hang
 
 EXAMPLES = int(os.environ.get("AVDB_FUZZ_EXAMPLES", "25"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize="AVDB_FUZZ_EXAMPLES" not in os.environ,
@@ -32,32 +31,19 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize="AVDB_FUZZ_EXA
 PAPER = method_config("paper")
 
 
-@contextmanager
-def no_hang(seconds: int = 60):
-    """Fail (instead of hanging the suite) if the block takes longer than ``seconds``."""
-    def alarm(*_):
-        raise TimeoutError(f"hung for {seconds} s")
-    old = signal.signal(signal.SIGALRM, alarm)
-    signal.alarm(seconds)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
-
-
 @pytest.fixture(scope="module")
-def cached(tmp_path_factory, demo_corpus):
-    """(store, wav, TextGrid, the clean synthesis, the cache file, its clean bytes)."""
-    from avdb.importer import import_path
-    from avdb.store import init_store
-    from avdb.store.corpus_ops import paper_split
+def cached(tmp_path_factory, demo_corpus, built_store):
+    """(store, wav, TextGrid, the clean synthesis, the cache file, its clean bytes), on a copy of the
+    shared demo store without its cache folder (imported and split once for the whole suite)."""
+    from avdb.store import open_store
     from avdb.synthesis.synthesizer import synth_file
 
-    store = init_store(tmp_path_factory.mktemp("cachefuzz") / "avdb.duckdb")
-    import_path(store, demo_corpus)
-    with store.begin() as conn:
-        paper_split(conn)
+    shared, _ = built_store
+    with shared.begin() as conn:
+        conn.exec_driver_sql("CHECKPOINT")
+    path = tmp_path_factory.mktemp("cachefuzz") / "avdb.duckdb"
+    shutil.copy(shared.path, path)
+    store = open_store(path)
     wav, tg = demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid"
     clean = synth_file(store, wav, tg, cfg=PAPER)                 # built, then saved in the cache
     files = list(cache_io.cache_dir(store.path).glob("selector-*.arrays"))

@@ -18,6 +18,9 @@ from avdb.corpus.mocap import Markers, write_trc
 GENERATOR_VERSION = 4   # bump when the generator's output changes (invalidates cached corpora)
 
 
+NODRIFT = "faps-nodrift.csv"   # beside each take: the generator's trajectory without its per-take drift
+
+
 @dataclass(frozen=True)
 class DemoConfig:
     """Size and realism of a demo corpus. Defaults: shaped like the paper's, laptop-sized."""
@@ -62,10 +65,11 @@ def choose_prompts(n: int, pool, rng: np.random.Generator, *, covered: set | Non
                    greedy: bool = True, tries: int = 40) -> list[list[tuple[str, list[str]]]]:
     """Sentences of 5–9 words; with ``greedy`` each adds the most unseen diphones of ``tries``."""
     covered = set() if covered is None else covered
-    out = []
+    out: list[list[tuple[str, list[str]]]] = []
     for _ in range(n):
-        best, gain = None, -1
-        for _ in range(tries if greedy else 1):
+        best: list[tuple[str, list[str]]] = []
+        gain = -1
+        for _ in range(max(1, tries) if greedy else 1):     # (tries < 1 still draws one sentence)
             k = int(rng.integers(5, 10))
             cand = [pool[i] for i in rng.choice(len(pool), size=k, replace=False)]
             g = len(diphones(cand) - covered)
@@ -118,8 +122,9 @@ def write_take(folder: Path, name: str, sentence, rng: np.random.Generator, cfg:
     faps = visual.dominance_blend(t, segs, strength=float(rng.uniform(0.85, 1.15)))
     if not sentence:
         faps[:] = 0.0
-    elif cfg.drift:
-        faps += visual.corner_drift(n, cfg.mocap_rate, rng)
+    write_truth(folder / f"{name}.{NODRIFT}", t, faps)   # the ceiling: what phones and audio can predict
+    if sentence and cfg.drift:
+        faps = faps + visual.corner_drift(n, cfg.mocap_rate, rng)
     write_truth(folder / f"{name}.faps.csv", t, faps)
     xyz = markers.face_markers(faps)
     if cfg.head_motion:
