@@ -17,7 +17,7 @@ The step order is :class:`avdb.config.SelfLabelConfig`'s ``schedule``. Arrays in
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -150,9 +150,9 @@ def chain_posteriors(hmm: PhoneHMM, xx: np.ndarray, g: np.ndarray):
     return uniq, post, xl, xs, log_p
 
 
-def accumulate(hmm: PhoneHMM, XX: list[np.ndarray], chains: list[np.ndarray], which, *, pool=None) -> Accumulators:
+def accumulate(hmm: PhoneHMM, XX: list[np.ndarray], chains: Sequence[np.ndarray | None], which, *, pool=None) -> Accumulators:
     """E step over the utterances ``which`` (indices into ``XX`` [x², x] of standardised features and
-    ``chains``, their state rows): two interleaved halves, on ``pool``'s threads when given, summed in
+    ``chains``, their state rows; None only outside ``which``): two interleaved halves, on ``pool``'s threads when given, summed in
     a fixed order (the numbers do not depend on the threads)."""
     G, M, D = hmm.means.shape
     which = list(which)
@@ -161,6 +161,7 @@ def accumulate(hmm: PhoneHMM, XX: list[np.ndarray], chains: list[np.ndarray], wh
         acc = Accumulators.zeros(G, M, D)
         for i in part:
             xx, g = XX[i], chains[i]
+            assert g is not None, f"utterance {i} has no state chain"
             if len(xx) < len(g):
                 acc.skipped += 1
                 continue

@@ -41,9 +41,11 @@ class TextGraph:
         """Log emissions [T, N, 3] of every node's states for ``xx`` ([x², x] of standardised features)."""
         from avdb.align.model import logsumexp_components
 
-        uniq, inv = np.unique(self.rows, return_inverse=True)
+        rows = self.rows
+        assert rows is not None, "text_graph always sets the emission rows"
+        uniq, inv = np.unique(rows, return_inverse=True)
         tot = logsumexp_components(hmm.gaussians().scores(xx, uniq))
-        return tot[:, inv.reshape(-1)].reshape(len(xx), *self.rows.shape).astype(np.float64)
+        return tot[:, inv.reshape(-1)].reshape(len(xx), *rows.shape).astype(np.float64)
 
 
 def backoff_phone(phone: str, modelled) -> str | None:
@@ -117,13 +119,13 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
             weight = optional_silence if w < len(prons) - 1 else 0.0
             arcs += [(last, sn, weight) for last in lasts]
             exits.append(sn)
-    meta = [labels, models, word_of, pos_of, alt_of]
     if getattr(hmm, "contexts", None):
         keep, arcs, starts, exits, rows = _in_context(hmm, models, arcs, starts, exits)
-        meta = [[m[n] for n in keep] for m in meta]
+        labels, models = [labels[n] for n in keep], [models[n] for n in keep]
+        word_of, pos_of, alt_of = [word_of[n] for n in keep], [pos_of[n] for n in keep], [alt_of[n] for n in keep]
     else:
         rows = np.array([hmm.index(p) for p in models])[:, None] * 3 + np.arange(3)[None, :]
-    N = len(meta[0])
+    N = len(labels)
     a = np.full((N, N), NEG_INF)
     for i, j, wt in arcs:
         a[i, j] = wt
@@ -131,8 +133,9 @@ def text_graph(hmm, prons: list, optional_silence: float = -2.0, *, words: list[
     start[starts] = 0.0
     final = np.full(N, NEG_INF)
     final[exits] = 0.0
-    idx = [hmm.index(p) for p in meta[1]]
-    return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), *meta, backoff, rows)
+    idx = [hmm.index(p) for p in models]
+    return TextGraph(Graph(a, start, final, hmm.loop[idx], hmm.step[idx]), labels, models, word_of, pos_of,
+                     alt_of, backoff, rows)
 
 
 def _in_context(hmm, models: list[str], arcs, starts, exits):
@@ -154,7 +157,8 @@ def _in_context(hmm, models: list[str], arcs, starts, exits):
         return c if (models[n], k, c) in hmm.contexts else None
 
     copies: dict[tuple[int, str | None, str | None], int] = {}
-    keep, rows = [], []
+    keep: list[int] = []
+    rows: list[np.ndarray] = []
     for n in range(N):
         lefts = {eff(n, ENTRY, context_of(models[p])) for p in preds[n]} | ({eff(n, ENTRY, edge)} if n in start_set else set())
         rights = {eff(n, EXIT, context_of(models[q])) for q in succs[n]} | ({eff(n, EXIT, edge)} if n in exit_set else set())
