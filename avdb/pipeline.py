@@ -32,9 +32,11 @@ class StageClock:
         return dt
 
     def line(self) -> str:
-        """One line: every stage's seconds, in the order they ran, and the total."""
-        parts = ", ".join(f"{k} {v:.1f}" for k, v in self.seconds.items())
-        return f"stage times (s): {parts}; total {sum(self.seconds.values()):.1f}"
+        """One line: every stage's wall / CPU seconds, in the order they ran, and the totals (CPU
+        says what the stage costs; wall also what else the machine was doing)."""
+        parts = ", ".join(f"{k} {v:.1f}/{self.cpu.get(k, 0.0):.1f}" for k, v in self.seconds.items())
+        return (f"stage times (s, wall/CPU): {parts}; total {sum(self.seconds.values()):.1f}/"
+                f"{sum(self.cpu.values()):.1f}")
 
 
 def _after_bar(say: Callable[[str], None], bar) -> Callable[[str], None]:
@@ -57,7 +59,6 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.show import tune_summary
     from avdb.store import init_store
     from avdb.store.corpus_ops import paper_split
-    from avdb.synthesis.synthesizer import Synthesizer
 
     if sentences < 1 or reps < 2:
         raise AvdbError("--sentences must be >= 1 and --reps >= 2 (one repetition is kept for validation)")
@@ -80,6 +81,9 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
         counts = paper_split(conn)
     clock.lap("split")
     say("split (paper scheme): " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    from avdb.synthesis.search import SplitSearch
+
+    search = SplitSearch(store)        # one warm search for the runs, the ablation and the sweep
     results = {}
     for method in ("paper", "avdb"):
         if method == "avdb":      # the store's own levers, chosen on validation only (issue 18)
@@ -87,18 +91,17 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
             clock.lap("tune")
             say("tune: " + tune_summary(tuned))
         cfg = store_config(store, method)      # paper: always the paper's
-        synth = Synthesizer(store, cfg, writes=True)      # one warm selector for both splits
         for split in ("validation", "test"):
-            s = synth.split(split, run=method)
+            s = search.split(cfg, split, run=method)
             say(f"synth {method} {split}: {s.takes} takes, {s.speech_s:.1f} s of speech in {s.seconds:.2f} s")
         clock.lap("synth")
         results[method] = evaluate_run(store, method)
         clock.lap("evaluate")
     from avdb.evaluate.sweep import run_ablation, run_sweep
 
-    ablation = run_ablation(store)
+    ablation = run_ablation(store, search=search)
     clock.lap("ablation")
-    run_sweep(store, "alpha", [0.0, 0.25, 0.5, 0.75, 1.0], method="avdb")
+    run_sweep(store, "alpha", [0.0, 0.25, 0.5, 0.75, 1.0], method="avdb", search=search)
     clock.lap("sweep")
     say("ablation (validation / test CC): " + ", ".join(
         f"{k} {v['validation']:.3f}/{v['test']:.3f}" for k, v in ablation.items()))

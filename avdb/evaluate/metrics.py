@@ -18,13 +18,25 @@ def cc(synth: np.ndarray, recorded: np.ndarray) -> np.ndarray:
     if synth.shape != recorded.shape:
         raise ValueError(f"synth.shape={synth.shape} must equal recorded.shape={recorded.shape}")
     out = np.full(synth.shape[1], np.nan)
-    for j in range(synth.shape[1]):
-        ok = np.isfinite(synth[:, j]) & np.isfinite(recorded[:, j])
+    # columns as contiguous rows: the row reductions below sum in the same (pairwise) order as a 1-D
+    # column does, so a column without NaN gets the very number the per-column loop gives
+    A, B = np.ascontiguousarray(synth.T), np.ascontiguousarray(recorded.T)
+    full = np.isfinite(A).all(axis=1) & np.isfinite(B).all(axis=1)
+    if full.any() and A.shape[1] >= 2:
+        a, b = A[full], B[full]
+        ma, mb = a.mean(axis=1), b.mean(axis=1)
+        sa, sb = a.std(axis=1), b.std(axis=1)
+        num = np.mean((a - ma[:, None]) * (b - mb[:, None]), axis=1)
+        # a constant column has no variance (its float std is ~1e-15 of its mean, not always 0)
+        live = (sa > 1e-9 * (1.0 + np.abs(ma))) & (sb > 1e-9 * (1.0 + np.abs(mb)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[np.flatnonzero(full)] = np.where(live, num / (sa * sb), np.nan)
+    for j in np.flatnonzero(~full):
+        ok = np.isfinite(A[j]) & np.isfinite(B[j])
         if ok.sum() < 2:
             continue
-        a, b = synth[ok, j], recorded[ok, j]
+        a, b = A[j, ok], B[j, ok]
         sa, sb = a.std(), b.std()
-        # a constant column has no variance (its float std is ~1e-15 of its mean, not always 0)
         if sa > 1e-9 * (1.0 + abs(a.mean())) and sb > 1e-9 * (1.0 + abs(b.mean())):
             out[j] = float(np.mean((a - a.mean()) * (b - b.mean())) / (sa * sb))
     return out

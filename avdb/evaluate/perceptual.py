@@ -231,20 +231,20 @@ def lag_frames(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray, *, max
     Returns {"lag": int, "cc_at_lag": float, "cc_at_0": float}."""
     synth, recorded, take = np.asarray(synth, float), np.asarray(recorded, float), np.asarray(take)
     best, scores = 0, {}
+    # each frame's take (in np.unique order), its position in the take and the take's length
+    _, inv, counts = np.unique(take, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    order = np.argsort(inv, kind="stable")                  # frames take by take, in order
+    first = np.r_[0, np.cumsum(counts)[:-1]]
+    pos = np.empty(len(take), dtype=np.int64)
+    pos[order] = np.arange(len(take)) - first[inv[order]]
+    n_of = counts[inv[order]]
     for L in range(-max_lag, max_lag + 1):
-        s_parts, r_parts = [], []
-        for k in np.unique(take):
-            i = np.flatnonzero(take == k)
-            n = len(i)
-            if n <= abs(L) + 1:
-                continue
-            if L >= 0:
-                s_parts.append(synth[i[L:]])
-                r_parts.append(recorded[i[:n - L]])
-            else:
-                s_parts.append(synth[i[:n + L]])
-                r_parts.append(recorded[i[-L:]])
-        scores[L] = nanmean(cc(np.vstack(s_parts), np.vstack(r_parts))) if s_parts else float("nan")
+        p, n = pos[order], n_of
+        keep = (n > abs(L) + 1) & ((p >= L) if L >= 0 else (p < n + L))
+        s_idx = order[keep]
+        r_idx = order[np.flatnonzero(keep) - L]        # the frame L earlier (later for L < 0) in the take
+        scores[L] = nanmean(cc(synth[s_idx], recorded[r_idx])) if len(s_idx) else float("nan")
     finite = {L: v for L, v in scores.items() if np.isfinite(v)}
     if finite:
         best = max(finite, key=lambda L: (finite[L], -abs(L)))     # ties: the smaller |lag|

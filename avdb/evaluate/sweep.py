@@ -14,7 +14,7 @@ from avdb.errors import AvdbError
 from avdb.evaluate.run import evaluate_run
 from avdb.select.methods import ablations, store_config
 from avdb.store.db import Store
-from avdb.synthesis.synthesizer import Synthesizer
+from avdb.synthesis.search import SplitSearch
 
 # What may be swept, with the type its values are parsed as: every row of the lever table.
 SWEEPABLE: dict[str, type] = dict(_levers.SWEEPABLE)
@@ -34,11 +34,14 @@ def parse_sweep(text: str) -> tuple[str, list]:
     return key, vals
 
 
-def score_config(store: Store, name: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None) -> dict:
-    """Synthesize validation and test as run ``name`` and score it: {split: CC mean, perceptual}."""
-    synth = Synthesizer(store, cfg, writes=True)       # one warm selector for both splits (as synth_split builds)
+def score_config(store: Store, name: str, cfg: SelectConfig, *, kind: str = "user", log: dict | None = None,
+                 search: SplitSearch | None = None) -> dict:
+    """Synthesize validation and test as run ``name`` and score it: {split: CC mean, perceptual}.
+    ``search`` shares selectors, candidates and searches between the configurations of a sweep
+    (the same numbers as each alone)."""
+    search = search or SplitSearch(store)
     for split in ("validation", "test"):
-        synth.split(split, run=name, kind=kind, log=log)
+        search.split(cfg, split, run=name, kind=kind, log=log)
     res = evaluate_run(store, name, baselines=False)
     out = {sp: res["splits"].get(sp, {}).get("cc_mean") for sp in ("validation", "test")}
     out["perceptual"] = {sp: res["splits"][sp].get("perceptual") for sp in res["splits"]}
@@ -50,19 +53,21 @@ def base_config(store: Store, method: str) -> SelectConfig:
     return store_config(store, method)
 
 
-def run_sweep(store: Store, key: str, values: list, *, method: str = "avdb") -> dict:
+def run_sweep(store: Store, key: str, values: list, *, method: str = "avdb", search: SplitSearch | None = None) -> dict:
     base = base_config(store, method)
+    search = search or SplitSearch(store)
     points = []
     for v in values:
         r = score_config(store, f"sweep-{key}={v:g}", replace(base, **{key: v}), kind="sweep",
-                         log={"sweep": {"key": key, "value": v}})
+                         log={"sweep": {"key": key, "value": v}}, search=search)
         points.append({"value": v, **r})
     return {"key": key, "method": method, "points": points}
 
 
-def run_ablation(store: Store) -> dict[str, dict]:
+def run_ablation(store: Store, *, search: SplitSearch | None = None) -> dict[str, dict]:
     """Each lever of the store's ``avdb`` configuration alone on ``paper`` and removed from it,
     with validation and test CC (stored as ``ablation-<name>`` runs of kind 'ablation')."""
     cfgs = ablations(base_config(store, "avdb"))
-    return {name: score_config(store, f"ablation-{name}", cfg, kind="ablation", log={"ablation": name})
+    search = search or SplitSearch(store)
+    return {name: score_config(store, f"ablation-{name}", cfg, kind="ablation", log={"ablation": name}, search=search)
             for name, cfg in cfgs.items()}

@@ -70,52 +70,20 @@ def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -
             "lag_frames": p["lag_frames"]}
 
 
-# Fields a :class:`Selector` reads from its ``cfg`` only while selecting and rendering (costs, lattice,
-# Viterbi weights, output post-processing): configurations that differ only in these share one built
-# selector, its stacked targets and its pre-filter candidates. Every other field (pre-filter cap, cost
-# scales, join_velocity, guide_window, mfcc_normalise, fps, …) gets a selector of its own.
-SELECTION_TIME = frozenset({"alpha", "candidates", "backoff_penalty", "add_successors", "smooth_ms", "method",
-                            "class_weight", "duration_weight", "guide_weight", "guide_blend", "trajectory_smooth",
-                            "warp_natural", "fap_smooth", "lead_ms", "guide_evidence"})
-
-
 class ValidationScorer:
     """:func:`score_on_validation` for many configurations of one search, with the same numbers:
-    the selector of each group of construction-time settings is loaded once (not once per
-    configuration), and each chunk's stacked targets and SQL pre-filter candidates, which depend on
-    the targets and the selector's settings only, are computed once per selector."""
+    a :class:`avdb.synthesis.search.SplitSearch` loads each selector key's selector once, computes
+    each chunk's stacked targets and pre-filter candidates once per selector, and each search once
+    per configuration outside :data:`avdb.select.selector.RENDER_ONLY`."""
 
     def __init__(self, store: Store, data: ValidationData):
+        from avdb.synthesis.search import SplitSearch
+
         self.store, self.data = store, data
-        self._warm: dict[str, tuple] = {}        # selector key → (selector, [(part, times, batch, candidates)])
-
-    @staticmethod
-    def key(cfg: SelectConfig) -> str:
-        return json.dumps({k: v for k, v in to_dict(cfg).items() if k not in SELECTION_TIME}, sort_keys=True)
-
-    def _selector(self, cfg: SelectConfig):
-        from avdb.select.lockstep import CHUNK, one_blas_thread
-        from avdb.synthesis.synthesizer import Synthesizer
-
-        k = self.key(cfg)
-        if k not in self._warm:
-            sel = Synthesizer(self.store, cfg, speaker="all", writes=True).selector(None)
-            d, chunks = self.data, []
-            with one_blas_thread():
-                for a in range(0, len(d.targets), 1 if cfg.brute_force else CHUNK):
-                    part = d.targets[a:a + (1 if cfg.brute_force else CHUNK)]
-                    b = sel.stack(part)
-                    chunks.append((part, d.times[a:a + len(part)], b, sel.candidates(b)))
-            self._warm[k] = (sel, chunks)
-        return self._warm[k]
+        self.search = SplitSearch(store, speaker="all")
 
     def __call__(self, cfg: SelectConfig) -> dict:
-        from avdb.select.lockstep import one_blas_thread
-
-        sel, chunks = self._selector(cfg)
-        sel.cfg = cfg              # selection-time fields only differ from the cfg it was built with
-        with one_blas_thread():
-            res = [r for part, times, b, c in chunks for r in sel.select(part, c, times, stacked=b)]
+        res = self.search.selections(cfg, SPLIT)
         d = self.data
         synth = np.vstack([r.frames for r in res])
         p = perceptual(synth, d.recorded, d.take, d.t_s, d.phones)

@@ -92,7 +92,38 @@ def _build():
                 choice[u, j - 1] = c
         return choice
 
-    return target_costs_kernel, row_distance_kernel, lockstep_viterbi_kernel
+    @numba.njit(cache=True)
+    def penta_solve_kernel(d0, d1, d2, b):  # pragma: no cover
+        n, m = b.shape
+        x = np.empty((n, m))
+        l0, l1, l2 = np.zeros(n), np.zeros(n), np.zeros(n)
+        shared = d0.shape[1] == 1
+        for j in range(m):
+            c = 0 if shared else j
+            if j == 0 or not shared:          # banded Cholesky L (rows i: l2 at i-2, l1 at i-1, l0 at i)
+                for i in range(n):
+                    a2 = d2[i, c] / l0[i - 2] if i >= 2 else 0.0
+                    a1 = (d1[i, c] - a2 * l1[i - 1]) / l0[i - 1] if i >= 1 else 0.0
+                    l2[i], l1[i] = a2, a1
+                    l0[i] = np.sqrt(d0[i, c] - a1 * a1 - a2 * a2)
+            z = np.empty(n)
+            for i in range(n):
+                v = b[i, j]
+                if i >= 1:
+                    v -= l1[i] * z[i - 1]
+                if i >= 2:
+                    v -= l2[i] * z[i - 2]
+                z[i] = v / l0[i]
+            for i in range(n - 1, -1, -1):
+                v = z[i]
+                if i + 1 < n:
+                    v -= l1[i + 1] * x[i + 1, j]
+                if i + 2 < n:
+                    v -= l2[i + 2] * x[i + 2, j]
+                x[i, j] = v / l0[i]
+        return x
+
+    return target_costs_kernel, row_distance_kernel, lockstep_viterbi_kernel, penta_solve_kernel
 
 
 _KERNELS = None
@@ -123,6 +154,25 @@ def viterbi(R, T, last, first, next_row, w_join: float, lengths) -> np.ndarray:
     return _kernels()[2](np.asarray(R, dtype=np.int64), np.ascontiguousarray(T, dtype=np.float64),
                          np.ascontiguousarray(last, dtype=np.float64), np.ascontiguousarray(first, dtype=np.float64),
                          np.asarray(next_row, dtype=np.int64), float(w_join), np.asarray(lengths, dtype=np.int64))
+
+
+def penta_solve(d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve A x = rhs for symmetric positive definite pentadiagonal A, column by column (banded
+    Cholesky, O(n) per column). d0 [n] or [n, m] the diagonal, d1 the first sub-diagonal (d1[i] =
+    A[i, i−1], d1[0] unused), d2 the second (d2[i] = A[i, i−2]); one column of bands is shared by every
+    column of ``rhs`` [n, m] (factorised once), m columns give each its own matrix."""
+    rhs = np.asarray(rhs, dtype=np.float64)
+    m = rhs.shape[1]
+
+    def bands(d):
+        d = np.asarray(d, dtype=np.float64)
+        return np.ascontiguousarray(d.reshape(len(d), -1) if d.ndim > 1 else d[:, None])
+
+    b0, b1, b2 = bands(d0), bands(d1), bands(d2)
+    k = max(b0.shape[1], b1.shape[1], b2.shape[1])
+    if k > 1:
+        b0, b1, b2 = (np.ascontiguousarray(np.broadcast_to(x, (len(x), m))) for x in (b0, b1, b2))
+    return _kernels()[3](b0, b1, b2, np.ascontiguousarray(rhs))
 
 
 def target_costs(target_acoustic, target_vowel, cand_target, cand_row, unit_acoustic, neighbour_table,

@@ -41,18 +41,26 @@ def select_batch(sel: Selector, targets: list[Targets], times: list[np.ndarray],
 
     exclude_takes : per utterance, a take whose own units must not be candidates (or None).
     Brute force runs one utterance at a time (its lattices are large)."""
-    size = 1 if sel.cfg.brute_force else chunk
     out: list[Selection] = []
     with one_blas_thread():
-        for a in range(0, len(targets), size):
-            part = targets[a:a + size]
-            b = sel.stack(part)
-            c = sel.candidates(b)
-            if exclude_takes is not None:
-                own = np.array([-1 if t is None else t for t in exclude_takes[a:a + size]])
-                c = c.take(sel.units.take_id[c.row] != own[b.utt[c.q]])
-            out.extend(sel.select(part, c, times[a:a + size], stacked=b))
+        for part, ts, b, c in chunks(sel, targets, times, exclude_takes=exclude_takes, chunk=chunk):
+            out.extend(sel.select(part, c, ts, stacked=b))
     return out
+
+
+def chunks(sel: Selector, targets: list[Targets], times: list[np.ndarray], *,
+           exclude_takes: list[int | None] | None = None, chunk: int = CHUNK):
+    """The lock-step chunks of :func:`select_batch`, one at a time: (targets, times, stacked batch,
+    pre-filter candidates). They depend on the selector's construction-time settings only."""
+    size = 1 if sel.cfg.brute_force else chunk
+    for a in range(0, len(targets), size):
+        part = targets[a:a + size]
+        b = sel.stack(part)
+        c = sel.candidates(b)
+        if exclude_takes is not None:
+            own = np.array([-1 if t is None else t for t in exclude_takes[a:a + size]])
+            c = c.take(sel.units.take_id[c.row] != own[b.utt[c.q]])
+        yield part, times[a:a + size], b, c
 
 
 def one_blas_thread():

@@ -124,6 +124,25 @@ class Candidates:
 
 
 @dataclass(frozen=True)
+class Choice:
+    """The search's result for a stacked batch (:meth:`Selector.choose`): the lattice as [U, N, K]
+    arrays — unit rows ``R`` (−1: none), weighted target costs ``T``, back-off levels ``B`` — and
+    the chosen slot of each target (``choice`` [U, N])."""
+
+    batch: Batch
+    R: np.ndarray
+    T: np.ndarray
+    B: np.ndarray
+    choice: np.ndarray
+
+
+# Configuration fields read only by :meth:`Selector.render` (after the search): configurations that
+# differ only in these share one :class:`Choice` (tests/select/test_selector.py checks each).
+RENDER_ONLY = frozenset({"contact_keep", "fap_smooth", "guide_blend", "lead_ms", "lip_floor", "smooth_ms",
+                         "trajectory_smooth", "warp_natural"})
+
+
+@dataclass(frozen=True)
 class Prebuilt:
     """The parts of a :class:`Selector` that are costly to recompute, as :meth:`Selector.to_arrays`
     stored them: the units' normalised acoustic vectors and integer codes (with their vocabulary),
@@ -166,6 +185,7 @@ class Selector:
         self._means_guide: TrajectoryGuide | None = None if prebuilt is None else prebuilt.means_guide
         self.window_fit: PhoneWindow | None = None   # the fitted phone_window model of guide_window (None: fit on use)
         self.unit_speaker: np.ndarray | None = None  # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
+        self._eq3: dict[int, tuple] = {}             # Eq. 3 of recent candidate sets (see :meth:`costs`)
         self._finish()
 
     def _tiers_of(self, tier_rows: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
@@ -348,7 +368,7 @@ class Selector:
 
     def __getstate__(self):            # pickled to workers: the in-memory DuckDB stays behind
         d = dict(self.__dict__)
-        d["_duck"] = None
+        d["_duck"], d["_eq3"] = None, {}
         return d
 
     # -- stage 1: candidates ----------------------------------------------------------------
@@ -426,8 +446,16 @@ class Selector:
         """Target cost of each (target, candidate): Eq. 3 + back-off penalty (+ the avdb levers)."""
         cfg, d_med = self.cfg, self.scales.d_med
         q, row, backoff = c.q, c.row, c.backoff
-        cost = target_costs(b.norm, b.is_vowel, q, row, self.unit_norm, self.neighbour_table, weights=cfg.context_weights,
-                            edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+        memo = self._eq3.get(id(q))
+        if memo is not None and memo[0] is q and memo[1] is row and memo[2] is b:
+            cost = memo[3]         # the same pairs again (another configuration of one search, as in tune)
+        else:
+            # Eq. 3 depends on the batch, the pairs and construction-time settings only
+            cost = target_costs(b.norm, b.is_vowel, q, row, self.unit_norm, self.neighbour_table,
+                                weights=cfg.context_weights, edge_penalty=cfg.edge_penalty * d_med, groups=b.utt)
+            if len(self._eq3) >= 4:
+                self._eq3.pop(next(iter(self._eq3)))
+            self._eq3[id(q)] = (q, row, b, cost)      # held: the ids stay unique while remembered
         cost = cost + cfg.backoff_penalty * d_med * backoff
         if cfg.class_weight:
             mismatch = (self.coded.prevc[row] != b.prevc[q]).astype(float) + (self.coded.nextc[row] != b.nextc[q])
@@ -488,6 +516,11 @@ class Selector:
     def select(self, batch: list[Targets], c: Candidates, times: list[np.ndarray],
                stacked: Batch | None = None) -> list[Selection]:
         """Choose units for every utterance of ``batch`` and render each on its ``times``."""
+        return self.render(batch, self.choose(batch, c, stacked), times)
+
+    def choose(self, batch: list[Targets], c: Candidates, stacked: Batch | None = None) -> Choice:
+        """Stages 2–5: the lattice of ``c`` and the Viterbi path of every utterance. Depends on no
+        field of :data:`RENDER_ONLY`, so configurations that differ only there share it."""
         b = stacked or self.stack(batch)
         cfg, s = self.cfg, self.scales
         c = self.lattice(b, c)
@@ -503,7 +536,7 @@ class Selector:
         B[b.utt[c.q], b.pos[c.q], slot] = c.backoff
         w_join = (1.0 - cfg.alpha) / s.s_v
         choice = viterbi(R, T, self.last, self.first, self.units.next_row, w_join=w_join, lengths=b.lengths)
-        return self._render(batch, b, R, T, B, choice, times)
+        return Choice(b, R, T, B, choice)
 
     def local_join(self, rows: np.ndarray) -> np.ndarray:
         """(1−α)·C^v/s_v into each unit of a chosen sequence (0 at the start and for natural joins)."""
@@ -511,7 +544,9 @@ class Selector:
                        weight=(1.0 - self.cfg.alpha) / self.scales.s_v)
         return np.r_[0.0, d]
 
-    def _render(self, batch, b: Batch, R, T, B, choice, times) -> list[Selection]:
+    def render(self, batch: list[Targets], ch: Choice, times: list[np.ndarray]) -> list[Selection]:
+        """Stage 6: the chosen units warped, joined, blended and smoothed on each utterance's ``times``."""
+        b, R, T, B, choice = ch.batch, ch.R, ch.T, ch.B, ch.choice
         u = self.units
         out_rows, nat, tstart, tend, t_all, spans = [], [], [], [], [], []
         for k, t in enumerate(batch):

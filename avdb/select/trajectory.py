@@ -93,38 +93,43 @@ def _group_means(keys: np.ndarray, x: np.ndarray):
     return uniq, inv, (sums / counts).astype(np.float32)
 
 
-DENSE_MAX = 320   # frames (≈ 4 s at 75 fps): up to here min_acceleration solves densely (numpy only)
+DENSE_MAX = 320   # frames: up to here :func:`avdb.select.online.min_acceleration_after` solves densely
+
+
+def second_difference_bands(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Diagonals (main [n], first [n−1], second [n−2] off-diagonal) of DᵀD, D the [n−2, n] second
+    difference operator (row i = 1, −2, 1 at i, i+1, i+2)."""
+    main, off1, off2 = np.zeros(n), np.zeros(max(n - 1, 0)), np.ones(max(n - 2, 0))
+    if n >= 3:
+        main[:n - 2] += 1.0
+        main[1:n - 1] += 4.0
+        main[2:] += 1.0
+        off1[:n - 2] -= 2.0
+        off1[1:n - 1] -= 2.0
+    return main, off1, off2
 
 
 def min_acceleration(y: np.ndarray, tau_frames: float, w: np.ndarray | None = None) -> np.ndarray:
     """Minimum-acceleration smoothing of each column: argmin_x Σ_i w_i (x_i − y_i)² + λ‖D²x‖², λ = τ⁴
-    (τ in frames; ``w`` [n] per-frame weights, default 1: a heavy weight pins a frame to its y).
-    [n, d] → [n, d]; NaN columns stay NaN."""
-    n = len(y)
+    (τ in frames; ``w`` per-frame weights [n], or [n, d] one set per column, default 1: a heavy
+    weight pins a frame to its y). [n, d] → [n, d]; NaN columns stay NaN. The pentadiagonal system
+    W + λDᵀD is solved by a banded Cholesky factorisation (compiled, O(n) per column)."""
+    from avdb.select.kernels import penta_solve
+
+    y = np.asarray(y, dtype=float)
+    n, d = y.shape
     lam = float(tau_frames) ** 4
-    w = np.ones(n) if w is None else np.asarray(w, dtype=float)
-    d2 = np.zeros((3, n))                       # upper banded form of W + λ DᵀD
-    main = np.full(n, 6.0)
-    main[[0, -1]] = 1.0
-    main[[1, -2]] = 5.0
-    off1 = np.full(n - 1, -4.0)
-    off1[[0, -1]] = -2.0
-    d2[2] = w + lam * main
-    d2[1, 1:] = lam * off1
-    d2[0, 2:] = lam * 1.0
     out = np.array(y, dtype=float, copy=True)
     ok = np.isfinite(out).all(axis=0)
-    rhs = out[:, ok] * w[:, None]
-    if ok.any() and n <= DENSE_MAX:
-        # a short utterance: numpy's dense solve of the same system (scipy.linalg's import costs a
-        # cold one-file ``avdb synth`` 0.2–0.4 s); the path depends on n alone
-        a = np.diag(d2[2]) + np.diag(d2[1, 1:], 1) + np.diag(d2[1, 1:], -1) + np.diag(d2[0, 2:], 2) \
-            + np.diag(d2[0, 2:], -2)
-        out[:, ok] = np.linalg.solve(a, rhs)
-    elif ok.any():
-        from scipy.linalg import solveh_banded
-
-        out[:, ok] = solveh_banded(d2, rhs)
+    if not ok.any() or not n:
+        return out
+    w = np.ones((n, 1)) if w is None else np.asarray(w, dtype=float).reshape(n, -1)
+    if w.shape[1] > 1:
+        w = w[:, ok]
+    main, off1, off2 = second_difference_bands(n)
+    d1, d2 = np.zeros(n), np.zeros(n)
+    d1[1:], d2[2:] = lam * off1, lam * off2
+    out[:, ok] = penta_solve(w + lam * main[:, None], d1, d2, y[:, ok] * w)
     return out
 
 
@@ -148,19 +153,17 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
     out = y.copy()
 
     def solve(cols):
-        free = [j for j in cols if not pins.get(j)]
-        for t in np.unique(tau_frames[free]) if free else ():     # unpinned columns: one solve per τ
-            js = [j for j in free if tau_frames[j] == t]
-            out[:, js] = min_acceleration(y[:, js], t) if t > 0 else y[:, js]
-        for j in cols:
-            p = pins.get(j)
-            if not p:
-                continue
-            w, yj = np.ones(n), y[:, j].copy()
-            if p:
-                idx = np.fromiter(p, dtype=np.int64)
-                w[idx], yj[idx] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
-            out[:, j] = min_acceleration(yj[:, None], tau_frames[j], w)[:, 0] if tau_frames[j] > 0 else yj
+        """Every column of ``cols``: one solve per time constant, pinned frames weighted."""
+        cols = list(cols)
+        for t in np.unique(tau_frames[cols]):
+            js = [j for j in cols if tau_frames[j] == t]
+            yj, w = y[:, js].copy(), np.ones((n, len(js)))
+            for c, j in enumerate(js):
+                p = pins.get(j)
+                if p:
+                    idx = np.fromiter(p, dtype=np.int64)
+                    w[idx, c], yj[idx, c] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
+            out[:, js] = min_acceleration(yj, t, w) if t > 0 else yj
 
     if cap is not None:               # a kept closure above the closed level: kept at the level
         p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})

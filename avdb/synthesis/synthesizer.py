@@ -253,36 +253,25 @@ class Synthesizer:
         return prepare_checked(wav, phones, sel, basis=self.basis, fps=self.cfg.fps, labels=labels, tier=tier)
 
     def split(self, split: str, *, run: str | None = None, kind: str = "user",
-              log: dict | None = None) -> SplitResult:
+              log: dict | None = None, items: list[SplitItem] | None = None, memo=None) -> SplitResult:
         """Synthesize every take of ``split`` from training units; store it as run ``run``.
 
         Each take is rendered on its own recorded frame times (so evaluation never resamples), from
         its own speaker's units by default (see ``speaker``).
         kind : 'user' (default), or 'sweep' / 'ablation' / 'tune' (never picked as the default run);
-        log : extra entries for the run's log (e.g. the swept key and value)."""
+        log : extra entries for the run's log (e.g. the swept key and value);
+        items, memo : the split's takes already read, and a :class:`avdb.synthesis.search.SearchMemo`
+        shared by configurations of one search (:class:`avdb.synthesis.search.SplitSearch`)."""
         if split not in ("validation", "test", "train"):
             raise AvdbError(f"--split {split!r}: use validation or test")
         run = run or f"{self.cfg.method}"
         t0 = time.perf_counter()
         if not self.speakers:
             raise StoreError(NO_UNITS)
-        with self.store.connect() as conn:
-            items = split_items(conn, split)
-        found: list[Selection | None] = [None] * len(items)
-        used: dict[str, int] = {}
-        groups: dict[str | None, list[int]] = {}
-        for k, it in enumerate(items):
-            groups.setdefault(self.scope(it.speaker), []).append(k)
-        for scope, ks in groups.items():
-            sel = self.selector(scope)
-            res = select_batch(sel, [items[k].targets for k in ks], [items[k].times for k in ks],
-                               exclude_takes=[items[k].take_id for k in ks] if split == "train" else None)
-            for k, r in zip(ks, res):
-                found[k] = r
-            for name, n in self.used_speakers(sel, res).items():
-                used[name] = used.get(name, 0) + n
-        results = [r for r in found if r is not None]
-        assert len(results) == len(items)      # every item is in one scope's group
+        if items is None:
+            with self.store.connect() as conn:
+                items = split_items(conn, split)
+        results, used = self.split_selections(split, items, memo=memo)
         speech = float(sum(it.targets.end_s[-1] - it.targets.start_s[0] for it in items))
         n_backoff = int(sum((r.backoff > 0).sum() for r in results))
         from avdb.store import runs_io
@@ -299,6 +288,32 @@ class Synthesizer:
                                                     "labelling": {"front_end": "store", "sessions": labelling(conn)}})
             runs_io.set_run_log(conn, run_id, log)
         return SplitResult(run, run_id, len(items), speech, n_backoff, time.perf_counter() - t0, dict(sorted(used.items())))
+
+    def split_selections(self, split: str, items: list[SplitItem], *, memo=None
+                         ) -> tuple[list[Selection], dict[str, int]]:
+        """The selection of every item (in order), each from its scope's units, and speaker → chosen
+        units. ``memo`` (a :class:`avdb.synthesis.search.SearchMemo`) shares each chunk's stacked
+        targets, candidates and search between configurations: the same numbers as without it."""
+        found: list[Selection | None] = [None] * len(items)
+        used: dict[str, int] = {}
+        groups: dict[str | None, list[int]] = {}
+        for k, it in enumerate(items):
+            groups.setdefault(self.scope(it.speaker), []).append(k)
+        for scope, ks in groups.items():
+            sel = self.selector(scope)
+            targets, times = [items[k].targets for k in ks], [items[k].times for k in ks]
+            exclude: list[int | None] | None = [items[k].take_id for k in ks] if split == "train" else None
+            if memo is None:
+                res = select_batch(sel, targets, times, exclude_takes=exclude)
+            else:
+                res = memo.select(sel, (split, scope), targets, times, exclude_takes=exclude)
+            for k, r in zip(ks, res):
+                found[k] = r
+            for name, n in self.used_speakers(sel, res).items():
+                used[name] = used.get(name, 0) + n
+        results = [r for r in found if r is not None]
+        assert len(results) == len(items)      # every item is in one scope's group
+        return results, used
 
 
 def synth_split(store: Store, split: str, *, run: str | None = None, cfg: SelectConfig = SelectConfig(),

@@ -28,6 +28,6 @@ def test_shared_scorer_scores_as_a_fresh_synthesis_in_any_order(built_store, tmp
             for k in a:
                 assert np.array_equal(a[k], b[k], equal_nan=True), (c, k, a[k], b[k])
         assert len({round(s["cc"], 12) for s in fresh}) > 2          # the configurations do differ
-        assert len(scorer._warm) == 4    # base (+ alpha, lead_ms …), join_velocity, guide_window, mfcc_normalise
+        assert len(scorer.search._synths) == 4    # base (+ alpha, lead_ms …), join_velocity, guide_window, mfcc_normalise
     finally:
         store.close()

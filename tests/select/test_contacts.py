@@ -74,3 +74,24 @@ def test_the_lips_never_close_past_the_speakers_closed_level(built_store, take):
         assert np.isfinite(cap).all() and (c <= cap[of] + 1e-6).all()
     free = synth_file(store, *take, cfg=replace(cfg, lip_floor=0.0))
     assert ((free.selection.frames[:, C51] + free.selection.frames[:, C52]) > cap[of] + 1).any()
+
+
+def dense_min_acceleration(y, tau, w):
+    """The definition, solved densely: argmin Σ w (x − y)² + τ⁴ ‖D²x‖² per column."""
+    n = len(y)
+    D = np.diff(np.eye(n), 2, axis=0)
+    return np.column_stack([np.linalg.solve(np.diag(w[:, j]) + tau ** 4 * D.T @ D, w[:, j] * y[:, j])
+                            for j in range(y.shape[1])])
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 17, 400])
+def test_min_acceleration_solves_its_definition(n):
+    rng = np.random.default_rng(n)
+    y = np.cumsum(rng.normal(0, 5, (n, 4)), axis=0)
+    w = np.where(rng.random((n, 4)) < 0.1, 1e6, 1.0)           # a few frames pinned, per column
+    np.testing.assert_allclose(min_acceleration(y, 2.5, w), dense_min_acceleration(y, 2.5, w), rtol=1e-7, atol=1e-7)
+    ones = np.ones((n, 4))
+    np.testing.assert_allclose(min_acceleration(y, 2.5), dense_min_acceleration(y, 2.5, ones), rtol=1e-9, atol=1e-9)
+    y[:, 1] = np.nan                                               # an uncaptured FAP stays NaN
+    out = min_acceleration(y, 2.5, w)
+    assert np.isnan(out[:, 1]).all() and np.isfinite(out[:, [0, 2, 3]]).all()
