@@ -23,7 +23,7 @@ from avdb import levers as _levers
 from avdb.config import FAP_COLUMNS, SelectConfig, replace, to_dict, to_json
 from avdb.errors import StoreError
 from avdb.evaluate.metrics import cc, nanmean
-from avdb.evaluate.perceptual import perceptual
+from avdb.evaluate.perceptual import bilabial_closure, lag_frames
 from avdb.evaluate.run import evaluate_run
 from avdb.store import frames_io, runs_io
 from avdb.store.db import Store
@@ -64,10 +64,17 @@ def score_on_validation(store: Store, data: ValidationData, cfg: SelectConfig) -
     from avdb.synthesis.synthesizer import Synthesizer
 
     res = Synthesizer(store, cfg, speaker="all", writes=True).select(data.targets, data.times)
-    synth = np.vstack([r.frames for r in res])
-    p = perceptual(synth, data.recorded, data.take, data.t_s, data.phones)
-    return {"cc": nanmean(cc(synth, data.recorded)), "bilabial_closure": p["bilabial_closure"],
-            "lag_frames": p["lag_frames"]}
+    return validation_scores(np.vstack([r.frames for r in res]), data)
+
+
+def validation_scores(synth: np.ndarray, data: ValidationData) -> dict:
+    """What the search table holds per configuration: CC (Eq. 5, mean over FAPs), bilabial closure
+    and lag (the perceptual measures of the same names, computed alone: the others are not needed)."""
+    ph = (data.phones["take_id"], data.phones["phone"], data.phones["start_s"], data.phones["end_s"])
+    closure = bilabial_closure(synth, data.recorded, data.take, data.t_s, *ph)["share"]
+    return {"cc": nanmean(cc(synth, data.recorded)),
+            "bilabial_closure": None if closure is None or not np.isfinite(closure) else float(closure),
+            "lag_frames": lag_frames(synth, data.recorded, data.take)["lag"]}
 
 
 class ValidationScorer:
@@ -84,11 +91,7 @@ class ValidationScorer:
 
     def __call__(self, cfg: SelectConfig) -> dict:
         res = self.search.selections(cfg, SPLIT)
-        d = self.data
-        synth = np.vstack([r.frames for r in res])
-        p = perceptual(synth, d.recorded, d.take, d.t_s, d.phones)
-        return {"cc": nanmean(cc(synth, d.recorded)), "bilabial_closure": p["bilabial_closure"],
-                "lag_frames": p["lag_frames"]}
+        return validation_scores(np.vstack([r.frames for r in res]), self.data)
 
 
 def coordinate_search(score: Callable[[SelectConfig], dict], start: SelectConfig, grid: dict[str, tuple], *,

@@ -160,8 +160,14 @@ def penta_solve(d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, rhs: np.ndarray)
     """Solve A x = rhs for symmetric positive definite pentadiagonal A, column by column (banded
     Cholesky, O(n) per column). d0 [n] or [n, m] the diagonal, d1 the first sub-diagonal (d1[i] =
     A[i, i−1], d1[0] unused), d2 the second (d2[i] = A[i, i−2]); one column of bands is shared by every
-    column of ``rhs`` [n, m] (factorised once), m columns give each its own matrix."""
-    rhs = np.asarray(rhs, dtype=np.float64)
+    column of ``rhs`` [n, m] (factorised once), m columns give each its own matrix.
+
+    Compiled once numba is loaded anyway (selection of a batch loads it); otherwise — a cold
+    one-file ``avdb synth`` — :func:`penta_solve_numpy`, the same operations in the same order
+    (bit-identical: tests/select/test_contacts.py), so the path never changes a number."""
+    import sys
+
+    rhs = np.ascontiguousarray(rhs, dtype=np.float64)
     m = rhs.shape[1]
 
     def bands(d):
@@ -169,10 +175,40 @@ def penta_solve(d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, rhs: np.ndarray)
         return np.ascontiguousarray(d.reshape(len(d), -1) if d.ndim > 1 else d[:, None])
 
     b0, b1, b2 = bands(d0), bands(d1), bands(d2)
-    k = max(b0.shape[1], b1.shape[1], b2.shape[1])
-    if k > 1:
+    if max(b0.shape[1], b1.shape[1], b2.shape[1]) > 1:
         b0, b1, b2 = (np.ascontiguousarray(np.broadcast_to(x, (len(x), m))) for x in (b0, b1, b2))
-    return _kernels()[3](b0, b1, b2, np.ascontiguousarray(rhs))
+    if "numba" in sys.modules:
+        return _kernels()[3](b0, b1, b2, rhs)
+    return penta_solve_numpy(b0, b1, b2, rhs)
+
+
+def penta_solve_numpy(d0: np.ndarray, d1: np.ndarray, d2: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`penta_solve`'s kernel in numpy (bands [n, 1] or [n, m], b [n, m]): a loop over rows,
+    vectorised over columns."""
+    n, m = b.shape
+    k = d0.shape[1]
+    l0, l1, l2 = np.zeros((n, k)), np.zeros((n, k)), np.zeros((n, k))
+    for i in range(n):
+        a2 = d2[i] / l0[i - 2] if i >= 2 else np.zeros(k)
+        a1 = (d1[i] - a2 * l1[i - 1]) / l0[i - 1] if i >= 1 else np.zeros(k)
+        l2[i], l1[i] = a2, a1
+        l0[i] = np.sqrt(d0[i] - a1 * a1 - a2 * a2)
+    z, x = np.empty((n, m)), np.empty((n, m))
+    for i in range(n):
+        v = b[i].copy()
+        if i >= 1:
+            v -= l1[i] * z[i - 1]
+        if i >= 2:
+            v -= l2[i] * z[i - 2]
+        z[i] = v / l0[i]
+    for i in range(n - 1, -1, -1):
+        v = z[i].copy()
+        if i + 1 < n:
+            v -= l1[i + 1] * x[i + 1]
+        if i + 2 < n:
+            v -= l2[i + 2] * x[i + 2]
+        x[i] = v / l0[i]
+    return x
 
 
 def target_costs(target_acoustic, target_vowel, cand_target, cand_row, unit_acoustic, neighbour_table,

@@ -268,6 +268,7 @@ class WindowGuide:
     model: PhoneWindow
     vocab: dict                          # the selector's name → code vocabulary (grows with inputs)
     _cache: dict = field(default_factory=dict, repr=False)
+    _recent: list = field(default_factory=list, repr=False)    # the last trajectories (see :meth:`trajectory`)
 
     @classmethod
     def fit(cls, sel: Selector, base: TrajectoryGuide, model) -> WindowGuide:
@@ -301,10 +302,19 @@ class WindowGuide:
         return row_distances(self.vis, row, target, q) / self.scale
 
     def trajectory(self, b: Batch, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """The regressor's prediction on ``times`` (the batch's targets on one axis). [n, 15]."""
+        """The regressor's prediction on ``times`` (the batch's targets on one axis). [n, 15], read-only:
+        the last few are remembered (configurations of one search render the same batch again)."""
         from avdb.select.phone_window import predict_phone_window
 
-        return np.nan_to_num(predict_phone_window(self.model, *self._segments(b, start_s, end_s), times))
+        recent = self._recent
+        for held in recent:
+            if held[0] is b and all(np.array_equal(x, y) for x, y in zip(held[1:4], (start_s, end_s, times))):
+                return held[4]
+        out = np.nan_to_num(predict_phone_window(self.model, *self._segments(b, start_s, end_s), times))
+        out.flags.writeable = False
+        recent.insert(0, (b, np.array(start_s), np.array(end_s), np.array(times), out))
+        del recent[4:]
+        return out
 
 
 def unit_velocities(units, offsets: np.ndarray, *, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -95,3 +95,20 @@ def test_min_acceleration_solves_its_definition(n):
     y[:, 1] = np.nan                                               # an uncaptured FAP stays NaN
     out = min_acceleration(y, 2.5, w)
     assert np.isnan(out[:, 1]).all() and np.isfinite(out[:, [0, 2, 3]]).all()
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_the_compiled_and_numpy_banded_solves_agree_bit_for_bit(shared):
+    """A cold one-file synth solves in numpy, a batch compiled: the same numbers either way."""
+    from avdb.select.kernels import _kernels, penta_solve_numpy
+
+    rng = np.random.default_rng(1)
+    n, m = 257, 6
+    lam = 2.7 ** 4
+    w = np.ones((n, 1)) if shared else np.where(rng.random((n, m)) < 0.1, 1e6, 1.0)
+    d0 = np.ascontiguousarray(np.broadcast_to(w + lam * 6.0, (n, w.shape[1])))
+    d1 = np.full((n, w.shape[1]), -4.0 * lam)
+    d2 = np.full((n, w.shape[1]), lam)
+    b = np.ascontiguousarray(rng.normal(size=(n, m)) * 50)
+    compiled = _kernels()[3](d0, d1, d2, b)
+    assert np.array_equal(compiled, penta_solve_numpy(d0, d1, d2, b))
