@@ -102,14 +102,40 @@ def fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig, store: Store | 
     return store.memoised(stat, state, load_or_fit) if store is not None else load_or_fit()
 
 
+GUIDE_CONTEXT, GUIDE_FPS = 7, 75.0     # fit_phone_window's defaults, which the guide's fit uses
+
+
 def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
     from avdb.select.phone_window import fit_phone_window
 
     off = np.array([units.take_offset[int(t)] for t in units.take_id])
     kinds = ("ridge", "mlp") if cfg.window_model == "auto" else (cfg.window_model,)
-    models = {k: fit_phone_window(units.phone, units.phone_class, units.start_s + off, units.end_s + off,
-                                  units.bank_t, units.bank, context=cfg.window_context, kind=k,
-                                  lam=cfg.window_lambda) for k in kinds}
+
+    def fit(kind: str):
+        def make():
+            return fit_phone_window(units.phone, units.phone_class, units.start_s + off, units.end_s + off,
+                                    units.bank_t, units.bank, context=cfg.window_context, kind=kind,
+                                    lam=cfg.window_lambda)
+
+        if kind != "mlp" or cfg.window_context != GUIDE_CONTEXT:
+            return make()
+        # the very fit of the phone_window guide (avdb.select.trajectory.fit_window_model: the same
+        # units, context, fps and seed), kept under the guide's key: fitted once for both
+        from avdb.select.phone_window import from_arrays, to_arrays
+        from avdb.select.trajectory import window_stat_key
+
+        key, state = window_stat_key("mlp", GUIDE_FPS), str(units.state)
+        stored = stats.get(conn, key, state)
+        if stored is not None:
+            try:
+                return from_arrays(stored)
+            except (KeyError, TypeError, ValueError, IndexError):
+                pass                                  # another layout: fit it again
+        model = make()
+        stats.put(conn, key, state, to_arrays(model))
+        return model
+
+    models = {k: fit(k) for k in kinds}
     if len(models) == 1:
         return models[kinds[0]], {"model": kinds[0]}
     rec = frames_io.recorded_frames(conn, split="validation")

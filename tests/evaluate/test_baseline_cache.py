@@ -30,3 +30,29 @@ def test_a_stored_model_of_another_training_split_is_refitted(built_store, monke
     again = run.evaluate_run(store, "paper")
     assert fits == [1]
     assert again["baselines"]["phone_window"] == first["baselines"]["phone_window"]
+
+
+def test_the_guide_reuses_the_baselines_mlp_fit(built_store, tmp_path, monkeypatch):
+    """The phone_window guide and the evaluation's phone_window MLP are one fit (the same units,
+    context, fps and seed): after an evaluation the guide reads it, bit for bit."""
+    import numpy as np
+
+    from avdb.config import replace
+    from avdb.select import phone_window
+    from avdb.select.methods import AVDB
+    from avdb.synthesis.synthesizer import Synthesizer
+    from tests.evaluate.test_tune import copy_store
+
+    store = copy_store(built_store[0], tmp_path / "s.duckdb")   # evaluated (baselines fitted) once
+    try:
+        monkeypatch.setattr(phone_window, "fit_phone_window", lambda *a, **k: pytest.fail("the guide refitted"))
+        syn = Synthesizer(store, replace(AVDB, guide_window=1.0), writes=True)
+        model = syn.selector().window_fit
+        monkeypatch.undo()
+        from avdb.select.trajectory import fit_window_model
+
+        fresh = fit_window_model(syn.selector(), "mlp")
+        for a, b in zip(model.layers, fresh.layers):
+            np.testing.assert_array_equal(a, b)
+    finally:
+        store.close()
