@@ -46,7 +46,11 @@ def test_a_guide_fitted_for_a_file_is_kept_in_the_cache_folder(store_copy, demo_
     from avdb.store import open_store
     from avdb.synthesis.synthesizer import Synthesizer
 
+    import duckdb
+
     db = store_copy
+    with duckdb.connect(str(db)) as con:      # a store whose guide was never fitted (the evaluation's
+        con.execute("DELETE FROM stats_cache WHERE key LIKE 'phone_window:%'")   # MLP is the guide's fit)
     before = digest(db)
     cache = db.parent / f"{db.name}.cache"
     cfg = replace(AVDB, guide_window=1.0, guide_blend=0.5)
