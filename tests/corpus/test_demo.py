@@ -13,8 +13,9 @@ TINY = DemoConfig(sentences=2, reps=2, test_sentences=1, seed=11)
 
 
 def test_same_seed_same_files(tmp_path):
-    a = generate_corpus(tmp_path / "a", TINY)
-    b = generate_corpus(tmp_path / "b", TINY)
+    """The same seed writes the same files, in this process or in two worker processes."""
+    a = generate_corpus(tmp_path / "a", TINY, workers=1)
+    b = generate_corpus(tmp_path / "b", TINY, workers=2)
     names = sorted(p.name for p in a.iterdir())
     assert names == sorted(p.name for p in b.iterdir())
     assert {"session.toml", "takes.tsv", "neutral.wav", "s001_r1.trc", "s001_r1.TextGrid", "s001_r1.faps.csv"} <= set(names)

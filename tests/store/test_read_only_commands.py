@@ -41,12 +41,12 @@ def test_reading_commands_leave_the_store_as_it_was(store_copy, demo_corpus, tmp
 
 
 def test_a_guide_fitted_for_a_file_is_kept_in_the_cache_folder(store_copy, demo_corpus):
+    import duckdb
+
     from avdb.config import replace
     from avdb.select.methods import AVDB
     from avdb.store import open_store
     from avdb.synthesis.synthesizer import Synthesizer
-
-    import duckdb
 
     db = store_copy
     with duckdb.connect(str(db)) as con:      # a store whose guide was never fitted (the evaluation's

@@ -103,6 +103,36 @@ def timing(sentence, rng: np.random.Generator, rate: float) -> tuple[list[tuple[
     return segs, words
 
 
+def _write_job(job) -> None:
+    folder, name, sentence, seed, cfg = job
+    write_take(folder, name, sentence, np.random.default_rng(list(seed)), cfg)
+
+
+def _write_takes(jobs: list, *, workers: int | None):
+    """Write every take of ``jobs``; yields how many are written so far. In worker processes
+    (``corpus/workers.py``) when there are many; a worker that dies, or a system where none can
+    start, means the rest are written here (the same files)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from avdb.corpus.workers import cores, drop, reader_pool
+
+    n = min(2, cores()) if workers is None else workers
+    done = 0
+    if n > 1 and (workers is not None or len(jobs) >= PARALLEL_TAKES):
+        try:
+            pool = reader_pool("demo", workers=n, preload=(__name__, "librosa"))
+            for _ in pool.map(_write_job, jobs, chunksize=4):
+                done += 1
+                yield done
+            return
+        except (BrokenProcessPool, OSError):
+            drop("demo")
+    for job in jobs[done:]:
+        _write_job(job)
+        done += 1
+        yield done
+
+
 def write_take(folder: Path, name: str, sentence, rng: np.random.Generator, cfg: DemoConfig) -> float:
     """One take's WAV, TextGrid, TRC and ground truth. An empty ``sentence`` is the neutral take:
     1.5 s of silence with a still face (FAPs exactly 0), moving only the head."""
@@ -165,8 +195,14 @@ def session_toml(cfg: DemoConfig) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress=None) -> Path:
-    """Write a demo session folder under ``out``; returns its path. Deterministic per seed.
+PARALLEL_TAKES = 40     # from this many takes, two worker processes write them (each take has its own RNG)
+
+
+def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress=None, workers: int | None = None) -> Path:
+    """Write a demo session folder under ``out``; returns its path. Deterministic per seed: every
+    take is drawn from its own generator (seeded by the corpus seed and the take's place), so the
+    files do not depend on who writes them — ``workers`` processes (default: up to 2 from
+    :data:`PARALLEL_TAKES` takes on, else this one; 1: this one).
 
     ``progress(stage, done, total)`` is told after every take written."""
     rng = np.random.default_rng(cfg.seed)
@@ -177,20 +213,19 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress
     train = choose_prompts(cfg.sentences, pool, rng, covered=covered)
     test = choose_prompts(cfg.test_sentences, pool, rng, greedy=False)
     rows = ["take\tsentence\trepetition\ttext\tsplit", "neutral\t\t\t\tnone"]
-    write_take(folder, "neutral", [], np.random.default_rng([cfg.seed, 0]), cfg)
-    total, done = 1 + len(train) * cfg.reps + len(test), 1
+    jobs = [(folder, "neutral", [], (cfg.seed, 0), cfg)]
     for kind, prompts, reps in (("s", train, cfg.reps), ("t", test, 1)):
         for i, sentence in enumerate(prompts, 1):
             code = f"{cfg.sentence_prefix}{kind}{i:03d}"
             text = " ".join(w for w, _ in sentence)
             for r in range(1, reps + 1):
                 name = f"{cfg.sentence_prefix}{kind}{i:03d}_r{r}"
-                write_take(folder, name, sentence, np.random.default_rng([cfg.seed, i, r, ord(kind)]), cfg)
+                jobs.append((folder, name, sentence, (cfg.seed, i, r, ord(kind)), cfg))
                 split = "test" if kind == "t" else ("validation" if r == reps and reps > 1 else "train")
                 rows.append(f"{name}\t{code}\t{r}\t{text}\t{split}")
-                done += 1
-                if progress is not None:
-                    progress("generating the demo talker", done, total)
+    for done in _write_takes(jobs, workers=workers):
+        if progress is not None:
+            progress("generating the demo talker", done, len(jobs))
     (folder / "session.toml").write_text(session_toml(cfg), encoding="utf-8")
     (folder / "takes.tsv").write_text("\n".join(rows) + "\n", encoding="utf-8")
     return folder
