@@ -1,7 +1,8 @@
 """Unit selection for a batch of utterances: candidates → costs → Viterbi → FAP streams.
 
 Stages (DESIGN.md §5), each vectorised over every target of the batch:
-  1. prefilter   — SQL (:mod:`avdb.select.prefilter`), or every same-phone unit when brute force
+  1. prefilter   — context tiers (:mod:`avdb.select.prefilter`, in numpy: :mod:`avdb.select.tier_index`),
+                   or every same-phone unit when brute force
   2. target cost — Eq. 3 for every (target, candidate) pair; keep the best ``candidates``
   3. successors  — add the training successors of the previous target's candidates (same phone)
   4. join cost   — Eq. 4, computed per step for all utterances at once, 0 for natural successors
@@ -21,6 +22,7 @@ from avdb.config import FAP_IDS, SelectConfig
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
+from avdb.select.tier_index import TierIndex
 from avdb.select.trajectory import (
     TrajectoryGuide,
     WindowGuide,
@@ -204,6 +206,7 @@ class Selector:
         self.classes_present = np.unique(self.class_code)
         self._fap_tau: np.ndarray | None = None
         self._duck = None
+        self._tier_index: TierIndex | None = None
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
 
@@ -365,14 +368,25 @@ class Selector:
             register_tiers(self._duck, self.tiers)
         return self._duck
 
-    def candidates(self, b: Batch) -> Candidates:
-        """Pre-filtered candidates of a stacked batch, ordered by q: one SQL query for the whole
-        batch; with ``brute_force`` every same-phone unit instead."""
-        from avdb.store.prefilter_io import prefilter
+    @property
+    def tier_index(self) -> TierIndex:
+        """The tier tables with sorted keys: the pre-filter in numpy (:mod:`avdb.select.tier_index`)."""
+        if self._tier_index is None:
+            self._tier_index = TierIndex.of(self.tiers)
+        return self._tier_index
 
+    def candidates(self, b: Batch, *, sql: bool = False) -> Candidates:
+        """Pre-filtered candidates of a stacked batch, ordered by q, for the whole batch at once: in
+        numpy (the same units as the SQL query of :mod:`avdb.store.prefilter_io`, which ``sql`` runs
+        instead); with ``brute_force`` every same-phone unit instead."""
         if self.cfg.brute_force:
             return self.all_candidates(b)
-        res = prefilter(self.duck, self.prefilter_targets(b), limit=self.cfg.prefilter)
+        if sql:
+            from avdb.store.prefilter_io import prefilter
+
+            res = prefilter(self.duck, self.prefilter_targets(b), limit=self.cfg.prefilter)
+        else:
+            res = self.tier_index.candidates(self.prefilter_targets(b), limit=self.cfg.prefilter)
         q = res["q"].astype(np.int64)
         return Candidates(q, res["row"].astype(np.int64), b.level[q].astype(np.int64))
 
