@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avdb.config import FAP_IDS, SelectConfig
+from avdb.select.banded import COMPILED_MIN_FRAMES
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
@@ -560,6 +561,7 @@ class Selector:
             q0 = np.r_[0, np.cumsum(b.lengths)]
             groups = self.contact_groups() if self.cfg.contact_keep else {}
             level = self.lip_level[rows] if self.cfg.lip_floor else None
+            compiled = len(frames) >= COMPILED_MIN_FRAMES      # a batch: the solve's numba loop (same numbers)
             for k, a in enumerate(np.cumsum([0] + spans[:-1])):
                 seg = frames[a:a + spans[k]]
                 dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
@@ -573,7 +575,7 @@ class Selector:
                     if level is not None:
                         of = np.clip(np.searchsorted(st, tk, side="right") - 1, 0, len(st) - 1)
                         cap = level[q0[k]:q0[k + 1]][of]
-                    frames[a:a + spans[k]] = constrained_smoothing(seg, taus, pins, cap)
+                    frames[a:a + spans[k]] = constrained_smoothing(seg, taus, pins, cap, compiled=compiled)
                 elif tau > 0:
                     if self.cfg.fap_smooth:     # lever: each FAP by its own recorded time constant
                         for j, tj in enumerate(taus):

@@ -133,7 +133,7 @@ _C51, _C52 = 5, 6   # FAP 51 and 52 in FAP_IDS order (avdb.mpeg4)
 
 
 def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int, dict[int, float]],
-                          cap: np.ndarray | None = None, *, iterations: int = 6) -> np.ndarray:
+                          cap: np.ndarray | None = None, *, iterations: int = 6, compiled: bool = False) -> np.ndarray:
     """Minimum-acceleration smoothing (:func:`min_acceleration`) with constraints.
 
     y : [n, 15] the signal; tau_frames : [15] each column's time constant (frames; 0: no smoothing).
@@ -141,26 +141,30 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
     cap : [n] the most the lip closure c = FAP 51 + FAP 52 may reach (NaN: no bound), an inequality
     constraint solved by an active set: frames above it are pinned, the excess taken half from each
     lip, and the solve repeated (``iterations`` at most, then the remainder, a numerical residue,
-    is taken off the same way). Returns [n, 15]."""
+    is taken off the same way). The systems are solved in O(n) (:mod:`avdb.select.banded`; equal
+    to the dense solve to rounding); ``compiled``: by its numba loop (the same numbers).
+    Returns [n, 15]."""
+    from avdb.select.banded import smooth_lanes
+
     y = np.asarray(y, dtype=float)
     n = len(y)
     pins = {j: dict(p) for j, p in pins.items()}
     out = y.copy()
 
     def solve(cols):
-        free = [j for j in cols if not pins.get(j)]
-        for t in np.unique(tau_frames[free]) if free else ():     # unpinned columns: one solve per τ
-            js = [j for j in free if tau_frames[j] == t]
-            out[:, js] = min_acceleration(y[:, js], t) if t > 0 else y[:, js]
-        for j in cols:
+        cols = list(cols)
+        w, yc = np.ones((n, len(cols))), y[:, cols].copy()
+        for k, j in enumerate(cols):
             p = pins.get(j)
-            if not p:
-                continue
-            w, yj = np.ones(n), y[:, j].copy()
             if p:
                 idx = np.fromiter(p, dtype=np.int64)
-                w[idx], yj[idx] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
-            out[:, j] = min_acceleration(yj[:, None], tau_frames[j], w)[:, 0] if tau_frames[j] > 0 else yj
+                w[idx, k], yc[idx, k] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
+        tau = np.asarray(tau_frames, dtype=float)[cols]
+        live = (tau > 0) & np.isfinite(yc).all(axis=0)      # NaN columns and τ = 0 stay as given
+        if live.any():
+            lam = np.array([float(t) ** 4 for t in tau[live]])
+            yc[:, live] = smooth_lanes(yc[:, live], w[:, live], lam, compiled=compiled)
+        out[:, cols] = yc
 
     if cap is not None:               # a kept closure above the closed level: kept at the level
         p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})

@@ -1,0 +1,123 @@
+"""The minimum-acceleration smoothing system solved in O(n): ``(W + λ DᵀD) x = W y`` by LDLᵀ.
+
+``W + λ DᵀD`` (D the second difference, W a diagonal of point weights) is symmetric positive
+definite and pentadiagonal, so an LDLᵀ factorisation without pivoting solves it in O(n) per column
+(:func:`avdb.select.trajectory.min_acceleration` solves it densely, O(n³)). Several columns
+("lanes"), each with its own λ and weights, are solved at once.
+
+Two implementations of the same arithmetic, operation for operation (so they agree bit for bit,
+which the tests check): numpy, looping over frames with every lane at once (no compile: a cold
+one-file ``avdb synth``), and a compiled loop (numba) for batches, where numba is loaded anyway.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+COMPILED_MIN_FRAMES = 2000   # a batch with this many output frames solves compiled (same numbers)
+
+
+def band(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(main [n], first off-diagonal [n]: entry i couples frames i and i − 1) of DᵀD as
+    :func:`avdb.select.trajectory.min_acceleration` builds it; the second off-diagonal is 1."""
+    main = np.full(n, 6.0)
+    main[[0, -1]] = 1.0
+    main[[1, -2]] = 5.0
+    off1 = np.full(n, -4.0)
+    off1[0] = 0.0
+    off1[[1, -1]] = -2.0
+    return main, off1
+
+
+def smooth_lanes(y: np.ndarray, w: np.ndarray, lam: np.ndarray, *, compiled: bool = False) -> np.ndarray:
+    """argmin_x Σ_i w_i (x_i − y_i)² + λ ‖D²x‖² of every column (lane) of ``y``.
+
+    y, w : [n, L] signals and point weights; lam : [L] λ of each lane (τ⁴, τ in frames); n ≥ 5.
+    compiled : the numba loop instead of the numpy one (the same numbers). Returns [n, L]."""
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    lam = np.ascontiguousarray(lam, dtype=np.float64)
+    main, off1 = band(len(y))
+    if compiled:
+        return _kernel()(y, w, lam, main, off1)
+    return _solve_numpy(y, w, lam, main, off1)
+
+
+def _solve_numpy(y, w, lam, main, off1):
+    n, L = y.shape
+    d = np.empty((n, L))
+    m1 = np.zeros((n, L))
+    m2 = np.zeros((n, L))
+    z = np.empty((n, L))
+    a2 = lam * 1.0
+    for i in range(n):
+        a0 = w[i] + lam * main[i]
+        b = w[i] * y[i]
+        if i >= 2:
+            m2[i] = a2 / d[i - 2]
+            m1[i] = (lam * off1[i] - m2[i] * d[i - 2] * m1[i - 1]) / d[i - 1]
+            d[i] = a0 - m1[i] * m1[i] * d[i - 1] - m2[i] * m2[i] * d[i - 2]
+            z[i] = b - m1[i] * z[i - 1] - m2[i] * z[i - 2]
+        elif i == 1:
+            m1[i] = (lam * off1[i]) / d[i - 1]
+            d[i] = a0 - m1[i] * m1[i] * d[i - 1]
+            z[i] = b - m1[i] * z[i - 1]
+        else:
+            d[i] = a0
+            z[i] = b
+    x = np.empty((n, L))
+    for i in range(n - 1, -1, -1):
+        if i <= n - 3:
+            x[i] = z[i] / d[i] - m1[i + 1] * x[i + 1] - m2[i + 2] * x[i + 2]
+        elif i == n - 2:
+            x[i] = z[i] / d[i] - m1[i + 1] * x[i + 1]
+        else:
+            x[i] = z[i] / d[i]
+    return x
+
+
+_KERNEL = None
+
+
+def _kernel():
+    global _KERNEL
+    if _KERNEL is None:
+        import numba
+
+        @numba.njit(cache=True, fastmath=False)
+        def solve_lanes(y, w, lam, main, off1):  # pragma: no cover  (compiled; tested against _solve_numpy)
+            n, L = y.shape
+            x = np.empty((n, L))
+            d = np.empty(n)
+            m1 = np.zeros(n)
+            m2 = np.zeros(n)
+            z = np.empty(n)
+            for k in range(L):
+                lk = lam[k]
+                a2 = lk * 1.0
+                for i in range(n):
+                    a0 = w[i, k] + lk * main[i]
+                    b = w[i, k] * y[i, k]
+                    if i >= 2:
+                        m2[i] = a2 / d[i - 2]
+                        m1[i] = (lk * off1[i] - m2[i] * d[i - 2] * m1[i - 1]) / d[i - 1]
+                        d[i] = a0 - m1[i] * m1[i] * d[i - 1] - m2[i] * m2[i] * d[i - 2]
+                        z[i] = b - m1[i] * z[i - 1] - m2[i] * z[i - 2]
+                    elif i == 1:
+                        m1[i] = (lk * off1[i]) / d[i - 1]
+                        d[i] = a0 - m1[i] * m1[i] * d[i - 1]
+                        z[i] = b - m1[i] * z[i - 1]
+                    else:
+                        d[i] = a0
+                        z[i] = b
+                for i in range(n - 1, -1, -1):
+                    if i <= n - 3:
+                        x[i, k] = z[i] / d[i] - m1[i + 1] * x[i + 1, k] - m2[i + 2] * x[i + 2, k]
+                    elif i == n - 2:
+                        x[i, k] = z[i] / d[i] - m1[i + 1] * x[i + 1, k]
+                    else:
+                        x[i, k] = z[i] / d[i]
+            return x
+
+        _KERNEL = solve_lanes
+    return _KERNEL
