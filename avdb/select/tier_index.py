@@ -44,7 +44,9 @@ class TierIndex:
         top = max((int(t[c].max(initial=-1)) for t in tiers.values() for c in _COLS if c in t), default=-1)
         base = top + 3            # codes −1 … top, and top + 1 for a code the units never have
         keys = {name: _encode([tiers[name][k] for k in TIERS[name]], base, len(tiers[name]["row"])) for name in TIERS}
-        return cls(base, tiers, keys)
+        small = {name: {k: (v.astype(np.int32) if k in _COLS else v) for k, v in cols.items()}
+                 for name, cols in tiers.items()}
+        return cls(base, small, keys)
 
     def candidates(self, targets: dict[str, np.ndarray], *, limit: int) -> dict[str, np.ndarray]:
         """The candidates of a batch of targets (columns as :func:`avdb.store.prefilter_io.prefilter`
@@ -54,16 +56,15 @@ class TierIndex:
         cols = {k: np.minimum(np.asarray(targets[k], dtype=np.int64), self.base - 2) for k in _COLS}
         level = np.asarray(targets["level"], dtype=np.int64)
         ctx, inv = _unique_rows(np.stack([level] + [cols[k] for k in _COLS], axis=1), self.base)
-        t = {k: ctx[:, i + 1] for i, k in enumerate(_COLS)}
+        t = {k: ctx[:, i + 1].astype(np.int32) for i, k in enumerate(_COLS)}
         lev = ctx[:, 0]
         parts = [self._level0(t, np.flatnonzero(lev == 0), limit),
                  self._whole(t, np.flatnonzero(lev == 1), "c"), self._whole(t, np.flatnonzero(lev == 2), "any")]
         owner = np.concatenate([p[0] for p in parts])
-        rows = np.concatenate([p[1] for p in parts])
-        order = np.argsort(owner, kind="stable")        # each context's list kept in its order
-        owner, rows = owner[order], rows[order]
-        start = np.searchsorted(owner, np.arange(len(ctx)), side="left")
         count = np.bincount(owner, minlength=len(ctx))
+        start = np.cumsum(count) - count
+        rows = np.empty(len(owner), np.int64)          # each context's units at their positions
+        rows[start[owner] + np.concatenate([p[2] for p in parts])] = np.concatenate([p[1] for p in parts])
         order_q = np.argsort(q_all, kind="stable")
         qs = q_all[order_q]
         n = count[inv[order_q]]
@@ -83,45 +84,51 @@ class TierIndex:
         lo, n = self._range(tier, t, sel)
         return np.repeat(sel, n), _ranges(lo, n)
 
-    def _level0(self, t: dict[str, np.ndarray], sel: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:
-        """Contexts whose phone the units have: the sorted tiers, then the phone tier."""
+    def _level0(self, t: dict[str, np.ndarray], sel: np.ndarray, limit: int) -> tuple[np.ndarray, ...]:
+        """Contexts whose phone the units have: the sorted tiers, then the phone tier.
+        Returns (context, unit row, position in the context's list) of every unit passed."""
         if not len(sel):
-            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
         own, row, score, hrank = [], [], [], []
         for tier in _SORTED:
             c, i = self._gather(tier, t, sel)
             x = self.tiers[tier]
-            keep = _disjoint(tier, x, i, t, c)
+            m = _matches(x, i, t, c)
+            keep = _disjoint(tier, m)
             c, i = c[keep], i[keep]
             own.append(c)
             row.append(x["row"][i])
-            score.append(_score(x, i, t, c))
+            score.append(_score(tuple(v[keep] for v in m)))
             hrank.append(x["hrank"][i])
         c, r, s, h = (np.concatenate(v) for v in (own, row, score, hrank))
         order = np.argsort(_rank_key(c, s, h), kind="stable")
         c, r = c[order], r[order]
         rank = _rank_within(c)
-        c, r, rank = c[rank < limit], r[rank < limit], rank[rank < limit]
+        ok = rank < limit
+        c, r, rank = c[ok], r[ok], rank[ok]
         high = np.bincount(c, minlength=len(t["phone"]))       # sorted units per context (≤ limit)
         need = sel[high[sel] < limit]                           # contexts the phone tier must fill
         pc, pi = self._gather("p", t, need)
         x = self.tiers["p"]
-        keep = _disjoint("p", x, pi, t, pc)
+        m = _matches(x, pi, t, pc)
+        keep = _disjoint("p", m)
         pc, pi = pc[keep], pi[keep]
-        one = (x["prevc"][pi] == t["prevc"][pc]) | (x["nextc"][pi] == t["nextc"][pc])   # score 1 (else 0)
+        one = (m[2] | m[3])[keep]                               # score 1 (else 0)
         ones = np.bincount(pc[one], minlength=len(t["phone"]))
         pos = high[pc] + np.where(one, _rank_within(pc, one), ones[pc] + _rank_within(pc, ~one))
         fits = pos < limit
-        return np.r_[c, pc[fits]], np.r_[r, x["row"][pi[fits]]]
+        return (np.concatenate([c, pc[fits]]), np.concatenate([r, x["row"][pi[fits]]]),
+                np.concatenate([rank, pos[fits]]))
 
-    def _whole(self, t: dict[str, np.ndarray], sel: np.ndarray, tier: str) -> tuple[np.ndarray, np.ndarray]:
+    def _whole(self, t: dict[str, np.ndarray], sel: np.ndarray, tier: str) -> tuple[np.ndarray, ...]:
         """Back-off contexts: every unit of the tier's key (at most ``limit``), by (score, hash rank)."""
         if not len(sel):
-            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
         c, i = self._gather(tier, t, sel)
         x = self.tiers[tier]
-        order = np.argsort(_rank_key(c, _score(x, i, t, c), x["hrank"][i]), kind="stable")
-        return c[order], x["row"][i[order]]
+        order = np.argsort(_rank_key(c, _score(_matches(x, i, t, c)), x["hrank"][i]), kind="stable")
+        c = c[order]
+        return c, x["row"][i[order]], _rank_within(c)
 
 
 def _encode(cols: list[np.ndarray], base: int, n: int) -> np.ndarray:
@@ -151,25 +158,29 @@ def _rank_key(c: np.ndarray, score: np.ndarray, hrank: np.ndarray) -> np.ndarray
     return (c.astype(np.int64) << 36) | ((7 - score.astype(np.int64)) << 32) | hrank.astype(np.int64)
 
 
-def _score(x: dict[str, np.ndarray], i: np.ndarray, t: dict[str, np.ndarray], c: np.ndarray) -> np.ndarray:
+def _matches(x: dict[str, np.ndarray], i: np.ndarray, t: dict[str, np.ndarray], c: np.ndarray):
+    """Whether unit ``i`` of a tier agrees with context ``c`` in its previous and next phone and class."""
+    return tuple(x[k][i] == t[k][c] for k in ("prev", "next", "prevc", "nextc"))
+
+
+def _score(m) -> np.ndarray:
     """The SQL query's context score: 2 per neighbour phone that agrees, 1 per neighbour class."""
-    return (2 * (x["prev"][i] == t["prev"][c]) + 2 * (x["next"][i] == t["next"][c])
-            + (x["prevc"][i] == t["prevc"][c]) + (x["nextc"][i] == t["nextc"][c])).astype(np.int64)
+    prev, nxt, prevc, nextc = m
+    return 2 * prev.astype(np.int64) + 2 * nxt + prevc + nextc
 
 
-def _disjoint(tier: str, x: dict[str, np.ndarray], i: np.ndarray, t: dict[str, np.ndarray], c: np.ndarray) -> np.ndarray:
+def _disjoint(tier: str, m) -> np.ndarray:
     """The SQL query's conditions that keep the tiers disjoint (``prefilter_io.DISJOINT``)."""
+    prev, nxt, prevc, nextc = m
     if tier == "ppn":
-        return np.ones(len(i), dtype=bool)
-    prev_ne, next_ne = x["prev"][i] != t["prev"][c], x["next"][i] != t["next"][c]
+        return np.ones(len(prev), dtype=bool)
     if tier == "pp":
-        return next_ne
+        return ~nxt
     if tier == "pn":
-        return prev_ne
+        return ~prev
     if tier == "pcc":
-        return prev_ne & next_ne
-    both = (x["prevc"][i] == t["prevc"][c]) & (x["nextc"][i] == t["nextc"][c])
-    return prev_ne & next_ne & ~both
+        return ~prev & ~nxt
+    return ~prev & ~nxt & ~(prevc & nextc)
 
 
 def _ranges(start: np.ndarray, n: np.ndarray) -> np.ndarray:
