@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 MANIFEST_COLUMNS = ("audio", "labels", "text", "out")
 DEFAULT_FORMATS = ("fap",)
+WARM_MIN_INPUTS = 8     # from this many inputs in one process, the kernels load in the background
 
 
 @dataclass(frozen=True)
@@ -356,6 +357,10 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
     t0 = time.perf_counter()
     items = inputs if isinstance(inputs, list) and inputs and isinstance(inputs[0], BatchItem) \
         else gather_inputs(inputs)
+    if not dask and workers <= 1 and len(items) >= WARM_MIN_INPUTS:
+        from avdb.synthesis import warmup
+
+        warmup.start()             # the compiled kernels load while the inputs are read
     fmts = parse_formats(formats)
     out = Path(out)
     if out.suffix and not out.is_dir():
