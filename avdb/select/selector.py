@@ -245,11 +245,14 @@ class Selector:
         return {k for k, v in self.vocab.items() if v in codes}
 
     def code(self, names) -> np.ndarray:
-        """Integer codes of phone / class names (one vocabulary, grown as needed)."""
-        out = np.empty(len(names), dtype=np.int64)
-        for i, n in enumerate(names):
-            out[i] = self.vocab.setdefault(str(n), len(self.vocab))
-        return out
+        """Integer codes of phone / class names (one vocabulary, grown as needed: a new name gets the
+        next code, in the order the names first appear)."""
+        if not len(names):
+            return np.zeros(0, dtype=np.int64)
+        uniq, first, inv = np.unique(np.asarray(names).astype(str), return_index=True, return_inverse=True)
+        for k in np.argsort(first, kind="stable").tolist():
+            self.vocab.setdefault(str(uniq[k]), len(self.vocab))
+        return np.array([self.vocab[str(n)] for n in uniq.tolist()], dtype=np.int64)[inv.reshape(-1)]
 
     @property
     def guide(self) -> TrajectoryGuide | WindowGuide:

@@ -203,15 +203,21 @@ def contact_frames(phone: np.ndarray, start_s: np.ndarray, end_s: np.ndarray, ti
     if not len(times):
         return pins
     F = np.nan_to_num(unit_frames)
-    for q in np.flatnonzero(np.isin(phone, list(groups))):
+    qs = np.flatnonzero(np.isin(phone, list(groups)))
+    if not len(qs):
+        return pins
+    lo = np.searchsorted(times, start_s[qs], side="left")
+    hi = np.searchsorted(times, end_s[qs], side="left")
+    for q, a, b in zip(qs.tolist(), lo.tolist(), hi.tolist()):
         cols, weights = groups[int(phone[q])]
-        a, b = np.searchsorted(times, [start_s[q], end_s[q]], side="left")
-        idx = np.arange(a, b) if b > a else np.array([min(int(np.argmin(np.abs(times - 0.5 * (start_s[q] + end_s[q])))),
-                                                          len(times) - 1)])
-        i = int(idx[np.argmax(F[idx] @ weights)])
+        if b > a:
+            i = a + int(np.argmax(F[a:b] @ weights))
+        else:          # no frame inside the target: the frame nearest its middle
+            i = min(int(np.argmin(np.abs(times - 0.5 * (start_s[q] + end_s[q])))), len(times) - 1)
         for j in cols:
-            if np.isfinite(unit_frames[i, j]):
-                pins.setdefault(j, {})[i] = float(unit_frames[i, j])
+            v = unit_frames[i, j]
+            if np.isfinite(v):
+                pins.setdefault(j, {})[i] = float(v)
     return pins
 
 
