@@ -471,10 +471,12 @@ class Selector:
     def lattice(self, b: Batch, c: Candidates) -> Candidates:
         """Candidates per target after cost ranking and successors, with their target costs."""
         cost = self.costs(b, c)
-        order = _order(c.q, cost, c.row)
+        if self.cfg.brute_force:
+            order = _order(c.q, cost, c.row)
+        else:                  # the best ``candidates`` of each target, as a full sort would keep them
+            order = _best_per_target(c.q, cost, c.row, self.cfg.candidates)
         c = Candidates(c.q[order], c.row[order], c.backoff[order], cost[order])
         if not self.cfg.brute_force:
-            c = c.take(_rank_within(c.q) < self.cfg.candidates)
             if self.cfg.add_successors:
                 c = self._with_successors(b, c)
         return c
@@ -614,6 +616,32 @@ def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
     if len(tie):
         return np.lexsort((row, cost, q))
     return order
+
+
+def _best_per_target(q: np.ndarray, cost: np.ndarray, row: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` best pairs of each target by (cost, unit row), ordered by (target, cost,
+    row): what ``_order`` then the first ``k`` of each target give, without sorting every pair
+    (a partition per target; ties at the k-th cost go to the lower rows). ``q`` in runs."""
+    n = len(q)
+    if not n or not np.isfinite(cost).all() or (np.diff(q) < 0).any():
+        order = _order(q, cost, row)
+        return order[_rank_within(q[order]) < k]
+    start = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
+    count = np.diff(np.r_[start, n])
+    if count.max() <= k:
+        return _order(q, cost, row)
+    g = np.repeat(np.arange(len(start)), count)
+    m = np.full((len(start), int(count.max())), np.inf)
+    m[g, np.arange(n) - start[g]] = cost
+    kth = np.partition(m, k - 1, axis=1)[:, k - 1]            # the k-th smallest cost (inf: fewer than k)
+    below = cost < kth[g]
+    tie = np.flatnonzero(cost == kth[g])
+    room = k - np.bincount(g[below], minlength=len(start))     # places left for ties at the k-th cost
+    tie = tie[np.lexsort((row[tie], g[tie]))]
+    keep = below
+    keep[tie[_rank_within(g[tie]) < room[g[tie]]]] = True
+    idx = np.flatnonzero(keep)
+    return idx[_order(q[idx], cost[idx], row[idx])]
 
 
 def _rank_within(q: np.ndarray) -> np.ndarray:
