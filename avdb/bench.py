@@ -5,7 +5,7 @@ Stages:
   per size, in a fresh child process (so that peak RSS is that size's own):
     warm-up  — import a small session and synthesize once (librosa/numba compiled, caches warm)
     import   — import + featurize every session of the size into a new store, timed
-    synth    — the test takes, warm, in process (pre-filter SQL, selection, store writes), timed
+    synth    — the test takes, warm, in process (pre-filter, selection, store writes), timed (wall and CPU)
     brute    — the same with pre-filter and candidate limit off, on a few test takes
     cold     — ``avdb synth one.wav --labels one.TextGrid -o one.fap`` in fresh processes (median of 3)
     batch    — one ``avdb synth MANIFEST -o OUT`` over ≤ 1 h of the size's recordings, with their
@@ -100,9 +100,9 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     t0 = time.perf_counter()
     synth.split("test", run="bench")             # warm-up: selector built (and cached beside the store)
     build_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = synth.split("test", run="bench")
-    synth_s = time.perf_counter() - t0
+    synth_s, synth_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     rss = peak_rss_mb()            # import + warm synth; brute force (a bench-only mode) comes after
     brute = Synthesizer(store, replace(cfg, brute_force=True), persist=False)
     with store.connect() as conn:
@@ -123,7 +123,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
     return {"hours": round(speech_total / 3600.0, 3), "takes": n_takes, "import_s": round(import_s, 2),
             "import_x_realtime": round(speech_total / import_s, 1),
             "selector_build_s": round(build_s - synth_s, 2),
-            "synth_speech_s": round(r.speech_s, 1), "synth_s": round(synth_s, 4),
+            "synth_speech_s": round(r.speech_s, 1), "synth_s": round(synth_s, 4), "synth_cpu_s": round(synth_cpu_s, 4),
             "synth_s_per_speech_s": round(synth_s / r.speech_s, 6),
             "synth_x_realtime": round(r.speech_s / synth_s, 1),
             "brute_force_x_realtime": round(brute_speech / brute_s, 1),
@@ -131,7 +131,7 @@ def measure_size(hours: float, sessions: list[str], work: Path) -> dict:
             "peak_rss_mb": round(rss, 1), "peak_rss_with_brute_force_mb": round(rss_brute, 1),
             "cold_synth_s": cold_synth_seconds(db, *one, work),
             "cold_voice_synth_s": cold_voice_synth_seconds(db, work),
-            "batch_speech_s": batch["speech_s"], "batch_s": batch["seconds"],
+            "batch_speech_s": batch["speech_s"], "batch_s": batch["seconds"], "batch_cpu_s": batch["cpu_s"],
             "batch_x_realtime": batch["x_realtime"],
             "batch_aligned_s": aligned["seconds"], "batch_aligned_x_realtime": aligned["x_realtime"]}
 
@@ -200,14 +200,17 @@ def _batch_run(db: Path, sessions: list[str], out: Path, *, text: bool) -> dict:
             name = f"{wav.parent.name}/{wav.stem}"           # sessions share take names (neutral)
             rows.append((str(wav), said[wav.stem], name) if text else (str(wav), str(wav.with_suffix(".TextGrid")), name))
     manifest.write_text("\n".join("\t".join(r) for r in rows) + "\n", encoding="utf-8")
-    t0 = time.perf_counter()
+    import resource
+
+    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     r = subprocess.run([sys.executable, "-m", "avdb", "synth", str(manifest), "-o", str(out), "--db", str(db),
                         "--json"], capture_output=True, text=True)
-    seconds = time.perf_counter() - t0
+    seconds, c1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime)
     if r.returncode != 0:
         raise RuntimeError(f"batch synthesis failed:\n{r.stderr[-2000:]}")
     res = json.loads(r.stdout)
-    return {"speech_s": res["speech_s"], "seconds": round(seconds, 2),
+    return {"speech_s": res["speech_s"], "seconds": round(seconds, 2), "cpu_s": round(cpu, 2),
             "x_realtime": round(res["speech_s"] / seconds, 1)}
 
 
@@ -456,10 +459,12 @@ TARGETS = {"demo_s": "<= 60", "tune_s": "<= 15", "import_x_realtime": ">= 300", 
 
 
 def machine() -> str:
+    """The machine, and its load average when asked (a shared machine's wall times need it)."""
     import os
     import platform
 
-    return f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}"
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    return f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, load {load}"
 
 
 def format_table(res: dict) -> str:
