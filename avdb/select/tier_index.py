@@ -1,5 +1,7 @@
 """The candidate pre-filter in numpy (DESIGN.md §5 step 1), equal to the SQL query of
-:mod:`avdb.store.prefilter_io` unit for unit and in the same order, without leaving numpy.
+:mod:`avdb.store.prefilter_io` unit for unit (the same units for every target; within a target the
+SQL query's list has an order of its own, this one is by score, then hash), without leaving numpy.
+Selection does not depend on that order: it ranks each target's candidates by cost, then unit row.
 
 The SQL query joins each target with the context tiers of :func:`avdb.select.prefilter.tier_tables`
 (at most ``limit`` units per tier key, lowest hash first), keeps the tiers disjoint and ranks the
@@ -51,7 +53,7 @@ class TierIndex:
     def candidates(self, targets: dict[str, np.ndarray], *, limit: int) -> dict[str, np.ndarray]:
         """The candidates of a batch of targets (columns as :func:`avdb.store.prefilter_io.prefilter`
         takes them); returns ``q`` and ``row``, ordered by ``q`` and, within a target, by (score
-        descending, hash rank), as the SQL query returns them."""
+        descending, hash rank): the SQL query's units, each target as many."""
         q_all = np.asarray(targets["q"], dtype=np.int64)
         cols = {k: np.minimum(np.asarray(targets[k], dtype=np.int64), self.base - 2) for k in _COLS}
         level = np.asarray(targets["level"], dtype=np.int64)
