@@ -1,7 +1,8 @@
 """Unit selection for a batch of utterances: candidates → costs → Viterbi → FAP streams.
 
 Stages (DESIGN.md §5), each vectorised over every target of the batch:
-  1. prefilter   — SQL (:mod:`avdb.select.prefilter`), or every same-phone unit when brute force
+  1. prefilter   — context tiers (:mod:`avdb.select.prefilter`, in numpy: :mod:`avdb.select.tier_index`),
+                   or every same-phone unit when brute force
   2. target cost — Eq. 3 for every (target, candidate) pair; keep the best ``candidates``
   3. successors  — add the training successors of the previous target's candidates (same phone)
   4. join cost   — Eq. 4, computed per step for all utterances at once, 0 for natural successors
@@ -18,9 +19,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avdb.config import FAP_IDS, SelectConfig
+from avdb.select.banded import COMPILED_MIN_FRAMES
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
+from avdb.select.tier_index import TierIndex
 from avdb.select.trajectory import (
     TrajectoryGuide,
     WindowGuide,
@@ -224,6 +227,7 @@ class Selector:
         self.classes_present = np.unique(self.class_code)
         self._fap_tau: np.ndarray | None = None
         self._duck = None
+        self._tier_index: TierIndex | None = None
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
 
@@ -261,11 +265,14 @@ class Selector:
         return {k for k, v in self.vocab.items() if v in codes}
 
     def code(self, names) -> np.ndarray:
-        """Integer codes of phone / class names (one vocabulary, grown as needed)."""
-        out = np.empty(len(names), dtype=np.int64)
-        for i, n in enumerate(names):
-            out[i] = self.vocab.setdefault(str(n), len(self.vocab))
-        return out
+        """Integer codes of phone / class names (one vocabulary, grown as needed: a new name gets the
+        next code, in the order the names first appear)."""
+        if not len(names):
+            return np.zeros(0, dtype=np.int64)
+        uniq, first, inv = np.unique(np.asarray(names).astype(str), return_index=True, return_inverse=True)
+        for k in np.argsort(first, kind="stable").tolist():
+            self.vocab.setdefault(str(uniq[k]), len(self.vocab))
+        return np.array([self.vocab[str(n)] for n in uniq.tolist()], dtype=np.int64)[inv.reshape(-1)]
 
     @property
     def guide(self) -> TrajectoryGuide | WindowGuide:
@@ -385,14 +392,25 @@ class Selector:
             register_tiers(self._duck, self.tiers)
         return self._duck
 
-    def candidates(self, b: Batch) -> Candidates:
-        """Pre-filtered candidates of a stacked batch, ordered by q: one SQL query for the whole
-        batch; with ``brute_force`` every same-phone unit instead."""
-        from avdb.store.prefilter_io import prefilter
+    @property
+    def tier_index(self) -> TierIndex:
+        """The tier tables with sorted keys: the pre-filter in numpy (:mod:`avdb.select.tier_index`)."""
+        if self._tier_index is None:
+            self._tier_index = TierIndex.of(self.tiers)
+        return self._tier_index
 
+    def candidates(self, b: Batch, *, sql: bool = False) -> Candidates:
+        """Pre-filtered candidates of a stacked batch, ordered by q, for the whole batch at once: in
+        numpy (the same units as the SQL query of :mod:`avdb.store.prefilter_io`, which ``sql`` runs
+        instead); with ``brute_force`` every same-phone unit instead."""
         if self.cfg.brute_force:
             return self.all_candidates(b)
-        res = prefilter(self.duck, self.prefilter_targets(b), limit=self.cfg.prefilter)
+        if sql:
+            from avdb.store.prefilter_io import prefilter
+
+            res = prefilter(self.duck, self.prefilter_targets(b), limit=self.cfg.prefilter)
+        else:
+            res = self.tier_index.candidates(self.prefilter_targets(b), limit=self.cfg.prefilter)
         q = res["q"].astype(np.int64)
         return Candidates(q, res["row"].astype(np.int64), b.level[q].astype(np.int64))
 
@@ -481,10 +499,12 @@ class Selector:
     def lattice(self, b: Batch, c: Candidates) -> Candidates:
         """Candidates per target after cost ranking and successors, with their target costs."""
         cost = self.costs(b, c)
-        order = _order(c.q, cost, c.row)
+        if self.cfg.brute_force:
+            order = _order(c.q, cost, c.row)
+        else:                  # the best ``candidates`` of each target, as a full sort would keep them
+            order = _best_per_target(c.q, cost, c.row, self.cfg.candidates)
         c = Candidates(c.q[order], c.row[order], c.backoff[order], cost[order])
         if not self.cfg.brute_force:
-            c = c.take(_rank_within(c.q) < self.cfg.candidates)
             if self.cfg.add_successors:
                 c = self._with_successors(b, c)
         return c
@@ -581,6 +601,7 @@ class Selector:
             q0 = np.r_[0, np.cumsum(b.lengths)]
             groups = self.contact_groups() if self.cfg.contact_keep else {}
             level = self.lip_level[rows] if self.cfg.lip_floor else None
+            compiled = len(frames) >= COMPILED_MIN_FRAMES      # a batch: the solve's numba loop (same numbers)
             for k, a in enumerate(np.cumsum([0] + spans[:-1])):
                 seg = frames[a:a + spans[k]]
                 dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
@@ -594,13 +615,13 @@ class Selector:
                     if level is not None:
                         of = np.clip(np.searchsorted(st, tk, side="right") - 1, 0, len(st) - 1)
                         cap = level[q0[k]:q0[k + 1]][of]
-                    frames[a:a + spans[k]] = constrained_smoothing(seg, taus, pins, cap)
+                    frames[a:a + spans[k]] = constrained_smoothing(seg, taus, pins, cap, compiled=compiled)
                 elif tau > 0:
                     if self.cfg.fap_smooth:     # lever: each FAP by its own recorded time constant
                         for j, tj in enumerate(taus):
-                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tj)[:, 0]
+                            frames[a:a + spans[k], j] = min_acceleration(seg[:, j:j + 1], tj, compiled=compiled)[:, 0]
                     else:
-                        frames[a:a + spans[k]] = min_acceleration(seg, tau)
+                        frames[a:a + spans[k]] = min_acceleration(seg, tau, compiled=compiled)
         result, f0 = [], 0
         for k, t in enumerate(batch):
             n = len(t)
@@ -630,6 +651,32 @@ def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
     if len(tie):
         return np.lexsort((row, cost, q))
     return order
+
+
+def _best_per_target(q: np.ndarray, cost: np.ndarray, row: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the ``k`` best pairs of each target by (cost, unit row), ordered by (target, cost,
+    row): what ``_order`` then the first ``k`` of each target give, without sorting every pair
+    (a partition per target; ties at the k-th cost go to the lower rows). ``q`` in runs."""
+    n = len(q)
+    if not n or not np.isfinite(cost).all() or (np.diff(q) < 0).any():
+        order = _order(q, cost, row)
+        return order[_rank_within(q[order]) < k]
+    start = np.r_[0, np.flatnonzero(np.diff(q)) + 1]
+    count = np.diff(np.r_[start, n])
+    if count.max() <= k:
+        return _order(q, cost, row)
+    g = np.repeat(np.arange(len(start)), count)
+    m = np.full((len(start), int(count.max())), np.inf)
+    m[g, np.arange(n) - start[g]] = cost
+    kth = np.partition(m, k - 1, axis=1)[:, k - 1]            # the k-th smallest cost (inf: fewer than k)
+    below = cost < kth[g]
+    tie = np.flatnonzero(cost == kth[g])
+    room = k - np.bincount(g[below], minlength=len(start))     # places left for ties at the k-th cost
+    tie = tie[np.lexsort((row[tie], g[tie]))]
+    keep = below
+    keep[tie[_rank_within(g[tie]) < room[g[tie]]]] = True
+    idx = np.flatnonzero(keep)
+    return idx[_order(q[idx], cost[idx], row[idx])]
 
 
 def _rank_within(q: np.ndarray) -> np.ndarray:

@@ -96,40 +96,24 @@ def _group_means(keys: np.ndarray, x: np.ndarray):
 DENSE_MAX = 320   # frames: up to here :func:`avdb.select.online.min_acceleration_after` solves densely
 
 
-def second_difference_bands(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Diagonals (main [n], first [n−1], second [n−2] off-diagonal) of DᵀD, D the [n−2, n] second
-    difference operator (row i = 1, −2, 1 at i, i+1, i+2)."""
-    main, off1, off2 = np.zeros(n), np.zeros(max(n - 1, 0)), np.ones(max(n - 2, 0))
-    if n >= 3:
-        main[:n - 2] += 1.0
-        main[1:n - 1] += 4.0
-        main[2:] += 1.0
-        off1[:n - 2] -= 2.0
-        off1[1:n - 1] -= 2.0
-    return main, off1, off2
-
-
-def min_acceleration(y: np.ndarray, tau_frames: float, w: np.ndarray | None = None) -> np.ndarray:
+def min_acceleration(y: np.ndarray, tau_frames: float, w: np.ndarray | None = None, *,
+                     compiled: bool = False) -> np.ndarray:
     """Minimum-acceleration smoothing of each column: argmin_x Σ_i w_i (x_i − y_i)² + λ‖D²x‖², λ = τ⁴
     (τ in frames; ``w`` per-frame weights [n], or [n, d] one set per column, default 1: a heavy
     weight pins a frame to its y). [n, d] → [n, d]; NaN columns stay NaN. The pentadiagonal system
-    W + λDᵀD is solved by a banded Cholesky factorisation (compiled, O(n) per column)."""
-    from avdb.select.kernels import penta_solve
+    is solved in O(n) (:mod:`avdb.select.banded`; ``compiled``: its numba loop, the same numbers)."""
+    from avdb.select.banded import smooth_lanes
 
     y = np.asarray(y, dtype=float)
     n, d = y.shape
-    lam = float(tau_frames) ** 4
     out = np.array(y, dtype=float, copy=True)
     ok = np.isfinite(out).all(axis=0)
     if not ok.any() or not n:
         return out
     w = np.ones((n, 1)) if w is None else np.asarray(w, dtype=float).reshape(n, -1)
-    if w.shape[1] > 1:
-        w = w[:, ok]
-    main, off1, off2 = second_difference_bands(n)
-    d1, d2 = np.zeros(n), np.zeros(n)
-    d1[1:], d2[2:] = lam * off1, lam * off2
-    out[:, ok] = penta_solve(w + lam * main[:, None], d1, d2, y[:, ok] * w)
+    w = np.broadcast_to(w, (n, d))[:, ok]
+    lam = np.full(int(ok.sum()), float(tau_frames) ** 4)
+    out[:, ok] = smooth_lanes(y[:, ok], w, lam, compiled=compiled)
     return out
 
 
@@ -138,7 +122,7 @@ _C51, _C52 = 5, 6   # FAP 51 and 52 in FAP_IDS order (avdb.mpeg4)
 
 
 def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int, dict[int, float]],
-                          cap: np.ndarray | None = None, *, iterations: int = 6) -> np.ndarray:
+                          cap: np.ndarray | None = None, *, iterations: int = 6, compiled: bool = False) -> np.ndarray:
     """Minimum-acceleration smoothing (:func:`min_acceleration`) with constraints.
 
     y : [n, 15] the signal; tau_frames : [15] each column's time constant (frames; 0: no smoothing).
@@ -146,24 +130,30 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
     cap : [n] the most the lip closure c = FAP 51 + FAP 52 may reach (NaN: no bound), an inequality
     constraint solved by an active set: frames above it are pinned, the excess taken half from each
     lip, and the solve repeated (``iterations`` at most, then the remainder, a numerical residue,
-    is taken off the same way). Returns [n, 15]."""
+    is taken off the same way). The systems are solved in O(n) (:mod:`avdb.select.banded`; equal
+    to the dense solve to rounding); ``compiled``: by its numba loop (the same numbers).
+    Returns [n, 15]."""
+    from avdb.select.banded import smooth_lanes
+
     y = np.asarray(y, dtype=float)
     n = len(y)
     pins = {j: dict(p) for j, p in pins.items()}
     out = y.copy()
 
     def solve(cols):
-        """Every column of ``cols``: one solve per time constant, pinned frames weighted."""
         cols = list(cols)
-        for t in np.unique(tau_frames[cols]):
-            js = [j for j in cols if tau_frames[j] == t]
-            yj, w = y[:, js].copy(), np.ones((n, len(js)))
-            for c, j in enumerate(js):
-                p = pins.get(j)
-                if p:
-                    idx = np.fromiter(p, dtype=np.int64)
-                    w[idx, c], yj[idx, c] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
-            out[:, js] = min_acceleration(yj, t, w) if t > 0 else yj
+        w, yc = np.ones((n, len(cols))), y[:, cols].copy()
+        for k, j in enumerate(cols):
+            p = pins.get(j)
+            if p:
+                idx = np.fromiter(p, dtype=np.int64)
+                w[idx, k], yc[idx, k] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
+        tau = np.asarray(tau_frames, dtype=float)[cols]
+        live = (tau > 0) & np.isfinite(yc).all(axis=0)      # NaN columns and τ = 0 stay as given
+        if live.any():
+            lam = np.array([float(t) ** 4 for t in tau[live]])
+            yc[:, live] = smooth_lanes(yc[:, live], w[:, live], lam, compiled=compiled)
+        out[:, cols] = yc
 
     if cap is not None:               # a kept closure above the closed level: kept at the level
         p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
@@ -202,15 +192,21 @@ def contact_frames(phone: np.ndarray, start_s: np.ndarray, end_s: np.ndarray, ti
     if not len(times):
         return pins
     F = np.nan_to_num(unit_frames)
-    for q in np.flatnonzero(np.isin(phone, list(groups))):
+    qs = np.flatnonzero(np.isin(phone, list(groups)))
+    if not len(qs):
+        return pins
+    lo = np.searchsorted(times, start_s[qs], side="left")
+    hi = np.searchsorted(times, end_s[qs], side="left")
+    for q, a, b in zip(qs.tolist(), lo.tolist(), hi.tolist()):
         cols, weights = groups[int(phone[q])]
-        a, b = np.searchsorted(times, [start_s[q], end_s[q]], side="left")
-        idx = np.arange(a, b) if b > a else np.array([min(int(np.argmin(np.abs(times - 0.5 * (start_s[q] + end_s[q])))),
-                                                          len(times) - 1)])
-        i = int(idx[np.argmax(F[idx] @ weights)])
+        if b > a:
+            i = a + int(np.argmax(F[a:b] @ weights))
+        else:          # no frame inside the target: the frame nearest its middle
+            i = min(int(np.argmin(np.abs(times - 0.5 * (start_s[q] + end_s[q])))), len(times) - 1)
         for j in cols:
-            if np.isfinite(unit_frames[i, j]):
-                pins.setdefault(j, {})[i] = float(unit_frames[i, j])
+            v = unit_frames[i, j]
+            if np.isfinite(v):
+                pins.setdefault(j, {})[i] = float(v)
     return pins
 
 

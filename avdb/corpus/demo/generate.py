@@ -213,7 +213,7 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress
     train = choose_prompts(cfg.sentences, pool, rng, covered=covered)
     test = choose_prompts(cfg.test_sentences, pool, rng, greedy=False)
     rows = ["take\tsentence\trepetition\ttext\tsplit", "neutral\t\t\t\tnone"]
-    jobs = [(folder, "neutral", [], (cfg.seed, 0), cfg)]
+    jobs: list[tuple] = [(folder, "neutral", [], (cfg.seed, 0), cfg)]
     for kind, prompts, reps in (("s", train, cfg.reps), ("t", test, 1)):
         for i, sentence in enumerate(prompts, 1):
             code = f"{cfg.sentence_prefix}{kind}{i:03d}"
