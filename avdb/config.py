@@ -209,6 +209,12 @@ class SelfLabelConfig:
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
     refine_boundaries: bool = True   # move each boundary to the steepest spectral change within ±½ frame (align/refine.py)
+    seed: str = "flat"               # the flat start's initial segmentation: "flat" (uniform inside the speech span) or
+                                     # "generic" (the generic front end's alignment, where it vouches for it; issue 30)
+
+    def __post_init__(self):
+        if self.seed not in ("flat", "generic"):
+            raise ConfigError(f"SelfLabelConfig.seed {self.seed!r}: use 'flat' or 'generic'")
 
 
 @dataclass(frozen=True)

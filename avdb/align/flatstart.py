@@ -3,7 +3,9 @@
 1. Uniform segmentation: each utterance's phone sequence (silence, the words' first
    pronunciations, silence) cut into 3 · n equal state segments; single-Gaussian state models from
    those frames. Takes with phone labels (a mixed session) are segmented by their labels instead,
-   and the phones they cover are seeded from them alone.
+   and the phones they cover are seeded from them alone. Takes with a seed (another aligner's
+   phones, ``Utterance.seed``) are segmented by it instead of uniformly, and are then re-estimated
+   and realigned like every transcript-only take.
 2. Embedded re-estimation: Baum-Welch over each whole utterance's composed left-to-right model
    (forward–backward, log domain), accumulating state and mixture-component occupancies
    γ_t(s, m), first and second moments, and transition counts for every phone at once:
@@ -39,10 +41,14 @@ class Utterance:
     prons: list[list[list[str]]]
     labelled: list[tuple[str, int, int]] | None = None
     speech: tuple[int, int] | None = None     # first and last + 1 frame of speech (energy), if known
+    seed: list[tuple[str, int, int]] | None = None   # another aligner's phones with frame spans: the initial
+                                                     # segmentation instead of the uniform one (still realigned)
 
     def first_sequence(self) -> list[str]:
         if self.labelled is not None:
             return [p for p, _, _ in self.labelled]
+        if self.seed is not None:
+            return [p for p, _, _ in self.seed]
         return ["sil"] + [p for alts in self.prons for p in alts[0]] + ["sil"]
 
 
@@ -355,14 +361,15 @@ def flat_labels(T: int, seq: list[str], speech: tuple[int, int] | None) -> np.nd
 
 
 def initial_models(phones: list[str], X, seqs, utts: list[Utterance], *, var_floor: float) -> PhoneHMM:
-    """Single-Gaussian models from the uniform segmentation; phones that labelled takes cover are
-    seeded from those takes' label spans alone."""
+    """Single-Gaussian models from the uniform segmentation; phones that labelled or seeded takes
+    cover are seeded from those takes' spans alone."""
     pidx = {p: i for i, p in enumerate(phones)}
     G, D = 3 * len(phones), X[0].shape[1]
     iseqs = [np.array([pidx[p] for p in s]) for s in seqs]
-    lab = [flat_labels(len(x), s, u.speech) if u.labelled is None else
-           flat_states([(a, b) for _, a, b in u.labelled], len(x)) for x, s, u in zip(X, seqs, utts)]
-    fixed = [u.labelled is not None for u in utts]
+    spans = [u.labelled if u.labelled is not None else u.seed for u in utts]
+    lab = [flat_labels(len(x), s, u.speech) if sp is None else flat_states([(a, b) for _, a, b in sp], len(x))
+           for x, s, u, sp in zip(X, seqs, utts, spans)]
+    fixed = [sp is not None for sp in spans]
     acc_all = hard_accumulators((G, D), X, iseqs, lab)
     acc_fix = hard_accumulators((G, D), [x for x, f in zip(X, fixed) if f], [s for s, f in zip(iseqs, fixed) if f],
                                 [a for a, f in zip(lab, fixed) if f])
@@ -401,7 +408,7 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     ``cfg.schedule``; ``say`` hears one line per step (round, mean log-likelihood per frame)."""
     say = say or (lambda _m: None)
     phones = sorted({p for u in utts for alts in u.prons for pron in alts for p in pron}
-                    | {p for u in utts if u.labelled for p, _, _ in u.labelled} | {"sil"})
+                    | {p for u in utts for spans in (u.labelled, u.seed) if spans for p, _, _ in spans} | {"sil"})
     allx = np.vstack([u.feats for u in utts])
     mean, std = allx.mean(0), allx.std(0) + 1e-6
     X = [((u.feats - mean) / std).astype(np.float32) for u in utts]
@@ -409,8 +416,11 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     seqs = [u.first_sequence() for u in utts]
     hmm = initial_models(phones, X, seqs, utts, var_floor=cfg.var_floor)
     n_lab = sum(u.labelled is not None for u in utts)
-    say(f"aligner: flat start on {len(utts)} takes ({len(allx)} frames, {len(phones)} phones"
-        + (f"; {n_lab} labelled takes seed the models" if n_lab else "; uniform segmentation") + ")")
+    n_seed = sum(u.labelled is None and u.seed is not None for u in utts)
+    how = [f"{n_lab} labelled takes seed the models"] if n_lab else []
+    how += [f"{n_seed} takes segmented by the generic front end"] if n_seed else []
+    say(f"aligner: flat start on {len(utts)} takes ({len(allx)} frames, {len(phones)} phones; "
+        + ("; ".join(how) if how else "uniform segmentation") + ")")
     with ThreadPoolExecutor(THREADS) as pool:
         hmm, acc, tying = _run_schedule(hmm, XX, seqs, utts, cfg, say, pool)
     pidx = {p: i for i, p in enumerate(phones)}
@@ -418,7 +428,7 @@ def train_flat_start(utts: list[Utterance], *, cfg: SelfLabelConfig = SelfLabelC
     hmm.feat_mean, hmm.feat_std = mean, std
     hmm.config = {"schedule": list(cfg.schedule), "optional_silence": cfg.optional_silence}
     hmm.summary = {"utterances": len(utts), "frames": int(len(allx)), "phones": len(phones),
-                   "labelled": n_lab, "log_likelihood_per_frame": round(acc.log_p / max(acc.frames, 1), 4)
+                   "labelled": n_lab, "seeded": n_seed, "log_likelihood_per_frame": round(acc.log_p / max(acc.frames, 1), 4)
                    if acc is not None else None, "contexts": tying, "context_states": len(hmm.contexts)}
     return hmm
 

@@ -2,43 +2,70 @@
 generic English front end (:mod:`avdb.align.generic`) instead of models trained on the session
 itself (:mod:`avdb.align.selflabel`, the default). For a session of few takes of a real voice the
 generic models know more English than a flat start can learn; each take's labels must pass the
-front end's confidence, or the import is refused naming the takes."""
+front end's confidence, or the import is refused naming the takes. :func:`generic_seeds` gives the
+same alignments to the flat start as its initial segmentation (``SelfLabelConfig.seed``)."""
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
 
-from avdb.align.selflabel import AlignPlan, _silence
+from avdb.align.selflabel import AlignPlan, takes_to_align, with_labels
 from avdb.config import GenericConfig
 from avdb.errors import InputError
+
+
+def align_generic(t, plan: AlignPlan, cfg: GenericConfig = GenericConfig()):
+    """The generic front end's :class:`~avdb.align.generic.GenericLabels` of take ``t`` of ``plan``
+    (its words, their pronunciations from the plan's lexicon)."""
+    from avdb.align.generic import align_text
+
+    words, labels = plan.transcripts[t.name]
+    lexicon = {str(w).lower(): [list(alt) for alt in alts] for w, alts in zip(words, labels)}
+    return align_text(t.audio.samples, " ".join(map(str, words)), lexicon=lexicon, cfg=cfg,
+                      source=f"{t.audio_path} (take {t.name})")
+
+
+def generic_seeds(plan: AlignPlan, *, hop_s: float, cfg: GenericConfig = GenericConfig(),
+                  say: Callable[[str], None] | None = None) -> dict[str, list[tuple[str, int, int]]]:
+    """Per take of ``plan`` to align, the generic front end's phones as frame spans (phone, first
+    frame, end frame; frames of ``hop_s``): the flat start's initial segmentation. Takes the front
+    end cannot vouch for (its confidence) get none and are segmented uniformly."""
+    say = say or (lambda _m: None)
+    todo = takes_to_align(plan)
+    say(f"aligner: the generic front end segments {len(todo)} takes for the flat start")
+    out = {}
+    for t in todo:
+        g = align_generic(t, plan, cfg)
+        if not g.confidence.ok:
+            continue
+        T = int(t.audio.duration_s / hop_s) + 1
+        spans = []
+        for p, a, b in g.phones:
+            i, j = min(T - 1, int(round(a / hop_s))), min(T, int(round(b / hop_s)))
+            if j > i:
+                spans.append((p, i, j))
+        if spans:
+            out[t.name] = spans
+    return out
 
 
 def label_session_generic(plan: AlignPlan, *, cfg: GenericConfig = GenericConfig(),
                           say: Callable[[str], None] | None = None):
     """(the SessionData with every take of ``plan`` labelled, a one-line summary)."""
-    from avdb.align.generic import align_text
-
     data = plan.data
     say = say or (lambda _m: None)
-    out, refused, fallbacks = [], [], 0
-    say(f"generic front end: aligning {len(plan.to_align)} takes")
-    for t in data.takes:
-        if t.name in plan.silent:
-            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
-            continue
-        if t.name not in plan.to_align:
-            out.append(t)
-            continue
-        words, labels = plan.transcripts[t.name]
-        lexicon = {str(w).lower(): [list(alt) for alt in alts] for w, alts in zip(words, labels)}
-        g = align_text(t.audio.samples, " ".join(map(str, words)), lexicon=lexicon, cfg=cfg,
-                       source=f"{t.audio_path} (take {t.name})")
+    todo = takes_to_align(plan)
+    done, refused, fallbacks = {}, [], 0
+    say(f"generic front end: aligning {len(todo)} takes")
+    for t in todo:
+        g = align_generic(t, plan, cfg)
         if not g.confidence.ok:
             refused.append(f"{t.name} ({g.confidence.describe()})")
             continue
         fallbacks += g.phone_pass == "split"
-        out.append(dataclasses.replace(t, phones=g.phone_intervals(), words=g.word_intervals(), label_source="aligned"))
+        done[t.name] = dataclasses.replace(t, phones=g.phone_intervals(), words=g.word_intervals(),
+                                           label_source="aligned")
     if refused:
         raise InputError(data.spec.folder / "takes.tsv",
                          f"the generic front end cannot vouch for the labels of {len(refused)} "
@@ -48,4 +75,4 @@ def label_session_generic(plan: AlignPlan, *, cfg: GenericConfig = GenericConfig
     if fallbacks:
         notes.append(f"{fallbacks} takes: pocketsphinx's phone pass failed, phones split within the aligned words")
     summary = f"labelled {len(plan.to_align) + len(plan.silent)} takes with the generic English front end (pocketsphinx)"
-    return dataclasses.replace(data, takes=out, warnings=tuple(data.warnings) + tuple(notes)), summary
+    return dataclasses.replace(data, takes=with_labels(plan, done), warnings=tuple(data.warnings) + tuple(notes)), summary

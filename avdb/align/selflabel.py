@@ -158,6 +158,18 @@ def _align_take(t, plan: AlignPlan, hmm, x: np.ndarray, cfg: SelfLabelConfig):
     return dataclasses.replace(t, phones=phones, words=words, label_source="aligned"), refused, fa.backoff
 
 
+def takes_to_align(plan: AlignPlan) -> list:
+    """The takes of ``plan`` to label from their text, in session order."""
+    return [t for t in plan.data.takes if t.name in plan.to_align and t.name not in plan.silent]
+
+
+def with_labels(plan: AlignPlan, labelled: dict) -> list:
+    """The takes of ``plan`` in session order: the silent ones labelled as one silence, those in
+    ``labelled`` (name → take) replaced, the rest (labelled by their TextGrids) as they were."""
+    return [dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned") if t.name in plan.silent
+            else labelled.get(t.name, t) for t in plan.data.takes]
+
+
 def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
     """Force-align every take of ``plan`` with ``hmm`` (two threads; the same labels as one):
     (takes, refused take notes, phone back-offs)."""
@@ -165,21 +177,11 @@ def _align_takes(plan: AlignPlan, hmm, feats: dict, cfg: SelfLabelConfig):
 
     from avdb.align.flatstart import THREADS
 
-    todo = [t for t in plan.data.takes if t.name in plan.to_align and t.name not in plan.silent]
     with ThreadPoolExecutor(THREADS) as pool:
-        done = {r[0].name: r for r in pool.map(lambda t: _align_take(t, plan, hmm, feats[t.name], cfg), todo)}
-    out, refused, backoff = [], [], {}
-    for t in plan.data.takes:
-        if t.name in plan.silent:
-            out.append(dataclasses.replace(t, phones=_silence(t), words=[], label_source="aligned"))
-        elif t.name in done:
-            take, note, back = done[t.name]
-            out.append(take)
-            refused += [note] if note else []
-            backoff.update(back)
-        else:
-            out.append(t)
-    return out, refused, backoff
+        done = list(pool.map(lambda t: _align_take(t, plan, hmm, feats[t.name], cfg), takes_to_align(plan)))
+    refused = [note for _, note, _ in done if note]
+    backoff = {p: q for _, _, back in done for p, q in back.items()}
+    return with_labels(plan, {take.name: take for take, _, _ in done}), refused, backoff
 
 
 def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> list[str]:
@@ -212,6 +214,15 @@ def _not_covered(data, refused: list[str]) -> InputError:
                       fix="correct the text in takes.tsv (every word said, in order)")
 
 
+def _fit_seed(spans, T: int):
+    """A seed's frame spans clipped to the take's T feature frames (None when none is left)."""
+    if not spans:
+        return None
+    out = [(p, min(a, T - 1), min(b, T)) for p, a, b in spans]
+    out = [(p, a, b) for p, a, b in out if b > a]
+    return out or None
+
+
 def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
                   say: Callable[[str], None] | None = None):
     """Train (flat start) and align: (the SessionData with every take labelled, a one-line summary)."""
@@ -236,12 +247,18 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     wanted = [t for t in data.takes if t.phones or t.name in plan.to_align]
     with ThreadPoolExecutor(THREADS) as pool:
         feats = dict(zip([t.name for t in wanted], pool.map(lambda t: aligner_features(t.audio.samples), wanted)))
+    seeds = {}
+    if cfg.seed == "generic":
+        from avdb.align.generic_session import generic_seeds
+
+        seeds = generic_seeds(plan, hop_s=HOP_S, say=say)
     utts = []
     for t in data.takes:
         if t.name in plan.to_align:
             _, labels = plan.transcripts[t.name]
             prons = [[[normalise_phone(p) for p in alt] for alt in alts] for alts in labels]
-            utts.append(Utterance(t.name, feats[t.name], prons, speech=speech_span(feats[t.name][:, 48])))
+            utts.append(Utterance(t.name, feats[t.name], prons, speech=speech_span(feats[t.name][:, 48]),
+                                  seed=_fit_seed(seeds.get(t.name), len(feats[t.name]))))
         elif t.phones:
             x = feats[t.name]
             T = len(x)
