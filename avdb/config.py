@@ -209,12 +209,16 @@ class SelfLabelConfig:
     coverage_refuse: float = 0.25    # refuse a take whose text leaves this share of its speech unexplained
     silence_speech_s: float = 1.0    # … or, for a text that says silence, this much sound as loud as speech
     refine_boundaries: bool = True   # move each boundary to the steepest spectral change within ±½ frame (align/refine.py)
-    seed: str = "flat"               # the flat start's initial segmentation: "flat" (uniform inside the speech span) or
-                                     # "generic" (the generic front end's alignment, where it vouches for it; issue 30)
+    seed: str = "auto"               # the flat start's initial segmentation: "flat" (uniform inside the speech span),
+                                     # "generic" (the generic front end's alignment of each take it vouches for), or
+                                     # "auto" (generic, unless it vouches for none of the first seed_probe takes)
+    seed_probe: int = 3              # takes the generic front end must follow one of for "auto" to seed (a cost bound)
 
     def __post_init__(self):
-        if self.seed not in ("flat", "generic"):
-            raise ConfigError(f"SelfLabelConfig.seed {self.seed!r}: use 'flat' or 'generic'")
+        if self.seed not in ("flat", "generic", "auto"):
+            raise ConfigError(f"SelfLabelConfig.seed {self.seed!r}: use 'flat', 'generic' or 'auto'")
+        if self.seed_probe < 1:
+            raise ConfigError(f"SelfLabelConfig.seed_probe {self.seed_probe}: must be at least 1")
 
 
 @dataclass(frozen=True)

@@ -26,16 +26,20 @@ def align_generic(t, plan: AlignPlan, cfg: GenericConfig = GenericConfig()):
                       source=f"{t.audio_path} (take {t.name})")
 
 
-def generic_seeds(plan: AlignPlan, *, hop_s: float, cfg: GenericConfig = GenericConfig(),
+def generic_seeds(plan: AlignPlan, *, hop_s: float, probe: int | None = None, cfg: GenericConfig = GenericConfig(),
                   say: Callable[[str], None] | None = None) -> dict[str, list[tuple[str, int, int]]]:
     """Per take of ``plan`` to align, the generic front end's phones as frame spans (phone, first
     frame, end frame; frames of ``hop_s``): the flat start's initial segmentation. Takes the front
-    end cannot vouch for (its confidence) get none and are segmented uniformly."""
+    end cannot vouch for (its confidence) get none and are segmented uniformly. With ``probe``,
+    when it vouches for none of the first ``probe`` takes the voice is one it cannot follow (a
+    synthetic voice such as the demo's): the rest are not tried and no take is seeded."""
     say = say or (lambda _m: None)
     todo = takes_to_align(plan)
-    say(f"aligner: the generic front end segments {len(todo)} takes for the flat start")
     out = {}
-    for t in todo:
+    for k, t in enumerate(todo):
+        if probe is not None and k == probe and not out:
+            say(f"aligner: the generic front end vouches for none of the first {probe} takes: uniform segmentation")
+            return {}
         g = align_generic(t, plan, cfg)
         if not g.confidence.ok:
             continue
@@ -47,6 +51,7 @@ def generic_seeds(plan: AlignPlan, *, hop_s: float, cfg: GenericConfig = Generic
                 spans.append((p, i, j))
         if spans:
             out[t.name] = spans
+    say(f"aligner: the generic front end segments {len(out)} of {len(todo)} takes for the flat start")
     return out
 
 

@@ -34,7 +34,8 @@ from avdb.errors import InputError
 if TYPE_CHECKING:
     from avdb.corpus.session import SessionData
 
-ALIGNER_VERSION = 2     # bump when self-labelling's output changes for the same input (2: boundary refinement)
+ALIGNER_VERSION = 3     # bump when self-labelling's output changes for the same input (2: boundary refinement,
+                        # 3: the flat start seeded by the generic front end)
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
 TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
                         # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
@@ -248,10 +249,10 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     with ThreadPoolExecutor(THREADS) as pool:
         feats = dict(zip([t.name for t in wanted], pool.map(lambda t: aligner_features(t.audio.samples), wanted)))
     seeds = {}
-    if cfg.seed == "generic":
+    if cfg.seed != "flat":
         from avdb.align.generic_session import generic_seeds
 
-        seeds = generic_seeds(plan, hop_s=HOP_S, say=say)
+        seeds = generic_seeds(plan, hop_s=HOP_S, probe=cfg.seed_probe if cfg.seed == "auto" else None, say=say)
     utts = []
     for t in data.takes:
         if t.name in plan.to_align:
