@@ -35,7 +35,7 @@ def generic_seeds(plan: AlignPlan, *, hop_s: float, probe: int | None = None, cf
     synthetic voice such as the demo's): the rest are not tried and no take is seeded."""
     say = say or (lambda _m: None)
     todo = takes_to_align(plan)
-    out = {}
+    out: dict[str, list[tuple[str, int, int]]] = {}
     for k, t in enumerate(todo):
         if probe is not None and k == probe and not out:
             say(f"aligner: the generic front end vouches for none of the first {probe} takes: uniform segmentation")

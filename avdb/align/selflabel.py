@@ -274,8 +274,9 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
     refused += not_covered
     if refused:
         raise _not_covered(data, refused)
+    seeded = f", {hmm.summary['seeded']} segmented first by the generic front end" if hmm.summary["seeded"] else ""
     summary = (f"labelled {len(plan.to_align) + len(plan.silent)} takes with avdb's own aligner (flat start on "
-               f"{len(utts)} takes, {hmm.summary['phones']} phones, final log-likelihood "
+               f"{len(utts)} takes{seeded}, {hmm.summary['phones']} phones, final log-likelihood "
                f"{hmm.summary['log_likelihood_per_frame']} per frame)")
     notes = list(plan.notes)
     if backoff:
