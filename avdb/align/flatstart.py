@@ -361,23 +361,21 @@ def flat_labels(T: int, seq: list[str], speech: tuple[int, int] | None) -> np.nd
 
 
 def initial_models(phones: list[str], X, seqs, utts: list[Utterance], *, var_floor: float) -> PhoneHMM:
-    """Single-Gaussian models from the uniform segmentation; phones that labelled or seeded takes
-    cover are seeded from those takes' spans alone."""
+    """Single-Gaussian models from the uniform segmentation; the states that seeded takes cover
+    (≥ 3 frames) from those takes' seed spans alone, and the states that labelled takes cover from
+    their labels alone (labels before seeds)."""
     pidx = {p: i for i, p in enumerate(phones)}
     G, D = 3 * len(phones), X[0].shape[1]
     iseqs = [np.array([pidx[p] for p in s]) for s in seqs]
     spans = [u.labelled if u.labelled is not None else u.seed for u in utts]
     lab = [flat_labels(len(x), s, u.speech) if sp is None else flat_states([(a, b) for _, a, b in sp], len(x))
            for x, s, u, sp in zip(X, seqs, utts, spans)]
-    fixed = [sp is not None for sp in spans]
-    acc_all = hard_accumulators((G, D), X, iseqs, lab)
-    acc_fix = hard_accumulators((G, D), [x for x, f in zip(X, fixed) if f], [s for s, f in zip(iseqs, fixed) if f],
-                                [a for a, f in zip(lab, fixed) if f])
-    seeded = acc_fix.occ[:, 0] >= 3
-    acc = Accumulators(np.where(seeded[:, None], acc_fix.occ, acc_all.occ),
-                       np.where(seeded[:, None, None], acc_fix.first, acc_all.first),
-                       np.where(seeded[:, None, None], acc_fix.second, acc_all.second),
-                       np.where(seeded, acc_fix.loops, acc_all.loops), np.where(seeded, acc_fix.steps, acc_all.steps))
+    acc = hard_accumulators((G, D), X, iseqs, lab)
+    for tier in ([u.seed is not None and u.labelled is None for u in utts], [u.labelled is not None for u in utts]):
+        if any(tier):                      # seeds, then labels (the truth), take over the states they cover
+            fix = hard_accumulators((G, D), [x for x, f in zip(X, tier) if f], [s for s, f in zip(iseqs, tier) if f],
+                                    [a for a, f in zip(lab, tier) if f])
+            acc = _prefer(fix, acc, fix.occ[:, 0] >= 3)
     n = np.maximum(acc.occ, 1e-12)[..., None]
     mu = acc.first / n
     var = np.maximum(acc.second / n - mu * mu, var_floor)
@@ -388,6 +386,13 @@ def initial_models(phones: list[str], X, seqs, utts: list[Utterance], *, var_flo
     big, init = bigram(iseqs, len(phones))
     return PhoneHMM(list(phones), np.ones((G, 1)), mu, var, np.log(p_stay), np.log1p(-p_stay), big, init,
                     np.zeros(D), np.ones(D))
+
+
+def _prefer(a: Accumulators, b: Accumulators, rows: np.ndarray) -> Accumulators:
+    """``a``'s statistics for the states ``rows`` (bool [G]), ``b``'s for the rest."""
+    return Accumulators(np.where(rows[:, None], a.occ, b.occ), np.where(rows[:, None, None], a.first, b.first),
+                        np.where(rows[:, None, None], a.second, b.second), np.where(rows, a.loops, b.loops),
+                        np.where(rows, a.steps, b.steps))
 
 
 def realign(hmm: PhoneHMM, xx: np.ndarray, utt: Utterance, optional_silence: float) -> list[str] | None:
