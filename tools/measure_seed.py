@@ -145,15 +145,15 @@ def session_of(takes, name: str):
 
 def label(plan, method: str):
     """{take: phones [(label, a, b)]} by ``method``, and seconds."""
-    from avdb.align.generic_session import align_generic, takes_to_align
-    from avdb.align.selflabel import label_session
+    from avdb.align.seed import align_generic
+    from avdb.align.selflabel import label_session, takes_to_align
     from avdb.config import SelfLabelConfig
 
     t0 = time.perf_counter()
     if method == "generic":
         out, refused = {}, []
         for t in takes_to_align(plan):
-            g = align_generic(t, plan)
+            g = align_generic(t, plan.transcripts)
             out[t.name] = list(g.phones)
             if not g.confidence.ok:
                 refused.append(t.name)

@@ -250,9 +250,10 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         feats = dict(zip([t.name for t in wanted], pool.map(lambda t: aligner_features(t.audio.samples), wanted)))
     seeds = {}
     if cfg.seed != "flat":
-        from avdb.align.generic_session import generic_seeds
+        from avdb.align.seed import generic_seeds
 
-        seeds = generic_seeds(plan, hop_s=HOP_S, probe=cfg.seed_probe if cfg.seed == "auto" else None, say=say)
+        seeds = generic_seeds(takes_to_align(plan), plan.transcripts, hop_s=HOP_S,
+                              probe=cfg.seed_probe if cfg.seed == "auto" else None, say=say)
     utts = []
     for t in data.takes:
         if t.name in plan.to_align:

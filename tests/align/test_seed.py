@@ -62,12 +62,12 @@ def test_a_real_voice_seeded_by_the_generic_front_end_lands_nearer_its_corpus_la
 @pytest.mark.real
 @pytest.mark.skipif(not M01.exists(), reason="../shared/data/real is not present")
 def test_seeds_are_the_generic_phones_in_order_on_the_takes_frames():
-    from avdb.align.generic_session import generic_seeds
-    from avdb.align.selflabel import FEATURE_HOP_S
+    from avdb.align.seed import generic_seeds
+    from avdb.align.selflabel import FEATURE_HOP_S, takes_to_align
 
     plan, _ = _one_take_session(M01)
     take = plan.data.takes[0]
-    seeds = generic_seeds(plan, hop_s=FEATURE_HOP_S)
+    seeds = generic_seeds(takes_to_align(plan), plan.transcripts, hop_s=FEATURE_HOP_S)
     spans = seeds[take.name]
     T = int(take.audio.duration_s / FEATURE_HOP_S) + 1
     words, prons = plan.transcripts[take.name]
@@ -80,17 +80,18 @@ def test_seeds_are_the_generic_phones_in_order_on_the_takes_frames():
 
 def test_a_voice_the_generic_front_end_cannot_follow_is_probed_then_segmented_uniformly(demo_corpus, monkeypatch):
     """The demo's synthetic voice: no seed after the probe's few takes, and the rest are not tried."""
-    from avdb.align import generic_session
-    from avdb.align.selflabel import FEATURE_HOP_S, plan_alignment
+    from avdb.align import seed
+    from avdb.align.selflabel import FEATURE_HOP_S, plan_alignment, takes_to_align
     from avdb.corpus.session import load_session
 
     data = load_session(demo_corpus)
     plan = plan_alignment(dataclasses.replace(data, takes=[dataclasses.replace(t, phones=[], words=[])
                                                            for t in data.takes]))
     tried = []
-    real = generic_session.align_generic
-    monkeypatch.setattr(generic_session, "align_generic", lambda t, p, cfg: tried.append(t.name) or real(t, p, cfg))
+    real = seed.align_generic
+    monkeypatch.setattr(seed, "align_generic", lambda t, tr, cfg: tried.append(t.name) or real(t, tr, cfg))
     lines: list[str] = []
-    assert generic_session.generic_seeds(plan, hop_s=FEATURE_HOP_S, probe=2, say=lines.append) == {}
+    assert seed.generic_seeds(takes_to_align(plan), plan.transcripts, hop_s=FEATURE_HOP_S, probe=2,
+                              say=lines.append) == {}
     assert len(tried) == 2 and len(plan.to_align) > 2
     assert any("vouches for none of the first 2 takes" in ln for ln in lines), lines
