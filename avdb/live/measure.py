@@ -89,10 +89,14 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     return {"streams_sustained": best, "runs": runs}
 
 
-def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", say=None) -> dict:
+def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", most: int | None = None,
+                    say=None) -> dict:
     """How many paced sessions one ``avdb live`` server (its own process, sessions in lock-step)
-    serves at once without dropping a frame: n = 1 … ``LiveConfig.max_sessions`` clients (this
-    process) sending ``wav`` at real time in 20 ms messages, all at once, on 127.0.0.1."""
+    serves at once without dropping a frame: n = 1 … ``most`` (default ``LiveConfig.max_sessions``,
+    the server's limit) clients (this process) sending ``wav`` at real time in 20 ms messages, all
+    at once, on 127.0.0.1. Each run also gives the server's CPU time per second of audio of one
+    session (``cpu_per_stream``: the comparable figure on a shared machine, where wall-clock
+    deadlines depend on what else runs) and the load average when it ended."""
     import asyncio
     import re
 
@@ -101,8 +105,13 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
     say = say or (lambda _m: None)
     pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
     step = 640
-    proc = subprocess.Popen([sys.executable, "-m", "avdb", "live", "--db", str(db), "--port", "0",
-                             "--aligner", aligner], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    import os
+
+    most = most or LiveConfig().max_sessions
+    audio_s = len(pcm) / 2 / 16000
+    cmd = [sys.executable, "-m", "avdb.live.measure", "serve", json.dumps({"db": str(db), "aligner": aligner,
+                                                                            "max_sessions": most})]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stderr is not None
         line = proc.stderr.readline()
@@ -130,16 +139,21 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
                         return msg["summary"]
 
         runs, best = [], 0
-        for n in range(1, LiveConfig().max_sessions + 1):
+        for n in range(1, most + 1):
             async def all_at_once(n=n):
                 return await asyncio.wait_for(asyncio.gather(*[client() for _ in range(n)]), timeout=120)
 
             time.sleep(1.0)                    # the server has closed the sessions before
+            cpu0 = _cpu_seconds(proc.pid)
             res = asyncio.run(all_at_once())
+            cpu1 = _cpu_seconds(proc.pid)
             dropped = sum(r["dropped"] for r in res)
             p95 = max(r["latency_ms"]["p95"] for r in res if r["latency_ms"])
-            runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95})
-            say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms")
+            per = None if cpu0 is None or cpu1 is None else round((cpu1 - cpu0) / (n * audio_s), 3)
+            load = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
+            runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95, "cpu_per_stream": per, "load": load})
+            say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms, server CPU "
+                f"{per} s per second of audio of one session, load {load}")
             if dropped:
                 break
             best = n
@@ -150,6 +164,18 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
         except subprocess.TimeoutExpired:
             proc.kill()
     return {"sessions_sustained": best, "runs": runs}
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time (s) of process ``pid`` so far (Linux /proc; None elsewhere)."""
+    import os
+
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _fields(cfg) -> dict:
@@ -307,6 +333,14 @@ def _score(frames: dict, takes, rec, true) -> dict:
 def main(argv: list[str]) -> None:
     if argv[:1] == ["child"]:
         _child(json.loads(argv[1]))
+        return
+    if argv[:1] == ["serve"]:                 # the server of server_sessions (avdb live, any session limit)
+        from avdb.live.server import serve
+        from avdb.store import open_store
+
+        spec = json.loads(argv[1])
+        serve(open_store(spec["db"]), port=0, aligner=spec["aligner"], max_sessions=spec["max_sessions"],
+              say=lambda m: print(m, file=sys.stderr, flush=True))
         return
     if argv[:1] == ["sweep"]:
         import argparse

@@ -446,12 +446,12 @@ class ServerThread:
 
 
 def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: float = 100.0, fps: float = 60.0,
-          aligner: str = "auto", say=None) -> None:
+          aligner: str = "auto", max_sessions: int = LiveConfig.max_sessions, say=None) -> None:
     """``avdb live``: load the store's live model and serve until Ctrl-C."""
     from avdb.errors import AvdbError
     from avdb.live.model import load_live_model
 
-    cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps)
+    cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps, max_sessions=max_sessions)
     if not 0 <= port < 65536:
         raise AvdbError(f"--port {port}: must be 1…65535 (0: any free port)")
     model = load_live_model(store)
