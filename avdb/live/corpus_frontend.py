@@ -164,7 +164,8 @@ class CorpusFrontEnd:
 
     def _decode(self, mfcc, ready: int) -> None:
         """Decode frames done … ready−1 for good (their Δ windows are complete, or the stream has
-        ended); the newer frames are scored when the hypothesis is asked for (:meth:`_ahead`)."""
+        ended). The newer frames are scored in the same pass, their Δ windows edge-padded at the
+        newest frame (:meth:`_ahead`): one feature and one emission computation per chunk."""
         n = mfcc.n_frames
         self._mfcc = mfcc
         if n <= self.done or (not self.ended and n < 2 * DELTA_CONTEXT + 1):
@@ -172,9 +173,12 @@ class CorpusFrontEnd:
         ready = max(ready, self.done)
         if ready > self.done:
             a = max(0, self.done - DELTA_CONTEXT)
-            b = min(n, ready + DELTA_CONTEXT)
-            for e in self.hmm.emissions(features(mfcc.cms(a, b))[self.done - a: ready - a]):
+            b = n if not self.ended else min(n, ready + DELTA_CONTEXT)
+            emit = self.hmm.emissions(features(mfcc.cms(a, b))[self.done - a:])
+            for e in emit[: ready - self.done]:
                 self.decoder.step(e)
+            if not self.ended:              # frames ready … n−1: the hypothesis's provisional ones
+                self._ahead_emit, self._ahead_at = emit[ready - self.done:], n
             self.done = ready
 
     def _ahead(self) -> np.ndarray:

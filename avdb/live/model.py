@@ -125,6 +125,7 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
     """The shared parts of streaming from ``store`` with ``method``'s configuration (the store's
     tuned one for ``avdb``, as ``avdb synth`` uses); ``warm``: run :meth:`LiveModel.warm_up`."""
     from avdb.calibration import calibration_of
+    from avdb.live.guide import live_guide
     from avdb.select.methods import store_config
     from avdb.synthesis.synthesizer import Synthesizer
 
@@ -132,6 +133,7 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
     synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     sel = synth.selector(synth.scope())
     _ = sel.duck, sel.tiers, sel.guide        # built now, not inside the first stream's first update
+    live_guide(sel)                           # the same guide, at the cost of a few frames
     calibration = calibration_of(store)
     hmm = _aligner(store)
     model = LiveModel(sel, calibration, synth.basis, cfg, hmm, training_cepstrum(store, synth.basis),
