@@ -90,7 +90,7 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
 
 
 def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", most: int | None = None,
-                    say=None) -> dict:
+                    step_gap_s: float | None = None, counts=None, say=None) -> dict:
     """How many paced sessions one ``avdb live`` server (its own process, sessions in lock-step)
     serves at once without dropping a frame: n = 1 … ``most`` (default ``LiveConfig.max_sessions``,
     the server's limit) clients (this process) sending ``wav`` at real time in 20 ms messages, all
@@ -110,7 +110,8 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", m
     most = most or LiveConfig().max_sessions
     audio_s = len(pcm) / 2 / 16000
     cmd = [sys.executable, "-m", "avdb.live.measure", "serve", json.dumps({"db": str(db), "aligner": aligner,
-                                                                            "max_sessions": most})]
+                                                                            "max_sessions": most,
+                                                                            "step_gap_s": step_gap_s})]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stderr is not None
@@ -139,7 +140,7 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", m
                         return msg["summary"]
 
         runs, best = [], 0
-        for n in range(1, most + 1):
+        for n in counts or range(1, most + 1):
             async def all_at_once(n=n):
                 return await asyncio.wait_for(asyncio.gather(*[client() for _ in range(n)]), timeout=120)
 
@@ -154,9 +155,9 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", m
             runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95, "cpu_per_stream": per, "load": load})
             say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms, server CPU "
                 f"{per} s per second of audio of one session, load {load}")
-            if dropped:
+            if dropped and counts is None:
                 break
-            best = n
+            best = n if not dropped and best == n - 1 else best
     finally:
         proc.terminate()
         try:
@@ -339,8 +340,11 @@ def main(argv: list[str]) -> None:
         from avdb.store import open_store
 
         spec = json.loads(argv[1])
+        from avdb.live.server import STEP_GAP_S
+
+        gap = spec.get("step_gap_s")
         serve(open_store(spec["db"]), port=0, aligner=spec["aligner"], max_sessions=spec["max_sessions"],
-              say=lambda m: print(m, file=sys.stderr, flush=True))
+              step_gap_s=STEP_GAP_S if gap is None else gap, say=lambda m: print(m, file=sys.stderr, flush=True))
         return
     if argv[:1] == ["sweep"]:
         import argparse

@@ -37,6 +37,8 @@ from avdb.live.targets import frame_object
 PAGE = Path(__file__).with_name("page")
 RATE = 16000
 MAX_PENDING_S = 20.0          # audio waiting to be synthesized; more ends the session (it outruns real time)
+STEP_GAP_S = 0.0              # a synthesis step starts at least this long after the one before, so the sessions
+                              # whose audio arrives meanwhile are updated together (Batcher)
 
 
 class SessionEnd(Exception):
@@ -98,11 +100,15 @@ class Batcher:
     updated at once (:func:`avdb.live.engine.update_many`: one search, one rendering and one ARKit
     map for them all). A step that fails ends only the sessions it failed for."""
 
-    def __init__(self, executor: ThreadPoolExecutor):
+    def __init__(self, executor: ThreadPoolExecutor, *, gap_s: float = 0.0):
         self.executor = executor
+        self.gap_s = gap_s                       # a step starts at least this long after the one before
         self._lock = threading.Lock()
         self._pending: dict[int, list] = {}      # id(engine) → [engine, [chunks], end?, deliver]
         self._scheduled = False
+        self._last = -np.inf
+        self.steps = 0
+        self.updates = 0
 
     def hear(self, engine, x: np.ndarray, deliver) -> None:
         self._add(engine, x, False, deliver)
@@ -130,6 +136,10 @@ class Batcher:
     def _step(self) -> None:
         from avdb.live.engine import update_many
 
+        wait = self._last + self.gap_s - time.perf_counter()
+        if wait > 0:                          # chunks of other sessions arriving meanwhile join this step
+            time.sleep(wait)
+        self._last = time.perf_counter()
         with self._lock:
             work, self._pending, self._scheduled = list(self._pending.values()), {}, False
         ready, finals, delivers = [], [], []
@@ -147,6 +157,8 @@ class Batcher:
             delivers.append(deliver)
         if not ready:
             return
+        self.steps += 1
+        self.updates += len(ready)
         results: list = []
         try:
             results = list(update_many(ready, final=finals))
@@ -163,7 +175,8 @@ class Batcher:
 class LiveServer:
     """The page and the sessions of one store's :class:`avdb.live.model.LiveModel`."""
 
-    def __init__(self, model, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None):
+    def __init__(self, model, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None,
+                 step_gap_s: float = STEP_GAP_S):
         self.model, self.cfg, self.aligner = model, cfg, aligner
         self.say = say or (lambda _m: None)
         self.active = 0
@@ -171,7 +184,7 @@ class LiveServer:
         self.refused = 0
         self._next = 1
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
-        self.batcher = Batcher(self.executor)
+        self.batcher = Batcher(self.executor, gap_s=step_gap_s)
         if model.decoders is not None and model.front_end_kind(aligner) in ("auto", "generic"):
             model.decoders.fill(cfg.max_sessions)        # one pocketsphinx decoder ready per session
         self.page = page_html(cfg).encode("utf-8")
@@ -446,7 +459,8 @@ class ServerThread:
 
 
 def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: float = 100.0, fps: float = 60.0,
-          aligner: str = "auto", max_sessions: int = LiveConfig.max_sessions, say=None) -> None:
+          aligner: str = "auto", max_sessions: int = LiveConfig.max_sessions, step_gap_s: float = STEP_GAP_S,
+          say=None) -> None:
     """``avdb live``: load the store's live model and serve until Ctrl-C."""
     from avdb.errors import AvdbError
     from avdb.live.model import load_live_model
@@ -457,7 +471,7 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
     model = load_live_model(store)
     store.close()                                      # serving needs no store: others may open it
     kind = model.front_end_kind(aligner)
-    server = LiveServer(model, cfg=cfg, aligner=aligner, say=say)
+    server = LiveServer(model, cfg=cfg, aligner=aligner, say=say, step_gap_s=step_gap_s)
     say = say or print
 
     def ready(bound: int) -> None:
