@@ -206,19 +206,16 @@ class OnlineSynthesizer:
         search = final or not self._still_stands(names, starts, w)
         return _Plan(self, final, now, last_k, names, starts, ends, n_c, decide, w, search, t0)
 
-    def _decide(self, p: _Plan, y: np.ndarray):
+    def _decide(self, p: _Plan, r: _Rendered):
         """Smooth this update's frames, send the due ones, fix the phones old enough. Returns (k, t,
         x, phones at t, closure mask) of the frames sent."""
         from avdb.retarget.mouth import closure_mask
 
         assert self._chosen is not None
         w, _, _, rows, backoff, _ = self._chosen
-        x = self._smooth(y)[: p.last_k + 1 - self.sent]
+        x = self._smooth(p, r)[: p.last_k + 1 - self.sent]
         k = np.arange(self.sent, self.sent + len(x))
         t = k / self.fps
-        if self.sel.cfg.lip_floor and len(x):           # lever lip_floor: the lips never pass through each other
-            of = np.clip(np.searchsorted(np.asarray(p.starts[w:]), t, side="right") - 1, 0, len(rows) - 1)
-            x = _lip_cap(x, self.sel.lip_level[rows][of])
         for i in range(p.n_c, p.decide):          # the decided phones: fixed for good
             self.phones.append(p.names[i])
             self.starts.append(p.starts[i])
@@ -316,31 +313,27 @@ class OnlineSynthesizer:
         return targets, fixed
 
     # -- frames -------------------------------------------------------------------------------------
-    def _render(self, b, tstart: np.ndarray, tend: np.ndarray, rows: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """FAP frames [n, 15] of the window's units (phones ``tstart`` … ``tend``) on ``times``: warped
-        and cross-faded units, then the guide blend (as :meth:`Selector.select` renders them, before
-        smoothing)."""
-        from avdb.select.concatenate import concatenate
+    def _smooth(self, p: _Plan, r: _Rendered) -> np.ndarray:
+        """``trajectory_smooth`` as offline, over these frames with the sent ones held fixed; with
+        levers ``contact_keep`` / ``lip_floor`` the offline constrained solve the same way: the
+        chosen units' contacts that fall on these frames held (:func:`avdb.select.online.contact_pins`),
+        the lip closure bounded by the speaker's closed level."""
+        from avdb.select.online import constrained_after, contact_pins
 
-        sel, cfg, u = self.sel, self.sel.cfg, self.sel.units
-        tstart, tend = np.asarray(tstart, np.float64), np.asarray(tend, np.float64)
-        t = np.asarray(times, np.float64) + cfg.lead_ms / 1000.0
-        natural = np.r_[True, u.next_row[rows[:-1]] == rows[1:]]
-        frames = concatenate(t, tstart, tend, u.start_s[rows], u.end_s[rows], sel.offsets[rows], sel.lo[rows],
-                             sel.hi[rows], natural, u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0,
-                             natural_speed=cfg.warp_natural)
-        if cfg.guide_blend > 0:
-            target = sel.guide.trajectory(b, tstart, tend, t)
-            wgt = cfg.guide_blend
-            if cfg.guide_evidence:
-                of = np.clip(np.searchsorted(tstart, t, side="right") - 1, 0, len(tstart) - 1)
-                wgt = (wgt * sel.guide_trust(b)[of])[:, None]
-            frames = np.where(np.isnan(frames), frames, (1 - wgt) * frames + wgt * np.where(np.isnan(frames), 0, target))
-        return frames
-
-    def _smooth(self, y: np.ndarray) -> np.ndarray:
-        """``trajectory_smooth`` as offline, over these frames with the sent ones held fixed."""
-        cfg = self.sel.cfg
+        cfg, y = self.sel.cfg, r.frames
+        if cfg.contact_keep or cfg.lip_floor:
+            assert self._chosen is not None
+            w, _, _, rows, _, b = self._chosen
+            st, en = np.asarray(p.starts[w:], np.float64), np.asarray(p.ends[w:], np.float64)
+            tau = cfg.trajectory_smooth / 1000.0 * self.fps if len(self.history) or len(y) > 4 else 0.0
+            taus = tau * (self.sel.fap_tau_ratio ** cfg.fap_smooth if cfg.fap_smooth else np.ones(y.shape[1]))
+            pins = contact_pins(b.phone, st, en, r.times, r.units, self.sel.contact_groups(), first=r.first,
+                                final=p.final) if cfg.contact_keep else {}
+            cap = None
+            if cfg.lip_floor:                # lever lip_floor: the lips never pass through each other
+                of = np.clip(np.searchsorted(st, r.times[r.first:], side="right") - 1, 0, len(st) - 1)
+                cap = self.sel.lip_level[rows][of]
+            return constrained_after(self.history, y, taus, pins, cap)
         if cfg.trajectory_smooth <= 0 or (not len(self.history) and len(y) <= 4):
             return y
         tau = cfg.trajectory_smooth / 1000.0 * self.fps
@@ -350,6 +343,19 @@ class OnlineSynthesizer:
         for j, r in enumerate(self.sel.fap_tau_ratio ** cfg.fap_smooth):
             out[:, j:j + 1] = min_acceleration_after(self.history[:, j:j + 1], y[:, j:j + 1], tau * r)
         return out
+
+
+@dataclass(frozen=True)
+class _Rendered:
+    """One plan's rendering: the frames from the first not sent to the newest audio (before
+    smoothing), and for lever ``contact_keep`` the units' own motion (before the guide's blend) from
+    ``first`` frames earlier, so a contact that began before the frames sent is found over its whole
+    interval."""
+
+    frames: np.ndarray          # [n, 15] frames sent … newest
+    units: np.ndarray           # [first + n, 15] the chosen units' motion (no guide blend)
+    times: np.ndarray           # [first + n] their times (s, with lead_ms)
+    first: int                  # frames rendered before the first not sent
 
 
 @dataclass
@@ -462,7 +468,7 @@ def _search(plans: list[_Plan]) -> None:
         p.eng.searches += 1
 
 
-def _render(plans: list[_Plan]) -> list[np.ndarray]:
+def _render(plans: list[_Plan]) -> list[_Rendered]:
     """FAP frames of every plan, from the first frame not sent to the newest audio, before smoothing:
     warped and cross-faded units, then the guide blend (as :meth:`Selector.select` renders a batch:
     the plans on one time axis, k · UTTERANCE_SPACING_S apart)."""
@@ -471,21 +477,32 @@ def _render(plans: list[_Plan]) -> list[np.ndarray]:
 
     eng0 = plans[0].eng
     sel, cfg, u = eng0.sel, eng0.sel.cfg, eng0.sel.units
-    parts = []
+    lead = cfg.lead_ms / 1000.0
+    contact = set(sel.contact_groups()) if cfg.contact_keep else set()
+    parts, firsts = [], []
     for i, p in enumerate(plans):
         assert p.eng._chosen is not None
         w, _, _, rows, _, b = p.eng._chosen
         shift = i * UTTERANCE_SPACING_S
-        horizon = int(np.floor(p.now * p.eng.fps + 1e-9))
-        k = np.arange(p.eng.sent, max(horizon, p.last_k) + 1)
-        parts.append((rows, np.asarray(p.starts[w:], np.float64) + shift, np.asarray(p.ends[w:], np.float64) + shift,
-                      k / p.eng.fps + cfg.lead_ms / 1000.0 + shift, b))
+        fps, sent = p.eng.fps, p.eng.sent
+        horizon = int(np.floor(p.now * fps + 1e-9))
+        st, en = np.asarray(p.starts[w:], np.float64), np.asarray(p.ends[w:], np.float64)
+        k0 = sent
+        if contact and sent:                 # a contact under way since before the first frame not sent
+            t_sent = sent / fps + lead
+            under = np.isin(b.phone, list(contact)) & (st < t_sent) & (en > t_sent)
+            if under.any():
+                k0 = max(0, min(sent, int(np.floor((st[under].min() - lead) * fps))))
+        k = np.arange(k0, max(horizon, p.last_k) + 1)
+        firsts.append(sent - k0)
+        parts.append((rows, st + shift, en + shift, k / fps + lead + shift, b))
     rows = np.concatenate([q[0] for q in parts])
     natural = np.concatenate([np.r_[True, u.next_row[q[0][:-1]] == q[0][1:]] for q in parts])
     tstart, tend, t = (np.concatenate([q[j] for q in parts]) for j in (1, 2, 3))
     frames = concatenate(t, tstart, tend, u.start_s[rows], u.end_s[rows], sel.offsets[rows], sel.lo[rows],
                          sel.hi[rows], natural, u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0,
                          natural_speed=cfg.warp_natural)
+    units = frames
     if cfg.guide_blend > 0:
         b = _concat_batches([q[4] for q in parts])
         target = sel.guide.trajectory(b, tstart, tend, t)
@@ -495,7 +512,12 @@ def _render(plans: list[_Plan]) -> list[np.ndarray]:
             wgt = (wgt * sel.guide_trust(b)[of])[:, None]
         frames = np.where(np.isnan(frames), frames, (1 - wgt) * frames + wgt * np.where(np.isnan(frames), 0, target))
     bounds = np.cumsum([0] + [len(q[3]) for q in parts])
-    return [frames[bounds[i]:bounds[i + 1]] for i in range(len(parts))]
+    out = []
+    for i, (p, f) in enumerate(zip(plans, firsts)):
+        a, z = int(bounds[i]), int(bounds[i + 1])
+        out.append(_Rendered(frames[a + f:z], units[a:z], np.arange(p.eng.sent - f, p.eng.sent - f + z - a)
+                             / p.eng.fps + lead, f))
+    return out
 
 
 _BATCH_ROWS = ("utt", "pos", "norm", "is_vowel", "phone", "cls", "level", "prevc", "nextc", "duration")
@@ -523,23 +545,6 @@ def _concat_batches(batches: list):
     return Batch(lengths=np.concatenate([x.lengths for x in batches]),
                  start_s=np.concatenate([x.start_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]),
                  end_s=np.concatenate([x.end_s + i * UTTERANCE_SPACING_S for i, x in enumerate(batches)]), **rows)
-
-
-_C51, _C52 = FAP_IDS.index(51), FAP_IDS.index(52)
-
-
-def _lip_cap(x: np.ndarray, cap: np.ndarray) -> np.ndarray:
-    """Frames whose lip closure FAP 51 + 52 exceeds ``cap`` (the speaker's closed level, NaN: none)
-    brought back to it, half from each lip — the bound of lever ``lip_floor``, applied to the frames
-    sent (offline it is an inequality constraint of the whole utterance's smoothing solve)."""
-    excess = np.nan_to_num(x[:, _C51] + x[:, _C52] - cap, nan=0.0)
-    if not (excess > 0).any():
-        return x
-    x = x.copy()
-    e = np.maximum(excess, 0.0)
-    x[:, _C51] -= 0.5 * e
-    x[:, _C52] -= 0.5 * e
-    return x
 
 
 def _slots(q: np.ndarray) -> np.ndarray:

@@ -9,7 +9,10 @@ lag at least as long as the utterance nothing is decided before the end: the res
 
 Smoothing looks no further ahead than the look-ahead: :func:`min_acceleration_after` is the
 offline minimum-acceleration smoother (:func:`avdb.select.trajectory.min_acceleration`) over the
-frames up to the audio's end, with the frames already sent held fixed.
+frames up to the audio's end, with the frames already sent held fixed; :func:`constrained_after`
+is the offline constrained solve (:func:`avdb.select.trajectory.constrained_smoothing`: levers
+``contact_keep`` and ``lip_floor``) the same way, with the contacts of :func:`contact_pins` — the
+chosen units' peaks that fall on frames not sent yet.
 
 Pure functions of numpy arrays; no I/O.
 """
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avdb.select.trajectory import DENSE_MAX, min_acceleration
+from avdb.select.trajectory import DENSE_MAX, PIN_WEIGHT, constrained_smoothing, contact_frames, min_acceleration
 from avdb.select.viterbi import viterbi
 
 
@@ -102,18 +105,20 @@ def fixed_lag_viterbi(rows: np.ndarray, target: np.ndarray, last: np.ndarray, fi
     return choice
 
 
-def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float) -> np.ndarray:
+def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float,
+                           w: np.ndarray | None = None) -> np.ndarray:
     """Minimum-acceleration smoothing of ``y`` continuing frames already fixed.
 
-    argmin_x ‖x − y‖² + λ‖D²[h; x]‖², λ = τ⁴ (τ in frames), h the last two rows of ``history``
-    (held fixed: they were sent). history : [h, d] (h ≥ 0); y : [n, d]. Returns [n, d]. With no
-    history this is :func:`avdb.select.trajectory.min_acceleration` itself; columns that are NaN
-    (FAPs not captured) stay NaN.
+    argmin_x Σ_i w_i (x_i − y_i)² + λ‖D²[h; x]‖², λ = τ⁴ (τ in frames), h the last two rows of
+    ``history`` (held fixed: they were sent); ``w`` [n] per-frame weights (default 1: a heavy weight
+    pins a frame to its y). history : [h, d] (h ≥ 0); y : [n, d]. Returns [n, d]. With no history
+    this is :func:`avdb.select.trajectory.min_acceleration` itself; columns that are NaN (FAPs not
+    captured) stay NaN.
     """
     y = np.asarray(y, np.float64)
     h = np.asarray(history, np.float64).reshape(-1, y.shape[1])[-2:]
     if not len(h):
-        return min_acceleration(y, tau_frames)
+        return min_acceleration(y, tau_frames, w)
     out = np.array(y, copy=True)
     n, m = len(y), len(h)
     ok = np.isfinite(y).all(axis=0) & np.isfinite(h).all(axis=0)
@@ -121,11 +126,11 @@ def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float
         return out
     lam = float(tau_frames) ** 4
     main, off1, off2 = _second_difference_bands(n + m)        # of DᵀD over [h; x]
-    band = np.zeros((3, n))                                   # upper banded form of I + λ (DᵀD)_xx
-    band[2] = 1.0 + lam * main[m:]
+    band = np.zeros((3, n))                                   # upper banded form of W + λ (DᵀD)_xx
+    band[2] = (1.0 if w is None else np.asarray(w, np.float64)) + lam * main[m:]
     band[1, 1:] = lam * off1[m:]
     band[0, 2:] = lam * off2[m:]
-    rhs = y[:, ok].copy()
+    rhs = y[:, ok].copy() if w is None else y[:, ok] * np.asarray(w, np.float64)[:, None]
     if m == 2:                                                # the coupling (DᵀD)_xh · h
         rhs[0] -= lam * (off1[1] * h[1, ok] + off2[0] * h[0, ok])
         if n > 1:
@@ -158,3 +163,80 @@ def _second_difference_bands(N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
         off1[:N - 2] -= 2.0
         off1[1:N - 1] -= 2.0
     return main, off1, off2
+
+
+def contact_pins(phone: np.ndarray, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray,
+                 unit_frames: np.ndarray, groups: dict, *, first: int = 0, final: bool = True) -> dict:
+    """The contacts of lever ``contact_keep`` (:func:`avdb.select.trajectory.contact_frames`) that
+    a stream can still hold: found on ``times`` (frames from some already sent on, so a contact's
+    peak is looked for over its whole interval), kept when they fall on frame ``first`` or later,
+    and numbered from there. Before the end (``final`` False) a target that starts after the
+    newest frame has no contact yet (offline it would be pinned on the last frame).
+    → column → {frame − first: value}."""
+    phone = np.asarray(phone)
+    if not final and len(times):
+        phone = np.where(np.asarray(start_s) > times[-1], -1, phone)     # not heard yet: no group
+    pins = contact_frames(phone, start_s, end_s, times, unit_frames, groups)
+    return {j: {i - first: v for i, v in p.items() if i >= first} for j, p in pins.items()}
+
+
+def constrained_after(history: np.ndarray, y: np.ndarray, tau_frames: np.ndarray, pins: dict,
+                      cap: np.ndarray | None = None, *, iterations: int = 6) -> np.ndarray:
+    """:func:`avdb.select.trajectory.constrained_smoothing` of ``y`` [n, 15] continuing the frames
+    already sent (``history`` [h, 15], its last two held fixed, as :func:`min_acceleration_after`):
+    ``pins`` column → {frame: value} equality constraints (weights of ``PIN_WEIGHT``), ``cap`` [n]
+    the most the lip closure FAP 51 + 52 may reach (NaN: no bound), by the same active set. With no
+    history it is ``constrained_smoothing`` itself."""
+    h = np.asarray(history, np.float64).reshape(-1, np.shape(y)[1])[-2:]
+    if not len(h):
+        return constrained_smoothing(y, tau_frames, pins, cap, iterations=iterations)
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    pins = {j: dict(p) for j, p in pins.items()}
+    out = y.copy()
+
+    def smooth(cols, yj, w, t):
+        return min_acceleration_after(h[:, cols], yj, t, w) if t > 0 else yj
+
+    def solve(cols):
+        free = [j for j in cols if not pins.get(j)]
+        for t in np.unique(tau_frames[free]) if free else ():
+            js = [j for j in free if tau_frames[j] == t]
+            out[:, js] = smooth(js, y[:, js], None, t)
+        for j in cols:
+            p = pins.get(j)
+            if not p:
+                continue
+            w, yj = np.ones(n), y[:, j].copy()
+            idx = np.fromiter(p, dtype=np.int64)
+            w[idx], yj[idx] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
+            out[:, j] = smooth([j], yj[:, None], w, tau_frames[j])[:, 0]
+
+    if cap is not None:
+        p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
+        for i in set(p51) & set(p52):
+            e = p51[i] + p52[i] - cap[i]
+            if np.isfinite(e) and e > 0:
+                p51[i] -= 0.5 * e
+                p52[i] -= 0.5 * e
+    solve(range(y.shape[1]))
+    if cap is None or not np.isfinite(out[:, [_C51, _C52]]).all():
+        return out
+    bound = np.where(np.isfinite(cap), cap, np.inf)
+    for _ in range(iterations):
+        excess = out[:, _C51] + out[:, _C52] - bound
+        over = np.flatnonzero(excess > 1e-6 * (1.0 + np.abs(bound[np.isfinite(bound)]).max(initial=0.0)))
+        if not len(over):
+            break
+        for j in (_C51, _C52):
+            pj = pins.setdefault(j, {})
+            for i in over.tolist():
+                pj[i] = float(out[i, j] - 0.5 * excess[i])
+        solve((_C51, _C52))
+    excess = np.maximum(out[:, _C51] + out[:, _C52] - bound, 0.0)
+    out[:, _C51] -= 0.5 * excess
+    out[:, _C52] -= 0.5 * excess
+    return out
+
+
+_C51, _C52 = 5, 6   # FAP 51 and 52 in FAP_IDS order (as avdb.select.trajectory)

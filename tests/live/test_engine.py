@@ -40,16 +40,11 @@ def stream(synth, wav, phones, *, lookahead_ms, fps, chunk=320):
     return out
 
 
-# The online smoothing does not yet hold the contact constraints of levers contact_keep / lip_floor
-# (their solve is global over the utterance); the stream's ARKit lips are shut over bilabials by
-# the phones (retarget.mouth.closure_mask) instead. Equality is checked without those two levers.
-UNPINNED = {"contact_keep": 0.0, "lip_floor": 0.0}
-
-
-@pytest.mark.parametrize("cfg", [PAPER, replace(AVDB, **UNPINNED),
-                                 replace(AVDB, fap_smooth=1.0, lead_ms=10.0, guide_evidence=5.0, **UNPINNED)],
+@pytest.mark.parametrize("cfg", [PAPER, AVDB, replace(AVDB, fap_smooth=1.0, lead_ms=10.0, guide_evidence=5.0)],
                          ids=["paper", "avdb", "avdb-more-levers"])
 def test_a_look_ahead_over_the_stream_gives_the_offline_frames(built_store, cfg):
+    """Every built-in lever on, contact_keep's contacts and lip_floor's bound included."""
+    assert cfg.method == "paper" or (cfg.contact_keep and cfg.lip_floor)
     store, _ = built_store
     wav_path, tg = first_test_take(store)
     synth = Synthesizer(store, cfg)
@@ -139,14 +134,36 @@ def test_the_streamed_lips_never_pass_through_each_other(live_model, test_take):
     assert closure.max() <= level + 1e-6
 
 
-def test_the_lip_bound_takes_the_excess_half_from_each_lip():
+def peak_closures(faps, t, phones):
+    """The peak lip closure (FAP 51 + 52) over each bilabial's frames."""
     from avdb.config import FAP_IDS
-    from avdb.live.engine import _lip_cap
 
-    x = np.zeros((3, 15))
-    j51, j52 = FAP_IDS.index(51), FAP_IDS.index(52)
-    x[:, j51], x[:, j52] = [10, 60, 90], [10, 60, 50]            # closures 20, 120, 140
-    out = _lip_cap(x, np.array([100.0, 100.0, np.nan]))
-    np.testing.assert_allclose(out[:, j51] + out[:, j52], [20, 100, 140])   # NaN: no bound
-    np.testing.assert_allclose(out[1, [j51, j52]], [50, 50])
-    np.testing.assert_allclose(out[0], x[0])
+    c = faps[:, FAP_IDS.index(51)] + faps[:, FAP_IDS.index(52)]
+    from avdb.phones import normalise_phone
+
+    spans = [(t >= a) & (t < b) for p, a, b in phones if normalise_phone(p) in ("p", "b", "m")]
+    return np.array([c[m].max() for m in spans if m.any()])
+
+
+def test_at_100_ms_the_stream_keeps_the_units_lip_closures(built_store):
+    """Lever contact_keep online: each /p b m/ of three test takes closes about as far as offline
+    synthesis closes it, and further than the stream without the lever does."""
+    store, _ = built_store
+    with store.read() as duck:
+        paths = [Path(r[0]) for r in duck.execute("SELECT audio_path FROM takes WHERE split = 'test' ORDER BY name "
+                                                  "LIMIT 3").fetchall()]
+    peaks: dict[float, list] = {1.0: [[], []], 0.0: [[], []]}
+    for keep in peaks:
+        cfg = replace(AVDB, contact_keep=keep)
+        synth = Synthesizer(store, cfg)
+        for wav_path in paths:
+            phones = labels_of(wav_path.with_suffix(".TextGrid"))
+            off = synth.file(wav_path, wav_path.with_suffix(".TextGrid"))
+            parts = stream(synth, read_wav(wav_path), phones, lookahead_ms=100, fps=cfg.fps)
+            t = np.concatenate([p.t for p in parts])
+            peaks[keep][0].append(peak_closures(np.vstack([p.faps for p in parts]), t, phones))
+            peaks[keep][1].append(peak_closures(off.selection.frames, off.times, phones))
+    (kept, offline), (loose, _) = ([np.concatenate(x) for x in peaks[k]] for k in (1.0, 0.0))
+    assert len(kept) >= 4
+    assert (kept >= offline - 0.05 * np.abs(offline)).all()
+    assert kept.mean() > loose.mean()

@@ -8,8 +8,15 @@ import itertools
 import numpy as np
 import pytest
 
-from avdb.select.online import decided_count, fixed_lag_viterbi, min_acceleration_after, viterbi_from
-from avdb.select.trajectory import min_acceleration
+from avdb.select.online import (
+    constrained_after,
+    contact_pins,
+    decided_count,
+    fixed_lag_viterbi,
+    min_acceleration_after,
+    viterbi_from,
+)
+from avdb.select.trajectory import constrained_smoothing, contact_frames, min_acceleration
 from avdb.select.viterbi import viterbi
 
 
@@ -94,8 +101,8 @@ def test_decided_count_is_the_prefix_old_enough():
     assert decided_count(ends, 10.0, 0.1) == 4
 
 
-def brute_smooth(history, y, tau):
-    """argmin ‖x − y‖² + λ‖D²[h; x]‖² by least squares on the stacked system (h fixed)."""
+def brute_smooth(history, y, tau, w=None):
+    """argmin Σ w_i (x_i − y_i)² + λ‖D²[h; x]‖² by least squares on the stacked system (h fixed)."""
     lam = tau ** 4
     h = history[-2:]
     m, n = len(h), len(y)
@@ -103,12 +110,76 @@ def brute_smooth(history, y, tau):
     D = np.zeros((max(N - 2, 0), N))
     for i in range(N - 2):
         D[i, i:i + 3] = (1, -2, 1)
-    A = np.vstack([np.eye(n), np.sqrt(lam) * D[:, m:]])
+    sw = np.sqrt(np.ones(n) if w is None else w)
+    A = np.vstack([np.diag(sw), np.sqrt(lam) * D[:, m:]])
     out = np.empty_like(y)
     for j in range(y.shape[1]):
-        b = np.concatenate([y[:, j], -np.sqrt(lam) * D[:, :m] @ h[:, j]])
+        b = np.concatenate([sw * y[:, j], -np.sqrt(lam) * D[:, :m] @ h[:, j]])
         out[:, j] = np.linalg.lstsq(A, b, rcond=None)[0]
     return out
+
+
+def test_weighted_smoothing_after_sent_frames_is_the_weighted_least_squares():
+    rng = np.random.default_rng(11)
+    history, y, w = rng.normal(size=(2, 3)), rng.normal(size=(9, 3)), rng.uniform(0.5, 20.0, 9)
+    np.testing.assert_allclose(min_acceleration_after(history, y, 1.7, w), brute_smooth(history, y, 1.7, w), atol=1e-9)
+
+
+def closure_signal(rng, n=60):
+    """15 FAP columns, FAP 51 and 52 (columns 5, 6) a lip closure that peaks twice."""
+    y = np.cumsum(rng.normal(scale=0.3, size=(n, 15)), axis=0)
+    bump = 60 * np.exp(-0.5 * ((np.arange(n) - 20) / 3) ** 2) + 70 * np.exp(-0.5 * ((np.arange(n) - 45) / 3) ** 2)
+    y[:, 5] = y[:, 6] = bump
+    return y
+
+
+def test_the_constrained_solve_without_history_is_the_offline_one():
+    rng = np.random.default_rng(2)
+    y = closure_signal(rng)
+    taus = np.full(15, 1.9)
+    pins = {5: {20: 61.0}, 6: {20: 59.0}, 3: {33: 4.0}}
+    cap = np.full(len(y), 100.0)
+    np.testing.assert_array_equal(constrained_after(np.zeros((0, 15)), y, taus, pins, cap),
+                                  constrained_smoothing(y, taus, pins, cap))
+
+
+def test_continuing_sent_frames_the_constrained_solve_keeps_the_offline_path():
+    """Two frames of the offline solution held, the rest solved again with the pins that follow
+    them: the same frames (the optimum given its own start), the contacts held."""
+    rng = np.random.default_rng(4)
+    y = closure_signal(rng)
+    taus = np.full(15, 1.9)
+    pins = {5: {20: 61.0, 45: 70.0}, 6: {20: 59.0, 45: 70.0}}
+    full = constrained_smoothing(y, taus, pins)
+    for h in (6, 30):
+        later = {j: {i - h: v for i, v in p.items() if i >= h} for j, p in pins.items()}
+        got = constrained_after(full[:h], y[h:], taus, later)
+        np.testing.assert_allclose(got, full[h:], atol=1e-6)
+        assert abs(got[45 - h, 5] - 70.0) < 1e-3
+
+
+def test_continuing_sent_frames_the_lip_bound_holds():
+    rng = np.random.default_rng(6)
+    y = closure_signal(rng)
+    cap = np.full(len(y) - 10, 100.0)
+    out = constrained_after(y[8:10], y[10:], np.full(15, 2.5), {5: {35: 70.0}, 6: {35: 70.0}}, cap)
+    assert (out[:, 5] + out[:, 6]).max() <= 100.0 + 1e-9        # the kept contact too (140 → 100)
+    assert abs(out[35, 5] + out[35, 6] - 100.0) < 1e-3
+
+
+def test_contacts_are_found_over_their_whole_interval_and_kept_on_frames_not_sent():
+    """A bilabial peaking before the first frame not sent has no pin left; one peaking after it is
+    pinned where contact_frames finds it, numbered from that frame; one not heard yet has none."""
+    times = np.arange(30) / 60
+    unit = np.zeros((30, 15))
+    unit[:, 5] = unit[:, 6] = np.r_[np.linspace(0, 30, 10), np.linspace(30, 0, 10), np.linspace(0, 40, 10)]
+    groups = {7: ((5, 6), np.eye(15)[5] + np.eye(15)[6])}
+    phone, start, end = np.array([7, 3, 7, 7]), np.array([0.0, 0.17, 0.34, 0.6]), np.array([0.17, 0.34, 0.49, 0.7])
+    offline = contact_frames(phone, start, end, times, unit, groups)
+    assert sorted(offline[5]) == [9, 29]              # the last target, after every frame, on the last one
+    pins = contact_pins(phone, start, end, times, unit, groups, first=12, final=False)
+    assert pins == {5: {17: 40.0}, 6: {17: 40.0}}
+    assert contact_pins(phone, start, end, times, unit, groups, first=0, final=True) == offline
 
 
 @pytest.mark.parametrize("n,hist", [(1, 1), (1, 2), (2, 2), (7, 2), (7, 1), (30, 5)])
