@@ -77,7 +77,8 @@ class SessionStats:
 
 
 def page_html(cfg: LiveConfig) -> str:
-    """The live page, its data (the player's face geometry, avdb/render/face.py) inline."""
+    """The live page, its data (the player's face geometry, avdb/render/face.py) and its scripts inline:
+    the face is drawn by the report player's own ``face.js``."""
     import jinja2
 
     from avdb.featurize.fap import FAP_TABLE
@@ -91,6 +92,7 @@ def page_html(cfg: LiveConfig) -> str:
             "chunk_ms": cfg.chunk_ms}
     return env.get_template("live.html").render(
         data=data, style=(TEMPLATES / "style.css").read_text(encoding="utf-8"),
+        face=(TEMPLATES / "face.js").read_text(encoding="utf-8"),       # the report player's face drawing
         script=(PAGE / "live.js").read_text(encoding="utf-8"))
 
 

@@ -47,3 +47,17 @@ def test_the_page_face_opens_on_vowels_and_closes_on_bilabials(live_model, test_
     assert bilabials, "the take has bilabials"
     assert np.median(vowels) > rest + 1.5             # the lips part on the vowels (mm) …
     assert max(bilabials) < min(np.median(vowels), rest) and np.median(bilabials) <= 0.5   # … and meet on p, b, m
+
+
+def test_the_live_page_and_the_report_player_draw_the_face_with_one_script():
+    """face.js poses and draws the face for both pages; each page carries it inline (no network)."""
+    from avdb.config import LiveConfig
+    from avdb.live.server import PAGE, page_html
+    from avdb.reports.render import TEMPLATES
+
+    face = (TEMPLATES / "face.js").read_text(encoding="utf-8")
+    assert face in page_html(LiveConfig())
+    assert "asset('face.js')" in (TEMPLATES / "take.html").read_text(encoding="utf-8")
+    for script in (PAGE / "live.js", TEMPLATES / "player.js"):
+        text = script.read_text(encoding="utf-8")
+        assert "avdbFace(" in text and "function posed" not in text and "function controls" not in text

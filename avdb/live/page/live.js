@@ -1,7 +1,6 @@
 // avdb live page: the microphone → 16 kHz s16le PCM over a WebSocket (binary messages, then {"end": true});
-// each frame the server answers ({"t", "phone", "latency_ms", "weights", "faps"}) poses the face. The face is
-// the report player's: avdb.render.face's geometry, FAPs x FAPU moving the FDPs, controls following the FDPs
-// (matrix A), drawn points following the controls (W). Plain JavaScript, no network but this server.
+// each frame the server answers ({"t", "phone", "latency_ms", "weights", "faps"}) poses the face, drawn by the
+// report player's own script (avdb/reports/templates/face.js). Plain JavaScript, no network but this server.
 (function () {
   "use strict";
   var errors = document.getElementById("errors");
@@ -12,56 +11,9 @@
   var result = { done: false, frames: 0, record: [], summary: null, errors: [], close: null, sent_s: 0 };
   window.avdbLive = { result: result };
 
-  function controls(faps) {
-    var fd = G.fdps.map(function () { return [0, 0, 0]; });
-    if (faps) data.fap_ids.forEach(function (id, j) {
-      var row = data.table[String(id)], v = faps[j], k = G.fdps.indexOf(row[0]);
-      if (v === null || v === undefined || k < 0) return;
-      fd[k][row[2]] += row[3] * v * fapu[row[1]];
-    });
-    return G.A.map(function (a) {
-      var d = [0, 0, 0];
-      for (var f = 0; f < a.length; f++) if (a[f]) for (var ax = 0; ax < 3; ax++) d[ax] += a[f] * fd[f][ax];
-      return d;
-    });
-  }
-  function posed(outline, D) {
-    return outline.v0.map(function (p, i) {
-      var q = [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]], w = outline.W[i];
-      for (var c = 0; c < w.length; c++) if (w[c]) for (var ax = 0; ax < 3; ax++) q[ax] += w[c] * D[c][ax];
-      return q;
-    });
-  }
-  function path(pts, ax, closed) {
-    return "M" + pts.map(function (p) { return p[ax].toFixed(2) + "," + (-p[1]).toFixed(2); }).join(" L") + (closed ? " Z" : "");
-  }
-  function fit(svg, outlines, ax) {
-    var zero = controls(null), xs = [], ys = [];
-    outlines.forEach(function (o) { posed(o, zero).forEach(function (p) { xs.push(p[ax]); ys.push(-p[1]); }); });
-    var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs), y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
-    var size = 1.2 * Math.max(x1 - x0, y1 - y0), cx = (x0 + x1) / 2, cy = (y0 + y1) / 2 + 0.05 * size;
-    svg.setAttribute("viewBox", [cx - size / 2, cy - size / 2, size, size].map(function (v) { return v.toFixed(1); }).join(" "));
-  }
-  var front = {}, profile = {};
-  G.front.forEach(function (o) { front[o.name] = o; });
-  G.profile.forEach(function (o) { profile[o.name] = o; });
-  fit(document.getElementById("front-live"), G.front, 0);
-  fit(document.getElementById("profile-live"), G.profile, 2);
-  function set(id, d) { document.getElementById(id).setAttribute("d", d); }
-  // the inner lips' centre points (key points 2 and 6 of the inner outline, per_segment points apart)
-  var per = front.inner_lips.v0.length / 8, TOP = 2 * per, BOTTOM = 6 * per;
-  function draw(faps) {
-    var D = controls(faps), inner = posed(front.inner_lips, D);
-    set("lip-live", path(posed(front.outer_lips, D), 0, true));
-    set("inner-live", path(inner, 0, true));
-    set("jaw-live", path(posed(front.jaw, D), 0, false));
-    set("nose-live", path(posed(front.nose, D), 0, false));
-    var up = posed(profile.upper, D), low = posed(profile.lower, D);
-    set("upper-live", path(up, 2, false));
-    set("lower-live", path(low, 2, false));
-    set("gap-live", path(up.slice(-3).concat(low.slice(0, 3)), 2, true));
-    return inner[TOP][1] - inner[BOTTOM][1];          // the drawn lip opening (mm, template face)
-  }
+  var face = window.avdbFace(G, data, fapu, scale);           // the report's face.js, inlined before this script
+  face.fitViews("live");
+  function draw(faps) { return face.draw("live", faps, false); }
   draw(null);
 
   var startBtn = document.getElementById("start"), stopBtn = document.getElementById("stop");

@@ -6,8 +6,8 @@
   var errors = document.getElementById("errors");
   window.addEventListener("error", function (e) { errors.hidden = false; errors.textContent += e.message + "\n"; });
   var data = JSON.parse(document.getElementById("player-data").textContent);
-  // The face geometry is avdb.render.face's (the video's and the .glb's), sent as JSON: FAPs x FAPU
-  // move the FDPs, controls follow the FDPs (matrix A), drawn points follow the controls (W).
+  // The face geometry is avdb.render.face's (the video's and the .glb's), sent as JSON, posed and drawn
+  // by face.js (shared with the live page).
   var G = data.geometry, mid = !!data.midsagittal;
   var fapu = { MNS: data.fapu.MNS || G.template_fapu.MNS, MW: data.fapu.MW || G.template_fapu.MW };
   var sy = data.fapu.MNS ? data.fapu.MNS * 1024 / G.MNS0 : 1, sx = data.fapu.MW ? data.fapu.MW * 1024 / G.MW0 : sy;
@@ -23,59 +23,9 @@
     for (var j = 0; j < a.length; j++) out.push(a[j] === null || b[j] === null ? null : a[j] + w * (b[j] - a[j]));
     return out;
   }
-  function controls(faps) {
-    var fd = G.fdps.map(function () { return [0, 0, 0]; });
-    if (faps) data.fap_ids.forEach(function (id, j) {
-      var row = data.table[String(id)], v = faps[j], k = G.fdps.indexOf(row[0]);
-      if (v === null || k < 0) return;
-      fd[k][row[2]] += row[3] * v * fapu[row[1]];
-    });
-    return G.A.map(function (a) {
-      var d = [0, 0, 0];
-      for (var f = 0; f < a.length; f++) if (a[f]) for (var ax = 0; ax < 3; ax++) d[ax] += a[f] * fd[f][ax];
-      return d;
-    });
-  }
-  function posed(outline, D) {
-    return outline.v0.map(function (p, i) {
-      var q = [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]], w = outline.W[i];
-      for (var c = 0; c < w.length; c++) if (w[c]) for (var ax = 0; ax < 3; ax++) q[ax] += w[c] * D[c][ax];
-      return q;
-    });
-  }
-  // screen coordinates: front (x, -y) with the face's left on the viewer's right; profile (z, -y)
-  function path(pts, ax, closed) {
-    return "M" + pts.map(function (p) { return p[ax].toFixed(2) + "," + (-p[1]).toFixed(2); }).join(" L") + (closed ? " Z" : "");
-  }
-  function fit(svg, outlines, ax) {
-    if (!svg || !svg.setAttribute) return;
-    var zero = controls(null), xs = [], ys = [];
-    outlines.forEach(function (o) { posed(o, zero).forEach(function (p) { xs.push(p[ax]); ys.push(-p[1]); }); });
-    var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs), y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
-    var size = 1.2 * Math.max(x1 - x0, y1 - y0), cx = (x0 + x1) / 2, cy = (y0 + y1) / 2 + 0.05 * size;
-    svg.setAttribute("viewBox", [cx - size / 2, cy - size / 2, size, size].map(function (v) { return v.toFixed(1); }).join(" "));
-  }
-  var front = {}, profile = {};
-  G.front.forEach(function (o) { front[o.name] = o; });
-  G.profile.forEach(function (o) { profile[o.name] = o; });
-  ["recorded", "synth"].forEach(function (which) {
-    fit(document.getElementById("front-" + which), G.front, 0);
-    fit(document.getElementById("profile-" + which), G.profile, 2);
-  });
-  function set(id, d) { var el = document.getElementById(id); if (el) el.setAttribute("d", d); }
-  function draw(which, faps) {
-    var D = controls(faps);
-    if (!mid) {
-      set("lip-" + which, path(posed(front.outer_lips, D), 0, true));
-      set("inner-" + which, path(posed(front.inner_lips, D), 0, true));
-      set("jaw-" + which, path(posed(front.jaw, D), 0, false));
-      set("nose-" + which, path(posed(front.nose, D), 0, false));
-    }
-    var up = posed(profile.upper, D), low = posed(profile.lower, D);
-    set("upper-" + which, path(up, 2, false));
-    set("lower-" + which, path(low, 2, false));
-    set("gap-" + which, path(up.slice(-3).concat(low.slice(0, 3)), 2, true));
-  }
+  var face = window.avdbFace(G, data, fapu, scale);           // face.js, inlined before this script
+  ["recorded", "synth"].forEach(function (which) { face.fitViews(which); });
+  function draw(which, faps) { face.draw(which, faps, mid); }
   var audio = document.getElementById("audio"), play = document.getElementById("play");
   var scrub = document.getElementById("scrub"), clock = document.getElementById("clock");
   var rec = data.recorded, syn = data.synth;
