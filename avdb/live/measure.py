@@ -9,8 +9,9 @@ sweep of the README.
   look-ahead, beside ``avdb synth`` of the same audio with the same front end (recognized labels)
   and with the true labels.
 
-``python -m avdb.live.measure sweep --db STORE`` prints the sweep; ``child`` is the worker of
-:func:`sustained_streams`.
+``python -m avdb.live.measure sweep --db STORE`` prints the sweep and keeps it in the store
+(:func:`avdb.store.live_io.save_sweep`), where ``avdb report`` shows it; ``child`` is the worker of
+:func:`sustained_streams`, ``serve`` the server of :func:`server_sessions`.
 """
 
 from __future__ import annotations
@@ -243,8 +244,15 @@ def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100,
         takes = split_takes(conn, split)
         rec = recorded_faps(conn, split)
         true = phones_by_take(conn, "t.split = ?", (split,))
+    import datetime
+    import os
+
+    from avdb.levers import LEVER_NAMES
+
     fps = fps or model.select_cfg.fps
     out = {"split": split, "takes": len(takes), "front_end": model.front_end_kind(aligner), "fps": fps,
+           "measured_at": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+           "levers": {k: v for k, v in _fields(model.select_cfg).items() if k in LEVER_NAMES and v},
            "offline": {}, "streamed": []}
     for kind in ("recognized", "true"):
         frames = _offline(model, takes, rec, true, kind=kind, aligner=aligner)
@@ -260,7 +268,9 @@ def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100,
         if paced:
             one = min(takes, key=lambda k: abs(k["duration_s"] - 4.0))
             r = paced_stream(model, one["audio_path"], cfg=LiveConfig(lookahead_ms=float(L)), aligner=aligner)
-            row.update(latency_ms=r["latency_ms"], dropped=r["dropped"], x_realtime=r["x_realtime"])
+            row.update(latency_ms=r["latency_ms"], dropped=r["dropped"], frames=r["frames"], x_realtime=r["x_realtime"],
+                       load=round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+                       paced_take=one["name"])
         out["streamed"].append(row)
         say(f"streamed at {L} ms: {row}")
     return out
@@ -355,15 +365,22 @@ def main(argv: list[str]) -> None:
         ap.add_argument("--split", default="test")
         ap.add_argument("--lookaheads", default="40,70,100,150,200,300")
         ap.add_argument("--no-paced", action="store_true", help="CC and closure only (no paced latency runs)")
+        ap.add_argument("--no-store", action="store_true", help="print the sweep only (by default it is also kept "
+                                                                "in the store, where `avdb report` shows it)")
         a = ap.parse_args(argv[1:])
         from avdb.live.model import load_live_model
         from avdb.store import open_store
+        from avdb.store.live_io import save_sweep
 
         with open_store(a.db) as store:
             model = load_live_model(store)
             res = split_quality(store, model, split=a.split, aligner=a.aligner,
                                 lookaheads=[int(x) for x in a.lookaheads.split(",")], paced=not a.no_paced,
                                 say=lambda m: print(m, file=sys.stderr))
+            if not a.no_store:
+                with store.begin() as conn:
+                    save_sweep(conn, res)
+                print(f"kept in {a.db}: `avdb report` shows it", file=sys.stderr)
         print(json.dumps(res, indent=2))
         return
     raise SystemExit("usage: python -m avdb.live.measure sweep --db STORE | child SPEC")

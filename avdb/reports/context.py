@@ -50,6 +50,7 @@ class IndexPage:
     tuned: dict | None = None           # the store's tuned avdb default: levers, tuned_at, stale, search
     perceptual_defs: dict = field(default_factory=lambda: perceptual_definitions())   # measure → one line
     ceiling: dict | None = None         # a demo store's headroom: split → CC of the drift-free generator
+    live: dict | None = None            # the stored look-ahead sweep of avdb stream (live_sweep)
 
 
 @dataclass
@@ -202,3 +203,24 @@ def tuned_summary(conn) -> dict | None:
     shown.update({k: cfg.get(k) for k in LEVER_NAMES if cfg.get(k)})
     return {"levers": shown, "docs": {k: BY_NAME[k].doc for k in shown}, "tuned_at": t["tuned_at"],
             "stale": t["state"] != training_state(conn), "search": t["search"]}
+
+
+def live_sweep(conn) -> dict | None:
+    """The look-ahead sweep of ``avdb stream`` kept in the store (``python -m avdb.live.measure
+    sweep``), as rows for the report: look-ahead, streamed CC and closure, latency, dropped frames,
+    beside offline synthesis of the same audio. None when none was measured on this training split."""
+    from avdb.store.live_io import stored_sweep
+
+    s = stored_sweep(conn)
+    if not s or not s.get("streamed"):
+        return None
+    rows = []
+    for r in s["streamed"]:
+        lat = r.get("latency_ms") or {}
+        rows.append({"lookahead_ms": r["lookahead_ms"], "cc": r.get("cc"), "closure": r.get("bilabial_closure"),
+                     "p50": lat.get("p50"), "p95": lat.get("p95"), "dropped": r.get("dropped"),
+                     "frames": r.get("frames"), "load": r.get("load")})
+    paced = next((r.get("paced_take") for r in s["streamed"] if r.get("paced_take")), None)
+    return {"split": s.get("split"), "takes": s.get("takes"), "front_end": s.get("front_end"), "fps": s.get("fps"),
+            "measured_at": s.get("measured_at"), "levers": s.get("levers") or {}, "offline": s.get("offline") or {},
+            "rows": rows, "paced_take": paced}

@@ -80,7 +80,7 @@ def render_report(store: Store, out: str | Path, *, run: str | None = None) -> P
                               json.loads(row["config_json"]), summaries, columns, table, means, split_pages,
                               {k: sweep_chart(v) for k, v in ctx.sweeps(summaries).items()}, not_captured,
                               ctx.ablation_rows(summaries, means), ctx.perceptual_rows(conn, rid),
-                              ctx.tuned_summary(conn), ceiling=_ceiling(conn))
+                              ctx.tuned_summary(conn), ceiling=_ceiling(conn), live=ctx.live_sweep(conn))
     return _safe_write(out, "index.html", env.get_template("index.html").render(page=index))
 
 

@@ -35,3 +35,24 @@ def training_audio(duck, limit: int = 12) -> list[str]:
                         "count(*) OVER () AS n FROM takes WHERE split = 'train') "
                         "WHERE (k - 1) % greatest(1, n // ?) = 0 ORDER BY k LIMIT ?", [limit, limit]).fetchall()
     return [str(r[0]) for r in rows]
+
+
+LIVE_SWEEP_KEY = "live_sweep"     # the stored look-ahead sweep of ``python -m avdb.live.measure sweep``
+
+
+def save_sweep(conn, sweep: dict) -> None:
+    """Keep a look-ahead sweep (:func:`avdb.live.measure.split_quality`'s result, JSON-able) in the
+    store's statistics for the report, tied to the training split it was measured on (a new split
+    or new features forget it, as every derived statistic)."""
+    from avdb.store import stats
+    from avdb.store.units_io import training_state
+
+    stats.put(conn, LIVE_SWEEP_KEY, training_state(conn), sweep)
+
+
+def stored_sweep(conn) -> dict | None:
+    """The look-ahead sweep :func:`save_sweep` kept, if it was measured on the current training split."""
+    from avdb.store import stats
+    from avdb.store.units_io import training_state
+
+    return stats.get(conn, LIVE_SWEEP_KEY, training_state(conn))

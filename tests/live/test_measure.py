@@ -13,3 +13,17 @@ def test_a_split_streamed_with_a_long_look_ahead_scores_as_offline(live_store, l
     short, long_ = res["streamed"]
     assert long_["cc"] >= off["recognized"]["cc"] - 0.05             # 300 ms look-ahead: as good as offline
     assert short["cc"] <= long_["cc"] + 0.02                         # 40 ms sees less and does no better
+
+
+def test_the_sweep_command_keeps_its_table_in_the_store_for_the_report(live_store, capsys):
+    import json
+
+    from avdb.live.measure import main
+    from avdb.store.live_io import stored_sweep
+
+    main(["sweep", "--db", str(live_store.path), "--lookaheads", "100", "--no-paced"])
+    printed = json.loads(capsys.readouterr().out)
+    with live_store.connect() as conn:
+        kept = stored_sweep(conn)
+    assert kept == printed and [r["lookahead_ms"] for r in kept["streamed"]] == [100]
+    assert kept["streamed"][0]["cc"] >= kept["offline"]["recognized"]["cc"] - 0.05

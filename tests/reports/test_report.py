@@ -152,3 +152,31 @@ def test_the_unit_table_shows_where_the_path_got_expensive(report):
         assert float(r[col["running total"]]) == pytest.approx(total, abs=2e-3 * len(rows))
     running = [float(r[col["running total"]]) for r in rows]
     assert running == sorted(running)
+
+
+def test_the_index_shows_the_stored_look_ahead_sweep_of_avdb_stream(built_store, tmp_path):
+    """``python -m avdb.live.measure sweep`` keeps its table in the store; the report shows it."""
+    from avdb.store.live_io import save_sweep, stored_sweep
+
+    store, _ = built_store
+    sweep = {"split": "test", "takes": 2, "front_end": "corpus", "fps": 75.0, "measured_at": "2026-12-17 03:00 UTC",
+             "levers": {"contact_keep": 1.0}, "offline": {"recognized": {"cc": 0.8806, "bilabial_closure": 0.89},
+                                                          "true": {"cc": 0.9087, "bilabial_closure": 0.93}},
+             "streamed": [{"lookahead_ms": 40, "cc": 0.7802, "bilabial_closure": 0.741, "dropped": 0, "frames": 244,
+                           "latency_ms": {"p50": 56.0, "p95": 65.2}, "load": 1.5, "paced_take": "t009_r1"},
+                          {"lookahead_ms": 100, "cc": 0.8732, "bilabial_closure": 1.0, "dropped": 0, "frames": 244,
+                           "latency_ms": {"p50": 116.0, "p95": 126.4}, "load": 1.7, "paced_take": "t009_r1"}]}
+    with store.begin() as conn:
+        save_sweep(conn, sweep)
+    with store.connect() as conn:
+        assert stored_sweep(conn) == sweep
+    render_report(store, tmp_path, run="paper")
+    page = parse(tmp_path / "index.html")
+    text = " ".join(" ".join(page.text).split())
+    assert "the look-ahead of avdb stream" in text
+    rows = [r for r in re.findall(r"<tr><td>(\d+)</td><td>([0-9.]+)</td><td>([0-9]+ %)</td><td>([0-9.]+)</td>"
+                                  r"<td>([0-9.]+)</td><td>(\d+) of (\d+)</td>",
+                                  (tmp_path / "index.html").read_text(encoding="utf-8"))]
+    assert rows == [("40", "0.780", "74 %", "56.0", "65.2", "0", "244"), ("100", "0.873", "100 %", "116.0", "126.4", "0", "244")]
+    assert "recognized by the same front end (CC 0.881, closure 89 %) and from the true labels (CC 0.909" in text
+    assert "t009_r1" in text
