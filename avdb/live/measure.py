@@ -251,7 +251,7 @@ def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100,
 
     fps = fps or model.select_cfg.fps
     out = {"split": split, "takes": len(takes), "front_end": model.front_end_kind(aligner), "fps": fps,
-           "measured_at": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+           "measured_at": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
            "levers": {k: v for k, v in _fields(model.select_cfg).items() if k in LEVER_NAMES and v},
            "offline": {}, "streamed": []}
     for kind in ("recognized", "true"):
