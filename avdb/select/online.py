@@ -19,6 +19,8 @@ Pure functions of numpy arrays; no I/O.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from avdb.select.trajectory import DENSE_MAX, PIN_WEIGHT, constrained_smoothing, contact_frames, min_acceleration
@@ -125,7 +127,7 @@ def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float
     if not ok.any() or not n:
         return out
     lam = float(tau_frames) ** 4
-    main, off1, off2 = _second_difference_bands(n + m)        # of DᵀD over [h; x]
+    main, off1, off2 = _second_difference_bands(n + m)        # of DᵀD over [h; x] (read only)
     band = np.zeros((3, n))                                   # upper banded form of W + λ (DᵀD)_xx
     band[2] = (1.0 if w is None else np.asarray(w, np.float64)) + lam * main[m:]
     band[1, 1:] = lam * off1[m:]
@@ -152,6 +154,7 @@ def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def _second_difference_bands(N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Diagonals (main [N], first [N−1], second [N−2] off-diagonal) of DᵀD, D the [N−2, N] second
     difference operator (row i = 1, −2, 1 at i, i+1, i+2)."""
@@ -162,6 +165,8 @@ def _second_difference_bands(N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
         main[2:] += 1.0
         off1[:N - 2] -= 2.0
         off1[1:N - 1] -= 2.0
+    for a in (main, off1, off2):
+        a.flags.writeable = False                 # shared by every call of this size
     return main, off1, off2
 
 
@@ -195,22 +200,20 @@ def constrained_after(history: np.ndarray, y: np.ndarray, tau_frames: np.ndarray
     pins = {j: dict(p) for j, p in pins.items()}
     out = y.copy()
 
-    def smooth(cols, yj, w, t):
-        return min_acceleration_after(h[:, cols], yj, t, w) if t > 0 else yj
-
     def solve(cols):
-        free = [j for j in cols if not pins.get(j)]
-        for t in np.unique(tau_frames[free]) if free else ():
-            js = [j for j in free if tau_frames[j] == t]
-            out[:, js] = smooth(js, y[:, js], None, t)
+        # the columns in groups of one time constant and one set of pinned frames: one solve each
+        groups: dict[tuple, list[int]] = {}
         for j in cols:
-            p = pins.get(j)
-            if not p:
-                continue
-            w, yj = np.ones(n), y[:, j].copy()
-            idx = np.fromiter(p, dtype=np.int64)
-            w[idx], yj[idx] = PIN_WEIGHT, np.fromiter(p.values(), dtype=float)
-            out[:, j] = smooth([j], yj[:, None], w, tau_frames[j])[:, 0]
+            groups.setdefault((float(tau_frames[j]), tuple(sorted(pins.get(j) or ()))), []).append(j)
+        for (t, frames), js in groups.items():
+            yj, w = y[:, js].copy(), None
+            if frames:
+                idx = np.array(frames, dtype=np.int64)
+                w = np.ones(n)
+                w[idx] = PIN_WEIGHT
+                for c, j in enumerate(js):
+                    yj[idx, c] = [pins[j][i] for i in frames]
+            out[:, js] = min_acceleration_after(h[:, js], yj, t, w) if t > 0 else yj
 
     if cap is not None:
         p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
