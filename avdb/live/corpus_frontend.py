@@ -68,23 +68,24 @@ class OnlineGraphViterbi:
             self.frames = 1
             return
         delta = self.delta
-        back = np.full((N, 3), -1, dtype=np.int32)
-        exit_ = delta[:, 2] + g.step[:, 2]
-        into = exit_[:, None] + g.arcs
+        into = (delta[:, 2] + g.step[:, 2])[:, None] + g.arcs
         src = np.argmax(into, axis=0)
-        entry = into[src, np.arange(N)]
-        new = np.empty_like(delta)
-        stay0 = delta[:, 0] + g.loop[:, 0]
-        new[:, 0] = np.maximum(stay0, entry)
-        back[:, 0] = np.where(entry > stay0, src, -1)
-        for k in (1, 2):
-            stay = delta[:, k] + g.loop[:, k]
-            move = delta[:, k - 1] + g.step[:, k - 1]
-            new[:, k] = np.maximum(stay, move)
-            back[:, k] = np.where(move > stay, -2, -1)
-        self.delta = new + emit
+        move = np.empty_like(delta)                  # into each state: from the node before, or the state before
+        move[:, 0] = into[src, self._nodes(N)]
+        np.add(delta[:, :2], g.step[:, :2], out=move[:, 1:])
+        stay = delta + g.loop
+        moved = move > stay
+        back = np.where(moved, -2, -1).astype(np.int32)
+        back[:, 0] = np.where(moved[:, 0], src, -1)
+        self.delta = np.maximum(stay, move) + emit
         self.back.append(back)
         self.frames += 1
+
+    def _nodes(self, N: int) -> np.ndarray:
+        a = getattr(self, "_arange", None)
+        if a is None or len(a) != N:
+            a = self._arange = np.arange(N)
+        return a
 
     def trace(self, since: int = 0, *, final: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(node, start frame, end frame) segments of the best path from frame ``since`` to now.
