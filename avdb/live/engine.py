@@ -150,6 +150,8 @@ class OnlineSynthesizer:
         self._durations: dict[str, float] | None = None
         self._chosen: tuple | None = None       # the last search: (window start, phones, starts, rows, back-off, batch)
         self.searches = 0
+        self._mask: np.ndarray | None = None    # phone codes with contacts (lever contact_keep)
+        self._groups: dict = {}
 
     # -- the stream ------------------------------------------------------------------------------
     def feed(self, samples: np.ndarray) -> Frames:
@@ -313,6 +315,15 @@ class OnlineSynthesizer:
         return targets, fixed
 
     # -- frames -------------------------------------------------------------------------------------
+    def _contact_mask(self) -> np.ndarray:
+        """[codes] whether a phone code has contacts to keep (lever ``contact_keep``'s groups)."""
+        n = len(self.sel.vocab)
+        if self._mask is None or len(self._mask) != n:
+            self._groups = self.sel.contact_groups()
+            self._mask = np.zeros(n, dtype=bool)
+            self._mask[[c for c in self._groups if c < n]] = True
+        return self._mask
+
     def _smooth(self, p: _Plan, r: _Rendered) -> np.ndarray:
         """``trajectory_smooth`` as offline, over these frames with the sent ones held fixed; with
         levers ``contact_keep`` / ``lip_floor`` the offline constrained solve the same way: the
@@ -327,8 +338,8 @@ class OnlineSynthesizer:
             st, en = np.asarray(p.starts[w:], np.float64), np.asarray(p.ends[w:], np.float64)
             tau = cfg.trajectory_smooth / 1000.0 * self.fps if len(self.history) or len(y) > 4 else 0.0
             taus = tau * (self.sel.fap_tau_ratio ** cfg.fap_smooth if cfg.fap_smooth else np.ones(y.shape[1]))
-            pins = contact_pins(b.phone, st, en, r.times, r.units, self.sel.contact_groups(), first=r.first,
-                                final=p.final) if cfg.contact_keep else {}
+            pins = contact_pins(b.phone, st, en, r.times, r.units, self._groups, first=r.first, final=p.final) \
+                if cfg.contact_keep and self._contact_mask()[b.phone].any() else {}
             cap = None
             if cfg.lip_floor:                # lever lip_floor: the lips never pass through each other
                 of = np.clip(np.searchsorted(st, r.times[r.first:], side="right") - 1, 0, len(st) - 1)
@@ -478,7 +489,7 @@ def _render(plans: list[_Plan]) -> list[_Rendered]:
     eng0 = plans[0].eng
     sel, cfg, u = eng0.sel, eng0.sel.cfg, eng0.sel.units
     lead = cfg.lead_ms / 1000.0
-    contact = set(sel.contact_groups()) if cfg.contact_keep else set()
+    contact = eng0._contact_mask() if cfg.contact_keep else None
     parts, firsts = [], []
     for i, p in enumerate(plans):
         assert p.eng._chosen is not None
@@ -488,9 +499,9 @@ def _render(plans: list[_Plan]) -> list[_Rendered]:
         horizon = int(np.floor(p.now * fps + 1e-9))
         st, en = np.asarray(p.starts[w:], np.float64), np.asarray(p.ends[w:], np.float64)
         k0 = sent
-        if contact and sent:                 # a contact under way since before the first frame not sent
+        if contact is not None and sent:     # a contact under way since before the first frame not sent
             t_sent = sent / fps + lead
-            under = np.isin(b.phone, list(contact)) & (st < t_sent) & (en > t_sent)
+            under = contact[b.phone] & (st < t_sent) & (en > t_sent)
             if under.any():
                 k0 = max(0, min(sent, int(np.floor((st[under].min() - lead) * fps))))
         k = np.arange(k0, max(horizon, p.last_k) + 1)
