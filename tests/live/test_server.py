@@ -196,3 +196,25 @@ def test_fifty_connections_at_once_are_served_or_refused_cleanly(server, pcm):
     assert srv.active == 0
     frames, _ = session(port, pcm)
     assert len(frames) > 100
+
+
+def test_sessions_whose_audio_arrives_within_the_step_gap_are_updated_together(live_model, test_take):
+    """Batcher(gap_s): a step starts no sooner than gap_s after the one before, so the audio of two
+    sessions arriving meanwhile goes through one lock-step update (one search, one rendering)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from avdb.live.server import Batcher
+
+    x = read_wav(test_take[0]).samples[:8000]
+    executor = ThreadPoolExecutor(max_workers=1)
+    batcher = Batcher(executor, gap_s=0.3)
+    batcher._last = time.perf_counter()                   # a step has just run
+    engines = [live_model.stream(aligner="corpus") for _ in range(2)]
+    got: list = []
+    for e in engines:
+        batcher.hear(e, x, got.append)
+    executor.shutdown(wait=True)
+    assert (batcher.steps, batcher.updates) == (1, 2)
+    assert len(got) == 2 and all(f is not None and len(f) > 0 for f in got)
+    for e in engines:
+        e.close()
