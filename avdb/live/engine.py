@@ -13,10 +13,14 @@ At every update (a chunk of audio has arrived, ``now`` = the audio time reached)
    (:func:`avdb.select.online.viterbi_from_many`); the phones that ended ``lookahead`` ago are decided;
 5. frames — every frame up to ``now − lookahead`` not yet sent is rendered as offline
    (concatenation, guide blend), smoothed by :func:`avdb.select.online.min_acceleration_after`
-   over the frames up to ``now`` with the frames already sent held, and mapped to ARKit weights.
+   over the frames up to ``now`` with the frames already sent held — with levers ``contact_keep``
+   / ``lip_floor`` by the offline constrained solve the same way
+   (:func:`avdb.select.online.constrained_after`: the chosen units' contacts on frames not sent
+   yet held, the lip closure bounded) — and mapped to ARKit weights.
 
 When the stream ends everything left is decided with all the audio in. With a look-ahead at least
-as long as the stream and true labels, the frames are ``avdb synth --labels``'s (tested).
+as long as the stream and true labels, the frames are ``avdb synth --labels``'s with every built-in
+lever on (tested).
 """
 
 from __future__ import annotations
