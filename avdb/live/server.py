@@ -8,8 +8,9 @@
   lines shape ``{"t", "phone", "latency_ms", "weights"}`` plus ``"faps"`` (the 15 FAPs the page
   draws), and after the last frame ``{"end": true, "summary": {…}}``.
 
-Sessions share the store's warm model and are synthesized on one worker thread in lock-step
-(:class:`Batcher`: one search, one rendering and one ARKit map for every session with frames due). At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
+Sessions share the store's warm model and are synthesized in lock-step on the event loop's thread
+(or one worker thread: ``in_loop=False``) by :class:`Batcher`: one search, one rendering and one ARKit
+map for every session with frames due. At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
 with code 1013 ("try again later"). A session ends with one log line, and the server goes on
 serving the others, when its client disconnects, sends a malformed message (a text message that
 is not ``{"end": true}``, an odd-length binary one) or one over ``max_message_bytes`` (1009), goes
@@ -39,6 +40,8 @@ RATE = 16000
 MAX_PENDING_S = 20.0          # audio waiting to be synthesized; more ends the session (it outruns real time)
 STEP_GAP_S = 0.0              # a synthesis step starts at least this long after the one before, so the sessions
                               # whose audio arrives meanwhile are updated together (Batcher)
+SYNTH_IN_LOOP = True          # the synthesis steps run on the event loop's thread (no hand-over to a worker
+                              # thread and back for every chunk and every frame, no contention for the GIL)
 
 
 class SessionEnd(Exception):
@@ -97,13 +100,15 @@ def page_html(cfg: LiveConfig) -> str:
 
 
 class Batcher:
-    """The sessions' synthesis, on one worker thread, in lock-step: audio that has come in for any
-    session since the last step is heard by its front end, then every session with frames due is
-    updated at once (:func:`avdb.live.engine.update_many`: one search, one rendering and one ARKit
-    map for them all). A step that fails ends only the sessions it failed for."""
+    """The sessions' synthesis in lock-step, on the event loop ``loop`` (set: steps are scheduled on
+    it) or on ``executor``'s one worker thread: audio that has come in for any session since the
+    last step is heard by its front end, then every session with frames due is updated at once
+    (:func:`avdb.live.engine.update_many`: one search, one rendering and one ARKit map for them
+    all). A step that fails ends only the sessions it failed for."""
 
-    def __init__(self, executor: ThreadPoolExecutor, *, gap_s: float = 0.0):
+    def __init__(self, executor: ThreadPoolExecutor, *, gap_s: float = 0.0, loop=None):
         self.executor = executor
+        self.loop = loop                         # an event loop: the steps run on it (its thread) instead
         self.gap_s = gap_s                       # a step starts at least this long after the one before
         self._lock = threading.Lock()
         self._pending: dict[int, list] = {}      # id(engine) → [engine, [chunks], end?, deliver]
@@ -127,7 +132,14 @@ class Batcher:
             item[3] = deliver
             if not self._scheduled:
                 self._scheduled = True
-                self.executor.submit(self._step)
+                if self.loop is None:
+                    self.executor.submit(self._step)
+                else:
+                    wait = self._last + self.gap_s - time.perf_counter()
+                    if wait > 0:
+                        self.loop.call_later(wait, self._step)
+                    else:
+                        self.loop.call_soon(self._step)
 
     def forget(self, engine) -> None:
         """The session is over: drop what it still had waiting, close its stream (worker thread)."""
@@ -139,7 +151,7 @@ class Batcher:
         from avdb.live.engine import update_many
 
         wait = self._last + self.gap_s - time.perf_counter()
-        if wait > 0:                          # chunks of other sessions arriving meanwhile join this step
+        if wait > 0 and self.loop is None:    # chunks of other sessions arriving meanwhile join this step
             time.sleep(wait)
         self._last = time.perf_counter()
         with self._lock:
@@ -178,7 +190,7 @@ class LiveServer:
     """The page and the sessions of one store's :class:`avdb.live.model.LiveModel`."""
 
     def __init__(self, model, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None,
-                 step_gap_s: float = STEP_GAP_S):
+                 step_gap_s: float = STEP_GAP_S, in_loop: bool = SYNTH_IN_LOOP):
         self.model, self.cfg, self.aligner = model, cfg, aligner
         self.say = say or (lambda _m: None)
         self.active = 0
@@ -187,6 +199,7 @@ class LiveServer:
         self._next = 1
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
         self.batcher = Batcher(self.executor, gap_s=step_gap_s)
+        self.in_loop = in_loop
         if model.decoders is not None and model.front_end_kind(aligner) in ("auto", "generic"):
             model.decoders.fill(cfg.max_sessions)        # one pocketsphinx decoder ready per session
         self.page = page_html(cfg).encode("utf-8")
@@ -232,8 +245,9 @@ class LiveServer:
         loop = asyncio.get_running_loop()
         inbox = Inbox()                       # reading (and the clock of the first audio) starts now
         reader = asyncio.create_task(inbox.read(ws))
-        engine = await loop.run_in_executor(self.executor, lambda: self.model.stream(aligner=self.aligner,
-                                                                                      cfg=self.cfg))
+        if self.in_loop:
+            self.batcher.loop = loop
+        engine = await self._synth(loop, lambda: self.model.stream(aligner=self.aligner, cfg=self.cfg))
         out: asyncio.Queue = asyncio.Queue()
         origin: list[float] = []
         sender = asyncio.create_task(self._send_frames(ws, out, stats))
@@ -288,8 +302,8 @@ class LiveServer:
         except TimeoutError:
             how, code = "ended: the client stopped reading its frames", 1008
         finally:
-            await loop.run_in_executor(self.executor, self.batcher.forget, engine)
-            await loop.run_in_executor(self.executor, self.model.remember)
+            await self._synth(loop, lambda: self.batcher.forget(engine))
+            await self._synth(loop, self.model.remember)
             for task in (sender, reader):
                 task.cancel()
                 with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -299,6 +313,10 @@ class LiveServer:
                     await asyncio.wait_for(ws.close(code or 1000, how[:120]), timeout=2.0)
             self._say(stats.line(how))
             self.active -= 1
+
+    async def _synth(self, loop, f):
+        """``f()`` where the synthesis runs: on this thread (``in_loop``) or the worker thread."""
+        return f() if self.in_loop else await loop.run_in_executor(self.executor, f)
 
     def _queue(self, frames, out: asyncio.Queue, origin: float) -> None:
         for i in range(len(frames)):
