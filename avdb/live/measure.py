@@ -9,8 +9,9 @@ sweep of the README.
   look-ahead, beside ``avdb synth`` of the same audio with the same front end (recognized labels)
   and with the true labels.
 
-``python -m avdb.live.measure sweep --db STORE`` prints the sweep; ``child`` is the worker of
-:func:`sustained_streams`.
+``python -m avdb.live.measure sweep --db STORE`` prints the sweep and keeps it in the store
+(:func:`avdb.store.live_io.save_sweep`), where ``avdb report`` shows it; ``child`` is the worker of
+:func:`sustained_streams`, ``serve`` the server of :func:`server_sessions`.
 """
 
 from __future__ import annotations
@@ -89,10 +90,14 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
     return {"streams_sustained": best, "runs": runs}
 
 
-def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", say=None) -> dict:
+def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", most: int | None = None,
+                    step_gap_s: float | None = None, counts=None, say=None) -> dict:
     """How many paced sessions one ``avdb live`` server (its own process, sessions in lock-step)
-    serves at once without dropping a frame: n = 1 … ``LiveConfig.max_sessions`` clients (this
-    process) sending ``wav`` at real time in 20 ms messages, all at once, on 127.0.0.1."""
+    serves at once without dropping a frame: n = 1 … ``most`` (default ``LiveConfig.max_sessions``,
+    the server's limit) clients (this process) sending ``wav`` at real time in 20 ms messages, all
+    at once, on 127.0.0.1. Each run also gives the server's CPU time per second of audio of one
+    session (``cpu_per_stream``: the comparable figure on a shared machine, where wall-clock
+    deadlines depend on what else runs) and the load average when it ended."""
     import asyncio
     import re
 
@@ -101,8 +106,14 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
     say = say or (lambda _m: None)
     pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
     step = 640
-    proc = subprocess.Popen([sys.executable, "-m", "avdb", "live", "--db", str(db), "--port", "0",
-                             "--aligner", aligner], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    import os
+
+    most = most or LiveConfig().max_sessions
+    audio_s = len(pcm) / 2 / 16000
+    cmd = [sys.executable, "-m", "avdb.live.measure", "serve", json.dumps({"db": str(db), "aligner": aligner,
+                                                                            "max_sessions": most,
+                                                                            "step_gap_s": step_gap_s})]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stderr is not None
         line = proc.stderr.readline()
@@ -130,19 +141,24 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
                         return msg["summary"]
 
         runs, best = [], 0
-        for n in range(1, LiveConfig().max_sessions + 1):
+        for n in counts or range(1, most + 1):
             async def all_at_once(n=n):
                 return await asyncio.wait_for(asyncio.gather(*[client() for _ in range(n)]), timeout=120)
 
             time.sleep(1.0)                    # the server has closed the sessions before
+            cpu0 = _cpu_seconds(proc.pid)
             res = asyncio.run(all_at_once())
+            cpu1 = _cpu_seconds(proc.pid)
             dropped = sum(r["dropped"] for r in res)
             p95 = max(r["latency_ms"]["p95"] for r in res if r["latency_ms"])
-            runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95})
-            say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms")
-            if dropped:
+            per = None if cpu0 is None or cpu1 is None else round((cpu1 - cpu0) / (n * audio_s), 3)
+            load = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
+            runs.append({"sessions": n, "dropped": dropped, "worst_p95_ms": p95, "cpu_per_stream": per, "load": load})
+            say(f"{n} live sessions at once: {dropped} frames dropped, worst latency p95 {p95} ms, server CPU "
+                f"{per} s per second of audio of one session, load {load}")
+            if dropped and counts is None:
                 break
-            best = n
+            best = n if not dropped and best == n - 1 else best
     finally:
         proc.terminate()
         try:
@@ -150,6 +166,18 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", s
         except subprocess.TimeoutExpired:
             proc.kill()
     return {"sessions_sustained": best, "runs": runs}
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time (s) of process ``pid`` so far (Linux /proc; None elsewhere)."""
+    import os
+
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 def _fields(cfg) -> dict:
@@ -216,8 +244,15 @@ def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100,
         takes = split_takes(conn, split)
         rec = recorded_faps(conn, split)
         true = phones_by_take(conn, "t.split = ?", (split,))
+    import datetime
+    import os
+
+    from avdb.levers import LEVER_NAMES
+
     fps = fps or model.select_cfg.fps
     out = {"split": split, "takes": len(takes), "front_end": model.front_end_kind(aligner), "fps": fps,
+           "measured_at": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+           "levers": {k: v for k, v in _fields(model.select_cfg).items() if k in LEVER_NAMES and v},
            "offline": {}, "streamed": []}
     for kind in ("recognized", "true"):
         frames = _offline(model, takes, rec, true, kind=kind, aligner=aligner)
@@ -233,7 +268,9 @@ def split_quality(store, model, *, split: str = "test", lookaheads=(40, 70, 100,
         if paced:
             one = min(takes, key=lambda k: abs(k["duration_s"] - 4.0))
             r = paced_stream(model, one["audio_path"], cfg=LiveConfig(lookahead_ms=float(L)), aligner=aligner)
-            row.update(latency_ms=r["latency_ms"], dropped=r["dropped"], x_realtime=r["x_realtime"])
+            row.update(latency_ms=r["latency_ms"], dropped=r["dropped"], frames=r["frames"], x_realtime=r["x_realtime"],
+                       load=round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None,
+                       paced_take=one["name"])
         out["streamed"].append(row)
         say(f"streamed at {L} ms: {row}")
     return out
@@ -308,6 +345,17 @@ def main(argv: list[str]) -> None:
     if argv[:1] == ["child"]:
         _child(json.loads(argv[1]))
         return
+    if argv[:1] == ["serve"]:                 # the server of server_sessions (avdb live, any session limit)
+        from avdb.live.server import serve
+        from avdb.store import open_store
+
+        spec = json.loads(argv[1])
+        from avdb.live.server import STEP_GAP_S
+
+        gap = spec.get("step_gap_s")
+        serve(open_store(spec["db"]), port=0, aligner=spec["aligner"], max_sessions=spec["max_sessions"],
+              step_gap_s=STEP_GAP_S if gap is None else gap, say=lambda m: print(m, file=sys.stderr, flush=True))
+        return
     if argv[:1] == ["sweep"]:
         import argparse
 
@@ -317,15 +365,22 @@ def main(argv: list[str]) -> None:
         ap.add_argument("--split", default="test")
         ap.add_argument("--lookaheads", default="40,70,100,150,200,300")
         ap.add_argument("--no-paced", action="store_true", help="CC and closure only (no paced latency runs)")
+        ap.add_argument("--no-store", action="store_true", help="print the sweep only (by default it is also kept "
+                                                                "in the store, where `avdb report` shows it)")
         a = ap.parse_args(argv[1:])
         from avdb.live.model import load_live_model
         from avdb.store import open_store
+        from avdb.store.live_io import save_sweep
 
         with open_store(a.db) as store:
             model = load_live_model(store)
             res = split_quality(store, model, split=a.split, aligner=a.aligner,
                                 lookaheads=[int(x) for x in a.lookaheads.split(",")], paced=not a.no_paced,
                                 say=lambda m: print(m, file=sys.stderr))
+            if not a.no_store:
+                with store.begin() as conn:
+                    save_sweep(conn, res)
+                print(f"kept in {a.db}: `avdb report` shows it", file=sys.stderr)
         print(json.dumps(res, indent=2))
         return
     raise SystemExit("usage: python -m avdb.live.measure sweep --db STORE | child SPEC")
