@@ -45,9 +45,10 @@ KEY_COLUMNS = ("phone", "cls", "prev", "next", "prevc", "nextc", "level")   # a 
 
 
 class CandidateMemo:
-    """The SQL pre-filter's candidates per context key (a target's candidates depend on its key
-    alone, :func:`avdb.select.prefilter.prefilter`), asked once per key and shared by the streams of
-    one selector; thread-safe (the selector's DuckDB connection serves one query at a time)."""
+    """The pre-filter's candidates per context key (a target's candidates depend on its key alone:
+    the SQL query of :func:`avdb.store.prefilter_io.prefilter`, run on the selector's numpy tier
+    index as offline synthesis runs it), asked once per key and shared by the streams of one
+    selector; thread-safe."""
 
     def __init__(self):
         self._rows: dict[tuple, np.ndarray] = {}
@@ -100,15 +101,13 @@ class CandidateMemo:
         return len(keys)
 
     def _ask(self, sel, keys: list[tuple]) -> None:
-        from avdb.store.prefilter_io import prefilter
-
         with self._lock:
             keys = [k for k in keys if k not in self._rows]
             if not keys:
                 return
             table = {c: np.array([m[i] for m in keys], dtype=np.int64) for i, c in enumerate(KEY_COLUMNS)}
             table["q"] = np.arange(len(keys), dtype=np.int64)
-            res = prefilter(sel.duck, table, limit=sel.cfg.prefilter)
+            res = sel.tier_index.candidates(table, limit=sel.cfg.prefilter)
             rq, rr = res["q"].astype(np.int64), res["row"].astype(np.int64)
             bounds = np.searchsorted(rq, np.arange(len(keys) + 1))          # the result is ordered by q
             for i, key in enumerate(keys):

@@ -132,7 +132,7 @@ def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, 
     cfg = store_config(store, method)
     synth = Synthesizer(store, cfg, speaker=speaker, progress=progress)
     sel = synth.selector(synth.scope())
-    _ = sel.duck, sel.tiers, sel.guide        # built now, not inside the first stream's first update
+    _ = sel.tier_index, sel.guide             # built now, not inside the first stream's first update
     live_guide(sel)                           # the same guide, at the cost of a few frames
     calibration = calibration_of(store)
     hmm = _aligner(store)
