@@ -116,6 +116,9 @@ class SelectConfig:
     mfcc_normalise: float = _paper("mfcc_normalise")
     contact_keep: float = _paper("contact_keep")
     lip_floor: float = _paper("lip_floor")
+    unit_detrend: float = _paper("unit_detrend")
+    detrend_share: float = 0.3       # unit_detrend: only FAPs whose residual from the phones is at least this slow
+                                     # (variance share of its low-passed part; not a lever)
     lip_floor_margin: float = 0.1    # lip_floor: closure allowed past the closed level, × the opening range
                                      # (the 10 % the interpenetration measure tolerates; not a lever)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)

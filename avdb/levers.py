@@ -77,6 +77,10 @@ TABLE: tuple[Lever, ...] = (
     Lever("duration_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost of |log(unit duration / target duration)| (x d_med): units of the target's length "
           "need less time warping"),
+    Lever("unit_detrend", 0.0, 1.5, (),
+          "window (s) of each training take's slow departure from its phone-in-context means (a drift of "
+          "the corners or jaw, a posture: in no input), removed from the units' motion before they are "
+          "joined and played; 0: units as recorded"),
     Lever("contact_keep", 0.0, 1.0, (),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "

@@ -27,9 +27,12 @@ from avdb.select.trajectory import (
     closed_level,
     constrained_smoothing,
     contact_frames,
+    expected_bank,
     fap_time_constants,
     fit_window_model,
     min_acceleration,
+    slow_share,
+    take_drift,
     unit_velocities,
 )
 from avdb.select.viterbi import viterbi
@@ -206,6 +209,31 @@ class Selector:
         self._duck = None
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
+        self._unit_bank: np.ndarray | None = None
+        if self.cfg.unit_detrend:       # lever: the joins compare the units without their takes' drift
+            from avdb.select.concatenate import sample_bank
+
+            u = self.units
+            d = u.bank - self.unit_bank
+            self.first[:, :15] -= sample_bank(u.bank_t, d, u.start_s + self.offsets)
+            self.last[:, :15] -= sample_bank(u.bank_t, d, u.end_s + self.offsets)
+
+    @property
+    def unit_bank(self) -> np.ndarray:
+        """[F, 15] the recorded motion the units are played from: the bank, or with ``unit_detrend``
+        the bank less each take's slow departure from what its phones predict
+        (:func:`avdb.select.trajectory.take_drift`)."""
+        if not self.cfg.unit_detrend:
+            return self.units.bank
+        if self._unit_bank is None:
+            if self._means_guide is None:
+                self._means_guide = TrajectoryGuide.fit(self)
+            u = self.units
+            expected = expected_bank(self._means_guide, self)
+            drift = take_drift(u.bank_t, u.bank, expected, window_s=self.cfg.unit_detrend)
+            slow = slow_share(u.bank, expected, drift) >= self.cfg.detrend_share   # FAPs whose residual is a posture
+            self._unit_bank = (u.bank - drift * slow).astype(u.bank.dtype)
+        return self._unit_bank
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
         """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
@@ -529,7 +557,7 @@ class Selector:
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
-                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
+                             u.bank_t, self.unit_bank, smooth_s=self.cfg.smooth_ms / 1000.0,
                              natural_speed=self.cfg.warp_natural)
         unit_frames = frames                  # the chosen units' own motion (before the guide's blend)
         if self.cfg.guide_blend > 0:

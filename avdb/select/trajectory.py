@@ -332,3 +332,69 @@ def fap_time_constants(bank_t: np.ndarray, bank: np.ndarray) -> np.ndarray:
     if not good.any():
         return np.ones(x.shape[1])
     return np.where(good, tau / np.median(tau[good]), 1.0)
+
+
+def take_drift(bank_t: np.ndarray, bank: np.ndarray, expected: np.ndarray, *, window_s: float,
+               gap_s: float = 1.0) -> np.ndarray:
+    """Each training take's slow departure from the phone-conditioned expectation (lever ``unit_detrend``).
+
+    bank_t [F] global times, bank [F, 15] the recorded FAPs, expected [F, 15] what the phones predict
+    there (the 3-knot phone-in-context means); the residual r = bank − expected is low-passed inside
+    each take (a frame more than ``gap_s`` after the previous starts a new take) by a centred moving
+    average of ``window_s`` applied twice (a triangle of twice that support; edges averaged over the
+    frames there are). What speech explains changes within a phone or two; what is left after a
+    window of many phones (the take's own posture: a drift of the mouth corners or the jaw, a marker
+    that sits differently) is in no input, so a unit carrying its take's drift moves the output off
+    by it. → [F, 15] the drift (0 where not captured or ``window_s`` ≤ 0)."""
+    r = np.asarray(bank, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
+    out = np.zeros_like(r)
+    if window_s <= 0 or len(bank_t) < 2:
+        return out
+    starts = np.r_[0, np.flatnonzero(np.diff(bank_t) > gap_s) + 1, len(bank_t)]
+    for a, b in zip(starts[:-1], starts[1:]):
+        seg = r[a:b]
+        dt = float(np.median(np.diff(bank_t[a:b]))) if b - a > 1 else 1.0
+        half = max(1, int(round(0.5 * window_s / dt)))
+        ok = np.isfinite(seg)
+        x = np.where(ok, seg, 0.0)
+        for _ in range(2):
+            x = _box(x, ok, half)
+        out[a:b] = np.where(ok, x, 0.0)
+    return out
+
+
+def _box(x: np.ndarray, ok: np.ndarray, half: int) -> np.ndarray:
+    """Centred moving average over ±``half`` frames of the finite entries (``ok``) of each column."""
+    n = len(x)
+    cs = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(np.where(ok, x, 0.0), axis=0)])
+    cn = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(ok, axis=0)])
+    lo = np.clip(np.arange(n) - half, 0, n)
+    hi = np.clip(np.arange(n) + half + 1, 0, n)
+    return (cs[hi] - cs[lo]) / np.maximum(cn[hi] - cn[lo], 1)
+
+
+def expected_bank(guide: TrajectoryGuide, sel: Selector) -> np.ndarray:
+    """[F, 15] the 3-knot phone-in-context means of every training unit, joined linearly, on the
+    recorded bank's frames (what the phones alone predict for the training takes)."""
+    u = sel.units
+    keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1).tolist()
+    zero = np.zeros(guide.vis.shape[1], dtype=np.float32)
+    knots = np.array([guide.means.get(tuple(k), guide.phone_means.get(k[0], zero)) for k in keys],
+                     dtype=np.float64).reshape(len(keys) * 3, -1)
+    kt = (u.start_s[:, None] + (u.end_s - u.start_s)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]
+          + sel.offsets[:, None]).reshape(-1)
+    order = np.argsort(kt, kind="stable")
+    kt, knots = kt[order], knots[order]
+    return np.column_stack([np.interp(u.bank_t, kt, knots[:, j]) for j in range(knots.shape[1])])
+
+
+def slow_share(bank: np.ndarray, expected: np.ndarray, drift: np.ndarray) -> np.ndarray:
+    """[15] the share of each FAP's residual from the phones (bank − expected) that is slow: the variance
+    of its low-passed part (``drift``, :func:`take_drift`) over the residual's (0 where not captured).
+    Lips that close, touch and round depart from the phone means fast (a phone at a time): a low share;
+    a posture (the corners' or jaw's drift) is slow: a high share."""
+    r = np.asarray(bank, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        v = np.nanvar(r, axis=0)
+        out = np.nanvar(np.where(np.isfinite(r), drift, np.nan), axis=0) / v
+    return np.where(np.isfinite(out) & (v > 0), out, 0.0)
