@@ -117,11 +117,15 @@ class SelectConfig:
     contact_keep: float = _paper("contact_keep")
     lip_floor: float = _paper("lip_floor")
     unit_detrend: float = _paper("unit_detrend")
+    round_weight: float = _paper("round_weight")
     detrend_share: float = 0.3       # unit_detrend: only FAPs whose residual from the phones is at least this slow
                                      # (variance share of its low-passed part; not a lever)
     lip_floor_margin: float = 0.1    # lip_floor: closure allowed past the closed level, × the opening range
                                      # (the 10 % the interpenetration measure tolerates; not a lever)
     window_model: str = "mlp"    # phone_window model of guide_window: "ridge" | "mlp" (not a lever)
+    window_min_units: float = 10.0   # guide_window needs a median of this many training units per phone (a
+                                     # regressor over ±7 frames of phones is not fitted on a take or two); fewer:
+                                     # the 3-knot means guide (not a lever)
 
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:

@@ -81,6 +81,10 @@ TABLE: tuple[Lever, ...] = (
           "window (s) of each training take's slow departure from its phone-in-context means (a drift of "
           "the corners or jaw, a posture: in no input), removed from the units' motion before they are "
           "joined and played; 0: units as recorded"),
+    Lever("round_weight", 0.0, 1.0, (),
+          "target cost of a /uw ow w/ unit's shortfall in peak corner narrowing and protrusion below the "
+          "trajectory target's (x d_med, in the guide's scale): units that round less than the talker does "
+          "cost more"),
     Lever("contact_keep", 0.0, 1.0, (),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "

@@ -214,7 +214,7 @@ class Selector:
             from avdb.select.concatenate import sample_bank
 
             u = self.units
-            d = u.bank - self.unit_bank
+            d = np.nan_to_num(u.bank - self.unit_bank)
             self.first[:, :15] -= sample_bank(u.bank_t, d, u.start_s + self.offsets)
             self.last[:, :15] -= sample_bank(u.bank_t, d, u.end_s + self.offsets)
 
@@ -281,13 +281,20 @@ class Selector:
         if self._means_guide is None:
             self._means_guide = TrajectoryGuide.fit(self)
         if self._guide is None:
-            if self.cfg.guide_window:
+            if self.cfg.guide_window and self.window_supported:
                 if self.window_fit is None:         # the Synthesizer gives a stored one when it has it
                     self.window_fit = fit_window_model(self, self.cfg.window_model)
                 self._guide = WindowGuide.fit(self, self._means_guide, self.window_fit)
             else:
                 self._guide = self._means_guide
         return self._guide
+
+    @property
+    def window_supported(self) -> bool:
+        """Whether the training split is large enough for the ``guide_window`` regressor: its phones have
+        a median of at least ``window_min_units`` training units each (below that, the 3-knot means guide)."""
+        present = self.phone_counts[self.phones_present]
+        return bool(len(present)) and float(np.median(present)) >= self.cfg.window_min_units
 
     @property
     def fap_tau_ratio(self) -> np.ndarray:
@@ -464,12 +471,27 @@ class Selector:
             dur = self.units.end_s[row] - self.units.start_s[row]
             cost = cost + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3)
                                                                       / np.maximum(b.duration[q], 1e-3)))
+        if cfg.round_weight:          # lever: rounded targets prefer units that round as much as the guide
+            cost = cost + cfg.round_weight * d_med * self.round_shortfall(b, q, row)
         if cfg.guide_weight:
             guide = self.guide.cost(b, q, row)
             if cfg.guide_evidence:
                 guide = guide * self.guide_trust(b)[q]
             cost = cost + cfg.guide_weight * d_med * guide
         return cost
+
+    def round_shortfall(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """[C] lever ``round_weight``: for a /uw ow w/ target, how far the candidate's peak corner narrowing
+        and peak protrusion (over its knots at ¼, ½, ¾) fall short of the trajectory target's there, in
+        units of the guide's scale (0 when the unit rounds as much or more, and for other phones)."""
+        codes = [self.vocab[p] for p in CONTACTS[2][0] if p in self.vocab]
+        out = np.zeros(len(q))
+        hit = np.flatnonzero(np.isin(b.phone[q], codes))
+        if not len(hit):
+            return out
+        guide = self.guide
+        target, _ = guide.targets(b)
+        return _round_shortfall(out, hit, guide.vis[row[hit]], target[q[hit]], guide.scale)
 
     def guide_trust(self, b: Batch) -> np.ndarray:
         """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k > 0):
@@ -605,6 +627,25 @@ class Selector:
                                     frames[f0:f0 + spans[k]], float(lt.sum() + lj.sum())))
             f0 += spans[k]
         return result
+
+
+_NARROW = (FAP_IDS.index(53), FAP_IDS.index(54))
+_PROTRUDE = (FAP_IDS.index(16), FAP_IDS.index(17))
+
+
+def _round_shortfall(out: np.ndarray, hit: np.ndarray, unit_knots: np.ndarray, target_knots: np.ndarray,
+                     scale: float) -> np.ndarray:
+    """``out`` with ``out[hit]`` = Σ over narrowing −(FAP 53 + 54)/2 and protrusion (FAP 16 + 17)/2 of
+    max(0, target's peak − unit's peak) / ``scale``; knots [h, 45] (3 knots × 15 FAPs)."""
+    u = unit_knots.reshape(len(hit), 3, -1).astype(np.float64)
+    t = target_knots.reshape(len(hit), 3, -1).astype(np.float64)
+    short = np.zeros(len(hit))
+    for cols, sign in ((_NARROW, -1.0), (_PROTRUDE, 1.0)):
+        pu = (sign * u[:, :, list(cols)].mean(axis=2)).max(axis=1)
+        pt = (sign * t[:, :, list(cols)].mean(axis=2)).max(axis=1)
+        short += np.maximum(pt - pu, 0.0)
+    out[hit] = short / scale
+    return out
 
 
 def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
