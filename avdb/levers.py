@@ -45,7 +45,9 @@ class Lever:
 TABLE: tuple[Lever, ...] = (
     Lever("guide_window", 0.0, 1.0, (0.0, 1.0),
           "1: the phone_window regressor (Taylor et al. 2017) is the guide of guide_weight / guide_blend "
-          "instead of the 3-knot phone-in-context means", through=("guide_weight", "guide_blend")),
+          "instead of the 3-knot phone-in-context means (where the training split has a median of "
+          "window_min_units units per phone; fewer: the means)", through=("guide_weight", "guide_blend"),
+          builtin=True),
     Lever("guide_blend", 0.0, 0.5, (0.0, 0.25, 0.5, 0.75),
           "share of the statistical trajectory target mixed into every output frame (< 1: part of every "
           "frame stays from recorded units)", builtin=True),
@@ -77,14 +79,15 @@ TABLE: tuple[Lever, ...] = (
     Lever("duration_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost of |log(unit duration / target duration)| (x d_med): units of the target's length "
           "need less time warping"),
-    Lever("unit_detrend", 0.0, 1.5, (),
+    Lever("unit_detrend", 0.0, 0.5, (),
           "window (s) of each training take's slow departure from its phone-in-context means (a drift of "
           "the corners or jaw, a posture: in no input), removed from the units' motion before they are "
-          "joined and played; 0: units as recorded"),
-    Lever("round_weight", 0.0, 1.0, (),
+          "joined and played (only FAPs whose residual is mostly slow: detrend_share); 0: units as recorded",
+          builtin=True),
+    Lever("round_weight", 0.0, 3.0, (),
           "target cost of a /uw ow w/ unit's shortfall in peak corner narrowing and protrusion below the "
           "trajectory target's (x d_med, in the guide's scale): units that round less than the talker does "
-          "cost more"),
+          "cost more", builtin=True),
     Lever("contact_keep", 0.0, 1.0, (),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "
