@@ -15,9 +15,9 @@ from avdb.errors import ConfigError
 
 PAPER = SelectConfig(method="paper")
 # The built-in levers (``builtin`` rows of the lever table, avdb/levers.py), chosen on the demo talker's
-# validation split (README, "Fidelity"). `avdb tune` does better per store (on the demo talker with the
-# phone_window guide: validation CC 0.851 against 0.838) but that guide costs synthesis speed (1 h batch
-# 16.9 s instead of 11.8 s), so it is the tuned default, not the built-in.
+# validation split with the unit share held at 0.5 and kept where they hold on HPRC both ways (README,
+# "Fidelity"): the phone_window guide (the 3-knot means on a corpus too small to fit it), unit_detrend,
+# round_weight and the contact constraints. `avdb tune` chooses per store (its guide_blend may go to 0.75).
 LEVERS: dict[str, float] = dict(_levers.BUILTIN)
 # Every lever of the avdb method (0 = off, as in ``paper``), in the lever table's order.
 ALL_LEVERS: tuple[str, ...] = _levers.LEVER_NAMES

@@ -210,6 +210,7 @@ class Selector:
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
         self._unit_bank: np.ndarray | None = None
+        self._unit_round: np.ndarray | None = None
         if self.cfg.unit_detrend:       # lever: the joins compare the units without their takes' drift
             from avdb.select.concatenate import sample_bank
 
@@ -490,8 +491,12 @@ class Selector:
         if not len(hit):
             return out
         guide = self.guide
+        if self._unit_round is None:     # [N, 2] each unit's peaks (once per selector)
+            self._unit_round = round_peaks(guide.vis)
         target, _ = guide.targets(b)
-        return _round_shortfall(out, hit, guide.vis[row[hit]], target[q[hit]], guide.scale)
+        need = round_peaks(target)                          # [Q, 2] (the guide caches its targets per batch)
+        out[hit] = np.maximum(need[q[hit]] - self._unit_round[row[hit]], 0.0).sum(axis=1) / guide.scale
+        return out
 
     def guide_trust(self, b: Batch) -> np.ndarray:
         """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k > 0):
@@ -633,19 +638,13 @@ _NARROW = (FAP_IDS.index(53), FAP_IDS.index(54))
 _PROTRUDE = (FAP_IDS.index(16), FAP_IDS.index(17))
 
 
-def _round_shortfall(out: np.ndarray, hit: np.ndarray, unit_knots: np.ndarray, target_knots: np.ndarray,
-                     scale: float) -> np.ndarray:
-    """``out`` with ``out[hit]`` = Σ over narrowing −(FAP 53 + 54)/2 and protrusion (FAP 16 + 17)/2 of
-    max(0, target's peak − unit's peak) / ``scale``; knots [h, 45] (3 knots × 15 FAPs)."""
-    u = unit_knots.reshape(len(hit), 3, -1).astype(np.float64)
-    t = target_knots.reshape(len(hit), 3, -1).astype(np.float64)
-    short = np.zeros(len(hit))
-    for cols, sign in ((_NARROW, -1.0), (_PROTRUDE, 1.0)):
-        pu = (sign * u[:, :, list(cols)].mean(axis=2)).max(axis=1)
-        pt = (sign * t[:, :, list(cols)].mean(axis=2)).max(axis=1)
-        short += np.maximum(pt - pu, 0.0)
-    out[hit] = short / scale
-    return out
+def round_peaks(knots: np.ndarray) -> np.ndarray:
+    """[n, 2] peak corner narrowing −(FAP 53 + 54)/2 and peak protrusion (FAP 16 + 17)/2 over 3 knots;
+    ``knots`` [n, 45] (3 knots × 15 FAPs, NaN read as 0)."""
+    k = np.nan_to_num(np.asarray(knots, dtype=np.float64)).reshape(len(knots), 3, -1)
+    narrowing = -(k[:, :, _NARROW[0]] + k[:, :, _NARROW[1]]) / 2.0
+    protrusion = (k[:, :, _PROTRUDE[0]] + k[:, :, _PROTRUDE[1]]) / 2.0
+    return np.column_stack([narrowing.max(axis=1), protrusion.max(axis=1)])
 
 
 def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:
