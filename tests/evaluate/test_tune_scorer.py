@@ -18,7 +18,7 @@ def test_shared_scorer_scores_as_a_fresh_synthesis_in_any_order(built_store, tmp
         base = replace(method_config("avdb"), method="avdb")
         # selection-time levers (shared selector) and construction-time ones (a selector of their own)
         cfgs = [base, replace(base, alpha=0.3, candidates=15), replace(base, join_velocity=1.0),
-                replace(base, lead_ms=20.0, trajectory_smooth=0.0), replace(base, guide_window=1.0),
+                replace(base, lead_ms=20.0, trajectory_smooth=0.0), replace(base, guide_window=0.0),
                 replace(base, mfcc_normalise=1.0, guide_evidence=3.0), base]
         scorer = ValidationScorer(store, data)
         shared = [scorer(c) for c in cfgs]

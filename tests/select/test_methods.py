@@ -84,7 +84,8 @@ def test_ablation_set_names_each_lever_both_ways():
     assert names["paper+guide_window"].guide_blend == tuned.guide_blend
 
 
-NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5}, "join_velocity": {"join_velocity": 3.0},
+# (window_min_units 0: the test corpus has fewer training units per phone than the window guide asks for)
+NEW_LEVERS = {"guide_window": {"guide_window": 1.0, "guide_blend": 0.5, "window_min_units": 0.0}, "join_velocity": {"join_velocity": 3.0},
               "warp_natural": {"warp_natural": 1.0}, "fap_smooth": {"fap_smooth": 1.0, "trajectory_smooth": 25.0},
               "lead_ms": {"lead_ms": 20.0},
               "guide_evidence": {"guide_evidence": 50.0, "guide_weight": 10.0, "guide_blend": 0.5}}
