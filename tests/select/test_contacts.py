@@ -74,3 +74,41 @@ def test_the_lips_never_close_past_the_speakers_closed_level(built_store, take):
         assert np.isfinite(cap).all() and (c <= cap[of] + 1e-6).all()
     free = synth_file(store, *take, cfg=replace(cfg, lip_floor=0.0))
     assert ((free.selection.frames[:, C51] + free.selection.frames[:, C52]) > cap[of] + 1).any()
+
+
+def dense_min_acceleration(y, tau, w):
+    """The definition, solved densely: argmin Σ w (x − y)² + τ⁴ ‖D²x‖² per column."""
+    n = len(y)
+    D = np.diff(np.eye(n), 2, axis=0)
+    return np.column_stack([np.linalg.solve(np.diag(w[:, j]) + tau ** 4 * D.T @ D, w[:, j] * y[:, j])
+                            for j in range(y.shape[1])])
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 17, 400])
+def test_min_acceleration_solves_its_definition(n):
+    rng = np.random.default_rng(n)
+    y = np.cumsum(rng.normal(0, 5, (n, 4)), axis=0)
+    w = np.where(rng.random((n, 4)) < 0.1, 1e6, 1.0)           # a few frames pinned, per column
+    np.testing.assert_allclose(min_acceleration(y, 2.5, w), dense_min_acceleration(y, 2.5, w), rtol=1e-7, atol=1e-7)
+    ones = np.ones((n, 4))
+    np.testing.assert_allclose(min_acceleration(y, 2.5), dense_min_acceleration(y, 2.5, ones), rtol=1e-9, atol=1e-9)
+    y[:, 1] = np.nan                                               # an uncaptured FAP stays NaN
+    out = min_acceleration(y, 2.5, w)
+    assert np.isnan(out[:, 1]).all() and np.isfinite(out[:, [0, 2, 3]]).all()
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_the_compiled_and_numpy_banded_solves_agree_bit_for_bit(shared):
+    """A cold one-file synth solves in numpy, a batch compiled: the same numbers either way."""
+    from avdb.select.kernels import _kernels, penta_solve_numpy
+
+    rng = np.random.default_rng(1)
+    n, m = 257, 6
+    lam = 2.7 ** 4
+    w = np.ones((n, 1)) if shared else np.where(rng.random((n, m)) < 0.1, 1e6, 1.0)
+    d0 = np.ascontiguousarray(np.broadcast_to(w + lam * 6.0, (n, w.shape[1])))
+    d1 = np.full((n, w.shape[1]), -4.0 * lam)
+    d2 = np.full((n, w.shape[1]), lam)
+    b = np.ascontiguousarray(rng.normal(size=(n, m)) * 50)
+    compiled = _kernels()[3](d0, d1, d2, b)
+    assert np.array_equal(compiled, penta_solve_numpy(d0, d1, d2, b))

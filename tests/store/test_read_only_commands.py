@@ -41,12 +41,16 @@ def test_reading_commands_leave_the_store_as_it_was(store_copy, demo_corpus, tmp
 
 
 def test_a_guide_fitted_for_a_file_is_kept_in_the_cache_folder(store_copy, demo_corpus):
+    import duckdb
+
     from avdb.config import replace
     from avdb.select.methods import AVDB
     from avdb.store import open_store
     from avdb.synthesis.synthesizer import Synthesizer
 
     db = store_copy
+    with duckdb.connect(str(db)) as con:      # a store whose guide was never fitted (the evaluation's
+        con.execute("DELETE FROM stats_cache WHERE key LIKE 'phone_window:%'")   # MLP is the guide's fit)
     before = digest(db)
     cache = db.parent / f"{db.name}.cache"
     cfg = replace(AVDB, guide_window=1.0, guide_blend=0.5)
