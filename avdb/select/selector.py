@@ -42,6 +42,8 @@ if TYPE_CHECKING:
     from avdb.select.phone_window import PhoneWindow
 
 UTTERANCE_SPACING_S = 100_000.0
+# lever unit_detrend: the detrended bank of the last training splits (state, units, window, share) → [F, 15]
+_UNIT_BANKS: dict[tuple, np.ndarray] = {}
 BILABIAL_PHONES = ("p", "b", "m")
 # lever contact_keep: (phones, FAPs kept at the unit's peak, the peak's score weights per FAP)
 CONTACTS = ((BILABIAL_PHONES, (51, 52), (1.0, 1.0)),
@@ -247,13 +249,20 @@ class Selector:
         if not self.cfg.unit_detrend:
             return self.units.bank
         if self._unit_bank is None:
-            if self._means_guide is None:
-                self._means_guide = TrajectoryGuide.fit(self)
             u = self.units
-            expected = expected_bank(self._means_guide, self)
-            drift = take_drift(u.bank_t, u.bank, expected, window_s=self.cfg.unit_detrend)
-            slow = slow_share(u.bank, expected, drift) >= self.cfg.detrend_share   # FAPs whose residual is a posture
-            self._unit_bank = (u.bank - drift * slow).astype(u.bank.dtype)
+            key = (str(u.state), len(u), float(self.cfg.unit_detrend), float(self.cfg.detrend_share))
+            cached = _UNIT_BANKS.get(key)      # selectors of one training split (tune's variants) share it
+            if cached is None:
+                if self._means_guide is None:
+                    self._means_guide = TrajectoryGuide.fit(self)
+                expected = expected_bank(self._means_guide, self)
+                drift = take_drift(u.bank_t, u.bank, expected, window_s=self.cfg.unit_detrend)
+                slow = slow_share(u.bank, expected, drift) >= self.cfg.detrend_share   # FAPs whose residual is a posture
+                cached = (u.bank - drift * slow).astype(u.bank.dtype)
+                while len(_UNIT_BANKS) >= 2:
+                    _UNIT_BANKS.pop(next(iter(_UNIT_BANKS)))
+                _UNIT_BANKS[key] = cached
+            self._unit_bank = cached
         return self._unit_bank
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
@@ -513,9 +522,10 @@ class Selector:
         """[C] lever ``round_weight``: for a /uw ow w/ target, how far the candidate's peak corner narrowing
         and peak protrusion (over its knots at ¼, ½, ¾) fall short of the trajectory target's there, in
         units of the guide's scale (0 when the unit rounds as much or more, and for other phones)."""
-        codes = [self.vocab[p] for p in CONTACTS[2][0] if p in self.vocab]
+        rounded = np.zeros(max(len(self.vocab), int(b.phone.max(initial=0)) + 1), dtype=bool)
+        rounded[[self.vocab[p] for p in CONTACTS[2][0] if p in self.vocab]] = True
         out = np.zeros(len(q))
-        hit = np.flatnonzero(np.isin(b.phone[q], codes))
+        hit = np.flatnonzero(rounded[b.phone[q]])
         if not len(hit):
             return out
         guide = self.guide

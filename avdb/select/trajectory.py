@@ -360,29 +360,29 @@ def take_drift(bank_t: np.ndarray, bank: np.ndarray, expected: np.ndarray, *, wi
     that sits differently) is in no input, so a unit carrying its take's drift moves the output off
     by it. → [F, 15] the drift (0 where not captured or ``window_s`` ≤ 0)."""
     r = np.asarray(bank, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
-    out = np.zeros_like(r)
-    if window_s <= 0 or len(bank_t) < 2:
-        return out
-    starts = np.r_[0, np.flatnonzero(np.diff(bank_t) > gap_s) + 1, len(bank_t)]
-    for a, b in zip(starts[:-1], starts[1:]):
-        seg = r[a:b]
-        dt = float(np.median(np.diff(bank_t[a:b]))) if b - a > 1 else 1.0
-        half = max(1, int(round(0.5 * window_s / dt)))
-        ok = np.isfinite(seg)
-        x = np.where(ok, seg, 0.0)
-        for _ in range(2):
-            x = _box(x, ok, half)
-        out[a:b] = np.where(ok, x, 0.0)
-    return out
+    n = len(bank_t)
+    if window_s <= 0 or n < 2:
+        return np.zeros_like(r)
+    starts = np.r_[0, np.flatnonzero(np.diff(bank_t) > gap_s) + 1]
+    ends = np.r_[starts[1:], n]
+    take = np.repeat(np.arange(len(starts)), ends - starts)          # every frame's take
+    step = np.r_[np.diff(bank_t), np.nan]
+    step[ends - 1] = np.nan                                         # (no step across takes)
+    dt = np.array([np.nanmedian(step[a:b]) if b - a > 1 else 1.0 for a, b in zip(starts, ends)])
+    half = np.maximum(1, np.round(0.5 * window_s / np.where(np.isfinite(dt), dt, 1.0))).astype(np.int64)[take]
+    i = np.arange(n)
+    lo, hi = np.maximum(i - half, starts[take]), np.minimum(i + half + 1, ends[take])
+    ok = np.isfinite(r)
+    x = np.where(ok, r, 0.0)
+    for _ in range(2):
+        x = _box(x, ok, lo, hi)
+    return np.where(ok, x, 0.0)
 
 
-def _box(x: np.ndarray, ok: np.ndarray, half: int) -> np.ndarray:
-    """Centred moving average over ±``half`` frames of the finite entries (``ok``) of each column."""
-    n = len(x)
+def _box(x: np.ndarray, ok: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Each frame's mean of the finite entries (``ok``) of each column over frames ``lo`` … ``hi`` − 1."""
     cs = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(np.where(ok, x, 0.0), axis=0)])
     cn = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(ok, axis=0)])
-    lo = np.clip(np.arange(n) - half, 0, n)
-    hi = np.clip(np.arange(n) + half + 1, 0, n)
     return (cs[hi] - cs[lo]) / np.maximum(cn[hi] - cn[lo], 1)
 
 
