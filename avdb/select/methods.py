@@ -83,5 +83,7 @@ def store_config(store, name: str, **overrides) -> SelectConfig:
 def unit_share(cfg: SelectConfig) -> float:
     """The least share of each output frame's motion that comes from the chosen units rather than the
     trajectory guide: 1 − ``guide_blend`` (``guide_evidence`` only lowers the guide's share; the frames
-    ``contact_keep`` pins are the units' own). 1 for ``paper``."""
+    ``contact_keep`` pins are the units' own; ``unit_detrend`` replaces the units' slow posture, on the
+    FAPs whose residual from the phones is mostly slow, by the phone means' — on the demo talker 4.3 % of
+    the units' motion variance, not counted here). 1 for ``paper``."""
     return 1.0 - float(cfg.guide_blend)
