@@ -327,7 +327,7 @@ class OnlineSynthesizer:
         t = np.asarray(times, np.float64) + cfg.lead_ms / 1000.0
         natural = np.r_[True, u.next_row[rows[:-1]] == rows[1:]]
         frames = concatenate(t, tstart, tend, u.start_s[rows], u.end_s[rows], sel.offsets[rows], sel.lo[rows],
-                             sel.hi[rows], natural, u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0,
+                             sel.hi[rows], natural, u.bank_t, sel.unit_bank, smooth_s=cfg.smooth_ms / 1000.0,
                              natural_speed=cfg.warp_natural)
         if cfg.guide_blend > 0:
             target = sel.guide.trajectory(b, tstart, tend, t)
@@ -484,7 +484,7 @@ def _render(plans: list[_Plan]) -> list[np.ndarray]:
     natural = np.concatenate([np.r_[True, u.next_row[q[0][:-1]] == q[0][1:]] for q in parts])
     tstart, tend, t = (np.concatenate([q[j] for q in parts]) for j in (1, 2, 3))
     frames = concatenate(t, tstart, tend, u.start_s[rows], u.end_s[rows], sel.offsets[rows], sel.lo[rows],
-                         sel.hi[rows], natural, u.bank_t, u.bank, smooth_s=cfg.smooth_ms / 1000.0,
+                         sel.hi[rows], natural, u.bank_t, sel.unit_bank, smooth_s=cfg.smooth_ms / 1000.0,
                          natural_speed=cfg.warp_natural)
     if cfg.guide_blend > 0:
         b = _concat_batches([q[4] for q in parts])
