@@ -13,7 +13,7 @@ from avdb.select.methods import ALL_LEVERS, AVDB, ON_VALUES, PAPER, ablations, l
 
 # SelectConfig fields that are not tunables (structure of the method, not a weight to choose)
 NOT_TUNABLES = {"context_weights", "edge_penalty", "backoff_penalty", "add_successors", "smooth_ms", "fps",
-                "brute_force", "method", "window_model", "lip_floor_margin"}
+                "brute_force", "method", "window_model", "lip_floor_margin", "detrend_share", "window_min_units"}
 
 
 def test_every_tunable_of_select_config_has_one_row_and_its_default():
