@@ -30,9 +30,12 @@ from avdb.select.trajectory import (
     closed_level,
     constrained_smoothing,
     contact_frames,
+    expected_bank,
     fap_time_constants,
     fit_window_model,
     min_acceleration,
+    slow_share,
+    take_drift,
     unit_velocities,
 )
 from avdb.select.viterbi import viterbi
@@ -42,6 +45,8 @@ if TYPE_CHECKING:
     from avdb.select.phone_window import PhoneWindow
 
 UTTERANCE_SPACING_S = 100_000.0
+# lever unit_detrend: the detrended bank of the last training splits (state, units, window, share) → [F, 15]
+_UNIT_BANKS: dict[tuple, np.ndarray] = {}
 BILABIAL_PHONES = ("p", "b", "m")
 # lever contact_keep: (phones, FAPs kept at the unit's peak, the peak's score weights per FAP)
 CONTACTS = ((BILABIAL_PHONES, (51, 52), (1.0, 1.0)),
@@ -230,6 +235,39 @@ class Selector:
         self._tier_index: TierIndex | None = None
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
+        self._unit_bank: np.ndarray | None = None
+        self._unit_round: np.ndarray | None = None
+        if self.cfg.unit_detrend:       # lever: the joins compare the units without their takes' drift
+            from avdb.select.concatenate import sample_bank
+
+            u = self.units
+            d = np.nan_to_num(u.bank - self.unit_bank)
+            self.first[:, :15] -= sample_bank(u.bank_t, d, u.start_s + self.offsets)
+            self.last[:, :15] -= sample_bank(u.bank_t, d, u.end_s + self.offsets)
+
+    @property
+    def unit_bank(self) -> np.ndarray:
+        """[F, 15] the recorded motion the units are played from: the bank, or with ``unit_detrend``
+        the bank less each take's slow departure from what its phones predict
+        (:func:`avdb.select.trajectory.take_drift`)."""
+        if not self.cfg.unit_detrend:
+            return self.units.bank
+        if self._unit_bank is None:
+            u = self.units
+            key = (str(u.state), len(u), float(self.cfg.unit_detrend), float(self.cfg.detrend_share))
+            cached = _UNIT_BANKS.get(key)      # selectors of one training split (tune's variants) share it
+            if cached is None:
+                if self._means_guide is None:
+                    self._means_guide = TrajectoryGuide.fit(self)
+                expected = expected_bank(self._means_guide, self)
+                drift = take_drift(u.bank_t, u.bank, expected, window_s=self.cfg.unit_detrend)
+                slow = slow_share(u.bank, expected, drift) >= self.cfg.detrend_share   # FAPs whose residual is a posture
+                cached = (u.bank - drift * slow).astype(u.bank.dtype)
+                while len(_UNIT_BANKS) >= 2:
+                    _UNIT_BANKS.pop(next(iter(_UNIT_BANKS)))
+                _UNIT_BANKS[key] = cached
+            self._unit_bank = cached
+        return self._unit_bank
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
         """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
@@ -280,13 +318,20 @@ class Selector:
         if self._means_guide is None:
             self._means_guide = TrajectoryGuide.fit(self)
         if self._guide is None:
-            if self.cfg.guide_window:
+            if self.cfg.guide_window and self.window_supported:
                 if self.window_fit is None:         # the Synthesizer gives a stored one when it has it
                     self.window_fit = fit_window_model(self, self.cfg.window_model)
                 self._guide = WindowGuide.fit(self, self._means_guide, self.window_fit)
             else:
                 self._guide = self._means_guide
         return self._guide
+
+    @property
+    def window_supported(self) -> bool:
+        """Whether the training split is large enough for the ``guide_window`` regressor: its phones have
+        a median of at least ``window_min_units`` training units each (below that, the 3-knot means guide)."""
+        present = self.phone_counts[self.phones_present]
+        return bool(len(present)) and float(np.median(present)) >= self.cfg.window_min_units
 
     @property
     def fap_tau_ratio(self) -> np.ndarray:
@@ -482,12 +527,32 @@ class Selector:
             dur = self.units.end_s[row] - self.units.start_s[row]
             cost = cost + cfg.duration_weight * d_med * np.abs(np.log(np.maximum(dur, 1e-3)
                                                                       / np.maximum(b.duration[q], 1e-3)))
+        if cfg.round_weight:          # lever: rounded targets prefer units that round as much as the guide
+            cost = cost + cfg.round_weight * d_med * self.round_shortfall(b, q, row)
         if cfg.guide_weight:
             guide = self.guide.cost(b, q, row)
             if cfg.guide_evidence:
                 guide = guide * self.guide_trust(b)[q]
             cost = cost + cfg.guide_weight * d_med * guide
         return cost
+
+    def round_shortfall(self, b: Batch, q: np.ndarray, row: np.ndarray) -> np.ndarray:
+        """[C] lever ``round_weight``: for a /uw ow w/ target, how far the candidate's peak corner narrowing
+        and peak protrusion (over its knots at ¼, ½, ¾) fall short of the trajectory target's there, in
+        units of the guide's scale (0 when the unit rounds as much or more, and for other phones)."""
+        rounded = np.zeros(max(len(self.vocab), int(b.phone.max(initial=0)) + 1), dtype=bool)
+        rounded[[self.vocab[p] for p in CONTACTS[2][0] if p in self.vocab]] = True
+        out = np.zeros(len(q))
+        hit = np.flatnonzero(rounded[b.phone[q]])
+        if not len(hit):
+            return out
+        guide = self.guide
+        if self._unit_round is None:     # [N, 2] each unit's peaks (once per selector)
+            self._unit_round = round_peaks(guide.vis)
+        target, _ = guide.targets(b)
+        need = round_peaks(target)                          # [Q, 2] (the guide caches its targets per batch)
+        out[hit] = np.maximum(need[q[hit]] - self._unit_round[row[hit]], 0.0).sum(axis=1) / guide.scale
+        return out
 
     def guide_trust(self, b: Batch) -> np.ndarray:
         """[Q] share of the guide's weight each target gets (lever ``guide_evidence`` = k > 0):
@@ -584,7 +649,7 @@ class Selector:
         rows = np.concatenate(out_rows)
         frames = concatenate(np.concatenate(t_all), np.concatenate(tstart), np.concatenate(tend), u.start_s[rows],
                              u.end_s[rows], self.offsets[rows], self.lo[rows], self.hi[rows], np.concatenate(nat),
-                             u.bank_t, u.bank, smooth_s=self.cfg.smooth_ms / 1000.0,
+                             u.bank_t, self.unit_bank, smooth_s=self.cfg.smooth_ms / 1000.0,
                              natural_speed=self.cfg.warp_natural)
         unit_frames = frames                  # the chosen units' own motion (before the guide's blend)
         if self.cfg.guide_blend > 0:
@@ -633,6 +698,19 @@ class Selector:
                                     frames[f0:f0 + spans[k]], float(lt.sum() + lj.sum())))
             f0 += spans[k]
         return result
+
+
+_NARROW = (FAP_IDS.index(53), FAP_IDS.index(54))
+_PROTRUDE = (FAP_IDS.index(16), FAP_IDS.index(17))
+
+
+def round_peaks(knots: np.ndarray) -> np.ndarray:
+    """[n, 2] peak corner narrowing −(FAP 53 + 54)/2 and peak protrusion (FAP 16 + 17)/2 over 3 knots;
+    ``knots`` [n, 45] (3 knots × 15 FAPs, NaN read as 0)."""
+    k = np.nan_to_num(np.asarray(knots, dtype=np.float64)).reshape(len(knots), 3, -1)
+    narrowing = -(k[:, :, _NARROW[0]] + k[:, :, _NARROW[1]]) / 2.0
+    protrusion = (k[:, :, _PROTRUDE[0]] + k[:, :, _PROTRUDE[1]]) / 2.0
+    return np.column_stack([narrowing.max(axis=1), protrusion.max(axis=1)])
 
 
 def _order(q: np.ndarray, cost: np.ndarray, row: np.ndarray) -> np.ndarray:

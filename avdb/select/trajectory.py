@@ -341,3 +341,69 @@ def fap_time_constants(bank_t: np.ndarray, bank: np.ndarray) -> np.ndarray:
     if not good.any():
         return np.ones(x.shape[1])
     return np.where(good, tau / np.median(tau[good]), 1.0)
+
+
+def take_drift(bank_t: np.ndarray, bank: np.ndarray, expected: np.ndarray, *, window_s: float,
+               gap_s: float = 1.0) -> np.ndarray:
+    """Each training take's slow departure from the phone-conditioned expectation (lever ``unit_detrend``).
+
+    bank_t [F] global times, bank [F, 15] the recorded FAPs, expected [F, 15] what the phones predict
+    there (the 3-knot phone-in-context means); the residual r = bank − expected is low-passed inside
+    each take (a frame more than ``gap_s`` after the previous starts a new take) by a centred moving
+    average of ``window_s`` applied twice (a triangle of twice that support; edges averaged over the
+    frames there are). What speech explains changes within a phone or two; what is left after a
+    window of many phones (the take's own posture: a drift of the mouth corners or the jaw, a marker
+    that sits differently) is in no input, so a unit carrying its take's drift moves the output off
+    by it. → [F, 15] the drift (0 where not captured or ``window_s`` ≤ 0)."""
+    r = np.asarray(bank, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
+    n = len(bank_t)
+    if window_s <= 0 or n < 2:
+        return np.zeros_like(r)
+    starts = np.r_[0, np.flatnonzero(np.diff(bank_t) > gap_s) + 1]
+    ends = np.r_[starts[1:], n]
+    take = np.repeat(np.arange(len(starts)), ends - starts)          # every frame's take
+    step = np.r_[np.diff(bank_t), np.nan]
+    step[ends - 1] = np.nan                                         # (no step across takes)
+    dt = np.array([np.nanmedian(step[a:b]) if b - a > 1 else 1.0 for a, b in zip(starts, ends)])
+    half = np.maximum(1, np.round(0.5 * window_s / np.where(np.isfinite(dt), dt, 1.0))).astype(np.int64)[take]
+    i = np.arange(n)
+    lo, hi = np.maximum(i - half, starts[take]), np.minimum(i + half + 1, ends[take])
+    ok = np.isfinite(r)
+    x = np.where(ok, r, 0.0)
+    for _ in range(2):
+        x = _box(x, ok, lo, hi)
+    return np.where(ok, x, 0.0)
+
+
+def _box(x: np.ndarray, ok: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Each frame's mean of the finite entries (``ok``) of each column over frames ``lo`` … ``hi`` − 1."""
+    cs = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(np.where(ok, x, 0.0), axis=0)])
+    cn = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(ok, axis=0)])
+    return (cs[hi] - cs[lo]) / np.maximum(cn[hi] - cn[lo], 1)
+
+
+def expected_bank(guide: TrajectoryGuide, sel: Selector) -> np.ndarray:
+    """[F, 15] the 3-knot phone-in-context means of every training unit, joined linearly, on the
+    recorded bank's frames (what the phones alone predict for the training takes)."""
+    u = sel.units
+    keys = np.stack([sel.phone_code, sel.coded.prevc, sel.coded.nextc], 1).tolist()
+    zero = np.zeros(guide.vis.shape[1], dtype=np.float32)
+    knots = np.array([guide.means.get(tuple(k), guide.phone_means.get(k[0], zero)) for k in keys],
+                     dtype=np.float64).reshape(len(keys) * 3, -1)
+    kt = (u.start_s[:, None] + (u.end_s - u.start_s)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]
+          + sel.offsets[:, None]).reshape(-1)
+    order = np.argsort(kt, kind="stable")
+    kt, knots = kt[order], knots[order]
+    return np.column_stack([np.interp(u.bank_t, kt, knots[:, j]) for j in range(knots.shape[1])])
+
+
+def slow_share(bank: np.ndarray, expected: np.ndarray, drift: np.ndarray) -> np.ndarray:
+    """[15] the share of each FAP's residual from the phones (bank − expected) that is slow: the variance
+    of its low-passed part (``drift``, :func:`take_drift`) over the residual's (0 where not captured).
+    Lips that close, touch and round depart from the phone means fast (a phone at a time): a low share;
+    a posture (the corners' or jaw's drift) is slow: a high share."""
+    r = np.asarray(bank, dtype=np.float64) - np.asarray(expected, dtype=np.float64)
+    with np.errstate(all="ignore"):
+        v = np.nanvar(r, axis=0)
+        out = np.nanvar(np.where(np.isfinite(r), drift, np.nan), axis=0) / v
+    return np.where(np.isfinite(out) & (v > 0), out, 0.0)
