@@ -178,8 +178,8 @@ class Synthesizer:
                 save_arrays(self.store.path, key, fp, arrays, notes=self.notes)
         if self.cfg.mfcc_normalise:     # whose voice each unit is: per-speaker cepstral normalisation
             sel.set_unit_speakers(self.take_speaker)
-        if self.cfg.guide_window:       # the phone_window guide: fitted once per training split, in the store
-            sel.window_fit = self.window_fit(sel)
+        if self.cfg.guide_window and sel.window_supported:   # the phone_window guide: fitted once per
+            sel.window_fit = self.window_fit(sel)              # training split, in the store (none where it falls back)
         self._selectors[scope] = sel
         return sel
 

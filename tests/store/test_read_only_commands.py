@@ -53,7 +53,7 @@ def test_a_guide_fitted_for_a_file_is_kept_in_the_cache_folder(store_copy, demo_
         con.execute("DELETE FROM stats_cache WHERE key LIKE 'phone_window:%'")   # MLP is the guide's fit)
     before = digest(db)
     cache = db.parent / f"{db.name}.cache"
-    cfg = replace(AVDB, guide_window=1.0, guide_blend=0.5)
+    cfg = replace(AVDB, guide_window=1.0, guide_blend=0.5, window_min_units=0)   # the small corpus: no fallback
     with open_store(db) as store:                  # the selector alone, into the cache folder
         Synthesizer(store, replace(cfg, guide_window=0.0)).file(demo_corpus / "t001_r1.wav",
                                                                 demo_corpus / "t001_r1.TextGrid")
