@@ -46,7 +46,7 @@ def test_the_guide_reuses_the_baselines_mlp_fit(built_store, tmp_path, monkeypat
     store = copy_store(built_store[0], tmp_path / "s.duckdb")   # evaluated (baselines fitted) once
     try:
         monkeypatch.setattr(phone_window, "fit_phone_window", lambda *a, **k: pytest.fail("the guide refitted"))
-        syn = Synthesizer(store, replace(AVDB, guide_window=1.0), writes=True)
+        syn = Synthesizer(store, replace(AVDB, guide_window=1.0, window_min_units=0), writes=True)   # small corpus
         model = syn.selector().window_fit
         monkeypatch.undo()
         from avdb.select.trajectory import fit_window_model

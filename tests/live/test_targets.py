@@ -75,14 +75,16 @@ def test_a_live_link_packet_has_the_documented_layout():
 
 def test_a_vmc_receiver_gets_every_frame_in_order(live_model, test_take):
     from pythonosc.dispatcher import Dispatcher
-    from pythonosc.osc_server import ThreadingOSCUDPServer
+    from pythonosc.osc_server import BlockingOSCUDPServer
 
     got: list = []
     lock = threading.Lock()
     d = Dispatcher()
     d.map("/VMC/Ext/Blend/Val", lambda addr, name, value: got.append((name, value)))
     d.map("/VMC/Ext/Blend/Apply", lambda addr: got.append(("<apply>", None)))
-    server = ThreadingOSCUDPServer(("127.0.0.1", 0), d)
+    # one thread handles the datagrams in arrival order (a threading server's handlers could
+    # interleave two bundles' messages in ``got``: the receiver's race, not the stream's)
+    server = BlockingOSCUDPServer(("127.0.0.1", 0), d)
     server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
