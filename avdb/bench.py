@@ -50,7 +50,7 @@ def _generate(args) -> str:
     done = folder / ".complete"
     stamp = f"{GENERATOR_VERSION} {session_config(k)}"
     if not done.exists() or done.read_text() != stamp:
-        generate_corpus(root, session_config(k))
+        generate_corpus(root, session_config(k), workers=1)     # the sessions are the parallel work
         done.write_text(stamp)
     return str(folder)
 

@@ -113,10 +113,12 @@ def _write_takes(jobs: list, *, workers: int | None):
     (``corpus/workers.py``) when there are many; a worker that dies, or a system where none can
     start, means the rest are written here (the same files)."""
     from concurrent.futures.process import BrokenProcessPool
+    from multiprocessing import parent_process
 
     from avdb.corpus.workers import cores, drop, reader_pool
 
-    n = min(2, cores()) if workers is None else workers
+    # (inside a worker process already — avdb bench writes sessions on its own workers — this one)
+    n = workers if workers is not None else (1 if parent_process() is not None else min(2, cores()))
     done = 0
     if n > 1 and (workers is not None or len(jobs) >= PARALLEL_TAKES):
         try:
@@ -202,7 +204,7 @@ def generate_corpus(out: str | Path, cfg: DemoConfig = DemoConfig(), *, progress
     """Write a demo session folder under ``out``; returns its path. Deterministic per seed: every
     take is drawn from its own generator (seeded by the corpus seed and the take's place), so the
     files do not depend on who writes them — ``workers`` processes (default: up to 2 from
-    :data:`PARALLEL_TAKES` takes on, else this one; 1: this one).
+    :data:`PARALLEL_TAKES` takes on, else, or inside a worker process, this one; 1: this one).
 
     ``progress(stage, done, total)`` is told after every take written."""
     rng = np.random.default_rng(cfg.seed)
