@@ -80,3 +80,23 @@ def test_small_demo_runs_end_to_end(tmp_path):
     assert any(ln.startswith("ceiling, the generator's trajectory without its drift") for ln in lines)
     html = (tmp_path / "d" / "report" / "index.html").read_text(encoding="utf-8")
     assert "Headroom" in html and f"{res['ceiling']['test']['ceiling']:.3f}" in html
+
+
+def _write_in_worker(out: str) -> int:
+    from pathlib import Path
+
+    from avdb.corpus.demo import DemoConfig, generate_corpus
+
+    folder = generate_corpus(Path(out), DemoConfig(sentences=20, reps=2, test_sentences=1, seed=3))
+    return len(list(folder.glob("*.wav")))
+
+
+def test_a_corpus_written_inside_a_worker_process_does_not_hang(tmp_path):
+    """``avdb bench`` writes its sessions on worker processes: the demo generator there writes its
+    (many) takes itself instead of nesting a second pool (which hung)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tests.guards import no_hang
+
+    with no_hang(120), ProcessPoolExecutor(max_workers=1) as pool:
+        assert pool.submit(_write_in_worker, str(tmp_path)).result(timeout=110) == 42
