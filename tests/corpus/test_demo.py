@@ -82,21 +82,25 @@ def test_small_demo_runs_end_to_end(tmp_path):
     assert "Headroom" in html and f"{res['ceiling']['test']['ceiling']:.3f}" in html
 
 
-def _write_in_worker(out: str) -> int:
+def _write_in_worker(out: str) -> tuple[int, bool]:
     from pathlib import Path
 
+    from avdb.corpus import workers
     from avdb.corpus.demo import DemoConfig, generate_corpus
 
     folder = generate_corpus(Path(out), DemoConfig(sentences=20, reps=2, test_sentences=1, seed=3))
-    return len(list(folder.glob("*.wav")))
+    return len(list(folder.glob("*.wav"))), "demo" in workers._POOLS
 
 
-def test_a_corpus_written_inside_a_worker_process_does_not_hang(tmp_path):
+def test_a_corpus_written_inside_a_worker_process_nests_no_pool(tmp_path):
     """``avdb bench`` writes its sessions on worker processes: the demo generator there writes its
-    (many) takes itself instead of nesting a second pool (which hung)."""
+    (many) takes itself instead of nesting a second pool (which hung the bench)."""
     from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
 
     from tests.guards import no_hang
 
-    with no_hang(120), ProcessPoolExecutor(max_workers=1) as pool:
-        assert pool.submit(_write_in_worker, str(tmp_path)).result(timeout=110) == 42
+    # a spawned worker (a fork of this multi-threaded test process is not safe to run numpy in)
+    with no_hang(120), ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
+        wavs, nested = pool.submit(_write_in_worker, str(tmp_path)).result(timeout=110)
+    assert wavs == 42 and not nested
