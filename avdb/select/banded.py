@@ -12,11 +12,14 @@ one-file ``avdb synth``), and a compiled loop (numba) for batches, where numba i
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 COMPILED_MIN_FRAMES = 2000   # a batch with this many output frames solves compiled (same numbers)
 
 
+@functools.lru_cache(maxsize=64)
 def second_difference_bands(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Diagonals (main [n], first [n−1], second [n−2] off-diagonal) of DᵀD, D the [n−2, n] second
     difference operator (row i = 1, −2, 1 at i, i+1, i+2)."""
@@ -27,6 +30,8 @@ def second_difference_bands(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         main[2:] += 1.0
         off1[:n - 2] -= 2.0
         off1[1:n - 1] -= 2.0
+    for a in (main, off1, off2):
+        a.flags.writeable = False                 # shared by every call of this size
     return main, off1, off2
 
 

@@ -19,11 +19,17 @@ Pure functions of numpy arrays; no I/O.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from avdb.select.trajectory import DENSE_MAX, PIN_WEIGHT, constrained_smoothing, contact_frames, min_acceleration
+from avdb.select.banded import second_difference_bands
+from avdb.select.trajectory import (
+    DENSE_MAX,
+    PIN_WEIGHT,
+    constrained_smoothing,
+    contact_frames,
+    lip_floor_active_set,
+    min_acceleration,
+)
 from avdb.select.viterbi import viterbi
 
 
@@ -127,7 +133,7 @@ def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float
     if not ok.any() or not n:
         return out
     lam = float(tau_frames) ** 4
-    main, off1, off2 = _second_difference_bands(n + m)        # of DᵀD over [h; x] (read only)
+    main, off1, off2 = second_difference_bands(n + m)        # of DᵀD over [h; x] (read only)
     band = np.zeros((3, n))                                   # upper banded form of W + λ (DᵀD)_xx
     band[2] = (1.0 if w is None else np.asarray(w, np.float64)) + lam * main[m:]
     band[1, 1:] = lam * off1[m:]
@@ -152,22 +158,6 @@ def min_acceleration_after(history: np.ndarray, y: np.ndarray, tau_frames: float
 
         out[:, ok] = solveh_banded(band, rhs)
     return out
-
-
-@functools.lru_cache(maxsize=64)
-def _second_difference_bands(N: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Diagonals (main [N], first [N−1], second [N−2] off-diagonal) of DᵀD, D the [N−2, N] second
-    difference operator (row i = 1, −2, 1 at i, i+1, i+2)."""
-    main, off1, off2 = np.zeros(N), np.zeros(max(N - 1, 0)), np.ones(max(N - 2, 0))
-    if N >= 3:
-        main[:N - 2] += 1.0
-        main[1:N - 1] += 4.0
-        main[2:] += 1.0
-        off1[:N - 2] -= 2.0
-        off1[1:N - 1] -= 2.0
-    for a in (main, off1, off2):
-        a.flags.writeable = False                 # shared by every call of this size
-    return main, off1, off2
 
 
 def contact_pins(phone: np.ndarray, start_s: np.ndarray, end_s: np.ndarray, times: np.ndarray,
@@ -215,31 +205,6 @@ def constrained_after(history: np.ndarray, y: np.ndarray, tau_frames: np.ndarray
                     yj[idx, c] = [pins[j][i] for i in frames]
             out[:, js] = min_acceleration_after(h[:, js], yj, t, w) if t > 0 else yj
 
-    if cap is not None:
-        p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
-        for i in set(p51) & set(p52):
-            e = p51[i] + p52[i] - cap[i]
-            if np.isfinite(e) and e > 0:
-                p51[i] -= 0.5 * e
-                p52[i] -= 0.5 * e
-    solve(range(y.shape[1]))
-    if cap is None or not np.isfinite(out[:, [_C51, _C52]]).all():
-        return out
-    bound = np.where(np.isfinite(cap), cap, np.inf)
-    for _ in range(iterations):
-        excess = out[:, _C51] + out[:, _C52] - bound
-        over = np.flatnonzero(excess > 1e-6 * (1.0 + np.abs(bound[np.isfinite(bound)]).max(initial=0.0)))
-        if not len(over):
-            break
-        for j in (_C51, _C52):
-            pj = pins.setdefault(j, {})
-            for i in over.tolist():
-                pj[i] = float(out[i, j] - 0.5 * excess[i])
-        solve((_C51, _C52))
-    excess = np.maximum(out[:, _C51] + out[:, _C52] - bound, 0.0)
-    out[:, _C51] -= 0.5 * excess
-    out[:, _C52] -= 0.5 * excess
-    return out
+    return lip_floor_active_set(solve, out, pins, cap, iterations=iterations)
 
 
-_C51, _C52 = 5, 6   # FAP 51 and 52 in FAP_IDS order (as avdb.select.trajectory)

@@ -155,6 +155,17 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
             yc[:, live] = smooth_lanes(yc[:, live], w[:, live], lam, compiled=compiled)
         out[:, cols] = yc
 
+    return lip_floor_active_set(solve, out, pins, cap, iterations=iterations)
+
+
+def lip_floor_active_set(solve, out: np.ndarray, pins: dict[int, dict[int, float]], cap: np.ndarray | None, *,
+                         iterations: int = 6) -> np.ndarray:
+    """The solve of :func:`constrained_smoothing` (and of its online form) with ``cap``'s inequality:
+    ``solve(cols)`` fills ``out``'s columns ``cols`` from ``pins`` (column → {frame: value}, changed
+    here). Kept closures above the cap are lowered to it; frames whose closure c = FAP 51 + 52 still
+    exceeds the cap are pinned at it, the excess taken half from each lip, and the two lips solved
+    again (``iterations`` at most; the remainder, a numerical residue, is taken off the same way).
+    Returns ``out``."""
     if cap is not None:               # a kept closure above the closed level: kept at the level
         p51, p52 = pins.get(_C51, {}), pins.get(_C52, {})
         for i in set(p51) & set(p52):
@@ -162,7 +173,7 @@ def constrained_smoothing(y: np.ndarray, tau_frames: np.ndarray, pins: dict[int,
             if np.isfinite(e) and e > 0:
                 p51[i] -= 0.5 * e
                 p52[i] -= 0.5 * e
-    solve(range(y.shape[1]))
+    solve(range(out.shape[1]))
     if cap is None or not np.isfinite(out[:, [_C51, _C52]]).all():
         return out
     bound = np.where(np.isfinite(cap), cap, np.inf)
