@@ -123,17 +123,10 @@ def _fit_window_baseline(conn, units: UnitTable, cfg: EvalConfig):
         # units, context, fps and seed), kept under the guide's key: fitted once for both
         from avdb.select.phone_window import from_arrays, to_arrays
         from avdb.select.trajectory import window_stat_key
+        from avdb.synthesis.derived import derived_in
 
-        key, state = window_stat_key("mlp", GUIDE_FPS), str(units.state)
-        stored = stats.get(conn, key, state)
-        if stored is not None:
-            try:
-                return from_arrays(stored)
-            except (KeyError, TypeError, ValueError, IndexError):
-                pass                                  # another layout: fit it again
-        model = make()
-        stats.put(conn, key, state, to_arrays(model))
-        return model
+        return derived_in(conn, window_stat_key("mlp", GUIDE_FPS), str(units.state), make,
+                          to_json=to_arrays, from_json=from_arrays)
 
     models = {k: fit(k) for k in kinds}
     if len(models) == 1:

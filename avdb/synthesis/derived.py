@@ -19,6 +19,30 @@ from typing import TypeVar
 import numpy as np
 
 T = TypeVar("T")
+LAYOUT_ERRORS = (KeyError, TypeError, ValueError, IndexError)   # a stored value of another layout
+
+
+def decoded(stored: dict | None, from_json: Callable[[dict], T]) -> T | None:
+    """``from_json(stored)``; None when nothing is stored or it has another layout (computed again)."""
+    if stored is None:
+        return None
+    try:
+        return from_json(stored)
+    except LAYOUT_ERRORS:
+        return None
+
+
+def derived_in(conn, key: str, state: str, make: Callable[[], T], *, to_json: Callable[[T], dict],
+               from_json: Callable[[dict], T]) -> T:
+    """Step 2 and 4 of the rule on a writing command's open connection ``conn``: the store's
+    statistic ``key`` of content ``state``, else ``make()`` kept there."""
+    from avdb.store import stats
+
+    value = decoded(stats.get(conn, key, state), from_json)
+    if value is None:
+        value = make()
+        stats.put(conn, key, state, to_json(value))
+    return value
 
 
 def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
@@ -40,11 +64,9 @@ def derived(store, key: str, state: str, make: Callable[[], T], *, writes: bool,
                     stored = json.loads(cached["json"].tobytes().decode("utf-8"))
                 except (UnicodeDecodeError, ValueError):
                     stored = None
-        if stored is not None:
-            try:
-                return from_json(stored)
-            except (KeyError, TypeError, ValueError, IndexError):
-                pass                                  # another layout: compute it again
+        value = decoded(stored, from_json)
+        if value is not None:
+            return value
         value = make()
         if writes:
             with store.begin() as conn:
