@@ -474,6 +474,9 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
                                             help="Audio heard after a frame before it is decided."),
          fps: float = typer.Option(60.0, "--fps", metavar="N", help="Frames per second of audio."),
          aligner: str = typer.Option("auto", "--aligner", metavar="KIND", help="auto | corpus | generic."),
+         workers: int = typer.Option(0, "--workers", metavar="N",
+                                     help="Engine processes the sessions are split between (0: one per core, "
+                                          "up to the session limit; 1: the server's own process)."),
          db: Path | None = DbOpt):
     """Serve one page and one WebSocket endpoint: the page sends the microphone as 16 kHz s16le PCM and
     draws the face from the frames the server answers, with the latency shown. Ctrl-C stops it.
@@ -483,7 +486,7 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
     from avdb.live.server import serve
 
     with _store(db) as store:
-        serve(store, host=host, port=port, lookahead_ms=lookahead_ms, fps=fps, aligner=aligner,
+        serve(store, host=host, port=port, lookahead_ms=lookahead_ms, fps=fps, aligner=aligner, workers=workers,
               say=lambda m: typer.echo(m, err=True))
 
 

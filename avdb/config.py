@@ -244,7 +244,9 @@ class LiveConfig:
                                   # (or a phone appears, goes or changes)
     decide_s: float = 1.0         # --aligner auto: seconds of audio both front ends hear before one is chosen
     max_message_bytes: int = 1 << 20   # one WebSocket message (1 MiB)
-    max_sessions: int = 4         # live sessions served at once (one synthesis thread); more are refused (1013)
+    max_sessions: int = 4         # live sessions served at once; more are refused (1013)
+    workers: int = 0              # `avdb live`'s engine processes (sessions split between them): 0 = one per
+                                  # core up to max_sessions; 1 = the server's own process, one synthesis thread
     send_queue_s: float = 2.0     # a client that takes no frame for this long while frames wait is too slow
     idle_timeout_s: float = 30.0  # a live session that sends nothing this long is closed
 
@@ -257,6 +259,8 @@ class LiveConfig:
             raise ConfigError(f"chunk_ms={self.chunk_ms:g} must be between 1 and 1000")
         if self.max_sessions < 1 or self.max_message_bytes < 1024:
             raise ConfigError("max_sessions must be at least 1 and max_message_bytes at least 1024")
+        if not 0 <= self.workers <= 64:
+            raise ConfigError(f"--workers {self.workers}: must be 0 (one per core) to 64")
 
 
 T = TypeVar("T", bound="DataclassInstance")   # a config dataclass

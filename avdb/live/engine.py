@@ -425,6 +425,40 @@ def update_many(engines: list[OnlineSynthesizer], *, final: bool | list[bool] = 
     return [out.get(id(e)) or e._none(e.now) for e in engines]
 
 
+def synthesize_step(work: list[tuple[OnlineSynthesizer, list[np.ndarray], bool]]) -> list[Frames | None]:
+    """One lock-step update of several sessions (``avdb live``, in its own process or in an engine
+    worker): each (engine, audio chunks come in since the last step, the stream has ended?) hears its
+    audio, then every one that could is updated by :func:`update_many`. A session whose audio or
+    update fails gets None (its session ends), the others their frames."""
+    results: list[Frames | None] = [None] * len(work)
+    ready, finals, at = [], [], []
+    for i, (engine, chunks, end) in enumerate(work):
+        try:
+            if chunks:
+                engine.hear(np.concatenate(chunks))
+            if end:
+                engine.hear_end()
+        except Exception:                     # noqa: BLE001 — this session only
+            continue
+        ready.append(engine)
+        finals.append(end)
+        at.append(i)
+    if not ready:
+        return results
+    try:
+        frames: list[Frames | None] = list(update_many(ready, final=finals))
+    except Exception:                         # noqa: BLE001 — find the session(s) it failed for
+        frames = []
+        for engine, end in zip(ready, finals):
+            try:
+                frames.append(update_many([engine], final=end)[0])
+            except Exception:                 # noqa: BLE001
+                frames.append(None)
+    for i, f in zip(at, frames):
+        results[i] = f
+    return results
+
+
 def _search(plans: list[_Plan]) -> None:
     """Unit rows of every plan's window: its decided phones as they were, the rest by fixed-lag
     Viterbi on from its last decided unit — all plans in one stacked batch."""

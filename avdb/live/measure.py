@@ -91,12 +91,12 @@ def sustained_streams(db: str | Path, wav: str | Path, *, most: int = 12, aligne
 
 
 def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", most: int | None = None,
-                    step_gap_s: float | None = None, counts=None, say=None) -> dict:
-    """How many paced sessions one ``avdb live`` server (its own process, sessions in lock-step)
-    serves at once without dropping a frame: n = 1 … ``most`` (default ``LiveConfig.max_sessions``,
+                    step_gap_s: float | None = None, workers: int = 0, counts=None, say=None) -> dict:
+    """How many paced sessions one ``avdb live`` server (its own process and ``workers`` engine
+    processes as ``avdb live --workers`` starts them, sessions in lock-step within each) serves at once without dropping a frame: n = 1 … ``most`` (default ``LiveConfig.max_sessions``,
     the server's limit) clients (this process) sending ``wav`` at real time in 20 ms messages, all
     at once, on 127.0.0.1. Each run also gives the server's CPU time per second of audio of one
-    session (``cpu_per_stream``: the comparable figure on a shared machine, where wall-clock
+    session (``cpu_per_stream``, the server's and its workers': the comparable figure on a shared machine, where wall-clock
     deadlines depend on what else runs) and the load average when it ended."""
     import asyncio
     import re
@@ -111,7 +111,7 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", m
     most = most or LiveConfig().max_sessions
     audio_s = len(pcm) / 2 / 16000
     cmd = [sys.executable, "-m", "avdb.live.measure", "serve", json.dumps({"db": str(db), "aligner": aligner,
-                                                                            "max_sessions": most,
+                                                                            "max_sessions": most, "workers": workers,
                                                                             "step_gap_s": step_gap_s})]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
@@ -169,15 +169,19 @@ def server_sessions(db: str | Path, wav: str | Path, *, aligner: str = "auto", m
 
 
 def _cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time (s) of process ``pid`` so far (Linux /proc; None elsewhere)."""
+    """User + system CPU time (s) of process ``pid`` and its child processes so far (Linux /proc;
+    None elsewhere)."""
     import os
 
     try:
         with open(f"/proc/{pid}/stat") as f:
             fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        total = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            children = [int(c) for c in f.read().split()]
     except (OSError, ValueError, IndexError):
         return None
+    return total + sum(_cpu_seconds(c) or 0.0 for c in children)
 
 
 def _fields(cfg) -> dict:
@@ -354,7 +358,8 @@ def main(argv: list[str]) -> None:
 
         gap = spec.get("step_gap_s")
         serve(open_store(spec["db"]), port=0, aligner=spec["aligner"], max_sessions=spec["max_sessions"],
-              step_gap_s=STEP_GAP_S if gap is None else gap, say=lambda m: print(m, file=sys.stderr, flush=True))
+              workers=spec.get("workers", 0), step_gap_s=STEP_GAP_S if gap is None else gap,
+              say=lambda m: print(m, file=sys.stderr, flush=True))
         return
     if argv[:1] == ["sweep"]:
         import argparse

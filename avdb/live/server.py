@@ -148,7 +148,7 @@ class Batcher:
         engine.close()
 
     def _step(self) -> None:
-        from avdb.live.engine import update_many
+        from avdb.live.engine import synthesize_step
 
         wait = self._last + self.gap_s - time.perf_counter()
         if wait > 0 and self.loop is None:    # chunks of other sessions arriving meanwhile join this step
@@ -156,52 +156,88 @@ class Batcher:
         self._last = time.perf_counter()
         with self._lock:
             work, self._pending, self._scheduled = list(self._pending.values()), {}, False
-        ready, finals, delivers = [], [], []
-        for engine, chunks, end, deliver in work:
-            try:
-                if chunks:
-                    engine.hear(np.concatenate(chunks))
-                if end:
-                    engine.hear_end()
-            except Exception:                 # noqa: BLE001 — this session only
-                deliver(None)
-                continue
-            ready.append(engine)
-            finals.append(end)
-            delivers.append(deliver)
-        if not ready:
+        if not work:
             return
         self.steps += 1
-        self.updates += len(ready)
-        results: list = []
-        try:
-            results = list(update_many(ready, final=finals))
-        except Exception:                     # noqa: BLE001 — find the session(s) it failed for
-            for engine, end in zip(ready, finals):
-                try:
-                    results.append(update_many([engine], final=end)[0])
-                except Exception:             # noqa: BLE001
-                    results.append(None)
-        for deliver, frames in zip(delivers, results):
+        results = synthesize_step([(engine, chunks, end) for engine, chunks, end, _ in work])
+        self.updates += sum(r is not None for r in results)
+        for (_, _, _, deliver), frames in zip(work, results):
             deliver(frames)
 
 
-class LiveServer:
-    """The page and the sessions of one store's :class:`avdb.live.model.LiveModel`."""
+class LocalEngines:
+    """The sessions' synthesis in the server's own process (``--workers 1``): one :class:`Batcher`
+    on the event loop's thread (``in_loop``) or one worker thread. Sessions are named by ids, as
+    :class:`avdb.live.workers.EnginePool`'s are."""
 
-    def __init__(self, model, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None,
-                 step_gap_s: float = STEP_GAP_S, in_loop: bool = SYNTH_IN_LOOP):
-        self.model, self.cfg, self.aligner = model, cfg, aligner
+    def __init__(self, model, *, cfg: LiveConfig, step_gap_s: float = STEP_GAP_S, in_loop: bool = SYNTH_IN_LOOP):
+        self.model, self.cfg, self.in_loop = model, cfg, in_loop
+        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
+        self.batcher = Batcher(self.executor, gap_s=step_gap_s)
+        self._engines: dict[int, object] = {}
+        self._next = 1
+        self._loop = None
+
+    def start(self, aligner: str) -> str:
+        """The front end kind ``aligner`` gives (a pocketsphinx decoder ready per session it needs one)."""
+        kind = self.model.front_end_kind(aligner)
+        if self.model.decoders is not None and kind in ("auto", "generic"):
+            self.model.decoders.fill(self.cfg.max_sessions)
+        return kind
+
+    def attach(self, loop) -> None:
+        self._loop = loop
+        if self.in_loop:
+            self.batcher.loop = loop
+
+    async def open(self, aligner: str) -> int | None:
+        engine = await self._synth(lambda: self.model.stream(aligner=aligner, cfg=self.cfg))
+        sid, self._next = self._next, self._next + 1
+        self._engines[sid] = engine
+        return sid
+
+    def hear(self, sid: int, x: np.ndarray, deliver) -> None:
+        self.batcher.hear(self._engines[sid], x, deliver)
+
+    def end(self, sid: int, deliver) -> None:
+        self.batcher.end(self._engines[sid], deliver)
+
+    async def forget(self, sid: int) -> None:
+        engine = self._engines.pop(sid, None)
+        if engine is not None:
+            await self._synth(lambda: self.batcher.forget(engine))
+        await self._synth(self.model.remember)
+
+    async def _synth(self, f):
+        """``f()`` where the synthesis runs: on this thread (``in_loop``) or the worker thread."""
+        if self.in_loop:
+            return f()
+        return await asyncio.get_running_loop().run_in_executor(self.executor, f)
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=False)
+
+
+class LiveServer:
+    """The page and the sessions of one store: synthesized by ``engines`` (an
+    :class:`avdb.live.workers.EnginePool`), or in this process from ``model`` (a
+    :class:`avdb.live.model.LiveModel`: :class:`LocalEngines`)."""
+
+    def __init__(self, model=None, *, cfg: LiveConfig = LiveConfig(), aligner: str = "auto", say=None,
+                 step_gap_s: float = STEP_GAP_S, in_loop: bool = SYNTH_IN_LOOP, engines=None):
+        self.cfg, self.aligner = cfg, aligner
         self.say = say or (lambda _m: None)
         self.active = 0
         self.served = 0
         self.refused = 0
         self._next = 1
-        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="avdb-live")
-        self.batcher = Batcher(self.executor, gap_s=step_gap_s)
-        self.in_loop = in_loop
-        if model.decoders is not None and model.front_end_kind(aligner) in ("auto", "generic"):
-            model.decoders.fill(cfg.max_sessions)        # one pocketsphinx decoder ready per session
+        if engines is None:
+            engines = LocalEngines(model, cfg=cfg, step_gap_s=step_gap_s, in_loop=in_loop)
+            self.kind = engines.start(aligner)
+        else:
+            self.kind = engines.kind
+            engines.say = self._say              # a worker's end is a line of this server's log
+        self.engines = engines
         self.page = page_html(cfg).encode("utf-8")
         self.worklet = (PAGE / "worklet.js").read_bytes()
         self.log: list[str] = []
@@ -245,9 +281,16 @@ class LiveServer:
         loop = asyncio.get_running_loop()
         inbox = Inbox()                       # reading (and the clock of the first audio) starts now
         reader = asyncio.create_task(inbox.read(ws))
-        if self.in_loop:
-            self.batcher.loop = loop
-        engine = await self._synth(loop, lambda: self.model.stream(aligner=self.aligner, cfg=self.cfg))
+        self.engines.attach(loop)
+        sid_engine = await self.engines.open(self.aligner)
+        if sid_engine is None:
+            reader.cancel()
+            self.active -= 1
+            self.served -= 1
+            self.refused += 1
+            self._say(f"session {sid} ({peer}): refused, no live engine worker is running")
+            await ws.close(1011, "no live engine is running (see the server's log)")
+            return
         out: asyncio.Queue = asyncio.Queue()
         origin: list[float] = []
         sender = asyncio.create_task(self._send_frames(ws, out, stats))
@@ -267,7 +310,7 @@ class LiveServer:
                     stats.audio_s += len(x) / RATE
                     if out.empty():                  # a sender with nothing to send is not stalled
                         stats.progress = time.perf_counter()
-                    self.batcher.hear(engine, x, self._deliver(loop, out, inbox, origin[0]))
+                    self.engines.hear(sid_engine, x, self._deliver(loop, out, inbox, origin[0]))
                     stalled = time.perf_counter() - stats.progress
                     if out.qsize() and stalled > self.cfg.send_queue_s:
                         raise SessionEnd(f"ended: the client reads too slowly ({out.qsize()} frames waiting, none "
@@ -282,7 +325,7 @@ class LiveServer:
                 if not isinstance(item, str) or not _is_end(item):
                     raise SessionEnd("ended: malformed message (text messages must be {\"end\": true}; audio goes "
                                      "in binary messages of s16le PCM)", 1003)
-                self.batcher.end(engine, self._deliver(loop, out, inbox, origin[0] if origin else time.perf_counter(),
+                self.engines.end(sid_engine, self._deliver(loop, out, inbox, origin[0] if origin else time.perf_counter(),
                                                        last=True))
                 await asyncio.wait_for(sender, timeout=max(30.0, self.cfg.send_queue_s * 2))
                 how = "finished"
@@ -302,8 +345,7 @@ class LiveServer:
         except TimeoutError:
             how, code = "ended: the client stopped reading its frames", 1008
         finally:
-            await self._synth(loop, lambda: self.batcher.forget(engine))
-            await self._synth(loop, self.model.remember)
+            await self.engines.forget(sid_engine)
             for task in (sender, reader):
                 task.cancel()
                 with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -314,10 +356,6 @@ class LiveServer:
             self._say(stats.line(how))
             self.active -= 1
 
-    async def _synth(self, loop, f):
-        """``f()`` where the synthesis runs: on this thread (``in_loop``) or the worker thread."""
-        return f() if self.in_loop else await loop.run_in_executor(self.executor, f)
-
     def _queue(self, frames, out: asyncio.Queue, origin: float) -> None:
         for i in range(len(frames)):
             out.put_nowait((float(frames.t[i]), frames.phone[i], frames.weights[i], frames.faps[i], origin))
@@ -327,8 +365,10 @@ class LiveServer:
         its queue, in the event loop's thread; None (its synthesis failed) ends the session."""
         def deliver(frames) -> None:
             def put() -> None:
-                if frames is None:
-                    inbox.queue.put_nowait(SessionEnd("ended: its synthesis failed (an internal error)", 1011))
+                if frames is None:            # the session's reader and its sender (it may be finishing) both end
+                    failed = SessionEnd("ended: its synthesis failed (an internal error)", 1011)
+                    inbox.queue.put_nowait(failed)
+                    out.put_nowait(failed)
                     return
                 self._queue(frames, out, origin)
                 if last:
@@ -340,6 +380,8 @@ class LiveServer:
         deadline = (self.cfg.lookahead_ms + self.cfg.drop_margin_ms) / 1000.0
         while True:
             item = await out.get()
+            if isinstance(item, SessionEnd):
+                raise item
             if isinstance(item, dict):
                 await ws.send(json.dumps({**item, "summary": stats.summary()}))
                 return
@@ -479,25 +521,36 @@ class ServerThread:
 
 
 def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: float = 100.0, fps: float = 60.0,
-          aligner: str = "auto", max_sessions: int = LiveConfig.max_sessions, step_gap_s: float = STEP_GAP_S,
-          say=None) -> None:
-    """``avdb live``: load the store's live model and serve until Ctrl-C."""
+          aligner: str = "auto", max_sessions: int = LiveConfig.max_sessions, workers: int = LiveConfig.workers,
+          step_gap_s: float = STEP_GAP_S, say=None) -> None:
+    """``avdb live``: load the store's live model (in ``workers`` engine processes, 0: one per core
+    up to ``max_sessions``; 1: in this process) and serve until Ctrl-C."""
     from avdb.errors import AvdbError
-    from avdb.live.model import load_live_model
+    from avdb.live.model import ALIGNERS, load_live_model
+    from avdb.live.workers import EnginePool, auto_workers
 
-    cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps, max_sessions=max_sessions)
+    cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps, max_sessions=max_sessions, workers=workers)
     if not 0 <= port < 65536:
         raise AvdbError(f"--port {port}: must be 1…65535 (0: any free port)")
-    model = load_live_model(store)
-    store.close()                                      # serving needs no store: others may open it
-    kind = model.front_end_kind(aligner)
-    server = LiveServer(model, cfg=cfg, aligner=aligner, say=say, step_gap_s=step_gap_s)
+    if aligner not in ALIGNERS:
+        raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(ALIGNERS)}")
+    n = auto_workers(cfg) if cfg.workers == 0 else cfg.workers
     say = say or print
+    if n > 1:
+        path = store.path
+        store.close()                                  # each worker opens it to load the model
+        server = LiveServer(cfg=cfg, aligner=aligner, say=say, step_gap_s=step_gap_s,
+                            engines=EnginePool(path, workers=n, cfg=cfg, aligner=aligner, say=say))
+    else:
+        model = load_live_model(store)
+        store.close()                                  # serving needs no store: others may open it
+        server = LiveServer(model, cfg=cfg, aligner=aligner, say=say, step_gap_s=step_gap_s)
 
     def ready(bound: int) -> None:
         where = f"http://{host if ':' not in host else '[' + host + ']'}:{bound}/"
-        say(f"avdb live: open {where} (front end {kind}, look-ahead {lookahead_ms:g} ms, {fps:g} fps; "
-            f"at most {cfg.max_sessions} sessions at once) — Ctrl-C stops")
+        engines = "this process" if n == 1 else f"{n} engine processes"
+        say(f"avdb live: open {where} (front end {server.kind}, look-ahead {lookahead_ms:g} ms, {fps:g} fps; "
+            f"at most {cfg.max_sessions} sessions at once, synthesized by {engines}) — Ctrl-C stops")
         if host not in ("127.0.0.1", "localhost", "::1"):
             say(f"note: listening on {host}, not only this machine; browsers allow the microphone on http:// "
                 "pages from 127.0.0.1 / localhost only")
@@ -509,3 +562,5 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
                         "using the port? try --port 0 or another") from None
     except KeyboardInterrupt:
         say("avdb live: stopped")
+    finally:
+        server.engines.close()
