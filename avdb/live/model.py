@@ -10,7 +10,7 @@ it freely.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,7 +35,7 @@ class LiveModel:
     prior_mean: np.ndarray | None = None   # [16] mean raw cepstrum of training audio (running CMS start)
     candidates: CandidateMemo | None = None   # the pre-filter memo shared by the streams (made on first use)
     speakers: tuple[str, ...] = ()
-    decoders: object = None          # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
+    decoders: Any = None             # avdb.live.generic_frontend.DecoderPool (pocketsphinx decoders to reuse)
     speakers_model: object = None    # the store's speaker model (avdb.align.speaker), for --aligner auto
     store_path: str | None = None    # where the candidate memo is kept between processes
     n_codes: int = 0                 # the selector's vocabulary size as built (codes a memo key may hold)
@@ -105,6 +105,19 @@ class LiveModel:
 
         save_arrays(self.store_path, *stored, self.candidates.to_arrays(self.n_codes))
         self._remembered = len(self.candidates)
+
+    def ready_for(self, aligner: str, sessions: int) -> str:
+        """:meth:`front_end_kind` of ``aligner``, with a pocketsphinx decoder built for each of
+        ``sessions`` when it needs them (a server does it before its first session: building one
+        holds the interpreter for ≈ 0.2 s, which a running session would feel as latency)."""
+        from avdb.live.generic_frontend import DecoderPool
+
+        kind = self.front_end_kind(aligner)
+        if kind in ("auto", "generic"):
+            if self.decoders is None:
+                self.decoders = DecoderPool()
+            self.decoders.fill(sessions)
+        return kind
 
     def front_end_kind(self, aligner: str) -> str:
         """corpus | generic | auto for ``--aligner``. ``auto`` is the generic front end when the

@@ -180,10 +180,7 @@ class LocalEngines:
 
     def start(self, aligner: str) -> str:
         """The front end kind ``aligner`` gives (a pocketsphinx decoder ready per session it needs one)."""
-        kind = self.model.front_end_kind(aligner)
-        if self.model.decoders is not None and kind in ("auto", "generic"):
-            self.model.decoders.fill(self.cfg.max_sessions)
-        return kind
+        return self.model.ready_for(aligner, self.cfg.max_sessions)
 
     def attach(self, loop) -> None:
         self._loop = loop

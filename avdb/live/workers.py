@@ -20,7 +20,9 @@ A worker that dies ends its sessions (each with its one log line); the others go
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from avdb.config import LiveConfig
 from avdb.errors import AvdbError
@@ -36,8 +38,8 @@ def auto_workers(cfg: LiveConfig) -> int:
 @dataclass
 class _Worker:
     index: int
-    process: object
-    conn: object
+    process: Any                 # multiprocessing's SpawnProcess
+    conn: Any                    # multiprocessing.connection.Connection
     sessions: set[int] = field(default_factory=set)
     alive: bool = True
 
@@ -57,7 +59,7 @@ class EnginePool:
         spec = {"db": str(db), "method": method, "aligner": aligner, "cfg": dataclasses.asdict(cfg),
                 "sessions": -(-cfg.max_sessions // workers)}
         self.workers: list[_Worker] = []
-        self._delivers: dict[int, dict[bool, object]] = {}   # sid → {ended?: deliver}
+        self._delivers: dict[int, dict[bool, Callable]] = {}   # sid → {ended?: deliver}
         self._where: dict[int, _Worker] = {}
         self._loop = None
         self._next = 1
@@ -195,9 +197,7 @@ def worker_main(conn, spec: dict) -> None:
             model = load_live_model(store, method=spec["method"], warm=False)
         conn.send(("loaded", None))          # the next worker may open the store
         model.warm_up()
-        kind = model.front_end_kind(spec["aligner"])
-        if model.decoders is not None and kind in ("auto", "generic"):
-            model.decoders.fill(spec["sessions"])
+        kind = model.ready_for(spec["aligner"], spec["sessions"])
     except AvdbError as exc:
         conn.send(("error", str(exc)))
         return
@@ -205,7 +205,7 @@ def worker_main(conn, spec: dict) -> None:
         conn.send(("error", f"live engine worker: {type(exc).__name__}: {exc}"))
         return
     conn.send(("ready", kind))
-    engines: dict[int, object] = {}
+    engines: dict[int, Any] = {}      # sid → avdb.live.engine.OnlineSynthesizer
     while True:
         try:
             msgs = [conn.recv()]
