@@ -162,6 +162,7 @@ class Prebuilt:
     class_code: np.ndarray             # [N]
     tier_rows: dict[str, np.ndarray]   # tier → unit rows, as ``tier_tables`` ordered them
     means_guide: TrajectoryGuide
+    unit_bank: np.ndarray | None = None   # [F, 15] :attr:`Selector.unit_bank` of this configuration, if kept
 
 
 @dataclass
@@ -194,7 +195,7 @@ class Selector:
         self.window_fit: PhoneWindow | None = None   # the fitted phone_window model of guide_window (None: fit on use)
         self.unit_speaker: np.ndarray | None = None  # [N] speaker code of each unit (mfcc_normalise; None: one speaker)
         self._eq3: dict[int, tuple] = {}             # Eq. 3 of recent candidate sets (see :meth:`costs`)
-        self._finish()
+        self._finish(None if prebuilt is None else prebuilt.unit_bank)
 
     def _tiers_of(self, tier_rows: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
         """The pre-filter's tier tables from their stored unit rows (the columns gathered again)."""
@@ -218,8 +219,9 @@ class Selector:
             np.where(nxt >= 0, self.phone_code[nxt], -1), np.where(prev >= 0, self.class_code[prev], -1),
             np.where(nxt >= 0, self.class_code[nxt], -1), unit_hash(u.id))
 
-    def _finish(self) -> None:
-        """Cheap derived arrays (recomputed rather than stored)."""
+    def _finish(self, unit_bank: np.ndarray | None = None) -> None:
+        """Cheap derived arrays (recomputed rather than stored; ``unit_bank`` the detrended bank
+        when it was kept, :meth:`unit_bank_arrays`)."""
         u = self.units
         self.first = np.nan_to_num(u.fap_first.astype(np.float64))
         self.last = np.nan_to_num(u.fap_last.astype(np.float64))
@@ -235,7 +237,8 @@ class Selector:
         self._tier_index: TierIndex | None = None
         self._unit_norm: np.ndarray | None = None
         self._lip_level: np.ndarray | None = None
-        self._unit_bank: np.ndarray | None = None
+        self._unit_bank: np.ndarray | None = unit_bank if self.cfg.unit_detrend else None
+        self.unit_bank_kept = self._unit_bank is not None
         self._unit_round: np.ndarray | None = None
         if self.cfg.unit_detrend:       # lever: the joins compare the units without their takes' drift
             from avdb.select.concatenate import sample_bank
@@ -268,6 +271,26 @@ class Selector:
                 _UNIT_BANKS[key] = cached
             self._unit_bank = cached
         return self._unit_bank
+
+    def unit_bank_arrays(self) -> dict[str, np.ndarray]:
+        """:attr:`unit_bank` to keep beside the store: only the FAP columns the detrend changed."""
+        b, bank = self.unit_bank, self.units.bank
+        cols = np.array([j for j in range(b.shape[1]) if not np.array_equal(b[:, j], bank[:, j], equal_nan=True)],
+                        dtype=np.int64)
+        return {"columns": cols, "values": b[:, cols]}
+
+    @staticmethod
+    def unit_bank_from(bank: np.ndarray, arrays: dict[str, np.ndarray] | None) -> np.ndarray | None:
+        """The detrended bank :meth:`unit_bank_arrays` kept, on the recorded ``bank`` [F, 15] (None
+        when there is none or it does not fit)."""
+        if arrays is None or "columns" not in arrays or "values" not in arrays:
+            return None
+        cols, values = arrays["columns"].astype(np.int64), arrays["values"]
+        if values.shape != (len(bank), len(cols)) or (len(cols) and not 0 <= cols.min() <= cols.max() < bank.shape[1]):
+            return None
+        out = bank.copy()
+        out[:, cols] = values.astype(bank.dtype)
+        return out
 
     def set_unit_speakers(self, speaker_of_take: dict[int, str]) -> None:
         """Tell the selector whose voice each unit is (lever ``mfcc_normalise``)."""
@@ -401,8 +424,10 @@ class Selector:
         return out
 
     @classmethod
-    def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str) -> Selector:
-        """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with)."""
+    def from_arrays(cls, a: dict[str, np.ndarray], cfg: SelectConfig, *, state: str,
+                    unit_bank: dict[str, np.ndarray] | None = None) -> Selector:
+        """The selector :meth:`to_arrays` wrote (``cfg.prefilter`` must be the one it was built with),
+        with ``unit_bank`` the detrended bank :meth:`unit_bank_arrays` kept for ``cfg``, if any."""
         from avdb.store.prefilter_io import TIERS
 
         takes = a["take_ids"].tolist()
@@ -415,7 +440,7 @@ class Selector:
         guide = TrajectoryGuide(a["guide_vis"], {tuple(k): m for k, m in zip(a["guide_keys"].tolist(), a["guide_means"])},
                                 dict(zip(a["guide_phones"].tolist(), a["guide_phone_means"])), float(a["guide_scale"]))
         prebuilt = Prebuilt({str(k): i for i, k in enumerate(a["vocab"])}, a["norm"], a["phone_code"], a["class_code"],
-                            {t: a[f"tier_{t}"] for t in TIERS}, guide)
+                            {t: a[f"tier_{t}"] for t in TIERS}, guide, cls.unit_bank_from(units.bank, unit_bank))
         return cls(units, Scales(*(float(x) for x in a["scales"])), cfg, prebuilt=prebuilt)
 
     def __getstate__(self):            # pickled to workers: the in-memory DuckDB stays behind

@@ -114,6 +114,13 @@ def cache_key(cfg: SelectConfig, speaker: str | None) -> str:
                                      cfg.edge_penalty])
 
 
+def unit_bank_key(cfg: SelectConfig, speaker: str | None) -> str:
+    """Where the detrended bank of lever ``unit_detrend`` is kept (:meth:`Selector.unit_bank_arrays`):
+    it depends on the selector's units and the detrend's window and share."""
+    return "unit-bank:" + json.dumps([CACHE_VERSION, cache_key(cfg, speaker), float(cfg.unit_detrend),
+                                      float(cfg.detrend_share)])
+
+
 class Synthesizer:
     """The warm selector(s) of one store and configuration — build once per command.
 
@@ -152,15 +159,18 @@ class Synthesizer:
         """The selector of ``scope`` (None: every speaker), loaded from the cache or built (and saved)."""
         if scope in self._selectors:
             return self._selectors[scope]
-        from avdb.store.cache_io import load_with, save_arrays
+        from avdb.store.cache_io import load_arrays, load_with, save_arrays
         from avdb.store.units_io import content_fingerprint
 
         key = cache_key(self.cfg, scope)
         with self.store.read() as duck:
             fp = content_fingerprint(duck, speaker=scope)
 
+        bank_key = unit_bank_key(self.cfg, scope) if self.cfg.unit_detrend else None
+
         def use(arrays):
-            sel = Selector.from_arrays(arrays, self.cfg, state=fp)
+            kept = None if bank_key is None else load_arrays(self.store.path, bank_key, fp, notes=self.notes)
+            sel = Selector.from_arrays(arrays, self.cfg, state=fp, unit_bank=kept)
             self._basis_from(arrays)
             return sel
 
@@ -176,6 +186,8 @@ class Synthesizer:
                 arrays = {**sel.to_arrays(), "basis_window": b.window, "basis_mel": b.mel, "basis_dct": b.dct,
                           "basis_hop": np.array(b.hop)}
                 save_arrays(self.store.path, key, fp, arrays, notes=self.notes)
+        if bank_key is not None and self.persist and not sel.unit_bank_kept:   # the detrend: once per split
+            save_arrays(self.store.path, bank_key, fp, sel.unit_bank_arrays(), notes=self.notes)
         if self.cfg.mfcc_normalise:     # whose voice each unit is: per-speaker cepstral normalisation
             sel.set_unit_speakers(self.take_speaker)
         if self.cfg.guide_window and sel.window_supported:   # the phone_window guide: fitted once per

@@ -61,6 +61,38 @@ def test_a_loaded_selector_chooses_exactly_as_a_built_one(built_store, demo_corp
     assert loaded.selection.total == built.selection.total
 
 
+def test_the_detrended_bank_is_kept_beside_the_store_and_never_recomputed(built_store, demo_corpus, monkeypatch):
+    """unit_detrend's bank (the units less their takes' slow drift) is computed once per training
+    split: a later process loads it and plays exactly the same frames; a damaged copy is computed again."""
+    from avdb.select import selector as sel_mod
+    from avdb.synthesis.synthesizer import unit_bank_key
+
+    assert AVDB.unit_detrend > 0
+    store, _ = built_store
+    take = demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid"
+    shutil.rmtree(cache_dir(store.path), ignore_errors=True)
+    sel_mod._UNIT_BANKS.clear()
+    built = Synthesizer(store, AVDB).file(*take)
+    kept = cache_file(store.path, unit_bank_key(AVDB, None))
+    assert kept.exists()
+
+    def no_drift(*a, **k):
+        raise AssertionError("the drift was computed again although it is kept")
+
+    sel_mod._UNIT_BANKS.clear()
+    with monkeypatch.context() as m:
+        m.setattr(sel_mod, "take_drift", no_drift)
+        loaded = Synthesizer(store, AVDB).file(*take)
+    assert (loaded.selection.rows == built.selection.rows).all()
+    np.testing.assert_array_equal(loaded.selection.frames, built.selection.frames)
+
+    kept.write_bytes(b"AVDBARR1" + b"\xff" * 100)
+    sel_mod._UNIT_BANKS.clear()
+    again = Synthesizer(store, AVDB).file(*take)
+    np.testing.assert_array_equal(again.selection.frames, built.selection.frames)
+    assert kept.stat().st_size > 1000                     # written again
+
+
 def test_fingerprint_follows_contents(own_store):
     store, _ = own_store
     with store.connect() as conn:
