@@ -525,6 +525,7 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
     from avdb.errors import AvdbError
     from avdb.live.model import ALIGNERS, load_live_model
     from avdb.live.workers import EnginePool, auto_workers
+    from avdb.select.lockstep import one_blas_thread
 
     cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps, max_sessions=max_sessions, workers=workers)
     if not 0 <= port < 65536:
@@ -553,7 +554,8 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
                 "pages from 127.0.0.1 / localhost only")
 
     try:
-        asyncio.run(server.run(host, port, ready=ready))
+        with one_blas_thread():                        # the sessions' small solves: BLAS threads would only compete
+            asyncio.run(server.run(host, port, ready=ready))
     except OSError as exc:
         raise AvdbError(f"--host {host} --port {port}: cannot listen there ({exc.strerror}) — is another server "
                         "using the port? try --port 0 or another") from None

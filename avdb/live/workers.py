@@ -185,10 +185,8 @@ class EnginePool:
 def worker_main(conn, spec: dict) -> None:
     """One engine worker: load the live model, say ``ready``, then synthesize the sessions it is
     given, a step per batch of messages (everything already in the pipe joins the step)."""
-    import numpy as np
-
-    from avdb.live.engine import synthesize_step
     from avdb.live.model import load_live_model
+    from avdb.select.lockstep import one_blas_thread
     from avdb.store import open_store
 
     cfg = LiveConfig(**spec["cfg"])
@@ -205,6 +203,16 @@ def worker_main(conn, spec: dict) -> None:
         conn.send(("error", f"live engine worker: {type(exc).__name__}: {exc}"))
         return
     conn.send(("ready", kind))
+    with one_blas_thread():                   # the sessions' small solves: BLAS threads would only compete
+        _serve(conn, model, cfg)
+
+
+def _serve(conn, model, cfg: LiveConfig) -> None:
+    """The worker's loop: a step per batch of messages, until ``quit`` or the server is gone."""
+    import numpy as np
+
+    from avdb.live.engine import synthesize_step
+
     engines: dict[int, Any] = {}      # sid → avdb.live.engine.OnlineSynthesizer
     while True:
         try:
