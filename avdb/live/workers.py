@@ -41,6 +41,7 @@ class _Worker:
     process: Any                 # multiprocessing's SpawnProcess
     conn: Any                    # multiprocessing.connection.Connection
     sessions: set[int] = field(default_factory=set)
+    served: int = 0              # sessions given to it so far
     alive: bool = True
 
 
@@ -107,6 +108,7 @@ class EnginePool:
         w = min(alive, key=lambda w: (len(w.sessions), w.index))
         sid, self._next = self._next, self._next + 1
         w.sessions.add(sid)
+        w.served += 1
         self._where[sid] = w
         self._delivers[sid] = {}
         self._send(w, ("open", sid, aligner))

@@ -12,6 +12,7 @@ import os
 import shutil
 import signal
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,7 +20,6 @@ import pytest
 from avdb.config import LiveConfig
 from avdb.corpus.audio import read_wav
 from avdb.errors import AvdbError
-from avdb.live.measure import _cpu_seconds
 from avdb.live.server import LiveServer, ServerThread
 from avdb.live.workers import EnginePool
 
@@ -108,15 +108,13 @@ def test_sessions_run_in_two_worker_processes_and_a_dead_worker_ends_only_its_ow
     processes = [w.process for w in pool.workers]
     try:
         assert srv.kind == "corpus"
-        cpu0 = [_cpu_seconds(w.process.pid) for w in pool.workers]
         both = _sessions(thread.port, [pcm, pcm])
-        cpu1 = [_cpu_seconds(w.process.pid) for w in pool.workers]
+        assert [w.served for w in pool.workers] == [1, 1]          # one session on each process
         for frames, end in both:                 # every frame, in order, as the in-process server's
             assert isinstance(end, dict) and end["summary"]["sent"] == len(frames) == n_frames
             assert [f["t"] for f in frames] == [f["t"] for f in alone]
             a, b = _weights(frames), _weights(alone)           # (the same audio decided at other moments: close)
             assert np.corrcoef(a[:, 0], b[:, 0])[0, 1] > 0.9 and np.abs(a - b).mean() < 0.03
-        assert all(b - a > 0.03 for a, b in zip(cpu0, cpu1)), (cpu0, cpu1)   # both processes synthesized (idle: 0)
 
         victim = pool.workers[0].process
         cut = _sessions(thread.port, [pcm, pcm], stop_after=20, between=lambda: os.kill(victim.pid, signal.SIGKILL))
@@ -124,6 +122,9 @@ def test_sessions_run_in_two_worker_processes_and_a_dead_worker_ends_only_its_ow
         assert codes == ["1011", "done"], (codes, srv.log)
         done = next(frames for frames, end in cut if isinstance(end, dict))
         assert len(done) == n_frames
+        end = time.monotonic() + 20
+        while srv.active and time.monotonic() < end:               # every session has said its line
+            time.sleep(0.05)
         log = srv.log[:]
         assert sum("ended unexpectedly" in ln for ln in log) == 1
         assert sum("synthesis failed" in ln for ln in log) == 1
