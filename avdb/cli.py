@@ -17,7 +17,7 @@ from pathlib import Path
 
 import typer
 
-from avdb.config import SelectConfig
+from avdb.config import LiveConfig, SelectConfig
 from avdb.errors import AvdbError
 from avdb.formats.suffixes import FPS_HELP, OUT_HELP, fps_option
 
@@ -474,6 +474,8 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
                                             help="Audio heard after a frame before it is decided."),
          fps: float = typer.Option(60.0, "--fps", metavar="N", help="Frames per second of audio."),
          aligner: str = typer.Option("auto", "--aligner", metavar="KIND", help="auto | corpus | generic."),
+         max_sessions: int = typer.Option(LiveConfig.max_sessions, "--max-sessions", metavar="N",
+                                          help="Sessions served at once; more connections are refused (1013)."),
          workers: int = typer.Option(0, "--workers", metavar="N",
                                      help="Engine processes the sessions are split between (0: one per core, "
                                           "up to the session limit; 1: the server's own process)."),
@@ -487,7 +489,7 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
 
     with _store(db) as store:
         serve(store, host=host, port=port, lookahead_ms=lookahead_ms, fps=fps, aligner=aligner, workers=workers,
-              say=lambda m: typer.echo(m, err=True))
+              max_sessions=max_sessions, say=lambda m: typer.echo(m, err=True))
 
 
 def main(argv: list[str] | None = None) -> None:

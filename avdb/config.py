@@ -257,8 +257,10 @@ class LiveConfig:
             raise ConfigError(f"--fps {self.fps:g}: must be more than 0 and at most 240")
         if not 1.0 <= self.chunk_ms <= 1000.0:
             raise ConfigError(f"chunk_ms={self.chunk_ms:g} must be between 1 and 1000")
-        if self.max_sessions < 1 or self.max_message_bytes < 1024:
-            raise ConfigError("max_sessions must be at least 1 and max_message_bytes at least 1024")
+        if self.max_sessions < 1:
+            raise ConfigError(f"--max-sessions {self.max_sessions}: must be at least 1")
+        if self.max_message_bytes < 1024:
+            raise ConfigError(f"max_message_bytes={self.max_message_bytes}: must be at least 1024")
         if not 0 <= self.workers <= 64:
             raise ConfigError(f"--workers {self.workers}: must be 0 (one per core) to 64")
 

@@ -191,6 +191,9 @@ def worker_main(conn, spec: dict) -> None:
     from avdb.select.lockstep import one_blas_thread
     from avdb.store import open_store
 
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the server's: it tells its workers to quit
     cfg = LiveConfig(**spec["cfg"])
     try:
         with open_store(spec["db"]) as store:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -65,6 +66,59 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
 def test_live_refuses_a_port_it_cannot_use(live_store):
     r = avdb("live", "--port", "70000", "--db", live_store.path)
     assert r.returncode == 1 and "--port 70000" in r.stderr
+
+
+def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c(live_store, test_take, tmp_path):
+    import re
+    import shutil
+    import signal
+
+    from websockets.sync.client import connect
+
+    from avdb.corpus.audio import read_wav
+
+    live_store.close()
+    db = shutil.copy(live_store.path, tmp_path / "live.duckdb")
+    proc = subprocess.Popen([sys.executable, "-m", "avdb", "live", "--port", "0", "--workers", "2", "--aligner",
+                             "corpus", "--db", str(db)], stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        port = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert port and "synthesized by 2 engine processes" in line, line
+        workers = [int(c) for c in open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()]
+        pcm = (np.clip(read_wav(test_take[0]).samples, -1, 1) * 32767).astype("<i2").tobytes()
+        frames = 0
+        with connect(f"ws://127.0.0.1:{port.group(1)}/ws", open_timeout=20) as ws:
+            for a in range(0, len(pcm), 1280):
+                ws.send(pcm[a:a + 1280])
+            ws.send(json.dumps({"end": True}))
+            while not json.loads(ws.recv(timeout=60)).get("end"):
+                frames += 1
+        assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1
+        proc.send_signal(signal.SIGINT)
+        rest = proc.stderr.read()
+        assert proc.wait(30) == 0 and "avdb live: stopped" in rest and "Traceback" not in rest, rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    def running(pid: int) -> bool:
+        try:
+            return "zombie" not in open(f"/proc/{pid}/status").read()
+        except OSError:
+            return False
+
+    end = time.monotonic() + 10                  # (multiprocessing's resource tracker follows its parent)
+    while any(running(p) for p in workers) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert not [p for p in workers if running(p)], "processes of the server left running"
+
+
+def test_live_refuses_wrong_worker_and_session_counts_in_one_line(live_store):
+    for opt, value, says in (("--workers", "-1", "--workers -1: must be 0"), ("--max-sessions", "0",
+                                                                            "--max-sessions 0: must be at least 1")):
+        r = avdb("live", opt, value, "--db", live_store.path)
+        assert r.returncode == 1 and says in r.stderr and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_a_microphone_without_its_library_is_one_line(live_store, monkeypatch):
