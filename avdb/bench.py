@@ -427,8 +427,9 @@ def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dic
     """Live streaming (DESIGN §14) on one store: the test take nearest 4 s streamed at real time at
     the default 100 ms look-ahead (latency p95, dropped frames, × real time of the computing); how
     many such paced streams one ``avdb live`` server keeps at once without dropping a frame
-    (``streams_sustained``: its sessions in lock-step); and how many as separate ``avdb stream``
-    processes (``stream_processes_sustained``)."""
+    (``streams_sustained``: as ``avdb live`` runs by default, its sessions split between one engine
+    process per core, in lock-step within each; ``stream_server_workers`` of them); and how many as
+    separate ``avdb stream`` processes (``stream_processes_sustained``)."""
     from avdb.live.measure import paced_stream, server_sessions, sustained_streams
     from avdb.live.model import load_live_model
     from avdb.store import open_store
@@ -444,7 +445,11 @@ def stream_metrics(db: Path, *, say: Callable[[str], None] | None = None) -> dic
         say(f"stream: latency p95 {one['latency_ms']['p95']} ms, {one['dropped']} dropped, {one['x_realtime']}x "
             f"real time; {served['sessions_sustained']} paced sessions at once on one avdb live server, "
             f"{many['streams_sustained']} as separate processes, without a dropped frame")
+    from avdb.config import LiveConfig
+    from avdb.live.workers import auto_workers
+
     return {"stream_latency_p95_ms": one["latency_ms"]["p95"], "stream_dropped": one["dropped"],
+            "stream_server_workers": auto_workers(LiveConfig()),
             "stream_x_realtime": one["x_realtime"], "streams_sustained": served["sessions_sustained"],
             "stream_processes_sustained": many["streams_sustained"],
             "stream_runs": {"server": served["runs"], "processes": many["runs"]}}

@@ -187,11 +187,11 @@ class EnginePool:
 def worker_main(conn, spec: dict) -> None:
     """One engine worker: load the live model, say ``ready``, then synthesize the sessions it is
     given, a step per batch of messages (everything already in the pipe joins the step)."""
+    import signal
+
     from avdb.live.model import load_live_model
     from avdb.select.lockstep import one_blas_thread
     from avdb.store import open_store
-
-    import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the server's: it tells its workers to quit
     cfg = LiveConfig(**spec["cfg"])
