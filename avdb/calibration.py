@@ -27,11 +27,15 @@ def compute_calibration(conn) -> dict:
 
 
 def refresh_calibration(conn) -> dict | None:
-    """Compute and store the calibration inside the caller's write transaction; None (and nothing
-    stored) while the store has no training frames (before ``avdb split``)."""
+    """Compute and store the calibration inside the caller's write transaction (unless the one
+    stored already belongs to this training split: it would be computed again the same); None (and
+    nothing stored) while the store has no training frames (before ``avdb split``)."""
     from avdb.errors import StoreError
 
     state = calibration_io.calibration_state(conn)
+    stored = calibration_io.stored_calibration(conn, state)
+    if stored is not None:
+        return stored
     try:
         cal = compute_calibration(conn)
     except StoreError:

@@ -46,11 +46,14 @@ def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
         else:
             for k, r in enumerate(rs):
                 new[r[0]] = "validation" if k == len(rs) - 1 else "train"
+    was = {r[0]: r[2] for r in rows}
+    changed = {i: sp for i, sp in new.items() if was[i] != sp}
     for split in SPLITS:
-        ids = [i for i, sp in new.items() if sp == split]
+        ids = [i for i, sp in changed.items() if sp == split]
         if ids:
             duck.execute(f"UPDATE takes SET split = ? WHERE id IN ({', '.join('?' * len(ids))})", [split, *ids])
-    invalidate_stats(duck)
+    if changed:                       # the same split again keeps what was derived from it
+        invalidate_stats(duck)
     return split_counts(duck)
 
 

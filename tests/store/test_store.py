@@ -206,3 +206,30 @@ def test_a_store_that_shrank_after_a_removal_is_not_called_truncated(tmp_path, d
     s.close()
     with open_store(tmp_path / "a.duckdb") as s2, s2.connect() as conn:
         assert conn.exec_driver_sql("SELECT count(*) FROM takes").scalar() == 0
+
+
+def test_the_same_split_again_keeps_what_was_derived_from_it(store, session_copy, demo_corpus):
+    """``avdb split`` that assigns every take as it already was changes nothing, so the statistics
+    derived from the split (the ARKit calibration, fitted guides) stay; a split that moves a take
+    forgets them."""
+    from avdb.importer import import_path
+    from avdb.store import stats
+    from avdb.store.splits import assign_splits
+
+    takes = ("neutral", "s001_r1", "s001_r2", "s001_r3")
+    folder = session_copy(takes=takes)
+    listed = (demo_corpus / "takes.tsv").read_text(encoding="utf-8").splitlines()
+    (folder / "takes.tsv").write_text("\n".join(ln for ln in listed if ln.split("\t")[0] in ("take", *takes)) + "\n",
+                                      encoding="utf-8")
+    import_path(store, folder)
+    with store.write() as duck:
+        assign_splits(duck)
+        stats.put(duck, "probe", "s", {"kept": True})
+    with store.write() as duck:
+        counts = assign_splits(duck)
+        assert stats.get(duck, "probe", "s") == {"kept": True}
+        assert (counts["train"], counts["validation"]) == (2, 1), counts
+    with store.write() as duck:
+        assign_splits(duck, assignments=["s001_r1=none"])
+        assign_splits(duck)                              # back to the scheme: s001_r1 moved
+        assert stats.get(duck, "probe", "s") is None
