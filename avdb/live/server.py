@@ -203,7 +203,8 @@ class LocalEngines:
         engine = self._engines.pop(sid, None)
         if engine is not None:
             await self._synth(lambda: self.batcher.forget(engine))
-        await self._synth(self.model.remember)
+        if not self._engines:                  # the candidate memo is written while no session waits on it
+            await self._synth(self.model.remember)
 
     async def _synth(self, f):
         """``f()`` where the synthesis runs: on this thread (``in_loop``) or the worker thread."""

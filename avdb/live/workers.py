@@ -242,6 +242,7 @@ def _serve(conn, model, cfg: LiveConfig) -> None:
                 engine = engines.pop(sid, None)
                 if engine is not None:
                     engine.close()
+                if not engines:               # written while no session waits on this process
                     model.remember()
             elif sid in engines:
                 item = pending.setdefault(sid, [[], False])
