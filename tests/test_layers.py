@@ -8,6 +8,7 @@ too, except under ``if TYPE_CHECKING:``, which never runs), so a lazy import cou
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
 import re
 from pathlib import Path
@@ -99,7 +100,11 @@ def _imports(name: str) -> set[str]:
     return found
 
 
-GRAPH = {m: _imports(m) for m in MODULES}
+@functools.cache
+def graph() -> dict[str, set[str]]:
+    """Module → the avdb modules it imports (read once, by the first test that needs it, not at
+    collection: every pytest-xdist worker collects this file, one runs these tests)."""
+    return {m: _imports(m) for m in MODULES}
 
 
 def _in(module: str, layer: str) -> bool:
@@ -123,7 +128,7 @@ def test_no_import_circle():
         index[v] = low[v] = len(index)
         stack.append(v)
         on.add(v)
-        for w in sorted(GRAPH[v]):
+        for w in sorted(graph()[v]):
             if w not in index:
                 visit(w)
                 low[v] = min(low[v], low[w])
@@ -140,7 +145,7 @@ def test_no_import_circle():
             if len(comp) > 1:
                 circles.append(sorted(comp))
 
-    for v in sorted(GRAPH):
+    for v in sorted(graph()):
         if v not in index:
             visit(v)
     assert not circles, f"import circles: {circles}"
@@ -148,7 +153,7 @@ def test_no_import_circle():
 
 def _violations() -> set[tuple[str, str]]:
     bad = set()
-    for m, deps in GRAPH.items():
+    for m, deps in graph().items():
         for layer, banned in FORBIDDEN.items():
             if _in(m, layer):
                 bad.update((m, b) for d in deps for b in banned if _in(d, b))

@@ -7,20 +7,27 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import built_once, close_for_copy, store_copy
+
 
 @pytest.fixture(scope="session")
 def live_store(tmp_path_factory, demo_corpus):
-    """The small demo corpus imported, split (paper scheme) and with its phone aligner trained."""
-    from avdb.align.service import train_aligner
-    from avdb.importer import import_path
-    from avdb.store import init_store
-    from avdb.store.corpus_ops import paper_split
+    """The small demo corpus imported, split (paper scheme) and with its phone aligner trained:
+    this worker's own copy of the one built for the run."""
+    def build(folder: Path) -> None:
+        from avdb.align.service import train_aligner
+        from avdb.importer import import_path
+        from avdb.store import init_store
+        from avdb.store.corpus_ops import paper_split
 
-    store = init_store(tmp_path_factory.mktemp("live") / "live.duckdb")
-    import_path(store, demo_corpus)
-    with store.begin() as conn:
-        paper_split(conn)
-    train_aligner(store)
+        store = init_store(folder / "live.duckdb")
+        import_path(store, demo_corpus)
+        with store.begin() as conn:
+            paper_split(conn)
+        train_aligner(store)
+        close_for_copy(store)
+
+    store = store_copy(built_once(tmp_path_factory, "live", build) / "live.duckdb", tmp_path_factory.mktemp("live"))
     yield store
     store.close()
 
