@@ -86,9 +86,13 @@ def _write_in_worker(out: str) -> tuple[int, bool]:
     from pathlib import Path
 
     from avdb.corpus import workers
-    from avdb.corpus.demo import DemoConfig, generate_corpus
+    from avdb.corpus.demo import DemoConfig, generate, generate_corpus
 
-    folder = generate_corpus(Path(out), DemoConfig(sentences=20, reps=2, test_sentences=1, seed=3))
+    # "many" takes are PARALLEL_TAKES or more (outside a worker, two processes would write them);
+    # this worker lowers the bar to a 6-take corpus instead of writing 42 takes (seconds of CPU)
+    cfg = DemoConfig(sentences=2, reps=2, test_sentences=1, seed=3)
+    generate.PARALLEL_TAKES = 1 + cfg.sentences * cfg.reps + cfg.test_sentences
+    folder = generate_corpus(Path(out), cfg)
     return len(list(folder.glob("*.wav"))), "demo" in workers._POOLS
 
 
@@ -103,4 +107,4 @@ def test_a_corpus_written_inside_a_worker_process_nests_no_pool(tmp_path):
     # a spawned worker (a fork of this multi-threaded test process is not safe to run numpy in)
     with no_hang(120), ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
         wavs, nested = pool.submit(_write_in_worker, str(tmp_path)).result(timeout=110)
-    assert wavs == 42 and not nested
+    assert wavs == 6 and not nested
