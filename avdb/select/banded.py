@@ -7,7 +7,7 @@ definite and pentadiagonal, so an LDLᵀ factorisation without pivoting solves i
 
 Two implementations of the same arithmetic, operation for operation (so they agree bit for bit,
 which the tests check): numpy, looping over frames with every lane at once (no compile: a cold
-one-file ``avdb synth``), and a compiled loop (numba) for batches, where numba is loaded anyway.
+one-file ``avdb synth``), and a compiled loop (numba) for batches and for any process that has loaded numba anyway (:func:`use_compiled`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,15 @@ import functools
 import numpy as np
 
 COMPILED_MIN_FRAMES = 2000   # a batch with this many output frames solves compiled (same numbers)
+
+
+def use_compiled(frames: int) -> bool:
+    """Whether a batch of ``frames`` output frames solves with the compiled loop: from
+    ``COMPILED_MIN_FRAMES`` on, or at any size once numba is loaded in this process anyway (tune,
+    the demo, librosa's users). Never a different number, only a different speed."""
+    import sys
+
+    return frames >= COMPILED_MIN_FRAMES or "numba" in sys.modules
 
 
 @functools.lru_cache(maxsize=64)

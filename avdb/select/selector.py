@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avdb.config import FAP_IDS, SelectConfig
-from avdb.select.banded import COMPILED_MIN_FRAMES
+from avdb.select.banded import use_compiled
 from avdb.select.concatenate import concatenate
 from avdb.select.costs import join_costs, neighbour_table, target_costs
 from avdb.select.prefilter import CodedUnits, tier_tables, unit_hash
@@ -691,7 +691,7 @@ class Selector:
             q0 = np.r_[0, np.cumsum(b.lengths)]
             groups = self.contact_groups() if self.cfg.contact_keep else {}
             level = self.lip_level[rows] if self.cfg.lip_floor else None
-            compiled = len(frames) >= COMPILED_MIN_FRAMES      # a batch: the solve's numba loop (same numbers)
+            compiled = use_compiled(len(frames))                # the solve's numba loop (the same numbers)
             for k, a in enumerate(np.cumsum([0] + spans[:-1])):
                 seg = frames[a:a + spans[k]]
                 dt = float(np.median(np.diff(times[k]))) if len(times[k]) > 1 else 1 / 75
