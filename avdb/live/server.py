@@ -403,7 +403,7 @@ class LiveServer:
 
         async with serve(self.handler, host, port, process_request=self.process_request,
                          max_size=self.cfg.max_message_bytes, max_queue=8, ping_interval=20, ping_timeout=20,
-                         compression=None) as server:
+                         compression=None, close_timeout=2) as server:
             bound = server.sockets[0].getsockname()[1]
             if ready is not None:
                 ready(bound)
