@@ -280,14 +280,17 @@ class LiveServer:
         inbox = Inbox()                       # reading (and the clock of the first audio) starts now
         reader = asyncio.create_task(inbox.read(ws))
         self.engines.attach(loop)
-        sid_engine = await self.engines.open(self.aligner)
-        if sid_engine is None:
+        try:
+            sid_engine = await self.engines.open(self.aligner)
+        except Exception:                     # noqa: BLE001 — this session only
+            sid_engine = None
+        if sid_engine is None:                # its synthesis cannot start (no engine process is left)
             reader.cancel()
             self.active -= 1
             self.served -= 1
             self.refused += 1
-            self._say(f"session {sid} ({peer}): refused, no live engine worker is running")
-            await ws.close(1011, "no live engine is running (see the server's log)")
+            self._say(f"session {sid} ({peer}): refused, its synthesis could not start (is an engine process left?)")
+            await ws.close(1011, "the live engine could not start this session (see the server's log)")
             return
         out: asyncio.Queue = asyncio.Queue()
         origin: list[float] = []

@@ -62,6 +62,7 @@ class EnginePool:
         self.workers: list[_Worker] = []
         self._delivers: dict[int, dict[bool, Callable]] = {}   # sid → {ended?: deliver}
         self._where: dict[int, _Worker] = {}
+        self._failed: set[int] = set()        # sessions whose synthesis failed before they had a deliverer
         self._loop = None
         self._next = 1
         try:
@@ -116,15 +117,22 @@ class EnginePool:
 
     def hear(self, sid: int, x, deliver) -> None:
         self._delivers[sid][False] = deliver
+        if sid in self._failed:
+            deliver(None)
+            return
         self._send(self._where[sid], ("hear", sid, x))
 
     def end(self, sid: int, deliver) -> None:
         self._delivers[sid][True] = deliver
+        if sid in self._failed:
+            deliver(None)
+            return
         self._send(self._where[sid], ("end", sid))
 
     async def forget(self, sid: int) -> None:
         w = self._where.pop(sid, None)
         self._delivers.pop(sid, None)
+        self._failed.discard(sid)
         if w is not None:
             w.sessions.discard(sid)
             self._send(w, ("close", sid))
@@ -145,6 +153,8 @@ class EnginePool:
                 deliver = self._delivers.get(sid, {}).get(ended)
                 if deliver is not None:
                     deliver(frames)
+                elif frames is None and sid in self._delivers:   # failed before it sent anything
+                    self._failed.add(sid)
         except (EOFError, OSError):
             self._lost(w)
 

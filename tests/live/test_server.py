@@ -218,3 +218,26 @@ def test_sessions_whose_audio_arrives_within_the_step_gap_are_updated_together(l
     assert len(got) == 2 and all(f is not None and len(f) > 0 for f in got)
     for e in engines:
         e.close()
+
+
+def test_a_session_whose_synthesis_cannot_start_is_refused_with_one_line(server, pcm, live_model, monkeypatch):
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    srv, port = server
+    n = settled(srv)
+
+    def broken(**_):
+        raise RuntimeError("no engine")
+
+    with monkeypatch.context() as m:
+        m.setattr(live_model, "stream", broken)
+        with connect(url(port), open_timeout=10, close_timeout=5) as ws:
+            with pytest.raises(ConnectionClosed) as closed:
+                ws.send(chunks(pcm)[0])
+                ws.recv(timeout=20)
+    assert closed.value.rcvd is not None and closed.value.rcvd.code == 1011
+    log = wait_log(srv, n + 1)
+    assert len(log) == n + 1 and "could not start" in log[-1] and srv.active == 0
+    frames, _ = session(port, pcm)                    # … and the server goes on serving
+    assert len(frames) > 100
