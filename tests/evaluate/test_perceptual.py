@@ -7,35 +7,14 @@ import pytest
 
 from avdb.config import FAP_IDS
 from avdb.evaluate.perceptual import bilabial_closure, closure, lag_frames, perceptual
+from tests.evaluate import talkers
 
 C51, C52 = FAP_IDS.index(51), FAP_IDS.index(52)
-FPS = 75.0
 
 
-def talker(seed: int = 0, n_takes: int = 3, n: int = 300):
-    """Recorded streams with a lip closure (FAP 51 + 52 > 0) on every /p b m/ and smooth motion."""
-    rng = np.random.default_rng(seed)
-    frames, takes, times, ph = [], [], [], {"take_id": [], "phone": [], "start_s": [], "end_s": []}
-    for k in range(n_takes):
-        t = np.arange(n) / FPS
-        x = np.cumsum(rng.normal(size=(n, 15)), axis=0)
-        x = np.apply_along_axis(lambda c: np.convolve(c, np.ones(9) / 9, mode="same"), 0, x)
-        b = 0.0
-        while b < t[-1] - 0.2:
-            d = rng.uniform(0.06, 0.15)
-            p = str(rng.choice(["p", "b", "m", "aa", "s", "iy"]))
-            ph["take_id"].append(k)
-            ph["phone"].append(p)
-            ph["start_s"].append(b)
-            ph["end_s"].append(b + d)
-            m = (t >= b) & (t < b + d)
-            x[m, C51] = (80 if p in "pbm" else -40) + rng.normal(0, 3, m.sum())
-            x[m, C52] = (120 if p in "pbm" else -60) + rng.normal(0, 3, m.sum())
-            b += d
-        frames.append(x)
-        takes.append(np.full(n, k))
-        times.append(t)
-    return np.vstack(frames), np.concatenate(takes), np.concatenate(times), {k: np.array(v) for k, v in ph.items()}
+def talker(seed: int = 0):
+    """Bilabials among open vowels and a fricative only: the recorded closures are the lips' only ones."""
+    return talkers.talker(seed, phones=("p", "b", "m", "aa", "s", "iy"))
 
 
 def test_a_stream_that_never_closes_gets_no_closure():
