@@ -4,7 +4,6 @@ with one log line while the server keeps serving the others. Every test is bound
 
 from __future__ import annotations
 
-import asyncio
 import json
 import socket
 import time
@@ -18,6 +17,7 @@ from avdb.config import LiveConfig
 from avdb.corpus.audio import read_wav
 from avdb.live.server import LiveServer, ServerThread
 from avdb.retarget.arkit import ARKIT_NAMES
+from tests.live.clients import burst
 
 CFG = LiveConfig(drop_margin_ms=60_000, max_sessions=4, send_queue_s=0.5, idle_timeout_s=5)
 
@@ -164,30 +164,9 @@ def test_a_client_that_does_not_read_is_ended_as_too_slow(server, pcm):
 
 
 def test_fifty_connections_at_once_are_served_or_refused_cleanly(server, pcm):
-    from websockets.asyncio.client import connect
-    from websockets.exceptions import ConnectionClosed
-
     srv, port = server
     n = settled(srv)
-    short = pcm[: 32 * 400]                            # 0.4 s each
-
-    async def one() -> str:
-        try:
-            async with connect(url(port), open_timeout=20, close_timeout=5) as ws:
-                for c in chunks(short):
-                    await ws.send(c)
-                await ws.send(json.dumps({"end": True}))
-                while True:
-                    m = json.loads(await ws.recv())
-                    if m.get("end"):
-                        return "served"
-        except ConnectionClosed as exc:
-            return "refused" if exc.rcvd is not None and exc.rcvd.code == 1013 else f"closed {exc.rcvd}"
-
-    async def all_at_once():
-        return await asyncio.wait_for(asyncio.gather(*[one() for _ in range(50)]), timeout=120)
-
-    outcome = asyncio.run(all_at_once())
+    outcome = burst(port, pcm[: 32 * 400], 50)         # 50 connections at once, 0.4 s each
     assert set(outcome) <= {"served", "refused"}, outcome
     assert outcome.count("served") >= 1 and outcome.count("refused") >= 1
     log = wait_log(srv, n + 50)

@@ -22,6 +22,7 @@ from avdb.corpus.audio import read_wav
 from avdb.errors import AvdbError
 from avdb.live.server import LiveServer, ServerThread
 from avdb.live.workers import EnginePool
+from tests.live.clients import burst
 
 CFG = LiveConfig(drop_margin_ms=60_000, max_sessions=4, send_queue_s=2.0, idle_timeout_s=10)
 
@@ -86,31 +87,6 @@ def _run_clients(conns, pcms, stop_after, between) -> list:
     return results
 
 
-def _burst(port: int, pcm: bytes, n: int) -> list[str]:
-    """``n`` clients connecting at once, each sending ``pcm``: "served" or "refused" (1013) each."""
-    import asyncio
-
-    from websockets.asyncio.client import connect
-    from websockets.exceptions import ConnectionClosed
-
-    async def one() -> str:
-        try:
-            async with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=20, close_timeout=5) as ws:
-                for a in range(0, len(pcm), 1280):
-                    await ws.send(pcm[a:a + 1280])
-                await ws.send(json.dumps({"end": True}))
-                while not json.loads(await ws.recv()).get("end"):
-                    pass
-                return "served"
-        except ConnectionClosed as exc:
-            return "refused" if exc.rcvd is not None and exc.rcvd.code == 1013 else f"closed {exc.rcvd}"
-
-    async def all_at_once():
-        return await asyncio.wait_for(asyncio.gather(*[one() for _ in range(n)]), timeout=120)
-
-    return asyncio.run(all_at_once())
-
-
 def _settle(srv, timeout: float = 20.0) -> None:
     """Wait until no session of ``srv`` is running (each has ended and said its line)."""
     end = time.monotonic() + timeout
@@ -148,7 +124,7 @@ def test_sessions_run_in_two_worker_processes_and_a_dead_worker_ends_only_its_ow
             a, b = _weights(frames), _weights(alone)           # (the same audio decided at other moments: close)
             assert np.corrcoef(a[:, 0], b[:, 0])[0, 1] > 0.9 and np.abs(a - b).mean() < 0.03
 
-        outcome = _burst(thread.port, pcm[: 32 * 400], 50)           # 50 connections at once, 0.4 s each
+        outcome = burst(thread.port, pcm[: 32 * 400], 50)           # 50 connections at once, 0.4 s each
         assert set(outcome) <= {"served", "refused"} and outcome.count("refused") >= 1, outcome
         _settle(srv)
         assert sum(w.served for w in pool.workers) == 2 + outcome.count("served")
