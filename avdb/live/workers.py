@@ -8,7 +8,7 @@ second and 200 MB) and synthesizes the sessions given to it in lock-step, as one
 
 The wire, one :func:`multiprocessing.Pipe` per worker, in order:
 
-- to a worker: ``("open", sid, aligner)``, ``("hear", sid, samples)``, ``("end", sid)``,
+- to a worker: ``("load",)`` once (its turn to read the store), then ``("open", sid, aligner)``, ``("hear", sid, samples)``, ``("end", sid)``,
   ``("close", sid)``, ``("quit",)``;
 - from it: ``("loaded", None)`` (the store is closed again: the next worker may open it) and
   ``("ready", front end kind)``, or ``("error", message)``; then
@@ -31,8 +31,10 @@ START_TIMEOUT_S = 180.0     # a worker loads the model in this long, or the serv
 
 
 def auto_workers(cfg: LiveConfig) -> int:
-    """``--workers 0``: one engine process per core, at most one per session the server admits."""
-    return max(1, min(os.cpu_count() or 1, cfg.max_sessions))
+    """``--workers 0``: one engine process per core this process may run on, at most one per session
+    the server admits."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(cores, cfg.max_sessions))
 
 
 @dataclass
@@ -66,13 +68,15 @@ class EnginePool:
         self._loop = None
         self._next = 1
         try:
-            for i in range(workers):          # one at a time: a worker reading the store keeps the others out
+            for i in range(workers):          # all start (and import) at once …
                 mine, theirs = ctx.Pipe(duplex=True)
                 p = ctx.Process(target=worker_main, args=(theirs, spec), name=f"avdb-live-engine-{i + 1}", daemon=True)
                 p.start()
                 theirs.close()
                 self.workers.append(_Worker(i + 1, p, mine))
-                self._hear_from(self.workers[-1], "loaded")
+            for w in self.workers:            # … and read the store one at a time (a reader keeps the others out)
+                w.conn.send(("load",))
+                self._hear_from(w, "loaded")
             kinds = {self._hear_from(w, "ready") for w in self.workers}
         except BaseException:
             self.close()
@@ -204,8 +208,14 @@ def worker_main(conn, spec: dict) -> None:
     from avdb.store import open_store
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the server's: it tells its workers to quit
+    import avdb.live.engine  # noqa: F401  (what loading needs, imported while another worker reads the store)
+    import avdb.live.frontend  # noqa: F401
+    import avdb.synthesis.synthesizer  # noqa: F401
+
     cfg = LiveConfig(**spec["cfg"])
     try:
+        if conn.recv() != ("load",):          # the server's turn-taking: now this worker may open the store
+            return
         with open_store(spec["db"]) as store:
             model = load_live_model(store, method=spec["method"], warm=False)
         conn.send(("loaded", None))          # the next worker may open the store
