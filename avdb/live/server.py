@@ -8,10 +8,13 @@
   lines shape ``{"t", "phone", "latency_ms", "weights"}`` plus ``"faps"`` (the 15 FAPs the page
   draws), and after the last frame ``{"end": true, "summary": {…}}``.
 
-Sessions share the store's warm model and are synthesized in lock-step on the event loop's thread
-(or one worker thread: ``in_loop=False``) by :class:`Batcher`: one search, one rendering and one ARKit
-map for every session with frames due. At most ``LiveConfig.max_sessions`` run at once; more connections are closed at once
-with code 1013 ("try again later"). A session ends with one log line, and the server goes on
+The sessions' synthesis runs in engine processes (:class:`avdb.live.workers.EnginePool`, ``--workers
+N``), or in this process (:class:`LocalEngines`: ``--workers 1``, on the event loop's thread or one
+worker thread, ``in_loop=False``); either way in lock-step (:func:`avdb.live.engine.synthesize_step`:
+one search, one rendering and one ARKit map for every session of a process with frames due). This
+process keeps the page, the connections, the clocks and the deadlines. At most
+``LiveConfig.max_sessions`` run at once; more connections are closed at once with code 1013 ("try
+again later"). A session ends with one log line, and the server goes on
 serving the others, when its client disconnects, sends a malformed message (a text message that
 is not ``{"end": true}``, an odd-length binary one) or one over ``max_message_bytes`` (1009), goes
 quiet for ``idle_timeout_s``, or reads too slowly (frames waiting and none taken for ``send_queue_s``:
@@ -176,14 +179,12 @@ class LocalEngines:
         self.batcher = Batcher(self.executor, gap_s=step_gap_s)
         self._engines: dict[int, object] = {}
         self._next = 1
-        self._loop = None
 
     def start(self, aligner: str) -> str:
         """The front end kind ``aligner`` gives (a pocketsphinx decoder ready per session it needs one)."""
         return self.model.ready_for(aligner, self.cfg.max_sessions)
 
     def attach(self, loop) -> None:
-        self._loop = loop
         if self.in_loop:
             self.batcher.loop = loop
 

@@ -64,7 +64,7 @@ class EnginePool:
         self.workers: list[_Worker] = []
         self._delivers: dict[int, dict[bool, Callable]] = {}   # sid → {ended?: deliver}
         self._where: dict[int, _Worker] = {}
-        self._failed: set[int] = set()        # sessions whose synthesis failed before they had a deliverer
+        self._failed: set[int] = set()        # sessions whose synthesis failed (their messages get None)
         self._loop = None
         self._next = 1
         try:
@@ -142,8 +142,7 @@ class EnginePool:
             self._send(w, ("close", sid))
 
     def _send(self, w: _Worker, msg) -> None:
-        if not w.alive:
-            self._fail(w)
+        if not w.alive:                       # its sessions have failed already (_lost)
             return
         try:
             w.conn.send(msg)
@@ -154,11 +153,12 @@ class EnginePool:
         try:
             while w.alive and w.conn.poll():
                 _, sid, frames, ended = w.conn.recv()
+                if frames is None:
+                    self._fail(sid)
+                    continue
                 deliver = self._delivers.get(sid, {}).get(ended)
                 if deliver is not None:
                     deliver(frames)
-                elif frames is None and sid in self._delivers:   # failed before it sent anything
-                    self._failed.add(sid)
         except (EOFError, OSError):
             self._lost(w)
 
@@ -170,13 +170,18 @@ class EnginePool:
             self._loop.remove_reader(w.conn.fileno())
         self.say(f"live engine worker {w.index} (pid {w.process.pid}) ended unexpectedly (exit code "
                  f"{w.process.exitcode}); its {len(w.sessions)} session(s) end, the other workers go on")
-        self._fail(w)
-
-    def _fail(self, w: _Worker) -> None:
         for sid in list(w.sessions):
-            for deliver in self._delivers.get(sid, {}).values():
-                deliver(None)
-                break
+            self._fail(sid)
+
+    def _fail(self, sid: int) -> None:
+        """Session ``sid``'s synthesis failed: it ends now (None to its deliverer), or at its next
+        message when it has none yet."""
+        if sid not in self._delivers:         # forgotten already
+            return
+        self._failed.add(sid)
+        for deliver in self._delivers[sid].values():
+            deliver(None)
+            break
 
     def close(self) -> None:
         for w in self.workers:
