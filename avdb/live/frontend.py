@@ -113,8 +113,7 @@ class AutoFrontEnd:
         if final or mfcc.audio_s >= self.decide_s:
             self.decided = True
             other = self.fronts.pop("generic" if self.choice == "corpus" else "corpus")
-            other.finish(mfcc)
-            other.close()
+            other.close()                    # its hypothesis is never asked for again: not decoded to the end
 
     def accept(self, samples: np.ndarray, mfcc) -> None:
         for f in self.fronts.values():

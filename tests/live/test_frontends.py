@@ -153,3 +153,23 @@ def test_a_long_generic_stream_is_cut_into_utterances_and_keeps_up(live_model):
     engine.close()
     assert len(bases) >= 2 and n == int(np.floor(len(x) / 16000 * 60)) + 1
     assert len([p for p in engine.phones if p != "sil"]) > 100
+
+
+def test_auto_does_not_decode_the_front_end_it_drops(live_model, test_take, monkeypatch):
+    """At the decision the front end not chosen stops as it is: decoding it to the end (its result
+    never used) cost a real voice's first stream 40 ms in one update, and 11 dropped frames."""
+    from avdb.corpus.audio import read_wav
+    from avdb.live.corpus_frontend import CorpusFrontEnd
+
+    wav = VOICES / "mfa_michael.wav"
+    if not wav.exists():
+        pytest.skip("../shared/data/voices is not present")
+    finished = []
+    real_finish = CorpusFrontEnd.finish
+    monkeypatch.setattr(CorpusFrontEnd, "finish", lambda self, mfcc: (finished.append(self), real_finish(self, mfcc)))
+    x = read_wav(wav).samples
+    engine = live_model.stream(aligner="auto")
+    n = sum(len(engine.feed(x[a:a + 320])) for a in range(0, len(x), 320)) + len(engine.finish())
+    engine.close()
+    assert engine.front.name == "generic" and n == int(np.floor(len(x) / 16000 * 60)) + 1
+    assert finished == []                       # the corpus front end was dropped, not decoded to the end
