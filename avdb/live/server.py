@@ -26,6 +26,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import signal
 import socket
 import threading
 import time
@@ -411,10 +412,11 @@ class LiveServer:
             bound = server.sockets[0].getsockname()[1]
             if ready is not None:
                 ready(bound)
-            if stop is None:
-                await asyncio.Future()
-            else:
-                await stop.wait()
+            if stop is None:                   # the command: SIGTERM (a service manager's stop) ends it as Ctrl-C does
+                stop = asyncio.Event()
+                with contextlib.suppress(ValueError, RuntimeError, NotImplementedError):   # (not the main thread)
+                    asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, stop.set)
+            await stop.wait()
 
 
 class Inbox:
@@ -566,5 +568,7 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
                         "using the port? try --port 0 or another") from None
     except KeyboardInterrupt:
         say("avdb live: stopped")
+    else:
+        say("avdb live: stopped (SIGTERM)")
     finally:
         server.engines.close()

@@ -8,6 +8,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from tests.cli_runner import run_avdb as avdb
 
@@ -68,19 +69,27 @@ def test_live_refuses_a_port_it_cannot_use(live_store):
     assert r.returncode == 1 and "--port 70000" in r.stderr
 
 
-def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c(live_store, test_take, tmp_path):
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM"])
+def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c_or_sigterm(live_store, test_take,
+                                                                                      tmp_path, stop):
+    """Ctrl-C once a session is done; SIGTERM (what a service manager sends) while one is open, which
+    the server closes as going away (1001). Either way: exit 0, one line, no process left."""
     import re
     import shutil
     import signal
 
+    from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
 
     from avdb.corpus.audio import read_wav
 
     live_store.close()
     db = shutil.copy(live_store.path, tmp_path / "live.duckdb")
+    # As from a terminal: Ctrl-C reaches the server even where this run's own SIGINT is ignored (a
+    # shell's background job).
     proc = subprocess.Popen([sys.executable, "-m", "avdb", "live", "--port", "0", "--workers", "2", "--aligner",
-                             "corpus", "--db", str(db)], stderr=subprocess.PIPE, text=True)
+                             "corpus", "--db", str(db)], stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = proc.stderr.readline()
         port = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
@@ -91,16 +100,25 @@ def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c(live_
         with connect(f"ws://127.0.0.1:{port.group(1)}/ws", open_timeout=20) as ws:
             for a in range(0, len(pcm), 1280):
                 ws.send(pcm[a:a + 1280])
-            ws.send(json.dumps({"end": True}))
-            while not json.loads(ws.recv(timeout=60)).get("end"):
-                frames += 1
-        assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1
-        proc.send_signal(signal.SIGINT)
-        rest = proc.stderr.read()
-        assert proc.wait(30) == 0 and "avdb live: stopped" in rest and "Traceback" not in rest, rest
+            if stop == "SIGTERM":
+                json.loads(ws.recv(timeout=60))              # the session is under way
+                proc.send_signal(signal.SIGTERM)
+                with pytest.raises(ConnectionClosed) as closed:
+                    while True:
+                        ws.recv(timeout=30)
+                assert closed.value.rcvd is not None and closed.value.rcvd.code == 1001
+            else:
+                ws.send(json.dumps({"end": True}))
+                while not json.loads(ws.recv(timeout=60)).get("end"):
+                    frames += 1
+                assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1
+                proc.send_signal(signal.SIGINT)
+        _, rest = proc.communicate(timeout=30)
+        assert proc.returncode == 0 and "avdb live: stopped" in rest and "Traceback" not in rest, rest
     finally:
         if proc.poll() is None:
             proc.kill()
+
     def running(pid: int) -> bool:
         try:
             return "zombie" not in open(f"/proc/{pid}/status").read()
