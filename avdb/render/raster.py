@@ -6,6 +6,8 @@ edges. Work is confined to each shape's bounding box, so a frame of the face cos
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -35,15 +37,20 @@ class Canvas:
         self.img = start.copy()
 
     def _box(self, pts: np.ndarray, pad: float):
+        return self._span(float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()),
+                          float(pts[:, 1].max()), pad)
+
+    def _span(self, xmin: float, xmax: float, ymin: float, ymax: float, pad: float):
         s = self.ss
-        x0 = max(int(np.floor((pts[:, 0].min() - pad) * s)), 0)
-        x1 = min(int(np.ceil((pts[:, 0].max() + pad) * s)) + 1, self.img.shape[1])
-        y0 = max(int(np.floor((pts[:, 1].min() - pad) * s)), 0)
-        y1 = min(int(np.ceil((pts[:, 1].max() + pad) * s)) + 1, self.img.shape[0])
+        x0 = max(math.floor((xmin - pad) * s), 0)
+        x1 = min(math.ceil((xmax + pad) * s) + 1, self.img.shape[1])
+        y0 = max(math.floor((ymin - pad) * s), 0)
+        y1 = min(math.ceil((ymax + pad) * s) + 1, self.img.shape[0])
         if x1 <= x0 or y1 <= y0:
             return None
-        ys, xs = np.mgrid[y0:y1, x0:x1]
-        return (slice(y0, y1), slice(x0, x1)), (xs + 0.5) / s, (ys + 0.5) / s
+        xs = (np.arange(x0, x1) + 0.5) / s       # pixel centres: a row and a column that broadcast
+        ys = (np.arange(y0, y1)[:, None] + 0.5) / s
+        return (slice(y0, y1), slice(x0, x1)), xs, ys
 
     def fill(self, pts: np.ndarray, color) -> None:
         """Fill a closed polygon [n, 2] (even-odd rule)."""
@@ -54,7 +61,7 @@ class Canvas:
         if box is None:
             return
         sl, px, py = box
-        inside = np.zeros(px.shape, bool)
+        inside = np.zeros((py.shape[0], px.shape[-1]), bool)
         a, b = pts, np.roll(pts, -1, axis=0)
         for (xa, ya), (xb, yb) in zip(a, b):
             if ya == yb:
@@ -72,17 +79,18 @@ class Canvas:
         if closed:
             pts = np.vstack([pts, pts[:1]])
         r = width / 2
-        for a, b in zip(pts[:-1], pts[1:]):      # each segment in its own small box
-            box = self._box(np.array([a, b]), r + 1)
+        rgb = _u8(color)
+        xy = pts.tolist()
+        for (xa, ya), (xb, yb) in zip(xy[:-1], xy[1:]):      # each segment in its own small box
+            box = self._span(min(xa, xb), max(xa, xb), min(ya, yb), max(ya, yb), r + 1)
             if box is None:
                 continue
             sl, px, py = box
-            (xa, ya), (xb, yb) = a, b
             dx, dy = xb - xa, yb - ya
             L2 = dx * dx + dy * dy or 1e-12
             t = np.clip(((px - xa) * dx + (py - ya) * dy) / L2, 0, 1)
             hit = (px - xa - t * dx) ** 2 + (py - ya - t * dy) ** 2 <= r * r
-            self.img[sl][hit] = _u8(color)
+            self.img[sl][hit] = rgb
 
     def rgb(self) -> np.ndarray:
         """[h, w, 3] uint8, box-filtered from the supersampled canvas."""
