@@ -34,7 +34,8 @@ def analysis_basis(cfg: MfccConfig = MfccConfig()) -> AnalysisBasis:
     sr = cfg.sample_rate
     win = int(round(cfg.window_s * sr))
     n_fft = 1 << (win - 1).bit_length()
-    window = librosa.util.pad_center(librosa.filters.get_window("hann", win, fftbins=True), size=n_fft)
+    lpad = (n_fft - win) // 2      # librosa.util.pad_center's zeros (that module compiles numba kernels on import)
+    window = np.pad(librosa.filters.get_window("hann", win, fftbins=True), (lpad, n_fft - win - lpad))
     mel = librosa.filters.mel(sr=sr, n_fft=n_fft, n_mels=cfg.n_mels, fmin=cfg.fmin, fmax=min(cfg.fmax, sr / 2))
     dct = scipy.fft.dct(np.eye(cfg.n_mels), axis=0, type=2, norm="ortho")[: cfg.n_mfcc + 1]
     return AnalysisBasis(np.asarray(window, np.float64), mel.astype(np.float32), dct, int(round(cfg.hop_s * sr)))

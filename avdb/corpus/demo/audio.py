@@ -70,19 +70,54 @@ def resonance(freqs: np.ndarray, fc: np.ndarray, bw: float) -> np.ndarray:
     return h
 
 
+def _hann(n_fft: int) -> np.ndarray:
+    from scipy.signal import get_window
+
+    return get_window("hann", n_fft, fftbins=True)      # librosa.filters.get_window's (periodic) Hann
+
+
+def stft(y: np.ndarray, *, n_fft: int = N_FFT, hop: int = HOP) -> np.ndarray:
+    """librosa.stft(y, n_fft, hop_length, center=True) of float32 ``y``, step for step in numpy
+    (zero-padded frames · periodic Hann, float64 FFT, stored as complex64): [n_fft // 2 + 1, frames]
+    (the same numbers; tested). librosa's own first call compiles a dozen numba kernels the demo
+    never uses, ≈ 15 s on a fresh install."""
+    ypad = np.pad(np.asarray(y), n_fft // 2)
+    frames = np.lib.stride_tricks.sliding_window_view(ypad, n_fft)[::hop]
+    return np.fft.rfft(_hann(n_fft) * frames, axis=1).astype(np.complex64).T
+
+
+def istft(S: np.ndarray, *, n: int, n_fft: int = N_FFT, hop: int = HOP) -> np.ndarray:
+    """librosa.istft(S, n_fft, hop_length, length=n) (centred) step for step in numpy: windowed
+    inverse FFTs overlap-added in frame order, divided by the window's sum-square envelope where it
+    is above the smallest normal number (the same numbers; tested)."""
+    window = _hann(n_fft)
+    n_frames = min(S.shape[1], int(np.ceil((n + 2 * (n_fft // 2)) / hop)))
+    real = np.float32 if S.dtype == np.complex64 else np.float64
+    frames = window[:, None] * np.fft.irfft(S[:, :n_frames], n=n_fft, axis=0)
+    total = n_fft + hop * (n_frames - 1)
+    y = np.zeros(max(total, n + n_fft // 2), dtype=real)
+    envelope = np.zeros(total, dtype=real)
+    for k in range(n_frames):
+        y[k * hop:k * hop + n_fft] += frames[:, k]
+        envelope[k * hop:k * hop + n_fft] += window ** 2
+    y = y[n_fft // 2:n_fft // 2 + n]
+    envelope = np.pad(envelope[n_fft // 2:], (0, max(0, n - (total - n_fft // 2))))[:n]
+    nonzero = envelope > np.finfo(envelope.dtype).tiny
+    y[nonzero] /= envelope[nonzero]
+    return y
+
+
 def synthesize(segments: list[tuple[str, float, float]], duration_s: float,
                rng: np.random.Generator, *, f0: float = 120.0) -> np.ndarray:
     """Speech samples [shape=(round(duration_s·16000),)] for ``segments``."""
-    import librosa
-
     n = int(round(duration_s * SR))
     pitch = f0_contour(n, rng, f0)
     phase = np.cumsum(pitch / SR)
     pulses = np.diff(np.floor(phase), prepend=0.0)
     glottal = np.convolve(pulses, np.hanning(24), mode="same")
     noise = rng.normal(0, 0.3, n)
-    V = librosa.stft(glottal.astype(np.float32), n_fft=N_FFT, hop_length=HOP, center=True)
-    N = librosa.stft(noise.astype(np.float32), n_fft=N_FFT, hop_length=HOP, center=True)
+    V = stft(glottal.astype(np.float32))
+    N = stft(noise.astype(np.float32))
     n_frames = V.shape[1]
     _, formants, voiced, namp, nc, nbw, nasal = control_tracks(segments, n_frames, rng)
     freqs = np.linspace(0, SR / 2, V.shape[0])
@@ -94,6 +129,6 @@ def synthesize(segments: list[tuple[str, float, float]], duration_s: float,
     band = np.exp(-0.5 * ((freqs[None, :] - nc[:, None]) / np.maximum(nbw[:, None], 1.0)) ** 2)
     band = np.where((nc == 0)[:, None], hv / (hv.max(axis=1, keepdims=True) + 1e-9), band)
     Y = V * (hv * voiced[:, None]).T * 0.02 + N * (band * namp[:, None]).T
-    y = librosa.istft(Y, hop_length=HOP, n_fft=N_FFT, length=n)
+    y = istft(Y, n=n)
     y += rng.normal(0, 1e-4, n)
     return (0.5 * y / (np.abs(y).max() + 1e-9)).astype(np.float32)
