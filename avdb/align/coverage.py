@@ -107,12 +107,18 @@ def silence_coverage(energy_db: np.ndarray, *, levels: tuple[float, float], min_
 def frame_energy_db(samples, *, rate: int = 16000) -> np.ndarray:
     """Frame energies [T] in dB (RMS over the MFCC window, at the MFCC hop: the self-labelling
     aligner's frames)."""
-    import librosa
-
     from avdb.config import MfccConfig
 
     cfg = MfccConfig()                  # the self-labelling features' hop is the MFCC hop
     hop = int(round(cfg.hop_s * rate))
     win = 1 << (int(round(cfg.window_s * rate)) - 1).bit_length()
-    rms = librosa.feature.rms(y=np.asarray(samples, np.float32), frame_length=win, hop_length=hop, center=True)[0]
-    return 20 * np.log10(np.maximum(rms, 1e-10))
+    return 20 * np.log10(np.maximum(frame_rms(samples, frame_length=win, hop=hop), 1e-10))
+
+
+def frame_rms(samples, *, frame_length: int, hop: int) -> np.ndarray:
+    """RMS of each centred frame [n_frames] (zero padding): librosa.feature.rms(y, frame_length,
+    hop_length, center=True) step for step, the same numbers (tested); librosa's framing module
+    compiles numba kernels on its first import (≈ 15 s on a fresh install) that avdb never uses."""
+    y = np.pad(np.asarray(samples, np.float32), frame_length // 2)
+    frames = np.lib.stride_tricks.sliding_window_view(y, frame_length)[::hop].T   # [frame_length, n_frames]
+    return np.sqrt(np.mean(np.square(frames, dtype=np.float32), axis=-2))
