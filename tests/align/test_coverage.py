@@ -9,6 +9,7 @@ import pytest
 from avdb.align.coverage import frame_energy_db, frame_rms
 
 
+@pytest.mark.xdist_group("librosa")
 @pytest.mark.parametrize("n", [1, 513, 16000, 48123])
 def test_frame_rms_is_librosas_bit_for_bit(n):
     librosa = pytest.importorskip("librosa")

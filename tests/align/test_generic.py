@@ -143,6 +143,7 @@ def test_hprc_boundaries_from_the_text_agree_with_the_files_labels():
 
 
 @needs_hprc
+@pytest.mark.xdist_group("librosa")
 def test_fast_speech_still_aligns_and_the_split_fallback_stays_inside_the_words():
     import librosa
 

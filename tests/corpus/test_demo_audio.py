@@ -11,6 +11,7 @@ import pytest
 from avdb.corpus.demo.audio import HOP, N_FFT, istft, stft
 
 
+@pytest.mark.xdist_group("librosa")
 @pytest.mark.parametrize("n", [100, 512, 1001, 23457])
 def test_stft_and_istft_are_librosas_bit_for_bit(n):
     librosa = pytest.importorskip("librosa")

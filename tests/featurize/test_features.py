@@ -202,6 +202,7 @@ def test_face_markers_place_fdps_by_fap_times_fapu():
     assert chin[1] == pytest.approx(-62.0 - 100 * 30 / 1024)
 
 
+@pytest.mark.xdist_group("librosa")     # one worker compiles librosa's numba kernels (pyproject.toml)
 def test_mfcc_equals_librosa_feature_mfcc():
     """The numpy MFCC with librosa's bases is librosa.feature.mfcc (float32 rounding of the DCT)."""
     import librosa
