@@ -61,6 +61,13 @@ def close_for_copy(store) -> None:
     store.close()
 
 
+def own_copy(store, dest_dir: Path):
+    """A writable copy of the open shared ``store`` under ``dest_dir``, for a test that writes:
+    the shared store stays as built for every later test of this worker."""
+    close_for_copy(store)
+    return store_copy(store.path, dest_dir)
+
+
 @pytest.fixture(scope="session")
 def demo_corpus(tmp_path_factory) -> Path:
     """A demo session folder: 4 sentences × 3 repetitions + 2 test sentences + a neutral take.
@@ -93,6 +100,17 @@ def built_store(tmp_path_factory, demo_corpus):
     folder = built_once(tmp_path_factory, "store", build)
     store = store_copy(folder / "avdb.duckdb", tmp_path_factory.mktemp("store"))
     return store, pickle.loads((folder / "evaluation.pickle").read_bytes())
+
+
+@pytest.fixture
+def built_copy(built_store, tmp_path):
+    """This test's own writable copy of the built store (runs, statistics or splits it writes are
+    seen by no other test)."""
+    dest = tmp_path / "built-copy"
+    dest.mkdir()
+    store = own_copy(built_store[0], dest)
+    yield store
+    store.close()
 
 
 @pytest.fixture

@@ -33,11 +33,9 @@ def aligner_store(built_store, tmp_path_factory):
     """A copy of the built store with an aligner trained (the shared one stays without: other
     tests in this worker need a store that has none)."""
     from avdb.align.service import train_aligner
-    from tests.conftest import close_for_copy, store_copy
+    from tests.conftest import own_copy
 
-    shared, _ = built_store
-    close_for_copy(shared)
-    store = store_copy(shared.path, tmp_path_factory.mktemp("aligner"))
+    store = own_copy(built_store[0], tmp_path_factory.mktemp("aligner"))
     seen = []
     train_aligner(store, progress=lambda stage, done, total: seen.append((stage, done, total)))
     # a long step shows what it is doing: every round's state fits, counting up to their total

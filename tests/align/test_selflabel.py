@@ -14,6 +14,7 @@ import pytest
 
 from avdb.errors import AvdbError, InputError
 from tests.cli_runner import run_avdb
+from tests.conftest import own_copy
 
 
 def _text_only(src, dest, *, keep_textgrids=()):
@@ -139,7 +140,9 @@ def test_exported_textgrids_reimport_with_replace(aligned, tmp_path):
     np.testing.assert_allclose([r[3:] for r in a], [r[3:] for r in b], atol=1e-5)
     with pytest.raises(InputError, match="--replace"):
         import_path(store, copy)                          # into the aligned store: changed content
-    assert import_path(store, copy, replace=True).status == "replaced"
+    mine = own_copy(store, tmp_path)                      # replaced in a copy: the module's store stays aligned
+    assert import_path(mine, copy, replace=True).status == "replaced"
+    mine.close()
 
 
 def test_mixed_session_keeps_its_textgrids_and_aligns_the_rest(session_copy, demo_corpus, store):

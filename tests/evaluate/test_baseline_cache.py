@@ -17,10 +17,10 @@ def test_a_later_evaluate_reads_the_stored_phone_window_model(built_store, monke
     assert again["baseline_models"] == first["baseline_models"]
 
 
-def test_a_stored_model_of_another_training_split_is_refitted(built_store, monkeypatch):
+def test_a_stored_model_of_another_training_split_is_refitted(built_store, built_copy, monkeypatch):
     from avdb.evaluate import run
 
-    store, first = built_store
+    store, first = built_copy, built_store[1]
     with store.begin() as conn:           # as if the training split had changed since the fit
         conn.exec_driver_sql("UPDATE stats_cache SET state = 'stale' WHERE key LIKE 'phone_window_baseline:%'")
     store._memo.clear()

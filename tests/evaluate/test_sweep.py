@@ -13,38 +13,27 @@ from avdb.store import open_store, runs_io
 from avdb.store.schema import SCHEMA_VERSION
 
 
-@pytest.fixture
-def store_copy(built_store, tmp_path):
-    store, _ = built_store
-    with store.begin() as conn:
-        conn.exec_driver_sql("CHECKPOINT")
-    shutil.copy(store.path, tmp_path / "copy.duckdb")
-    s = open_store(tmp_path / "copy.duckdb")
-    yield s
-    s.close()
-
-
-def test_sweep_runs_are_not_the_default_run(store_copy):
-    with store_copy.connect() as conn:
+def test_sweep_runs_are_not_the_default_run(built_copy):
+    with built_copy.connect() as conn:
         mine = runs_io.run_row(conn)["name"]                     # the user's newest run
-    res = run_sweep(store_copy, "alpha", [0.25, 1.0], method="paper")
+    res = run_sweep(built_copy, "alpha", [0.25, 1.0], method="paper")
     assert [p["value"] for p in res["points"]] == [0.25, 1.0]
     assert all(p["validation"] is not None and "perceptual" in p for p in res["points"])
-    with store_copy.connect() as conn:
+    with built_copy.connect() as conn:
         assert runs_io.run_row(conn)["name"] == mine              # the user's run, not sweep-alpha=1
         kinds = dict(conn.exec_driver_sql("SELECT name, kind FROM synth_runs").fetchall())
         found = sweeps(run_summaries(conn))
     assert kinds["sweep-alpha=1"] == "sweep" and kinds["paper"] == "user"
     assert [p["value"] for p in found["alpha"]] == ["0.25", "1"]
-    assert evaluate_run(store_copy, baselines=False)["run"] == mine
+    assert evaluate_run(built_copy, baselines=False)["run"] == mine
 
 
-def test_a_store_with_only_sweep_runs_says_so(store_copy):
+def test_a_store_with_only_sweep_runs_says_so(built_copy):
     from avdb.errors import StoreError
 
-    with store_copy.begin() as conn:
+    with built_copy.begin() as conn:
         conn.exec_driver_sql("UPDATE synth_runs SET kind = 'sweep'")
-    with store_copy.connect() as conn, pytest.raises(StoreError, match="only sweep/ablation/tune runs"):
+    with built_copy.connect() as conn, pytest.raises(StoreError, match="only sweep/ablation/tune runs"):
         runs_io.run_row(conn)
 
 

@@ -124,11 +124,11 @@ def test_pages_load_without_errors_and_play_moves_the_lips(report, tmp_path):
     assert shot.exists() and shot.stat().st_size > 10_000
 
 
-def test_a_run_not_yet_evaluated_says_so(built_store, tmp_path):
+def test_a_run_not_yet_evaluated_says_so(built_copy, tmp_path):
     from avdb.select.methods import method_config
     from avdb.synthesis.synthesizer import synth_split
 
-    store, _ = built_store
+    store = built_copy
     synth_split(store, "test", run="not-evaluated", cfg=method_config("paper"))
     render_report(store, tmp_path, run="not-evaluated")
     html = (tmp_path / "index.html").read_text(encoding="utf-8")
@@ -154,11 +154,11 @@ def test_the_unit_table_shows_where_the_path_got_expensive(report):
     assert running == sorted(running)
 
 
-def test_the_index_shows_the_stored_look_ahead_sweep_of_avdb_stream(built_store, tmp_path):
+def test_the_index_shows_the_stored_look_ahead_sweep_of_avdb_stream(built_copy, tmp_path):
     """``python -m avdb.live.measure sweep`` keeps its table in the store; the report shows it."""
     from avdb.store.live_io import save_sweep, stored_sweep
 
-    store, _ = built_store
+    store = built_copy
     sweep = {"split": "test", "takes": 2, "front_end": "corpus", "fps": 75.0, "measured_at": "2026-12-17 03:00 UTC",
              "levers": {"contact_keep": 1.0}, "offline": {"recognized": {"cc": 0.8806, "bilabial_closure": 0.89},
                                                           "true": {"cc": 0.9087, "bilabial_closure": 0.93}},

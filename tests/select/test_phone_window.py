@@ -87,7 +87,9 @@ def test_baseline_trains_on_train_only_and_beats_train_mean(built_store, tmp_pat
             preds.append(base.predict(conn, "validation", split_frames(conn, rid, "validation"))["phone_window"])
     np.testing.assert_array_equal(preds[0], preds[1])
     other.close()
-    res = evaluate_run(store, "paper", cfg=EvalConfig(window_model="ridge"))
+    mine = open_store(shutil.copy(store.path, tmp_path / "ridge.duckdb"))   # the shared store keeps its MLP scores
+    res = evaluate_run(mine, "paper", cfg=EvalConfig(window_model="ridge"))
+    mine.close()
     for sp in ("validation", "test"):
         pw, tm = res["baselines"]["phone_window"][sp], res["baselines"]["train_mean"][sp]
         assert pw["rmse_mean"] < tm["rmse_mean"]

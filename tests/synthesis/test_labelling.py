@@ -99,12 +99,7 @@ def test_the_corpus_aligner_asked_for_without_one_is_one_line(built_store, demo_
     store, _ = built_store
     store.close()
     db = tmp_path / "noaligner.duckdb"
-    shutil.copy(store.path, db)
-    import duckdb
-
-    con = duckdb.connect(str(db))                  # (another test may have trained one into the shared store)
-    con.execute("DELETE FROM aligner_models")
-    con.close()
+    shutil.copy(store.path, db)                    # the built store has no aligner (tests train on copies)
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--aligner", "corpus", "--db", db)
     assert r.returncode == 1 and "train-aligner" in r.stderr and r.stderr.count("\n") == 1
     r = avdb("synth", demo_corpus / "t001_r1.wav", "-o", tmp_path / "x.fap", "--aligner", "nope", "--db", db)
