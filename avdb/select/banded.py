@@ -5,9 +5,13 @@ definite and pentadiagonal, so an LDLᵀ factorisation without pivoting solves i
 (:func:`avdb.select.trajectory.min_acceleration` solves it densely, O(n³)). Several columns
 ("lanes"), each with its own λ and weights, are solved at once.
 
-One loop over frames with every lane at once, run by numpy (no compile: a cold one-file ``avdb
-synth``) or compiled by numba (the same function: for batches and for any process that has loaded
-numba anyway, :func:`use_compiled`), so both give the same numbers bit for bit.
+Two implementations of the same arithmetic, operation for operation, so they agree bit for bit (the
+tests check it): numpy, looping over frames with every lane at once (no compile: a cold one-file
+``avdb synth``; the oracle), and a compiled scalar loop (numba) for batches and for any process that
+has loaded numba anyway (:func:`use_compiled`). The numpy loop itself compiled by numba would be one
+source, but numba takes 4.8 s to compile its array expressions on a new install (in every process
+until the cache is written) against 1.1 s for the scalar loop, which also runs twice as fast (6 ms
+against 12 ms for 20 000 frames × 15 lanes).
 """
 
 from __future__ import annotations
@@ -102,11 +106,45 @@ _KERNEL = None
 
 
 def _kernel():
-    """:func:`_solve_numpy` itself compiled by numba: one source for both paths, so they agree bit
-    for bit by construction (the tests check it too)."""
+    """The compiled scalar loop: :func:`_solve_numpy`'s operations in the same order, lane by lane."""
     global _KERNEL
     if _KERNEL is None:
         import numba
 
-        _KERNEL = numba.njit(cache=True, fastmath=False)(_solve_numpy)
+        @numba.njit(cache=True, fastmath=False)
+        def solve_lanes(y, w, lam, main, off1):  # pragma: no cover  (compiled; tested against _solve_numpy)
+            n, L = y.shape
+            x = np.empty((n, L))
+            d = np.empty(n)
+            m1 = np.zeros(n)
+            m2 = np.zeros(n)
+            z = np.empty(n)
+            for k in range(L):
+                lk = lam[k]
+                a2 = lk * 1.0
+                for i in range(n):
+                    a0 = w[i, k] + lk * main[i]
+                    b = w[i, k] * y[i, k]
+                    if i >= 2:
+                        m2[i] = a2 / d[i - 2]
+                        m1[i] = (lk * off1[i] - m2[i] * d[i - 2] * m1[i - 1]) / d[i - 1]
+                        d[i] = a0 - m1[i] * m1[i] * d[i - 1] - m2[i] * m2[i] * d[i - 2]
+                        z[i] = b - m1[i] * z[i - 1] - m2[i] * z[i - 2]
+                    elif i == 1:
+                        m1[i] = (lk * off1[i]) / d[i - 1]
+                        d[i] = a0 - m1[i] * m1[i] * d[i - 1]
+                        z[i] = b - m1[i] * z[i - 1]
+                    else:
+                        d[i] = a0
+                        z[i] = b
+                for i in range(n - 1, -1, -1):
+                    if i <= n - 3:
+                        x[i, k] = z[i] / d[i] - m1[i + 1] * x[i + 1, k] - m2[i + 2] * x[i + 2, k]
+                    elif i == n - 2:
+                        x[i, k] = z[i] / d[i] - m1[i + 1] * x[i + 1, k]
+                    else:
+                        x[i, k] = z[i] / d[i]
+            return x
+
+        _KERNEL = solve_lanes
     return _KERNEL

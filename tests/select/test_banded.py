@@ -26,7 +26,7 @@ def test_the_banded_solve_is_the_dense_one(n):
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9 * np.abs(want).max())
 
 
-@pytest.mark.parametrize("n", [5, 6, 50, 400])
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 6, 50, 400])
 def test_numpy_and_compiled_loops_agree_bit_for_bit(n):
     rng = np.random.default_rng(100 + n)
     y = rng.normal(0, 50, (n, 15))
