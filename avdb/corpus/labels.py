@@ -59,7 +59,7 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
     check_file(path, limit=limits.max_label_bytes, what="TextGrid")
     tg = textgrid.TextGrid(strict=False)
     try:
-        tg.read(str(path), round_digits=12)
+        tg.read(str(path), round_digits=12, encoding=_textgrid_encoding(path))
     except ValueError as exc:
         if _is_number(str(exc)):   # the package's IntervalTier/TextGrid range checks
             raise InputError(path, f"an interval or tier lies outside its tier's or grid's xmin…xmax "
@@ -81,6 +81,14 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
         check_times(str(path), name, ivs)
         tiers[name] = ivs
     return LabelFile(str(path), tiers)
+
+
+def _textgrid_encoding(path) -> str:
+    """UTF-16 with its byte-order mark, else UTF-8 (with or without one): the rule of
+    :func:`avdb.corpus.files.decode_text`, told to the package (its own guess opens the file twice
+    more, a third of its reading time)."""
+    with open(path, "rb") as fh:
+        return "utf-16" if fh.read(2) in (b"\xff\xfe", b"\xfe\xff") else "utf-8-sig"
 
 
 def _is_number(text: str) -> bool:

@@ -39,13 +39,16 @@ def test_short_form_textgrid(tmp_path):
     assert [(iv.label, iv.start_s, iv.end_s) for iv in tier] == [("sil", 0, 0.2), ("AA1", 0.2, 0.55), ("M", 0.55, 0.9)]
 
 
-@pytest.mark.parametrize("encoding", ["utf-8", "utf-16"])
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-8-sig", "utf-16", "utf-16-be-bom"])
 def test_long_form_roundtrip_in_utf8_and_utf16(tmp_path, encoding):
     ivs = [Interval(0.0, 0.3, "sil"), Interval(0.3, 0.5, "é"), Interval(0.5, 1.0, "ŋ")]
     p = tmp_path / "a.TextGrid"
     write_textgrid(p, {"phones": ivs, "words": [Interval(0, 1.0, "café")]}, xmax=1.0)
-    if encoding == "utf-16":
-        p.write_text(p.read_text(encoding="utf-8"), encoding="utf-16")
+    text = p.read_text(encoding="utf-8")
+    if encoding == "utf-16-be-bom":                 # big-endian, with its mark (what the package decodes as utf-16)
+        p.write_bytes(b"\xfe\xff" + text.encode("utf-16-be"))
+    elif encoding != "utf-8":
+        p.write_text(text, encoding=encoding)
     lf = read_textgrid(p)
     assert [iv.label for iv in lf.tier("phones")] == ["sil", "é", "ŋ"]
     assert lf.tier("words")[0].label == "café"
