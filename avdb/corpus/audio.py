@@ -44,20 +44,21 @@ def read_samples(path: str | Path, *, limits: InputLimits = LIMITS) -> tuple[np.
 
     check_file(path, limit=limits.max_audio_bytes, what="audio file")
     try:
-        info = sf.info(str(path))
+        f = sf.SoundFile(str(path))
     except Exception as exc:
         raise InputError(path, f"not a readable audio file ({_reason(exc)})",
                          fix="re-export it as PCM WAV") from None
-    check_rate(path, info.samplerate, limits)
-    if info.frames > limits.max_take_s * info.samplerate:
-        raise InputError(path, f"audio is {info.frames / info.samplerate:.0f} s long; the limit for one take "
-                         f"is {limits.max_take_s:g} s", fix="split the recording into shorter takes")
-    try:
-        data, sr = sf.read(str(path), dtype="float32", always_2d=True)
-    except Exception as exc:
-        raise InputError(path, f"not a readable audio file ({_reason(exc)})",
-                         fix="re-export it as PCM WAV") from None
-    return data, int(sr)
+    with f:
+        check_rate(path, f.samplerate, limits)
+        if f.frames > limits.max_take_s * f.samplerate:
+            raise InputError(path, f"audio is {f.frames / f.samplerate:.0f} s long; the limit for one take "
+                             f"is {limits.max_take_s:g} s", fix="split the recording into shorter takes")
+        try:
+            data = f.read(dtype="float32", always_2d=True)
+        except Exception as exc:
+            raise InputError(path, f"not a readable audio file ({_reason(exc)})",
+                             fix="re-export it as PCM WAV") from None
+        return data, int(f.samplerate)
 
 
 def _reason(exc: Exception) -> str:
@@ -80,8 +81,12 @@ def check_audio(path, data: np.ndarray, sr: int, limits: InputLimits = LIMITS) -
     if data.shape[0] > limits.max_take_s * sr:
         raise InputError(path, f"audio is {data.shape[0] / sr:.0f} s long; the limit for one take "
                          f"is {limits.max_take_s:g} s", fix="split the recording into shorter takes")
-    with np.errstate(all="ignore"):
-        mono = (data.reshape(data.shape[0], -1).astype(np.float64).mean(axis=1))
+    frames = data.reshape(data.shape[0], -1)
+    if frames.shape[1] == 1:                  # mono: the mean of one channel is that channel
+        mono = frames[:, 0]
+    else:
+        with np.errstate(all="ignore"):
+            mono = frames.astype(np.float64).mean(axis=1)
     if not np.all(np.isfinite(mono)):
         raise InputError(path, "audio holds non-finite samples", fix="re-export it as PCM WAV")
     peak = float(np.abs(mono).max())
