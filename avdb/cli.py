@@ -86,6 +86,26 @@ def _bar(as_json: bool):
             bar.close()
 
 
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c():
+    """SIGTERM (a service manager's stop) ends the block as Ctrl-C does: a microphone stream ends
+    and reports, a file or pipe stream stops with "interrupted"; its target is closed either way."""
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:                  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 @app.command(short_help="Create an empty store.")
 def init(db: Path | None = DbOpt):
     """Create an empty store (idempotent).
@@ -457,7 +477,7 @@ def stream(input_: str = typer.Argument(..., metavar="INPUT",
     method_config(method)
     to_stdout = to.strip() == "jsonl:-"
     say = (lambda m: typer.echo(m, err=True))
-    with _store(db) as store:
+    with _store(db) as store, _sigterm_as_ctrl_c():
         r = run(store, input_, to, lookahead_ms=lookahead_ms, fps=fps, pace=not no_pace, subject=subject,
                 aligner=aligner, method=method, say=say)
     if as_json:
@@ -499,7 +519,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv[: next((i for i, a in enumerate(argv) if not a.startswith("-")), len(argv))]
     try:
-        app(args=argv, prog_name="avdb", standalone_mode=False)
+        code = app(args=argv, prog_name="avdb", standalone_mode=False)
     except AvdbError as exc:
         if debug or os.environ.get("AVDB_DEBUG"):
             raise
@@ -518,3 +538,9 @@ def main(argv: list[str] | None = None) -> None:
         hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
         typer.echo(f"error: {exc.format_message()}{hint}", err=True)
         sys.exit(1)
+    if code == INTERRUPTED:       # typer's answer to Ctrl-C outside standalone mode: a return value, not an exit
+        typer.echo("avdb: interrupted", err=True)
+        sys.exit(INTERRUPTED)
+
+
+INTERRUPTED = 130                 # the shell's exit status of a command stopped by Ctrl-C (128 + SIGINT)

@@ -9,8 +9,10 @@ Every source yields float32 chunks (16 kHz mono, full scale 1) and sets ``origin
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -102,26 +104,51 @@ class MicSource:
         self.duration_s = None
 
     def chunks(self) -> Iterator[np.ndarray]:
+        """Chunks as the device delivers them, until Ctrl-C or SIGTERM: a stop is only noted, and the
+        stream ends between chunks (never inside the synthesis of one), as at the end of a file."""
         import sounddevice as sd
 
         q: queue.Queue = queue.Queue()
+        stop = threading.Event()
 
         def heard(indata, frames, when, status):           # PortAudio's thread
             q.put(indata[:, 0].copy())
 
         try:
-            with sd.InputStream(samplerate=RATE, channels=1, dtype="float32", blocksize=self.block,
-                                device=self.device, callback=heard):
-                while True:
-                    x = q.get()
+            with stopped_by_signals(stop), sd.InputStream(samplerate=RATE, channels=1, dtype="float32",
+                                                          blocksize=self.block, device=self.device, callback=heard):
+                while not stop.is_set():
+                    try:
+                        x = q.get(timeout=0.05)
+                    except queue.Empty:
+                        continue
                     if self.origin is None:
                         self.origin = time.perf_counter() - len(x) / RATE
                     yield x
         except sd.PortAudioError as exc:
             raise AvdbError(f"{self.name}: cannot record ({exc}) — check the device (python -m sounddevice lists them)") \
                 from None
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:       # (off the main thread no handler is set: Ctrl-C still ends it)
             return
+
+
+@contextlib.contextmanager
+def stopped_by_signals(stop: threading.Event):
+    """Ctrl-C (SIGINT) and SIGTERM set ``stop`` instead of interrupting, within the block (the main
+    thread only; elsewhere they act as usual); the previous handlers are back afterwards."""
+    import signal
+
+    previous = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, lambda signum, frame: stop.set())
+    except ValueError:                  # not the main thread
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def open_source(spec: str, *, chunk_s: float = 0.02, pace: bool = True):

@@ -251,6 +251,24 @@ def test_bad_import_is_one_line_exit_1_and_store_unchanged(case, session_copy, d
     assert counts(db) == before
 
 
+def test_ctrl_c_in_the_middle_of_an_import_says_so_exits_130_and_leaves_the_store_as_it_was(session_copy, db,
+                                                                                            monkeypatch):
+    """Interrupted while its session is being written (inside the transaction): one line, the shell's
+    status of a command stopped by Ctrl-C, nothing written. (It exited 0 with nothing said.)"""
+    import avdb.importer
+
+    def ctrl_c(conn):
+        raise KeyboardInterrupt
+
+    folder = session_copy()
+    (folder / "takes.tsv").write_bytes(TSV.format(rep=1).encode("utf-8"))
+    before = counts(db)
+    monkeypatch.setattr(avdb.importer, "refresh_calibration", ctrl_c)
+    code, out, err = cli("import", folder, "--db", db)
+    assert (code, err) == (130, "avdb: interrupted\n"), (code, out, err)
+    assert counts(db) == before
+
+
 def test_the_unbroken_copy_imports(session_copy, db):
     """The cases above fail because of what they break, not because the copy was bad."""
     folder = session_copy()

@@ -64,6 +64,45 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
     assert len(out.read_text().splitlines()) == summary["sent"] and summary["latency_ms"] is not None
 
 
+def test_sigterm_stops_a_stream_as_ctrl_c_does(live_store, test_take, tmp_path, monkeypatch, capsys):
+    """A service manager's stop (SIGTERM) while standard input is still streaming: "interrupted",
+    the shell's Ctrl-C status, every line written whole, SIGTERM's own handler back afterwards. (The
+    process was killed with nothing said.)"""
+    import io
+    import os
+    import signal
+
+    from avdb.cli import main
+    from avdb.corpus.audio import read_wav
+
+    wav, _ = test_take
+    pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
+
+    class Producer(io.RawIOBase):                 # a microphone pipe that is still talking when stopped
+        reads = 0
+
+        def readable(self):
+            return True
+
+        def read(self, n=-1):
+            Producer.reads += 1
+            if Producer.reads == 60:               # 1.2 s of audio in
+                os.kill(os.getpid(), signal.SIGTERM)
+            a = (Producer.reads * 640) % (len(pcm) - 640)
+            return pcm[a:a + min(n, 640)]
+
+    monkeypatch.setattr(sys, "stdin", type("Stdin", (), {"buffer": Producer()})())
+    before = signal.getsignal(signal.SIGTERM)
+    out = tmp_path / "stopped.jsonl"
+    with pytest.raises(SystemExit) as stopped:
+        main(["stream", "-", "--to", f"jsonl:{out}", "--aligner", "corpus", "--db", str(live_store.path)])
+    err = capsys.readouterr().err
+    assert stopped.value.code == 130 and err.endswith("avdb: interrupted\n") and "Traceback" not in err, err
+    lines = out.read_text().splitlines()
+    assert lines and all(json.loads(ln)["t"] >= 0 for ln in lines)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def test_live_refuses_a_port_it_cannot_use(live_store):
     r = avdb("live", "--port", "70000", "--db", live_store.path)
     assert r.returncode == 1 and "--port 70000" in r.stderr

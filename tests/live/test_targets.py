@@ -157,3 +157,52 @@ def test_json_lines_carry_time_phone_latency_and_all_weights(live_model, test_ta
     assert all(ln["latency_ms"] >= r.lookahead_ms - 1 for ln in lines[:-8])   # none is sent before its look-ahead (the last ones: at the end)
     lat = r.latency()
     assert lat is not None and lat["p50"] <= lat["p95"] <= lat["max"]
+
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_microphone_stream_stopped_by_ctrl_c_or_sigterm_ends_as_a_file_does(live_model, test_take, tmp_path,
+                                                                                 monkeypatch, sig):
+    """A microphone has no end but a stop: Ctrl-C or a service manager's SIGTERM, wherever it lands
+    (here while audio keeps coming), ends the stream between chunks: every frame heard is decided and
+    sent, the stream reports, and the handlers are back afterwards. (A SIGTERM killed it mid-frame.)"""
+    import os
+    import signal
+    import sys
+    import types
+
+    from avdb.corpus.audio import read_wav
+    from avdb.live.sources import MicSource
+
+    samples = read_wav(test_take[0]).samples
+
+    class InputStream:                          # sounddevice's, fed from a recording at real time
+        def __init__(self, *, samplerate, channels, dtype, blocksize, device, callback):
+            self.block, self.callback, self.done = blocksize, callback, threading.Event()
+
+        def __enter__(self):
+            def play():
+                for k, a in enumerate(range(0, len(samples) - self.block, self.block)):
+                    if self.done.wait(self.block / 16000):
+                        return
+                    self.callback(samples[a:a + self.block, None], self.block, None, None)
+                    if k == 40:                 # 0.8 s heard: stopped, while the voice goes on
+                        os.kill(os.getpid(), getattr(signal, sig))
+            self.thread = threading.Thread(target=play, daemon=True)
+            self.thread.start()
+            return self
+
+        def __exit__(self, *exc):
+            self.done.set()
+            self.thread.join()
+
+    monkeypatch.setitem(sys.modules, "sounddevice", types.SimpleNamespace(InputStream=InputStream,
+                                                                            PortAudioError=OSError))
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    out = tmp_path / "mic.jsonl"
+    r = run_stream(live_model, MicSource(), JsonlTarget(str(out)), aligner="corpus")
+    t = [json.loads(ln)["t"] for ln in out.read_text().splitlines()]
+    assert 0.8 <= r.audio_s < len(samples) / 16000 - 0.3                # it stopped soon after the stop
+    assert len(t) == r.sent and r.sent + r.dropped == r.frames and t == sorted(t)
+    assert t[-1] >= r.audio_s - 1 / 60 and r.frames >= r.audio_s * 60  # every frame heard was decided
+    assert {s: signal.getsignal(s) for s in before} == before
