@@ -9,6 +9,7 @@ real-time factor (seconds of computing per second of audio).
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 
@@ -110,10 +111,11 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
 
     t_start = time.perf_counter()
     try:
-        for chunk in source.chunks():
-            c0 = time.perf_counter()
-            emit(engine.feed(chunk))
-            compute += time.perf_counter() - c0
+        with contextlib.closing(source.chunks()) as chunks:   # closed at once, however the loop ends (a
+            for chunk in chunks:                              # microphone's signal handlers go with it)
+                c0 = time.perf_counter()
+                emit(engine.feed(chunk))
+                compute += time.perf_counter() - c0
         c0 = time.perf_counter()
         emit(engine.finish())
         compute += time.perf_counter() - c0
