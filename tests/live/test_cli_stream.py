@@ -150,7 +150,7 @@ def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c_or_si
                 ws.send(json.dumps({"end": True}))
                 while not json.loads(ws.recv(timeout=60)).get("end"):
                     frames += 1
-                assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1
+                assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1, (frames, len(pcm))
                 proc.send_signal(signal.SIGINT)
         _, rest = proc.communicate(timeout=30)
         assert proc.returncode == 0 and "avdb live: stopped" in rest and "Traceback" not in rest, rest
@@ -167,7 +167,8 @@ def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c_or_si
     end = time.monotonic() + 10                  # (multiprocessing's resource tracker follows its parent)
     while any(running(p) for p in workers) and time.monotonic() < end:
         time.sleep(0.1)
-    assert not [p for p in workers if running(p)], "processes of the server left running"
+    assert not [p for p in workers if running(p)], ("processes of the server left running",
+                                                    [open(f"/proc/{p}/cmdline").read() for p in workers if running(p)])
 
 
 def test_live_refuses_wrong_worker_and_session_counts_in_one_line(live_store):
