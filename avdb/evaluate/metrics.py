@@ -17,10 +17,15 @@ def cc(synth: np.ndarray, recorded: np.ndarray) -> np.ndarray:
     recorded = np.atleast_2d(np.asarray(recorded, float).T).T
     if synth.shape != recorded.shape:
         raise ValueError(f"synth.shape={synth.shape} must equal recorded.shape={recorded.shape}")
-    out = np.full(synth.shape[1], np.nan)
     # columns as contiguous rows: the row reductions below sum in the same (pairwise) order as a 1-D
     # column does, so a column without NaN gets the very number the per-column loop gives
-    A, B = np.ascontiguousarray(synth.T), np.ascontiguousarray(recorded.T)
+    return cc_rows(np.ascontiguousarray(synth.T), np.ascontiguousarray(recorded.T))
+
+
+def cc_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """:func:`cc` of streams given as C-contiguous float rows, one per FAP: [d, n] × [d, n] → [d]
+    (a caller that gathers frames can gather them in this layout at once)."""
+    out = np.full(A.shape[0], np.nan)
     full = np.isfinite(A).all(axis=1) & np.isfinite(B).all(axis=1)
     if full.any() and A.shape[1] >= 2:
         a, b = A[full], B[full]

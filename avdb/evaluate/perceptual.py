@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from avdb.config import FAP_IDS
-from avdb.evaluate.metrics import cc, nanmean
+from avdb.evaluate.metrics import cc_rows, nanmean
 
 BILABIALS = ("p", "b", "m")
 _C51, _C52 = FAP_IDS.index(51), FAP_IDS.index(52)
@@ -230,6 +230,7 @@ def lag_frames(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray, *, max
 
     Returns {"lag": int, "cc_at_lag": float, "cc_at_0": float}."""
     synth, recorded, take = np.asarray(synth, float), np.asarray(recorded, float), np.asarray(take)
+    S, R = np.ascontiguousarray(synth.T), np.ascontiguousarray(recorded.T)   # frames gathered as rows: cc's layout
     best, scores = 0, {}
     # each frame's take (in np.unique order), its position in the take and the take's length
     _, inv, counts = np.unique(take, return_inverse=True, return_counts=True)
@@ -244,7 +245,7 @@ def lag_frames(synth: np.ndarray, recorded: np.ndarray, take: np.ndarray, *, max
         keep = (n > abs(L) + 1) & ((p >= L) if L >= 0 else (p < n + L))
         s_idx = order[keep]
         r_idx = order[np.flatnonzero(keep) - L]        # the frame L earlier (later for L < 0) in the take
-        scores[L] = nanmean(cc(synth[s_idx], recorded[r_idx])) if len(s_idx) else float("nan")
+        scores[L] = nanmean(cc_rows(S[:, s_idx], R[:, r_idx])) if len(s_idx) else float("nan")
     finite = {L: v for L, v in scores.items() if np.isfinite(v)}
     if finite:
         best = max(finite, key=lambda L: (finite[L], -abs(L)))     # ties: the smaller |lag|

@@ -17,6 +17,32 @@ def talker(seed: int = 0):
     return talkers.talker(seed, phones=("p", "b", "m", "aa", "s", "iy"))
 
 
+def test_the_lag_scores_are_cc_of_the_shifted_frames_take_by_take_bit_for_bit():
+    """The definition, written plainly: for each lag, every take's frames paired L apart, all takes
+    pooled, Eq. 5 per FAP (NaNs, a constant FAP and takes shorter than the lag included)."""
+    from avdb.evaluate.metrics import cc, nanmean
+
+    rng = np.random.default_rng(5)
+    take = np.repeat([7, 3, 9, 4], [40, 3, 25, 60])        # unsorted ids, one take of 3 frames
+    rng.shuffle(take)
+    rec = rng.normal(0, 30, (len(take), 15))
+    syn = rec + rng.normal(0, 20, rec.shape)
+    syn[rng.random(syn.shape) < 0.02] = np.nan
+    syn[:, 4] = 1.5
+    r = lag_frames(syn, rec, take, max_lag=5)
+    want = {}
+    for L in range(-5, 6):
+        s_rows, r_rows = [], []
+        for k in np.unique(take):
+            i = np.flatnonzero(take == k)
+            if len(i) > abs(L) + 1:
+                s_rows.extend(i[max(L, 0):len(i) + min(L, 0)])
+                r_rows.extend(i[max(-L, 0):len(i) + min(-L, 0)])
+        want[L] = nanmean(cc(syn[np.array(s_rows)], rec[np.array(r_rows)]))
+    best = max(want, key=lambda L: (want[L], -abs(L)))
+    assert (r["lag"], r["cc_at_lag"], r["cc_at_0"]) == (best, want[best], want[0])
+
+
 def test_a_stream_that_never_closes_gets_no_closure():
     rec, take, t, ph = talker()
     never = rec.copy()
