@@ -512,6 +512,9 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
               max_sessions=max_sessions, say=lambda m: typer.echo(m, err=True))
 
 
+INTERRUPTED = 130                 # the shell's exit status of a command stopped by Ctrl-C (128 + SIGINT)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: one clear line on stderr and exit 1 for user errors."""
     from typer.exceptions import Abort, Exit, TyperException
@@ -542,5 +545,3 @@ def main(argv: list[str] | None = None) -> None:
         typer.echo("avdb: interrupted", err=True)
         sys.exit(INTERRUPTED)
 
-
-INTERRUPTED = 130                 # the shell's exit status of a command stopped by Ctrl-C (128 + SIGINT)

@@ -10,7 +10,7 @@ tests check it): numpy, looping over frames with every lane at once (no compile:
 ``avdb synth``; the oracle), and a compiled scalar loop (numba) for batches and for any process that
 has loaded numba anyway (:func:`use_compiled`). The numpy loop itself compiled by numba would be one
 source, but numba takes 4.8 s to compile its array expressions on a new install (in every process
-until the cache is written) against 1.1 s for the scalar loop, which also runs twice as fast (6 ms
+until the cache is written) against 0.6 s for the scalar loop, which also runs twice as fast (6 ms
 against 12 ms for 20 000 frames × 15 lanes).
 """
 

@@ -69,6 +69,7 @@ def test_baseline_trains_on_train_only_and_beats_train_mean(built_store, tmp_pat
     from avdb.evaluate.run import Baselines, evaluate_run, split_frames
     from avdb.store import open_store
     from avdb.store.units_io import load_units
+    from tests.evaluate.test_tune import copy_store
 
     store, _ = built_store
     with store.begin() as conn:
@@ -87,7 +88,7 @@ def test_baseline_trains_on_train_only_and_beats_train_mean(built_store, tmp_pat
             preds.append(base.predict(conn, "validation", split_frames(conn, rid, "validation"))["phone_window"])
     np.testing.assert_array_equal(preds[0], preds[1])
     other.close()
-    mine = open_store(shutil.copy(store.path, tmp_path / "ridge.duckdb"))   # the shared store keeps its MLP scores
+    mine = copy_store(store, tmp_path / "ridge.duckdb")   # the shared store keeps its MLP scores
     res = evaluate_run(mine, "paper", cfg=EvalConfig(window_model="ridge"))
     mine.close()
     for sp in ("validation", "test"):
