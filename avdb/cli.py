@@ -86,26 +86,6 @@ def _bar(as_json: bool):
             bar.close()
 
 
-@contextlib.contextmanager
-def _sigterm_as_ctrl_c():
-    """SIGTERM (a service manager's stop) ends the block as Ctrl-C does: a microphone stream ends
-    and reports, a file or pipe stream stops with "interrupted"; its target is closed either way."""
-    import signal
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:                  # not the main thread: leave SIGTERM as it is
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 @app.command(short_help="Create an empty store.")
 def init(db: Path | None = DbOpt):
     """Create an empty store (idempotent).
@@ -477,7 +457,7 @@ def stream(input_: str = typer.Argument(..., metavar="INPUT",
     method_config(method)
     to_stdout = to.strip() == "jsonl:-"
     say = (lambda m: typer.echo(m, err=True))
-    with _store(db) as store, _sigterm_as_ctrl_c():
+    with _store(db) as store:
         r = run(store, input_, to, lookahead_ms=lookahead_ms, fps=fps, pace=not no_pace, subject=subject,
                 aligner=aligner, method=method, say=say)
     if as_json:
@@ -513,35 +493,74 @@ def live(port: int = typer.Option(8765, "--port", metavar="PORT", help="Port of 
 
 
 INTERRUPTED = 130                 # the shell's exit status of a command stopped by Ctrl-C (128 + SIGINT)
+TERMINATED = 143                  # … and by SIGTERM (128 + SIGTERM): a service manager's or `timeout`'s stop
+
+
+class _Stop:
+    """Which signal ended the command (None: none did)."""
+
+    signum: int | None = None
+
+
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c():
+    """SIGTERM (a service manager's, ``timeout``'s or a CI runner's stop) unwinds the command as
+    Ctrl-C does: open transactions roll back, half-written outputs are removed, worker processes
+    are shut down (killed outright they were left running), a stream closes its target. A second
+    SIGTERM while that runs is ignored, so the clean-up finishes. Yields what stopped it."""
+    import signal
+
+    stop = _Stop()
+
+    def interrupt(signum, frame):
+        if stop.signum is None:
+            stop.signum = signum
+            raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:                  # not the main thread: leave SIGTERM as it is
+        yield stop
+        return
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: one clear line on stderr and exit 1 for user errors."""
+    """Console entry point: one clear line on stderr and exit 1 for user errors; Ctrl-C and SIGTERM
+    stop a command cleanly (exit 130 and 143, as a shell reports them)."""
+    import signal
+
     from typer.exceptions import Abort, Exit, TyperException
 
     argv = sys.argv[1:] if argv is None else argv
     debug = "--debug" in argv[: next((i for i, a in enumerate(argv) if not a.startswith("-")), len(argv))]
-    try:
-        code = app(args=argv, prog_name="avdb", standalone_mode=False)
-    except AvdbError as exc:
-        if debug or os.environ.get("AVDB_DEBUG"):
-            raise
-        typer.echo(f"error: {exc}", err=True)
-        sys.exit(1)
-    except Abort:
-        typer.echo("aborted", err=True)
-        sys.exit(1)
-    except Exit as exc:
-        sys.exit(exc.exit_code)
-    except TyperException as exc:
-        if type(exc).__name__ == "NoArgsIsHelpError":
-            typer.echo(exc.format_message())
-            sys.exit(0)
-        ctx = getattr(exc, "ctx", None)
-        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        typer.echo(f"error: {exc.format_message()}{hint}", err=True)
-        sys.exit(1)
-    if code == INTERRUPTED:       # typer's answer to Ctrl-C outside standalone mode: a return value, not an exit
+    with _sigterm_as_ctrl_c() as stop:
+        try:
+            code = app(args=argv, prog_name="avdb", standalone_mode=False)
+        except AvdbError as exc:
+            if debug or os.environ.get("AVDB_DEBUG"):
+                raise
+            typer.echo(f"error: {exc}", err=True)
+            sys.exit(1)
+        except Abort:
+            typer.echo("aborted", err=True)
+            sys.exit(1)
+        except Exit as exc:
+            sys.exit(exc.exit_code)
+        except TyperException as exc:
+            if type(exc).__name__ == "NoArgsIsHelpError":
+                typer.echo(exc.format_message())
+                sys.exit(0)
+            ctx = getattr(exc, "ctx", None)
+            hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+            typer.echo(f"error: {exc.format_message()}{hint}", err=True)
+            sys.exit(1)
+    if stop.signum == signal.SIGTERM:   # typer hands an interrupt back as 130 outside standalone mode
+        typer.echo("avdb: stopped by SIGTERM", err=True)
+        sys.exit(TERMINATED)
+    if code == INTERRUPTED:
         typer.echo("avdb: interrupted", err=True)
         sys.exit(INTERRUPTED)
-

@@ -392,15 +392,14 @@ def read_takes(spec: SessionSpec, names: list[str], listed: dict, cfg: ImportCon
     or a system where none can start, means the takes are read here instead."""
     from concurrent.futures.process import BrokenProcessPool
 
-    from avdb.corpus.workers import cores, drop, reader_pool
+    from avdb.corpus.workers import cores, drop, pool_map
 
     jobs = [(spec, n, listed.get(n, {}), cfg, require_labels) for n in names]
     takes: list[TakeData] = []
     workers = min(2, cores())
     if len(jobs) >= PARALLEL_TAKES and workers > 1:
         try:
-            pool = reader_pool("takes", workers=workers, preload=(__name__,))
-            for take in pool.map(_load_take, jobs, chunksize=8):
+            for take in pool_map("takes", _load_take, jobs, workers=workers, preload=(__name__,), chunksize=8):
                 takes.append(take)
                 if progress:
                     progress(len(takes), len(jobs))

@@ -3,12 +3,18 @@
 Parsing TextGrids and marker files holds the GIL, so threads cannot spread it over cores;
 processes can. Children come from a forkserver (a clean process: safe beside DuckDB's and
 featurize's threads, and fast to replace after a crash) with the reader modules preloaded.
+
+Stopping is the parent's decision: the workers ignore Ctrl-C (a terminal sends it to them too),
+and :func:`pool_map` cancels the jobs not yet started when the parent stops early, for whatever
+reason, and lets the workers finish the ones in hand. (Left to the interpreter's exit, a
+Ctrl-C'd import hung for good: the workers blocked on a full result pipe nobody read.)
 """
 
 from __future__ import annotations
 
 import atexit
 import os
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 
 _POOLS: dict[str, ProcessPoolExecutor] = {}
@@ -23,8 +29,34 @@ def reader_pool(name: str, *, workers: int, preload: tuple[str, ...]) -> Process
         ctx.set_forkserver_preload(list(preload))
         if not _POOLS:
             atexit.register(shutdown)
-        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_ctrl_c)
     return _POOLS[name]
+
+
+def _ignore_ctrl_c() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def pool_map(name: str, fn: Callable, jobs: Iterable, *, workers: int, preload: tuple[str, ...],
+             chunksize: int = 1) -> Iterator:
+    """``fn(job)`` for every job on pool ``name``, results in order (as ``map``). Stopped early (a
+    job's error, the caller's, Ctrl-C, SIGTERM, or a caller that stops reading), the jobs not yet
+    started are cancelled and the ones in hand finished before the error goes on."""
+    pool = reader_pool(name, workers=workers, preload=preload)
+    try:
+        yield from pool.map(fn, jobs, chunksize=chunksize)
+    except BaseException:
+        stop(name)
+        raise
+
+
+def stop(name: str) -> None:
+    """End pool ``name`` now: cancel its waiting jobs, wait for the running ones and the workers."""
+    pool = _POOLS.pop(name, None)
+    if pool is not None:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def drop(name: str) -> None:

@@ -269,6 +269,93 @@ def test_ctrl_c_in_the_middle_of_an_import_says_so_exits_130_and_leaves_the_stor
     assert counts(db) == before
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="lists processes through Linux's /proc")
+@pytest.mark.parametrize("stop", ["Ctrl-C", "SIGTERM"])
+def test_an_import_stopped_while_its_worker_processes_read_ends_them_and_leaves_the_store(stop, tmp_path,
+                                                                                           demo_corpus, db):
+    """A session big enough to be read by worker processes, stopped as a terminal's Ctrl-C does (SIGINT
+    to the whole process group) or as ``timeout`` or a service manager does (SIGTERM to avdb alone):
+    one line, the shell's status, no process left behind, the store as it was. (Ctrl-C hung for good,
+    the workers blocked on a full result pipe; SIGTERM killed avdb with nothing said and left its
+    workers running, holding the caller's pipes open.)"""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from avdb.corpus.session import PARALLEL_TAKES
+
+    folder = tmp_path / "big"
+    folder.mkdir()
+    toml = (demo_corpus / "session.toml").read_text(encoding="utf-8")
+    (folder / "session.toml").write_text(toml.replace('name = "demo"', 'name = "big"'), encoding="utf-8")
+    header, *rows = (demo_corpus / "takes.tsv").read_text(encoding="utf-8").splitlines()
+    copies = -(-6 * PARALLEL_TAKES // len(rows))         # several times the takes that start the workers
+    lines = [header]
+    for row in rows:
+        take = row.split("\t")[0]
+        for k in range(copies):
+            name = take if take == "neutral" and k == 0 else f"{take}_c{k}"
+            if take == "neutral" and k:
+                continue
+            for p in demo_corpus.glob(f"{take}.*"):
+                shutil.copy(p, folder / (name + p.name[len(take):]))
+            lines.append("\t".join([name, *row.split("\t")[1:]]))
+    (folder / "takes.tsv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    before = counts(db)
+    proc = subprocess.Popen([sys.executable, "-m", "avdb", "import", str(folder), "--db", str(db)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:      # until the reader workers run
+            below = _descendants(proc.pid)
+            if any(_descendants(c) for c in below):
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, "the import ended before its workers started"
+        below = _descendants(proc.pid)
+        if stop == "Ctrl-C":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    status, line = (130, "avdb: interrupted\n") if stop == "Ctrl-C" else (143, "avdb: stopped by SIGTERM\n")
+    assert (proc.returncode, err.decode()) == (status, line), (proc.returncode, out.decode(), err.decode())
+    deadline = time.monotonic() + 10
+    while any(_running(c) for c in below) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [c for c in below if _running(c)], "worker processes outlived the import"
+    assert counts(db) == before
+
+
 def test_the_unbroken_copy_imports(session_copy, db):
     """The cases above fail because of what they break, not because the copy was bad."""
     folder = session_copy()

@@ -65,9 +65,9 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
 
 
 def test_sigterm_stops_a_stream_as_ctrl_c_does(live_store, test_take, tmp_path, monkeypatch, capsys):
-    """A service manager's stop (SIGTERM) while standard input is still streaming: "interrupted",
-    the shell's Ctrl-C status, every line written whole, SIGTERM's own handler back afterwards. (The
-    process was killed with nothing said.)"""
+    """A service manager's stop (SIGTERM) while standard input is still streaming: "stopped by
+    SIGTERM", the shell's status for it (143), every line written whole, SIGTERM's own handler back
+    afterwards. (The process was killed with nothing said.)"""
     import io
     import os
     import signal
@@ -97,7 +97,7 @@ def test_sigterm_stops_a_stream_as_ctrl_c_does(live_store, test_take, tmp_path, 
     with pytest.raises(SystemExit) as stopped:
         main(["stream", "-", "--to", f"jsonl:{out}", "--aligner", "corpus", "--db", str(live_store.path)])
     err = capsys.readouterr().err
-    assert stopped.value.code == 130 and err.endswith("avdb: interrupted\n") and "Traceback" not in err, err
+    assert stopped.value.code == 143 and err.endswith("avdb: stopped by SIGTERM\n") and "Traceback" not in err, err
     lines = out.read_text().splitlines()
     assert lines and all(json.loads(ln)["t"] >= 0 for ln in lines)
     assert signal.getsignal(signal.SIGTERM) is before

@@ -40,7 +40,7 @@ def isolated(path: Path, fn, *args):
     replaced."""
     from concurrent.futures.process import BrokenProcessPool
 
-    from avdb.corpus.workers import drop, reader_pool
+    from avdb.corpus.workers import drop, reader_pool, stop
 
     try:
         return reader_pool("hprc", workers=1, preload=("scipy.io", __name__)).submit(fn, *args).result()
@@ -48,6 +48,9 @@ def isolated(path: Path, fn, *args):
         drop("hprc")
         raise InputError(path, "the file reader crashed on this file: it is damaged",
                          fix="download or export it again") from None
+    except (KeyboardInterrupt, SystemExit):    # Ctrl-C or SIGTERM: the file in hand is finished first
+        stop("hprc")
+        raise
 
 
 def read_hprc(path: Path) -> dict:

@@ -124,15 +124,14 @@ def _write_takes(jobs: list, *, workers: int | None):
     from concurrent.futures.process import BrokenProcessPool
     from multiprocessing import parent_process
 
-    from avdb.corpus.workers import cores, drop, reader_pool
+    from avdb.corpus.workers import cores, drop, pool_map
 
     # (inside a worker process already — avdb bench writes sessions on its own workers — this one)
     n = workers if workers is not None else (1 if parent_process() is not None else min(2, cores()))
     done = 0
     if n > 1 and (workers is not None or len(jobs) >= PARALLEL_TAKES):
         try:
-            pool = reader_pool("demo", workers=n, preload=(__name__, "librosa"))
-            for _ in pool.map(_write_job, jobs, chunksize=4):
+            for _ in pool_map("demo", _write_job, jobs, workers=n, preload=(__name__, "librosa"), chunksize=4):
                 done += 1
                 yield done
             return
