@@ -360,8 +360,10 @@ print(json.dumps({"audio_s": round(dur, 2), "cpu_per_audio_s": round(cpu / dur, 
 
 
 def run_bench(hours: list[float], out: str | Path, *, say: Callable[[str], None] | None = None) -> dict:
+    from avdb.formats.outpath import check_output_folder
+
     say = say or (lambda _m: None)
-    out = Path(out)
+    out = check_output_folder(out, subfolders=("corpus",))
     n_max = max(1, round(max(hours) / SESSION_HOURS))
     t0 = time.perf_counter()
     sessions = generate_sessions(n_max, out / "corpus")

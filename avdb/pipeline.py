@@ -53,6 +53,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     from avdb.evaluate.run import evaluate_run
     from avdb.evaluate.tables import cc_table
     from avdb.evaluate.tune import tune
+    from avdb.formats.outpath import check_output_folder
     from avdb.importer import import_path
     from avdb.reports.render import render_report
     from avdb.select.methods import store_config
@@ -65,7 +66,7 @@ def run_demo(out: str | Path, *, sentences: int = 40, reps: int = 5, test_senten
     if progress is not None and say is not None:     # a finished bar line before each message
         say = _after_bar(say, progress)
     say = say or (lambda _m: None)
-    out = Path(out)
+    out = check_output_folder(out, subfolders=("corpus", "report"))     # before any work: one line if not
     t0 = time.perf_counter()
     clock = StageClock()
     folder = generate_corpus(out / "corpus", DemoConfig(sentences=sentences, reps=reps,

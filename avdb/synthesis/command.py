@@ -150,6 +150,12 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     if split:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
+        given = [opt for opt, v in (("-o", out), ("--labels", labels), ("--text", text), ("--format", formats),
+                                    ("--fps", fps), ("--workers", workers > 1), ("--dask", dask)) if v]
+        if given:
+            raise AvdbError(f"--split stores a run in the store and writes no files, so {', '.join(given)} "
+                            f"would do nothing — write its takes afterwards with `avdb export --run "
+                            f"{run or method} -o DIR/take.arkit.csv` (any export suffix), or leave out --split")
         from avdb.synthesis.synthesizer import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)

@@ -494,3 +494,31 @@ def test_report_output_problems_are_one_line(make, synth_store, tmp_path):
     assert code == 1 and re.search(message, err) and err.count("\n") == 1, err
     assert not (tmp_path / "outside.html").exists()
     assert counts(synth_store) == before
+
+
+@pytest.mark.parametrize("command", ["demo", "bench"])
+@pytest.mark.parametrize("where", ["a file", "below a file"])
+def test_demo_and_bench_into_a_file_are_one_line_before_any_work(command, where, tmp_path):
+    """``--out`` naming a file, or a folder below one, was a NotADirectoryError traceback after the
+    command had started generating; now one line naming it, and nothing made."""
+    (tmp_path / "taken").write_text("keep me", encoding="utf-8")
+    out = tmp_path / "taken" if where == "a file" else tmp_path / "taken" / "demo"
+    code, _, err = cli(command, "--out", out)
+    why = "exists and is not a folder" if where == "a file" else "cannot create the folder"
+    assert code == 1 and err.startswith(f"error: {out}: {why}") and err.count("\n") == 1, err
+    assert (tmp_path / "taken").read_text(encoding="utf-8") == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+@pytest.mark.parametrize("options, named", [(["-o", "OUT"], "-o"), (["--fps", "30", "--workers", "2"], "--fps, --workers"),
+                                            (["--format", "csv"], "--format")])
+def test_synth_of_a_split_refuses_the_options_it_would_ignore(options, named, synth_store, tmp_path):
+    """``synth --split`` stores a run and writes no file: ``-o`` and the file options were silently
+    ignored (a user waited for files that never came). Now one line that names them and says how to
+    write the run's takes, and no run is stored."""
+    before = counts(synth_store)
+    args = [str(tmp_path / "out") if a == "OUT" else a for a in options]
+    code, _, err = cli("synth", "--split", "test", "--run", "unwritten", *args, "--db", synth_store)
+    assert code == 1 and err.count("\n") == 1, err
+    assert f"so {named} would do nothing" in err and "avdb export --run unwritten -o" in err, err
+    assert counts(synth_store) == before and not (tmp_path / "out").exists()
