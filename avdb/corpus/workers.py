@@ -4,15 +4,17 @@ Parsing TextGrids and marker files holds the GIL, so threads cannot spread it ov
 processes can. Children come from a forkserver (a clean process: safe beside DuckDB's and
 featurize's threads, and fast to replace after a crash) with the reader modules preloaded.
 
-Stopping is the parent's decision: the workers ignore Ctrl-C (a terminal sends it to them too),
-and :func:`pool_map` cancels the jobs not yet started when the parent stops early, for whatever
-reason, and lets the workers finish the ones in hand. (Left to the interpreter's exit, a
+Stopping is the parent's decision: the workers ignore Ctrl-C (a terminal sends it to them too;
+``avdb/corpus/_forkserver.py``), :func:`pool_map` cancels the jobs not yet started when the parent
+stops early, for whatever reason, and lets the workers finish the ones in hand, and the pool's own
+bookkeeping is never cut in the middle (:func:`signals_deferred`). (Left to the interpreter's exit, a
 Ctrl-C'd import hung for good: the workers blocked on a full result pipe nobody read.)
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -26,17 +28,30 @@ def reader_pool(name: str, *, workers: int, preload: tuple[str, ...]) -> Process
         from multiprocessing import get_context
 
         ctx = get_context("forkserver")
-        ctx.set_forkserver_preload(list(preload))
+        ctx.set_forkserver_preload(["avdb.corpus._forkserver", *preload])     # (Ctrl-C ignored from the fork on)
         if not _POOLS:
             atexit.register(shutdown)
-        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_ctrl_c)
+        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     return _POOLS[name]
 
 
-def _ignore_ctrl_c() -> None:
+@contextlib.contextmanager
+def signals_deferred():
+    """Ctrl-C and SIGTERM wait until the block is done (then they act as usual): for the pool's own
+    bookkeeping — starting workers, queueing jobs, shutting down — which an interrupt in the middle
+    could leave waiting for a worker that never started."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    stops = {signal.SIGINT, signal.SIGTERM}
+    try:
+        before = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+    except (AttributeError, OSError):         # no POSIX signal masks: as before
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
 def pool_map(name: str, fn: Callable, jobs: Iterable, *, workers: int, preload: tuple[str, ...],
@@ -44,9 +59,10 @@ def pool_map(name: str, fn: Callable, jobs: Iterable, *, workers: int, preload: 
     """``fn(job)`` for every job on pool ``name``, results in order (as ``map``). Stopped early (a
     job's error, the caller's, Ctrl-C, SIGTERM, or a caller that stops reading), the jobs not yet
     started are cancelled and the ones in hand finished before the error goes on."""
-    pool = reader_pool(name, workers=workers, preload=preload)
+    with signals_deferred():
+        results = reader_pool(name, workers=workers, preload=preload).map(fn, jobs, chunksize=chunksize)
     try:
-        yield from pool.map(fn, jobs, chunksize=chunksize)
+        yield from results
     except BaseException:
         stop(name)
         raise
@@ -56,7 +72,8 @@ def stop(name: str) -> None:
     """End pool ``name`` now: cancel its waiting jobs, wait for the running ones and the workers."""
     pool = _POOLS.pop(name, None)
     if pool is not None:
-        pool.shutdown(wait=True, cancel_futures=True)
+        with signals_deferred():
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def drop(name: str) -> None:

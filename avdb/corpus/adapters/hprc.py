@@ -40,10 +40,12 @@ def isolated(path: Path, fn, *args):
     replaced."""
     from concurrent.futures.process import BrokenProcessPool
 
-    from avdb.corpus.workers import drop, reader_pool, stop
+    from avdb.corpus.workers import drop, reader_pool, signals_deferred, stop
 
     try:
-        return reader_pool("hprc", workers=1, preload=("scipy.io", __name__)).submit(fn, *args).result()
+        with signals_deferred():
+            job = reader_pool("hprc", workers=1, preload=("scipy.io", __name__)).submit(fn, *args)
+        return job.result()
     except BrokenProcessPool:
         drop("hprc")
         raise InputError(path, "the file reader crashed on this file: it is damaged",
