@@ -106,9 +106,16 @@ def import_paths(store: Store, paths: list[Path], *, fmt: str = "auto", replace:
         raise AvdbError(f"--aligner {aligner!r}: use one of auto, corpus, generic")
     if aligner != "auto" and not align:
         raise AvdbError("--aligner chooses who labels takes without a TextGrid: give it with --align")
-    for job in plan_imports(paths, fmt, align=align):
-        yield import_job(store, job, replace=replace, cfg=cfg, progress=progress, align=align, say=say,
-                         aligner=aligner)
+    jobs = plan_imports(paths, fmt, align=align)
+    for k, job in enumerate(jobs):
+        try:
+            yield import_job(store, job, replace=replace, cfg=cfg, progress=progress, align=align, say=say,
+                             aligner=aligner)
+        except AvdbError:                 # (the sessions after it were dropped without a word)
+            if say is not None and k + 1 < len(jobs):
+                say(f"not tried: {', '.join(str(j.path) for j in jobs[k + 1:])} — after the session that failed "
+                    "(below); fix it and run the command again: the sessions imported are kept and skipped")
+            raise
 
 
 def import_path(store: Store, path: str | Path, *, fmt: str = "auto", replace: bool = False,
@@ -243,6 +250,12 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
 
     with store.connect() as conn:
         sessions = sessions_of_takes(conn, takes)
+        if takes:                         # (an unknown take was "no sessions to featurize", exit 0)
+            from avdb.store.corpus_ops import unknown_takes
+
+            if missing := unknown_takes(conn, takes):
+                raise AvdbError(f"--take {', '.join(missing)}: no such take in the store "
+                                "(`avdb info` counts them; `avdb sql \"SELECT name FROM takes\"` lists them)")
     out = []
     for row in sessions:
         config = json.loads(row["config_json"])

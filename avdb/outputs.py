@@ -41,6 +41,24 @@ def refuse_special(path: Path, *, example: str = "out.fap") -> None:
         raise InputError(path, "exists and is not a regular file", fix="remove it, or give another file name")
 
 
+def refuse_reads(path: str | os.PathLike, reads: dict[str, str | os.PathLike | None]) -> None:
+    """An :class:`InputError` if the output ``path`` is one of the files the command reads
+    (``reads``: what each is → its path, e.g. ``{"the store": db, "the recording": wav}``): writing
+    it would destroy the input (the store, too, is only a file to ``open``)."""
+    p = Path(path)
+    for what, q in reads.items():
+        if q is None or str(q) == "-":
+            continue
+        for other in (Path(q), Path(f"{q}.wal")) if what == "the store" else (Path(q),):
+            try:
+                same = p.exists() and other.exists() and os.path.samefile(p, other)
+            except OSError:
+                same = False
+            if same:
+                raise InputError(p, f"is {what} this command reads ({other}); writing it would destroy it",
+                                 fix="give the output another file name")
+
+
 def write_error(path: Path, exc: OSError) -> InputError:
     """The one-line :class:`InputError` of an output ``path`` that could not be written."""
     parent = str(path.parent) if str(path.parent) else "."

@@ -224,10 +224,15 @@ def read_takes_tsv(folder: Path, limits: InputLimits = LIMITS) -> dict[str, dict
     if "take" not in header:
         raise InputError(path, "header has no 'take' column", where=f"line {numbered[0][0]}", fix=fix)
     rows = {}
+    line_of: dict[str, int] = {}
     for n, line in numbered[1:]:
         row: dict[str, Any] = dict(zip(header, (c.strip() for c in line.split("\t"))))
         if not row.get("take"):
             raise InputError(path, "row has no take name", where=f"line {n}", fix="fill the 'take' column")
+        if row["take"] in line_of:          # (the last row won, silently)
+            raise InputError(path, f"take {row['take']!r} has a row already, on line {line_of[row['take']]}",
+                             where=f"line {n}", fix="keep one row per take")
+        line_of[row["take"]] = n
         if row.get("split", "none") not in SPLITS:
             raise InputError(path, f"split {row['split']!r} is not one of {', '.join(SPLITS)}",
                              where=f"line {n}")

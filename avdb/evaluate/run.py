@@ -247,8 +247,16 @@ def _baselines(store: Store, conn, cfg: EvalConfig) -> Baselines:
     from avdb.store.units_io import content_fingerprint
 
     state = "|".join(content_fingerprint(raw(conn), split=sp) for sp in ("train", "validation"))
-    return store.memoised(f"baselines:{cfg!r}", state,
-                          lambda: Baselines(conn, load_units(conn, split="train"), cfg, store))
+
+    def fit() -> Baselines:
+        units = load_units(conn, split="train")
+        if not len(units.take_id):
+            from avdb.select.lockstep import NO_UNITS
+
+            raise StoreError(NO_UNITS)          # (the baselines are fitted on the training units)
+        return Baselines(conn, units, cfg, store)
+
+    return store.memoised(f"baselines:{cfg!r}", state, fit)
 
 
 def _baseline_scores(store: Store, conn, base: Baselines, sp: str, fr: SplitFrames, ph: dict,

@@ -18,7 +18,7 @@ def check_output_file(path: str | os.PathLike, *, suffixes: tuple[str, ...] | No
     None: the caller checked it), an existing writable folder around it, and not itself a folder.
     Raises :class:`InputError` naming the path."""
     p = Path(path)
-    if suffixes is not None and p.suffix.lower() not in suffixes:
+    if suffixes is not None and p.suffix.lower() not in {x.lower() for x in suffixes}:
         raise InputError(p, f"unknown output type {p.suffix or '(none)'!r}",
                          fix=f"use a {', '.join(suffixes)} file name")
     refuse_special(p, example="out" + (suffixes or (".fap",))[0])

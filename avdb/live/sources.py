@@ -68,11 +68,22 @@ class PcmSource:
         self.duration_s = None
 
     def chunks(self) -> Iterator[np.ndarray]:
-        rest = b""
+        rest, first = b"", True
         while True:
             data = self.stream.read(self.chunk_bytes - len(rest))
             if not data:
+                if first:                  # (it counted as a stream of no audio, exit 0)
+                    raise AvdbError(f"{self.name}: no audio arrived (it ended at once) — pipe raw 16 kHz mono "
+                                    "s16le PCM into `avdb stream -`, or give a WAV file")
                 break
+            if first:
+                first = False
+                while len(data) < 12 and (more := self.stream.read(12 - len(data))):
+                    data += more
+                if data[:4] == b"RIFF" and data[8:12] == b"WAVE":    # (read as samples, header and all)
+                    raise AvdbError(f"{self.name}: it carries a WAV file, and `-` reads raw 16 kHz mono s16le "
+                                    "PCM — give the file itself (avdb stream FILE.wav), or pipe raw samples "
+                                    "(sox FILE.wav -t raw -r 16000 -c 1 -e signed -b 16 -)")
             data = rest + data
             n = len(data) // 2 * 2
             data, rest = data[:n], data[n:]

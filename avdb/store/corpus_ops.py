@@ -18,6 +18,12 @@ def sessions_of_takes(conn, takes: list[str] | None = None) -> list[dict]:
     return [dict(r) for r in conn.execute(q).mappings()]
 
 
+def unknown_takes(conn, takes: list[str]) -> list[str]:
+    """The names in ``takes`` that no take of the store has, in the order given."""
+    known = {str(n) for n in conn.execute(sa.select(s.takes.c.name).where(s.takes.c.name.in_(takes))).scalars()}
+    return [t for t in dict.fromkeys(takes) if t not in known]
+
+
 def aligned_takes(conn, session_id: int) -> int:
     """How many of a session's phones avdb labelled itself (``phones.source = 'aligned'``)."""
     return int(conn.exec_driver_sql("SELECT count(*) FROM phones p JOIN takes t ON t.id = p.take_id "

@@ -33,9 +33,9 @@ def paper_split(conn, *, test_sentences: int | None = None) -> dict[str, int]:
     if more > 0:
         order = sorted((sid for sid in by_sentence if sid not in test),
                        key=lambda sid: (len(by_sentence[sid]), [-ord(c) for c in by_sentence[sid][0][3]]))
-        if more > len(order):
-            raise AvdbError(f"--test-sentences {test_sentences}: the store has only {len(by_sentence)} sentences "
-                            f"(and every other one must keep training takes)")
+        if more >= len(order):         # (every sentence held out: nothing left to train on)
+            raise AvdbError(f"--test-sentences {test_sentences}: the store has {len(by_sentence)} sentences, "
+                            f"and at least one must keep training takes")
         test |= set(order[:more])
     new: dict[int, str] = {}
     for sid, rs in by_sentence.items():

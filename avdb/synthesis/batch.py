@@ -447,6 +447,9 @@ def _run_dask(address: str, ctx: Context, chunks, workers: int, collect) -> str:
             client = Client(address, timeout="10s")
     except OSError as exc:
         raise AvdbError(f"--dask {address}: cannot reach the scheduler ({exc})") from None
+    except (ValueError, TypeError) as exc:          # (a traceback from Dask's address parser)
+        raise AvdbError(f"--dask {address}: not a scheduler address ({exc}) — give tcp://HOST:PORT, "
+                        "or local for a cluster on this machine") from None
     try:
         shared = client.scatter(ctx, broadcast=True)          # the selector's arrays go once per worker
         futures = [client.submit(run_chunk, shared, c, pure=False) for c in chunks]

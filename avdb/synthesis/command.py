@@ -75,6 +75,9 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
 
     format_of(out)                      # a wrong suffix fails before any work is done
     check_output_file(out, suffixes=None)   # so does a missing or unwritable folder
+    from avdb.outputs import refuse_reads
+
+    refuse_reads(out, {"the store": getattr(store, "path", None), "the recording": audio, "the labels": labels})
     if fps is not None:
         from avdb.formats.suffixes import check_fps
 
@@ -145,11 +148,16 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     """``avdb synth``: every take of a ``split``, a folder or manifest of recordings (a batch), or one
     recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
+    from avdb.config import EVAL_SPLITS
     from avdb.select.methods import store_config
 
+    if run is not None and not run.strip():      # ("" became the method's own run, silently)
+        raise AvdbError("--run '': give the run a name, or leave --run out (the run is then the method's name)")
     if split:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
+        if split not in EVAL_SPLITS:              # (train was accepted: its takes are the units themselves)
+            raise AvdbError(f"--split {split!r}: use validation or test (the training takes are the units)")
         given = [opt for opt, v in (("-o", out), ("--labels", labels), ("--text", text), ("--format", formats),
                                     ("--fps", fps), ("--workers", workers > 1), ("--dask", dask)) if v]
         if given:

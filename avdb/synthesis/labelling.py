@@ -219,10 +219,13 @@ def label_to_textgrid(store, audio: str | Path, out: str | Path, *, text: str | 
     from avdb.corpus.files import read_text
     from avdb.corpus.labels import write_textgrid
     from avdb.formats.outpath import check_output_file
+    from avdb.outputs import refuse_reads
 
     if text is not None and text_file is not None:
         raise AvdbError("give --text or --text-file, not both")
-    check_output_file(out, suffixes=(".textgrid",)) if Path(out).suffix.lower() == ".textgrid" else None
+    check_output_file(out, suffixes=(".TextGrid",))
+    refuse_reads(out, {"the store": getattr(store, "path", None), "the recording": audio, "the text file": text_file,
+                       "the lexicon": lexicon})
     if text_file is not None:
         text = read_text(text_file, limit=1 << 20, what="text file", fix="give the words of this recording only")
     wav = read_wav(audio)

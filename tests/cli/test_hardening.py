@@ -522,3 +522,101 @@ def test_synth_of_a_split_refuses_the_options_it_would_ignore(options, named, sy
     assert code == 1 and err.count("\n") == 1, err
     assert f"so {named} would do nothing" in err and "avdb export --run unwritten -o" in err, err
     assert counts(synth_store) == before and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["stream", "align", "synth"])
+@pytest.mark.parametrize("onto", ["the store", "the recording"])
+def test_an_output_that_is_an_input_is_refused_and_the_input_kept(command, onto, synth_store, demo_corpus, tmp_path):
+    """``stream --to jsonl:`` and ``align -o`` wrote over any file: the store (its next open said
+    "not a DuckDB store file") or the recording being read. Each output that is the store or the
+    input is now one line naming it, and both files stay byte for byte."""
+    db, wav = tmp_path / "mine.duckdb", tmp_path / "take.wav"
+    shutil.copy(synth_store, db)
+    shutil.copy(demo_corpus / "t001_r1.wav", wav)
+    before = {p: p.read_bytes() for p in (db, wav)}
+    target = db if onto == "the store" else wav
+    if command == "align" and onto == "the recording":      # align writes TextGrids only: a TextGrid it reads
+        target = tmp_path / "take.TextGrid"                # is the store's or the recording's name with
+        os.link(wav, target)                               # that suffix, so the same file under it
+    args = {"stream": ["stream", wav, "--to", f"jsonl:{target}", "--no-pace"],
+            "align": ["align", wav, "--text", "the", "-o", target],
+            "synth": ["synth", wav, "--labels", demo_corpus / "t001_r1.TextGrid", "-o", target]}[command]
+    code, _, err = cli(*args, "--db", db)
+    assert code == 1 and err.count("\n") == 1, err
+    if command == "align" and onto == "the store":
+        assert "unknown output type '.duckdb' — use a .TextGrid file name" in err, err
+    elif command == "synth":
+        assert "the file name must end in one of" in err, err        # (its suffixes are never a store's or a WAV's)
+    else:
+        assert f"is {onto} this command reads" in err and "writing it would destroy it" in err, err
+    assert {p: p.read_bytes() for p in (db, wav)} == before
+
+
+def test_a_take_listed_twice_in_takes_tsv_is_named_with_both_lines(session_copy, db):
+    """The second row of a take silently replaced the first (sentence, repetition, split and all)."""
+    folder = session_copy()
+    (folder / "takes.tsv").write_bytes((TSV.format(rep=1) + "s001_r1\ts002\t7\tsomething else\ttest\n").encode())
+    before = counts(db)
+    code, _, err = cli("import", folder, "--db", db)
+    assert code == 1 and err.count("\n") == 1, err
+    assert "takes.tsv" in err and "take 's001_r1' has a row already, on line 3" in err and "keep one row per take" in err
+    assert counts(db) == before
+
+
+def test_an_import_of_several_sessions_names_the_ones_it_did_not_try(session_copy, db):
+    """The first session that fails ends the command; those after it were never mentioned."""
+    broken, later = session_copy(name="broken"), session_copy(name="later")
+    (broken / "takes.tsv").write_bytes((TSV.format(rep=1) + "s001_r1\ts001\t1\tagain\ttrain\n").encode())
+    (later / "takes.tsv").write_bytes(TSV.format(rep=1).encode())
+    before = counts(db)
+    code, _, err = cli("import", broken, later, "--db", db)
+    lines = err.splitlines()
+    assert code == 1 and len(lines) == 2, err
+    assert lines[0].startswith(f"not tried: {later} — after the session that failed") and "broken" in lines[1]
+    assert counts(db) == before
+
+
+def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tmp_path):
+    """--test-sentences equal to the store's sentences was accepted (train 0), and evaluate then
+    died of a singular matrix in the baselines; both are one line now."""
+    db = tmp_path / "s.duckdb"
+    shutil.copy(synth_store, db)
+    code, out, _ = cli("info", "--json", "--db", db)
+    n = __import__("json").loads(out)["sentences"]
+    before = counts(db)
+    code, _, err = cli("split", "--test-sentences", n, "--db", db)
+    assert code == 1 and f"the store has {n} sentences, and at least one must keep training takes" in err, err
+    assert counts(db) == before
+    import duckdb
+
+    con = duckdb.connect(str(db))
+    con.execute("UPDATE takes SET split = 'test' WHERE split = 'train'")     # (as a hand-edited takes.tsv would)
+    con.close()
+    code, _, err = cli("evaluate", "--db", db)
+    assert code == 1 and err.count("\n") == 1 and "no training units" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("args, says", [
+    (["featurize", "--take", "nope", "--take", "s001_r1"], "--take nope: no such take in the store"),
+    (["synth", "--split", "train"], "--split 'train': use validation or test"),
+    (["synth", "--split", "test", "--run", ""], "--run '': give the run a name"),
+])
+def test_options_that_did_nothing_or_the_wrong_thing_are_one_line(args, says, synth_store):
+    """Each of these exited 0: featurize of an unknown take ("no sessions to featurize"), a synthesis
+    of the training takes (which are the units), a run named "" (which became the method's run)."""
+    before = counts(synth_store)
+    code, _, err = cli(*args, "--db", synth_store)
+    assert code == 1 and err.count("\n") == 1 and says in err, err
+    assert counts(synth_store) == before
+
+
+@pytest.mark.parametrize("address", ["garbage", "tcp://", "tcp://host:notaport"])
+def test_a_malformed_dask_address_is_one_line(address, synth_store, demo_corpus, tmp_path):
+    pytest.importorskip("dask.distributed")
+    folder = tmp_path / "in"
+    folder.mkdir()
+    for suffix in (".wav", ".TextGrid"):
+        shutil.copy(demo_corpus / f"t001_r1{suffix}", folder / f"t001_r1{suffix}")
+    code, _, err = cli("synth", folder, "-o", tmp_path / "out", "--dask", address, "--db", synth_store)
+    assert code == 1 and err.count("\n") == 1 and f"--dask {address}: not a scheduler address" in err, err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

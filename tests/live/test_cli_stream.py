@@ -64,6 +64,27 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
     assert len(out.read_text().splitlines()) == summary["sent"] and summary["latency_ms"] is not None
 
 
+@pytest.mark.parametrize("piped", ["a WAV file", "nothing"])
+def test_standard_input_that_is_a_wav_or_empty_is_one_line(piped, live_store, test_take, tmp_path, monkeypatch,
+                                                           capsys):
+    """``cat take.wav | avdb stream -`` read the header as samples and streamed noise (a 48 kHz
+    stereo file as 30 s of "audio", exit 0); an empty pipe was a stream of 0 frames, exit 0."""
+    import io
+
+    from avdb.cli import main
+
+    wav, _ = test_take
+    data = wav.read_bytes() if piped == "a WAV file" else b""
+    monkeypatch.setattr(sys, "stdin", type("Stdin", (), {"buffer": io.BytesIO(data)})())
+    out = tmp_path / "x.jsonl"
+    with pytest.raises(SystemExit) as ended:
+        main(["stream", "-", "--to", f"jsonl:{out}", "--aligner", "corpus", "--db", str(live_store.path)])
+    err = capsys.readouterr().err
+    says = "it carries a WAV file" if piped == "a WAV file" else "no audio arrived"
+    assert ended.value.code == 1 and err.count("\n") == 1 and f"standard input: {says}" in err, err
+    assert not out.exists() or out.read_text() == ""
+
+
 def test_sigterm_stops_a_stream_as_ctrl_c_does(live_store, test_take, tmp_path, monkeypatch, capsys):
     """A service manager's stop (SIGTERM) while standard input is still streaming: "stopped by
     SIGTERM", the shell's status for it (143), every line written whole, SIGTERM's own handler back
