@@ -140,10 +140,10 @@ def stream(store, input_spec: str, to: str, *, lookahead_ms: float = 100.0, fps:
 
     cfg = LiveConfig(lookahead_ms=lookahead_ms, fps=fps)
     spec = parse_target(to)
-    if spec.kind == "jsonl" and spec.path != "-":
+    if spec.kind == "jsonl" and spec.path not in (None, "-"):
         from avdb.outputs import refuse_reads
 
-        refuse_reads(spec.path, {"the store": getattr(store, "path", None), "the recording": input_spec})
+        refuse_reads(str(spec.path), {"the store": getattr(store, "path", None), "the recording": input_spec})
     if aligner not in ALIGNERS:
         from avdb.errors import AvdbError
 
