@@ -31,11 +31,12 @@ class LabelFile:
     tiers: dict[str, list[Interval]]
 
     @overload
-    def tier(self, name: str, *, required: Literal[True] = ...) -> list[Interval]: ...
+    def tier(self, name: str, *, required: Literal[True] = ..., fix: str = ...) -> list[Interval]: ...
     @overload
-    def tier(self, name: str, *, required: bool) -> list[Interval] | None: ...
+    def tier(self, name: str, *, required: bool, fix: str = ...) -> list[Interval] | None: ...
 
-    def tier(self, name: str, *, required: bool = True) -> list[Interval] | None:
+    def tier(self, name: str, *, required: bool = True,
+             fix: str = "set phone_tier in session.toml to one of them") -> list[Interval] | None:
         if name in self.tiers:
             return self.tiers[name]
         lowered = {k.lower(): k for k in self.tiers}
@@ -44,8 +45,7 @@ class LabelFile:
         if not required:
             return None
         present = ", ".join(repr(k) for k in self.tiers) or "none"
-        raise InputError(self.path, f"no tier named {name!r}; tiers present: {present}",
-                         fix="set phone_tier in session.toml to one of them")
+        raise InputError(self.path, f"no tier named {name!r}; tiers present: {present}", fix=fix)
 
 
 def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFile:

@@ -77,7 +77,14 @@ def resample(anim: Animation, fps: float) -> Animation:
 
 def format_of(path: str | Path) -> str:
     """The export suffix of a file name (longest match), or an error listing the choices."""
-    suffix = suffix_of(Path(path).name)
+    name = Path(path).name
+    suffix = suffix_of(name)
+    low = name.lower()
+    for family in {s.rsplit(".", 1)[0] for s in SUFFIXES if s.count(".") > 1}:     # .arkit, .rhubarb, .visemes
+        own = [s for s in SUFFIXES if s.startswith(family + ".")]
+        if family + "." in low and suffix not in own:   # (o.rhubarb.csv wrote a FAP CSV, silently)
+            raise AvdbError(f"-o {path}: a {family} file ends in {' or '.join(own)}; this name would be written "
+                            f"as {suffix or 'nothing avdb writes'} — rename it")
     if suffix is not None:
         return suffix
     raise AvdbError(f"-o {path}: the file name must end in one of {', '.join(SUFFIXES)}")

@@ -336,7 +336,12 @@ def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[st
     out = tuple(dict.fromkeys(p.strip().lstrip(".").lower() for p in parts if p.strip()))
     if not out:
         raise AvdbError("--format: give at least one output suffix, e.g. fap,csv")
+    from avdb.formats.suffixes import SUFFIXES
+
     for suffix in out:
+        if f".{suffix}" not in SUFFIXES:       # (format_of's message named an -o x.SUFFIX never typed)
+            raise AvdbError(f"--format {suffix}: not an output suffix; use any of "
+                            f"{', '.join(x.lstrip('.') for x in SUFFIXES)}")
         format_of(f"x.{suffix}")
     return out
 

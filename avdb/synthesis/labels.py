@@ -19,7 +19,7 @@ def read_input_labels(labels: str | Path, duration_s: float, *, tier: str = "pho
 
     lf = read_textgrid(labels)
     name = next(iter(lf.tiers)) if len(lf.tiers) == 1 and lf.tier(tier, required=False) is None else tier
-    phones = lf.tier(name)
+    phones = lf.tier(name, fix="name its phone tier with --tier")
     validate_tier(str(labels), name, phones, tolerance_s=cfg.tolerance_s)
     if phones[0].start_s > cfg.label_overrun_s or phones[-1].end_s < duration_s - cfg.label_overrun_s \
             or phones[-1].end_s > duration_s + cfg.label_overrun_s:

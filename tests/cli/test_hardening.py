@@ -620,3 +620,26 @@ def test_a_malformed_dask_address_is_one_line(address, synth_store, demo_corpus,
     code, _, err = cli("synth", folder, "-o", tmp_path / "out", "--dask", address, "--db", synth_store)
     assert code == 1 and err.count("\n") == 1 and f"--dask {address}: not a scheduler address" in err, err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+@pytest.mark.parametrize("name, says", [
+    ("o.rhubarb.csv", "a .rhubarb file ends in .rhubarb.json or .rhubarb.tsv; this name would be written as .csv"),
+    ("o.arkit.json", "a .arkit file ends in .arkit.csv; this name would be written as .json"),
+])
+def test_a_name_of_one_format_with_the_ending_of_another_is_refused(name, says, synth_store, demo_corpus, tmp_path):
+    """``-o o.rhubarb.csv`` wrote the plain FAP CSV (the longest known ending wins), exit 0."""
+    code, _, err = cli("synth", demo_corpus / "t001_r1.wav", "--labels", demo_corpus / "t001_r1.TextGrid",
+                       "-o", tmp_path / name, "--db", synth_store)
+    assert code == 1 and err.count("\n") == 1 and says in err, err
+    assert not (tmp_path / name).exists()
+
+
+def test_synth_labels_without_the_tier_say_to_name_it_with_tier(synth_store, demo_corpus, tmp_path):
+    """The hint was session.toml's phone_tier, which synth never reads."""
+    tg = tmp_path / "renamed.TextGrid"
+    tg.write_text((demo_corpus / "t001_r1.TextGrid").read_text(encoding="utf-8").replace('"phones"', '"segments"'),
+                  encoding="utf-8")
+    code, _, err = cli("synth", demo_corpus / "t001_r1.wav", "--labels", tg, "-o", tmp_path / "o.fap",
+                       "--db", synth_store)
+    assert code == 1 and err.count("\n") == 1 and "no tier named 'phones'" in err and "with --tier" in err, err
+    assert "session.toml" not in err
