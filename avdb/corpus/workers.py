@@ -31,8 +31,25 @@ def reader_pool(name: str, *, workers: int, preload: tuple[str, ...]) -> Process
         ctx.set_forkserver_preload(["avdb.corpus._forkserver", *preload])     # (Ctrl-C ignored from the fork on)
         if not _POOLS:
             atexit.register(shutdown)
-        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        _POOLS[name] = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_end_with_parent)
     return _POOLS[name]
+
+
+def _end_with_parent() -> None:
+    """In each worker: end when the avdb process that asked for it is gone, however it ended. (Killed
+    with ``kill -9``, it left its workers waiting for work for good, and they kept the forkserver.)"""
+    import threading
+    from multiprocessing import parent_process
+
+    parent = parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        parent.join()            # returns when the parent's end of its pipe closes: the parent is gone
+        os._exit(1)
+
+    threading.Thread(target=watch, name="avdb-parent-watch", daemon=True).start()
 
 
 @contextlib.contextmanager

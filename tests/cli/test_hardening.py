@@ -295,14 +295,15 @@ def _running(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="lists processes through Linux's /proc")
-@pytest.mark.parametrize("stop", ["Ctrl-C", "SIGTERM"])
+@pytest.mark.parametrize("stop", ["Ctrl-C", "SIGTERM", "kill -9"])
 def test_an_import_stopped_while_its_worker_processes_read_ends_them_and_leaves_the_store(stop, tmp_path,
                                                                                            demo_corpus, db):
     """A session big enough to be read by worker processes, stopped as a terminal's Ctrl-C does (SIGINT
-    to the whole process group) or as ``timeout`` or a service manager does (SIGTERM to avdb alone):
-    one line, the shell's status, no process left behind, the store as it was. (Ctrl-C hung for good,
-    the workers blocked on a full result pipe; SIGTERM killed avdb with nothing said and left its
-    workers running, holding the caller's pipes open.)"""
+    to the whole process group), as ``timeout`` or a service manager does (SIGTERM to avdb alone), or
+    killed outright: one line and the shell's status where avdb can answer, no process left behind,
+    the store as it was. (Ctrl-C hung for good, the workers blocked on a full result pipe; SIGTERM
+    killed avdb with nothing said and left its workers running, holding the caller's pipes open, as
+    ``kill -9`` did.)"""
     import signal
     import subprocess
     import sys
@@ -342,13 +343,15 @@ def test_an_import_stopped_while_its_worker_processes_read_ends_them_and_leaves_
         if stop == "Ctrl-C":
             os.killpg(proc.pid, signal.SIGINT)
         else:
-            proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=60)
+            proc.send_signal(signal.SIGTERM if stop == "SIGTERM" else signal.SIGKILL)
+        out, err = proc.communicate(timeout=60)          # (the workers held its pipes open: this never returned)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    status, line = (130, "avdb: interrupted\n") if stop == "Ctrl-C" else (143, "avdb: stopped by SIGTERM\n")
-    assert (proc.returncode, err.decode()) == (status, line), (proc.returncode, out.decode(), err.decode())
+    status, line = {"Ctrl-C": (130, "avdb: interrupted\n"), "SIGTERM": (143, "avdb: stopped by SIGTERM\n"),
+                    "kill -9": (-signal.SIGKILL, None)}[stop]
+    said = err.decode() if line is not None else None     # (killed: Python's resource tracker may note what it freed)
+    assert (proc.returncode, said) == (status, line), (proc.returncode, out.decode(), err.decode())
     deadline = time.monotonic() + 10
     while any(_running(c) for c in below) and time.monotonic() < deadline:
         time.sleep(0.05)
