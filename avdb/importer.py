@@ -254,8 +254,8 @@ def refresh_features(store: Store, *, takes: list[str] | None = None,
             from avdb.store.corpus_ops import unknown_takes
 
             if missing := unknown_takes(conn, takes):
-                raise AvdbError(f"--take {', '.join(missing)}: no such take in the store "
-                                "(`avdb info` counts them; `avdb sql \"SELECT name FROM takes\"` lists them)")
+                raise AvdbError(f"--take {', '.join(missing)}: no such take in the store — check the name "
+                                "(`avdb sql` lists the takes' names)")
     out = []
     for row in sessions:
         config = json.loads(row["config_json"])

@@ -54,7 +54,7 @@ def test_test_sentences_counts_the_sentences_held_out_in_all(tmp_path, demo_corp
     more = json.loads(avdb("split", "--scheme", "paper", "--test-sentences", "3", "--json", "--db", db).stdout)
     assert more["test"] == 2 + 3                           # one more sentence (3 repetitions) moved to test
     r = avdb("split", "--test-sentences", "99", "--db", db)
-    assert r.returncode == 1 and "only 6 sentences" in r.stderr
+    assert r.returncode == 1 and "the store has 6 sentences, and at least one must keep training takes" in r.stderr
 
 
 def test_report_without_runs_leaves_nothing_behind(imported, tmp_path):
