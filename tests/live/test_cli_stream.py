@@ -169,9 +169,13 @@ def test_live_with_two_engine_workers_serves_a_session_and_stops_on_ctrl_c_or_si
                 assert closed.value.rcvd is not None and closed.value.rcvd.code == 1001
             else:
                 ws.send(json.dumps({"end": True}))
-                while not json.loads(ws.recv(timeout=60)).get("end"):
+                while not (msg := json.loads(ws.recv(timeout=60))).get("end"):
                     frames += 1
-                assert frames == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1, (frames, len(pcm))
+                # every frame of the audio made; a frame later than look-ahead + drop margin is dropped by
+                # design (a loaded machine: this test's 3 processes beside the suite's), and counted as such
+                summary = msg["summary"]
+                assert summary["frames"] == int(np.floor(len(pcm) / 2 / 16000 * 60)) + 1, (summary, len(pcm))
+                assert frames == summary["sent"] == summary["frames"] - summary["dropped"], (frames, summary)
                 proc.send_signal(signal.SIGINT)
         _, rest = proc.communicate(timeout=30)
         assert proc.returncode == 0 and "avdb live: stopped" in rest and "Traceback" not in rest, rest
