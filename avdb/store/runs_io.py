@@ -49,6 +49,13 @@ def reuse_or_create_run(conn, name: str, split: str, config_json: str, *, kind: 
     return rid
 
 
+def run_settings(conn, name: str) -> tuple[str, str] | None:
+    """(config JSON, kind) of run ``name``, or None when there is no such run."""
+    row = conn.execute(sa.select(s.synth_runs.c.config_json, s.synth_runs.c.kind)
+                       .where(s.synth_runs.c.name == name)).first()
+    return None if row is None else (str(row[0]), str(row[1] or "user"))
+
+
 def clear_evaluations(conn, run_id: int) -> None:
     """Every score of run ``run_id`` (CC/RMSE and perceptual measures)."""
     conn.execute(s.evaluations.delete().where(s.evaluations.c.run_id == run_id))

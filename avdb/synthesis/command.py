@@ -7,6 +7,7 @@ with ``--text``, phone recognition without), then select, then write.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -148,9 +149,13 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     """``avdb synth``: every take of a ``split``, a folder or manifest of recordings (a batch), or one
     recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
-    from avdb.config import EVAL_SPLITS
+    from avdb.config import EVAL_SPLITS, to_dict
     from avdb.select.methods import store_config
+    from avdb.store import runs_io
+    from avdb.synthesis.labelling import FRONT_ENDS
 
+    if aligner not in FRONT_ENDS:                # (unchecked where --labels leaves it unused)
+        raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(FRONT_ENDS)}")
     if run is not None and not run.strip():      # ("" became the method's own run, silently)
         raise AvdbError("--run '': give the run a name, or leave --run out (the run is then the method's name)")
     if split:
@@ -167,7 +172,14 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         from avdb.synthesis.synthesizer import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
-        return SplitSynthesized(synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress), split)
+        name = run or cfg.method                  # (the run Synthesizer.split writes)
+        with store.connect() as conn:
+            held = runs_io.run_settings(conn, name)
+        done = synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress)
+        replaced = held is not None and held != (json.dumps(to_dict(cfg), sort_keys=True), "user")
+        note = (f"run {name!r} held takes synthesized with other settings; they were replaced (give --run NAME "
+                "to keep both)",) if replaced else ()      # (replaced without a word)
+        return SplitSynthesized(done, split, warnings=note)
     if audio is None:
         raise AvdbError("give AUDIO.wav (with --labels AUDIO.TextGrid), or --split validation|test")
     audio = Path(audio)

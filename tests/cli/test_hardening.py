@@ -603,6 +603,7 @@ def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tm
     (["featurize", "--take", "nope", "--take", "s001_r1"], "--take nope: no such take in the store"),
     (["synth", "--split", "train"], "--split 'train': use validation or test"),
     (["synth", "--split", "test", "--run", ""], "--run '': give the run a name"),
+    (["synth", "--split", "test", "--aligner", "psychic"], "--aligner 'psychic': use one of"),
 ])
 def test_options_that_did_nothing_or_the_wrong_thing_are_one_line(args, says, synth_store):
     """Each of these exited 0: featurize of an unknown take ("no sessions to featurize"), a synthesis
@@ -646,3 +647,15 @@ def test_synth_labels_without_the_tier_say_to_name_it_with_tier(synth_store, dem
                        "--db", synth_store)
     assert code == 1 and err.count("\n") == 1 and "no tier named 'phones'" in err and "with --tier" in err, err
     assert "session.toml" not in err
+
+
+def test_a_run_replaced_by_other_settings_says_so(synth_store, tmp_path):
+    """``synth --split test --run paper --method avdb`` replaced the stored paper run (both splits)
+    without a word; it now warns, and a run made again with its own settings does not."""
+    db = tmp_path / "s.duckdb"
+    shutil.copy(synth_store, db)
+    code, _, err = cli("synth", "--split", "test", "--run", "paper", "--method", "paper", "--db", db)
+    assert code == 0 and "warning" not in err, err                 # the built store's own paper run, again
+    code, _, err = cli("synth", "--split", "test", "--run", "paper", "--method", "avdb", "--db", db)
+    assert code == 0 and "run 'paper' held takes synthesized with other settings; they were replaced" in err, err
+    assert "give --run NAME to keep both" in err
