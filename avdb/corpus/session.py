@@ -324,6 +324,11 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig, *,
     if phones:                     # a take to be labelled by --align has none yet
         check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg,
                          wav=str(wav), mocap_s=markers.duration_s)
+        spoken = sum(corpus_phone(iv.label) != "sil" for iv in phones)
+        if spoken and not np.any(audio.samples):       # (imported as units with no sound to match)
+            raise InputError(wav, f"the audio is digital silence (every sample 0), but {tg_path.name} labels "
+                             f"{spoken} phones", fix="export the microphone's track again (a muted or wrong "
+                             "channel?)")
     needed = list(dict.fromkeys(list(spec.markers.values()) + list(spec.head)))
     for label in needed:
         if label not in markers.labels:

@@ -659,3 +659,19 @@ def test_a_run_replaced_by_other_settings_says_so(synth_store, tmp_path):
     code, _, err = cli("synth", "--split", "test", "--run", "paper", "--method", "avdb", "--db", db)
     assert code == 0 and "run 'paper' held takes synthesized with other settings; they were replaced" in err, err
     assert "give --run NAME to keep both" in err
+
+
+def test_a_labelled_take_whose_audio_is_digital_silence_is_refused(session_copy, db):
+    """A muted or wrong channel (every sample 0) imported with no word: units with no sound to match.
+    The neutral take, silent and labelled as silence, still imports."""
+    import soundfile as sf
+
+    folder = session_copy()
+    (folder / "takes.tsv").write_bytes(TSV.format(rep=1).encode("utf-8"))
+    info = sf.info(str(folder / "s001_r1.wav"))
+    sf.write(str(folder / "s001_r1.wav"), np.zeros(info.frames, np.int16), info.samplerate, subtype="PCM_16")
+    before = counts(db)
+    code, _, err = cli("import", folder, "--db", db)
+    assert code == 1 and err.count("\n") == 1, err
+    assert "s001_r1.wav: the audio is digital silence (every sample 0), but s001_r1.TextGrid labels" in err, err
+    assert counts(db) == before
