@@ -39,7 +39,7 @@ def reuse_or_create_run(conn, name: str, split: str, config_json: str, *, kind: 
     takes and every evaluation cleared, other splits kept), else a new run in its place."""
     row = conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json, s.synth_runs.c.kind)
                        .where(s.synth_runs.c.name == name)).first()
-    if row is None or row[1] != config_json or (row[2] or "user") != kind:
+    if row is None or _other_settings(row, config_json, kind):
         return create_run(conn, name, split, config_json, kind=kind, log=log)
     rid = int(row[0])
     for t in (s.synth_units, s.synth_frames):
@@ -49,11 +49,17 @@ def reuse_or_create_run(conn, name: str, split: str, config_json: str, *, kind: 
     return rid
 
 
-def run_settings(conn, name: str) -> tuple[str, str] | None:
-    """(config JSON, kind) of run ``name``, or None when there is no such run."""
-    row = conn.execute(sa.select(s.synth_runs.c.config_json, s.synth_runs.c.kind)
+def _other_settings(row, config_json: str, kind: str) -> bool:
+    """A stored run (id, config JSON, kind) made with other settings than these: reusing its name
+    replaces it (:func:`reuse_or_create_run`)."""
+    return row[1] != config_json or (row[2] or "user") != kind
+
+
+def replaces_run(conn, name: str, config_json: str, *, kind: str = "user") -> bool:
+    """Whether :func:`reuse_or_create_run` with these settings would replace a stored run ``name``."""
+    row = conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json, s.synth_runs.c.kind)
                        .where(s.synth_runs.c.name == name)).first()
-    return None if row is None else (str(row[0]), str(row[1] or "user"))
+    return row is not None and _other_settings(row, config_json, kind)
 
 
 def clear_evaluations(conn, run_id: int) -> None:

@@ -327,8 +327,8 @@ def _run_in_worker(items: list[BatchItem]):
 
 def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
     """``"fap,csv"`` → ("fap", "csv"); suffixes without the leading dot, lower case, each once; each
-    checked against the writers of :mod:`avdb.formats.animation` before any work is done."""
-    from avdb.formats.animation import format_of
+    checked against the output suffixes (:data:`avdb.formats.suffixes.SUFFIXES`) before any work is done."""
+    from avdb.formats.suffixes import SUFFIXES
 
     if formats is None:
         return DEFAULT_FORMATS
@@ -336,13 +336,10 @@ def parse_formats(formats: str | list[str] | tuple[str, ...] | None) -> tuple[st
     out = tuple(dict.fromkeys(p.strip().lstrip(".").lower() for p in parts if p.strip()))
     if not out:
         raise AvdbError("--format: give at least one output suffix, e.g. fap,csv")
-    from avdb.formats.suffixes import SUFFIXES
-
     for suffix in out:
-        if f".{suffix}" not in SUFFIXES:       # (format_of's message named an -o x.SUFFIX never typed)
+        if f".{suffix}" not in SUFFIXES:       # (a check through format_of named an -o x.SUFFIX never typed)
             raise AvdbError(f"--format {suffix}: not an output suffix; use any of "
                             f"{', '.join(x.lstrip('.') for x in SUFFIXES)}")
-        format_of(f"x.{suffix}")
     return out
 
 

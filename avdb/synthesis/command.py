@@ -7,7 +7,6 @@ with ``--text``, phone recognition without), then select, then write.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -149,7 +148,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     """``avdb synth``: every take of a ``split``, a folder or manifest of recordings (a batch), or one
     recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
-    from avdb.config import EVAL_SPLITS, to_dict
+    from avdb.config import EVAL_SPLITS, to_json
     from avdb.select.methods import store_config
     from avdb.store import runs_io
     from avdb.synthesis.labelling import FRONT_ENDS
@@ -174,9 +173,8 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)
         name = run or cfg.method                  # (the run Synthesizer.split writes)
         with store.connect() as conn:
-            held = runs_io.run_settings(conn, name)
+            replaced = runs_io.replaces_run(conn, name, to_json(cfg))
         done = synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress)
-        replaced = held is not None and held != (json.dumps(to_dict(cfg), sort_keys=True), "user")
         note = (f"run {name!r} held takes synthesized with other settings; they were replaced (give --run NAME "
                 "to keep both)",) if replaced else ()      # (replaced without a word)
         return SplitSynthesized(done, split, warnings=note)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from avdb.config import SelectConfig, to_dict
+from avdb.config import SelectConfig, to_json
 from avdb.errors import AvdbError, StoreError
 from avdb.select.lockstep import NO_UNITS, build_selector, select_batch
 from avdb.select.selector import Selection, Selector, Targets
@@ -345,8 +345,7 @@ def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user
     """Reuse run ``run`` when it has the same config and kind (adding this split), else start it anew."""
     from avdb.store import runs_io
 
-    return runs_io.reuse_or_create_run(conn, run, split, json.dumps(to_dict(cfg), sort_keys=True), kind=kind,
-                                       log=log)
+    return runs_io.reuse_or_create_run(conn, run, split, to_json(cfg), kind=kind, log=log)
 
 
 def prepare_checked(wav, phones, sel: Selector, *, basis, fps: float, labels=None, tier: str = "phones"):
