@@ -270,7 +270,7 @@ def evaluate(run: str | None = RunOpt,
     with _bar(as_json) as bar, _store(db) as store:
         data, text = evaluate_mode(store, run=run, sweep=sweep, method=method, ablation=ablation, labels=labels,
                                    split=split_, reference=reference, session=session, progress=bar)
-    _emit(as_json, data, text)
+    _emit(as_json, data, text, warnings=data.get("warnings", ()) if isinstance(data, dict) else ())
 
 
 @app.command(short_help="Tune the avdb method's levers on the validation split.")

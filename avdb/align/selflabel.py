@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -25,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_lexicon, transcribe
-from avdb.config import LIMITS, MfccConfig, SelfLabelConfig, to_dict
+from avdb.config import LIMITS, MfccConfig, SelfLabelConfig, to_json
 from avdb.corpus.files import exists, read_bytes
 from avdb.corpus.labels import Interval
 from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
@@ -93,7 +92,7 @@ def plan_alignment(data, *, cfg: SelfLabelConfig = SelfLabelConfig()) -> AlignPl
     if not unlabelled:          # nothing to align: the session imports as it would without --align
         return AlignPlan(data, (), (), {}, ())
     h = hashlib.sha256(data.content_hash.encode())
-    h.update(f"align v{ALIGNER_VERSION} {json.dumps(to_dict(cfg), sort_keys=True)}".encode())
+    h.update(f"align v{ALIGNER_VERSION} {to_json(cfg)}".encode())
     lex = folder / LEXICON_FILE
     if exists(lex):                     # (read as every input is: a FIFO or a link to nothing is named)
         h.update(read_bytes(lex, limit=LIMITS.max_text_bytes, what="lexicon", fix="keep lexicon.txt under 1 MiB"))

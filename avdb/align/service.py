@@ -72,18 +72,22 @@ def pronunciations(conn) -> dict[str, list[str]]:
     return {w: list(c.most_common(1)[0][0]) for w, c in seen.items()}
 
 
-def lexicon_lookup(words: list[str], corpus: dict[str, list[str]]) -> list[list[str]]:
-    """Phones of each word: the corpus's own pronunciation first, then the CMU dictionary."""
-    missing = [w for w in words if w not in corpus]
+def lexicon_lookup(words: list[str], corpus: dict[str, list[str]], *, lexicon=None) -> list[list[str]]:
+    """Phones of each word: the user's ``lexicon`` (an :class:`avdb.align.lexicon.Lexicon`, its first
+    pronunciation) first, then the corpus's own pronunciation, then the CMU dictionary."""
+    user = {w: [normalise_phone(p) for p in lexicon.entries[w][0]]
+            for w in words if lexicon is not None and lexicon.entries.get(w)}
+    missing = [w for w in words if w not in user and w not in corpus]
     cmu = {}
     if missing:
         d = cmu_dict()
         cmu = {w: [normalise_phone(p) for p in d[w][0]] for w in missing if w in d}
-    oov = [w for w in words if w not in corpus and w not in cmu]
+    oov = [w for w in words if w not in user and w not in corpus and w not in cmu]
     if oov:
         raise AvdbError(f"words not in the corpus or the CMU dictionary: {', '.join(sorted(set(oov)))} — "
-                        "respell them or give phone labels with --labels")
-    return [corpus.get(w) or cmu[w] for w in words]
+                        "add them with --lexicon FILE (one line per word: 'WORD PH1 PH2 …', ARPAbet phones), "
+                        "or respell them")
+    return [user.get(w) or corpus.get(w) or cmu[w] for w in words]
 
 
 @dataclass(frozen=True)
@@ -102,7 +106,7 @@ class LabelResult:
 
 def align_features(hmm: PhoneHMM, feats: np.ndarray, duration_s: float, *, text: str | None, corpus_prons,
                    cfg: AlignerConfig = AlignerConfig(), where: str = "",
-                   check_coverage: bool = True) -> LabelResult:
+                   check_coverage: bool = True, lexicon=None) -> LabelResult:
     """Forced alignment (``text``) or free recognition (None) → phone and word intervals, mode.
 
     A phone without a model is aligned with a modelled phone of its class (a warning says so);
@@ -112,7 +116,7 @@ def align_features(hmm: PhoneHMM, feats: np.ndarray, duration_s: float, *, text:
         words = words_of(text)
         if not words:
             raise AvdbError("--text holds no words")
-        prons = lexicon_lookup(words, corpus_prons)
+        prons = lexicon_lookup(words, corpus_prons, lexicon=lexicon)
         try:
             fa = force_align(hmm, feats, duration_s, words, prons, optional_silence=cfg.optional_silence, where=where)
         except ValueError:

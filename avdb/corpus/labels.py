@@ -7,6 +7,7 @@ Readers return :class:`Intervals`; :func:`validate_tier` checks that a tier tile
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, overload
@@ -64,9 +65,11 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
         if _is_number(str(exc)):   # the package's IntervalTier/TextGrid range checks
             raise InputError(path, f"an interval or tier lies outside its tier's or grid's xmin…xmax "
                              f"(at {str(exc)} s)", fix="open and re-save it in Praat") from None
+        _refuse_cut_short(path, limits=limits)
         raise InputError(path, f"not a readable Praat TextGrid (ValueError: {_short(exc)})",
                          fix="open and re-save it in Praat") from None
     except Exception as exc:
+        _refuse_cut_short(path, limits=limits)
         raise InputError(path, f"not a readable Praat TextGrid ({exc.__class__.__name__}: {_short(exc)})",
                          fix="open and re-save it in Praat") from None
     tiers: dict[str, list[Interval]] = {}
@@ -81,6 +84,60 @@ def read_textgrid(path: str | Path, *, limits: InputLimits = LIMITS) -> LabelFil
         check_times(str(path), name, ivs)
         tiers[name] = ivs
     return LabelFile(str(path), tiers)
+
+
+_DECLARED = re.compile(r"^\s*(intervals|points): size = (\d+)\s*$")
+_ENTRY = re.compile(r"^\s*(intervals|points) \[\d+\]:?\s*$")
+_ENTRY_LAST = re.compile(r"^\s*(text|mark) = ")
+
+
+def _refuse_cut_short(path, *, limits: InputLimits) -> None:
+    cut = _cut_short(path, limits=limits)
+    if cut is not None:
+        what, last_line = cut
+        raise InputError(path, f"the file ends early: {what}", where=f"line {last_line}, its last",
+                         fix="it was cut short: copy it again, or re-save it from Praat")
+
+
+def _cut_short(path, *, limits: InputLimits) -> tuple[str, int] | None:
+    """For a long-form TextGrid the package could not read: (what is missing, the file's line
+    count) when the file holds fewer tiers, intervals or points than its own header declares, or
+    its last entry lacks its label line; else None (some other fault, or the short form)."""
+    text = read_text(path, limit=limits.max_label_bytes, what="TextGrid")
+    lines = text.splitlines()
+    m = re.search(r"^\s*size = (\d+)\s*$", text, flags=re.M)
+    short_form = any(ln.strip() in ("<exists>", '"IntervalTier"', '"TextTier"') for ln in lines)
+    if short_form:
+        return None
+    if text.lstrip("\ufeff").startswith('File type = "ooTextFile"') and "item [" not in text:
+        return "its header stops before the first tier", len(lines)
+    if m is None or "item [" not in text:
+        return None
+    tiers: list[list] = []                 # [name, kind, declared, held, last entry complete]
+    for line in lines:
+        if (d := _DECLARED.match(line)) and tiers:
+            tiers[-1][1:4] = [d.group(1), int(d.group(2)), 0]
+        elif re.match(r"^\s*item \[\d+\]:\s*$", line):
+            tiers.append(["?", "intervals", -1, 0, True])
+        elif (n := re.match(r'^\s*name = "(.*)"\s*$', line)) and tiers:
+            tiers[-1][0] = n.group(1)
+        elif _ENTRY.match(line) and tiers:
+            tiers[-1][3] += 1
+            tiers[-1][4] = False
+        elif _ENTRY_LAST.match(line) and tiers:
+            tiers[-1][4] = True
+    declared = int(m.group(1))
+    if not tiers:
+        return None
+    name, kind, size, held, complete = tiers[-1]
+    tier = f"tier {name!r}" if name != "?" else f"tier {len(tiers)}"
+    if size >= 0 and (held < size or not complete):
+        return f"{tier} declares {size} {kind}, and the file holds {held - (not complete)} of them whole", len(lines)
+    if size < 0:
+        return f"{tier} stops before its {kind} count", len(lines)
+    if len(tiers) < declared:
+        return f"the header declares {declared} tiers, and the file holds {len(tiers)}", len(lines)
+    return None
 
 
 def _textgrid_encoding(path) -> str:
@@ -151,12 +208,14 @@ def validate_tier(path: str, tier_name: str, intervals: list[Interval], *,
         if i:
             prev = intervals[i - 1]
             d = iv.start_s - prev.end_s
+            pair = (f"tier {tier_name!r}, between interval {i} ({prev.label[:20]!r} ends {prev.end_s:.3f} s) "
+                    f"and interval {i + 1} ({iv.label[:20]!r} starts {iv.start_s:.3f} s)")
             if d > tolerance_s:
                 raise InputError(path, f"gap of {d * 1000:.1f} ms after the previous interval",
-                                 where=where, fix="close the gap (label it 'sil' if it is silence)")
+                                 where=pair, fix="close the gap (label it 'sil' if it is silence)")
             if d < -tolerance_s:
                 raise InputError(path, f"overlaps the previous interval by {-d * 1000:.1f} ms",
-                                 where=where, fix="move the boundary so intervals do not overlap")
+                                 where=pair, fix="move the boundary so intervals do not overlap")
 
 
 def write_textgrid(path: str | Path, tiers: dict[str, list[Interval]], *, xmax: float) -> None:

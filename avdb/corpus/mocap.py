@@ -81,6 +81,27 @@ def _first_line(exc: Exception) -> str:
     return (text[0][:120] if text else exc.__class__.__name__)
 
 
+def _bad_row(path, body: str, *, first_line: int, sep: str, columns: list[str], exc: Exception) -> InputError:
+    """The error for a data block numpy could not read, naming the file line and the column of the
+    first field that is not a number (numpy's own message counts data rows, not lines)."""
+    for i, line in enumerate(body.replace("\r", "").split("\n")):
+        if not line.strip():
+            continue
+        fields = line.split(sep)
+        where = f"line {first_line + i}"
+        if len(fields) < len(columns):
+            return InputError(path, f"a data row of {len(fields)} fields, where the header names {len(columns)}",
+                              where=where, fix="check the file is complete")
+        for c, name in enumerate(columns):
+            value = fields[c].strip()
+            try:
+                value and float(value)
+            except ValueError:
+                return InputError(path, f"{value[:20]!r} is not a number", where=f"{where}, column {c + 1} {name!r}",
+                                  fix="missing values must be empty fields")
+    return InputError(path, f"bad data row ({_first_line(exc)})", fix="check the file is complete")
+
+
 def check_rate(path, rate: float, what: str, limits: InputLimits = LIMITS) -> None:
     """A frame rate is a finite number of frames per second in (0, ``limits.max_mocap_rate``]."""
     if not (np.isfinite(rate) and 0 < rate <= limits.max_mocap_rate):
@@ -133,7 +154,8 @@ def read_trc(path: str | Path, *, limits: InputLimits = LIMITS) -> Markers:
     try:
         data = np.loadtxt(io.StringIO(body), delimiter="\t", usecols=range(ncol), ndmin=2)
     except (ValueError, IndexError) as exc:
-        raise InputError(path, f"bad data row ({_first_line(exc)})", fix="check the file is complete") from None
+        columns = ["Frame#", "Time", *(f"{lab} {a}" for lab in labels for a in "XYZ")]
+        raise _bad_row(path, lines[5], first_line=6, sep="\t", columns=columns, exc=exc) from None
     if data.shape[0] == 0 or data.shape[1] != ncol:
         raise InputError(path, "no data rows", where="line 6", fix="export the whole take from the capture")
     xyz = data[:, 2:].reshape(len(data), n_markers, 3) * scale
@@ -181,7 +203,7 @@ def read_csv(path: str | Path, *, units: str = "mm", limits: InputLimits = LIMIT
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, usecols=range(len(cols)))
     except (ValueError, IndexError) as exc:
-        raise InputError(path, f"bad data row ({_first_line(exc)})") from None
+        raise _bad_row(path, text.partition("\n")[2], first_line=2, sep=",", columns=cols, exc=exc) from None
     if data.shape[0] == 0 or data.shape[1] != len(cols):
         raise InputError(path, "no data rows", where="line 2", fix="export the whole take from the capture")
     t = data[:, 0]

@@ -226,8 +226,13 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
                                    ph["end_s"], spk)          # each speaker's closed lips, from the recording
             s = score(fr.synth, fr.recorded, fr.take)
             p = perceptual(fr.synth, fr.recorded, fr.take, fr.t_s, ph, speaker_of_take=spk, levels=levels)
-            result["splits"][sp] = {"takes": int(len(np.unique(fr.take))), "frames": int(len(fr.take)), **s,
-                                    "perceptual": p}
+            held = int(len(np.unique(fr.take)))
+            result["splits"][sp] = {"takes": held, "frames": int(len(fr.take)), **s, "perceptual": p}
+            if held < len(tk["id"]):             # e.g. `avdb split` moved takes after the run was made
+                result.setdefault("warnings", []).append(
+                    f"run {row['name']!r} holds {held} of the {sp} split's {len(tk['id'])} takes, so its {sp} "
+                    f"scores leave {len(tk['id']) - held} out — `avdb synth --split {sp} --run {row['name']}` "
+                    "synthesizes them")
             save_scores(conn, rid, sp, "run", s, len(fr.take))
             runs_io.save_perceptual(conn, rid, sp, "run", p)
             for name, b in (_baseline_scores(store, conn, base, sp, fr, ph, spk, levels).items() if base else ()):

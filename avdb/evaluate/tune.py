@@ -12,7 +12,6 @@ MFCCs and recorded FAPs, through :func:`validation_data`); test takes are never 
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -176,7 +175,7 @@ def tune(store: Store, *, grid: dict[str, tuple] | None = None, rounds: int = 2,
 
     best, table, best_score = coordinate_search(score, replace(start, method="avdb"), grid, rounds=rounds)
     with store.begin() as conn:
-        runs_io.put_tuned(conn, "avdb", json.dumps(to_dict(best), sort_keys=True), table, state)
+        runs_io.put_tuned(conn, "avdb", to_json(best), table, state)
         from avdb.calibration import refresh_calibration
 
         refresh_calibration(conn)

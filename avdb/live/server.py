@@ -564,11 +564,24 @@ def serve(store, *, host: str = "127.0.0.1", port: int = 8765, lookahead_ms: flo
         with one_blas_thread():                        # the sessions' small solves: BLAS threads would only compete
             asyncio.run(server.run(host, port, ready=ready))
     except OSError as exc:
-        raise AvdbError(f"--host {host} --port {port}: cannot listen there ({exc.strerror}) — is another server "
-                        "using the port? try --port 0 or another") from None
+        raise AvdbError(f"--host {host} --port {port}: cannot listen there ({exc.strerror or exc}) — "
+                        f"{_listen_hint(exc, port)}") from None
     except KeyboardInterrupt:
         say("avdb live: stopped")
     else:
         say("avdb live: stopped (SIGTERM)")
     finally:
         server.engines.close()
+
+
+def _listen_hint(exc: OSError, port: int) -> str:
+    """What to do when the server cannot bind: by the cause, not always "the port is busy"."""
+    import errno
+    import socket
+
+    if isinstance(exc, socket.gaierror) or exc.errno == errno.EADDRNOTAVAIL:
+        return "give an address of this machine (127.0.0.1 for this machine only, 0.0.0.0 for every interface)"
+    if exc.errno == errno.EACCES and 0 < port < 1024:
+        return "ports below 1024 need administrator rights: try --port 8765, or --port 0 for any free one"
+    return "is another server using the port? try --port 0 or another"
+

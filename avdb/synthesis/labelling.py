@@ -126,7 +126,7 @@ class FrontEnds:
 
         assert self.hmm is not None     # choose() picks "corpus" only with a corpus aligner
         res = align_features(self.hmm, features(mfcc), wav.duration_s, text=text, corpus_prons=self.prons,
-                             where=where)
+                             where=where, lexicon=self.lexicon)
         phones = [(iv.label, iv.start_s, iv.end_s) for iv in res.phones]
         conf = confidence(phones=phones, samples=wav.samples, reached_end=True).to_dict()
         if res.unexplained:     # the corpus models' own judgement of the text (align/coverage.py)

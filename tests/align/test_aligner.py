@@ -77,8 +77,24 @@ def test_a_text_that_does_not_cover_the_speech_gets_a_warning(aligner_store, dem
 def test_out_of_vocabulary_words_are_named(aligner_store, demo_corpus):
     from avdb.align.service import align_audio
 
-    with pytest.raises(AvdbError, match="not in the corpus or the CMU dictionary: blorptastic, zzxq"):
+    with pytest.raises(AvdbError, match="not in the corpus or the CMU dictionary: blorptastic, zzxq") as err:
         align_audio(aligner_store, demo_corpus / "t001_r1.wav", text="the zzxq blorptastic")
+    assert "--lexicon FILE" in str(err.value)     # what both `align` and `synth` take (`align` has no --labels)
+
+
+def test_the_corpus_aligner_takes_the_users_lexicon(aligner_store, demo_corpus, tmp_path):
+    """`--lexicon` was read, then ignored by the corpus front end: its words stayed "not in the
+    dictionary". Its pronunciation comes first, before the corpus's and CMUdict's."""
+    from avdb.corpus.audio import read_wav
+    from avdb.synthesis.labelling import front_ends
+
+    lex = tmp_path / "lexicon.txt"
+    lex.write_text("zzxq Z IH1 K S\nblorptastic B L AO1 R P T AE1 S T IH0 K\nthe DH IY1\n")
+    fe = front_ends(aligner_store, choice="corpus", lexicon=lex, force=True)   # the words are not what t001 says
+    lab = fe.label(read_wav(demo_corpus / "t001_r1.wav"), text="the zzxq blorptastic", where="t001_r1.wav")
+    assert [w.label for w in lab.words if w.label] == ["the", "zzxq", "blorptastic"]
+    spoken = [p.label.rstrip("012").upper() for p in lab.phones if p.label not in ("sil", "sp", "")]
+    assert spoken == ["DH", "IY", "Z", "IH", "K", "S", "B", "L", "AO", "R", "P", "T", "AE", "S", "T", "IH", "K"]
 
 
 def test_align_writes_a_textgrid_the_reader_takes_and_synth_needs_no_labels(aligner_store, demo_corpus, tmp_path):

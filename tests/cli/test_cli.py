@@ -77,9 +77,18 @@ def test_full_cli_workflow(tmp_path, demo_corpus):
         r = avdb("synth", "--split", split, "--method", "paper", "--db", db, "--json")
         assert r.returncode == 0, r.stderr
         assert json.loads(r.stdout)["takes"] == (4 if split == "validation" else 2)
-    ev = json.loads(avdb("evaluate", "--json", "--db", db).stdout)
+    r = avdb("evaluate", "--json", "--db", db)
+    ev = json.loads(r.stdout)
     assert ev["run"] == "paper" and set(ev["splits"]) == {"validation", "test"}
     assert set(ev["baselines"]) >= {"phone_mean", "frame_knn", "ridge_context"}
+    assert "warnings" not in ev and "warning" not in r.stderr
+    # a take moved into the test split after the run: its scores leave it out, and say so
+    assert avdb("split", "--set", "s001_r2=test", "--db", db).returncode == 0
+    r = avdb("evaluate", "--db", db)
+    assert r.returncode == 0 and r.stderr.count("warning: ") == 1, r.stderr
+    assert ("run 'paper' holds 2 of the test split's 3 takes, so its test scores leave 1 out — "
+            "`avdb synth --split test --run paper` synthesizes them") in r.stderr
+    assert "train 8, validation 4, test 2" in avdb("split", "--set", "s001_r2=train", "--db", db).stdout
     r = avdb("report", "-o", tmp_path / "rep", "--db", db)
     assert r.returncode == 0 and (tmp_path / "rep" / "index.html").exists()
     for suffix in ("fap", "csv", "json"):

@@ -88,8 +88,10 @@ def _edit(path, pattern, repl, count=1):
 
 
 BAD_CASES = {
-    "overlap": (lambda f: _shift_interval(f, +0.0, -0.02), r"overlaps the previous interval", "interval 3"),
-    "gap": (lambda f: _shift_interval(f, +0.02, 0.0), r"gap of 20.0 ms", "interval 3"),
+    "overlap": (lambda f: _shift_interval(f, +0.0, -0.02), r"overlaps the previous interval", "and interval 3"),
+    "gap": (lambda f: _shift_interval(f, +0.02, 0.0), r"gap of 20.0 ms", "between interval 2"),
+    "cut_short": (lambda f: _textgrid(f).write_text("\n".join(_textgrid(f).read_text().splitlines()[:40])),
+                  r"the file ends early: tier 'phones' declares \d+ intervals", "line 40, its last"),
     "past_end": (lambda f: _stretch_end(f, 0.5), r"past the audio end", "interval"),
     "unknown_tier": (lambda f: _edit(_textgrid(f), r'name = "phones"', 'name = "segments"'),
                      r"no tier named 'phones'; tiers present: 'segments', 'words'", "phone_tier"),
@@ -212,6 +214,31 @@ def test_trc_c3d_csv_give_the_same_frames(tmp_path, session_copy):
         assert other.labels == m.labels and other.n_frames == m.n_frames
         assert abs(other.rate - m.rate) < 1e-3
         np.testing.assert_allclose(other.xyz, m.xyz, atol=1e-3, equal_nan=True)
+
+
+@pytest.mark.parametrize("fmt", ["trc", "csv"])
+def test_a_bad_marker_value_is_named_by_file_line_and_column(tmp_path, session_copy, fmt):
+    """numpy's message counted data rows from 0 ("row 13"), not the line an editor shows."""
+    from avdb.corpus.mocap import read_csv
+
+    m = read_trc(session_copy() / "s001_r1.trc")
+    path = tmp_path / f"x.{fmt}"
+    (write_trc if fmt == "trc" else write_csv)(path, m)
+    lines = path.read_text().split("\n")
+    sep = "\t" if fmt == "trc" else ","
+    first = 7 if fmt == "trc" else 2                   # the first data line an editor shows
+    n = first + 12                                      # the 13th frame
+    fields = lines[n - 1].split(sep)
+    column = 2 + 3 * 2 + 1 if fmt == "trc" else 1 + 3 * 2 + 1   # the third marker's Y
+    fields[column] = "1.2.3"
+    lines[n - 1] = sep.join(fields)
+    path.write_text("\n".join(lines))
+    with pytest.raises(InputError) as err:
+        (read_trc if fmt == "trc" else read_csv)(path)
+    marker = m.labels[2]
+    name = f"{marker} Y" if fmt == "trc" else f"{marker}_y"
+    assert str(err.value) == (f"{path} (line {n}, column {column + 1} {name!r}): '1.2.3' is not a number — "
+                              "missing values must be empty fields")
 
 
 def test_csv_and_c3d_sessions_import_like_trc(tmp_path, session_copy):

@@ -68,6 +68,36 @@ def test_garbage_is_not_a_textgrid(tmp_path):
         read_textgrid(p)
 
 
+@pytest.mark.parametrize("keep, what", [
+    (3, "its header stops before the first tier"),
+    (10, "tier 1 stops before its intervals count"),
+    (21, "tier 'phones' declares 3 intervals, and the file holds 1 of them whole"),
+    (22, "tier 'phones' declares 3 intervals, and the file holds 2 of them whole"),
+    (26, "the header declares 2 tiers, and the file holds 1"),
+    (33, "tier 'words' declares 2 intervals, and the file holds 0 of them whole"),
+])
+def test_a_textgrid_cut_short_says_so_and_where(tmp_path, keep, what):
+    """A copy cut short used to read "not a readable Praat TextGrid (AttributeError: 'NoneType'
+    object has no attribute 'groups')"."""
+    p = tmp_path / "a.TextGrid"
+    write_textgrid(p, {"phones": [Interval(0, 0.3, "sil"), Interval(0.3, 0.5, "AA1"), Interval(0.5, 1.0, "M")],
+                       "words": [Interval(0, 0.3, ""), Interval(0.3, 1.0, "ma")]}, xmax=1.0)
+    read_textgrid(p)                                            # whole, it reads
+    p.write_text("\n".join(p.read_text().splitlines()[:keep]) + "\n")
+    with pytest.raises(InputError) as err:
+        read_textgrid(p)
+    assert str(err.value) == (f"{p} (line {keep}, its last): the file ends early: {what} — it was cut short: "
+                              "copy it again, or re-save it from Praat")
+
+
+def test_a_broken_short_form_textgrid_is_not_called_cut_short(tmp_path):
+    p = tmp_path / "short.TextGrid"
+    p.write_text(SHORT.replace("0.55\n0.9", "0.55\nnine tenths"), encoding="utf-8")
+    with pytest.raises(InputError, match="short.TextGrid: not a readable Praat TextGrid") as err:
+        read_textgrid(p)
+    assert "ends early" not in str(err.value)
+
+
 def test_tolerance_allows_tiny_gaps_only():
     validate_tier("f", "phones", [Interval(0, 0.1, "a"), Interval(0.10005, 0.2, "b")])
     with pytest.raises(InputError, match="interval 2"):

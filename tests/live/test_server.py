@@ -220,3 +220,32 @@ def test_a_session_whose_synthesis_cannot_start_is_refused_with_one_line(server,
     assert len(log) == n + 1 and "could not start" in log[-1] and srv.active == 0
     frames, _ = session(port, pcm)                    # … and the server goes on serving
     assert len(frames) > 100
+
+
+@pytest.mark.parametrize("where, says", [
+    ("busy", "is another server using the port? try --port 0 or another"),
+    ("192.0.2.1", "give an address of this machine (127.0.0.1 for this machine only"),   # TEST-NET-1: not ours
+])
+def test_a_server_that_cannot_listen_says_why(where, says, live_model, monkeypatch):
+    """`avdb live --host` with an address that is not this machine's used to ask whether another
+    server was using the port. (A host name that does not resolve takes the same branch; it is not
+    tried here, since resolving it would leave 127.0.0.1.)"""
+    import avdb.live.model
+    from avdb.errors import AvdbError
+    from avdb.live.server import serve
+
+    class Store:                                   # serve() closes the store it loaded the model from
+        path = None
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(avdb.live.model, "load_live_model", lambda store: live_model)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        host, port = ("127.0.0.1", taken.getsockname()[1]) if where == "busy" else (where, 0)
+        with pytest.raises(AvdbError) as err:
+            serve(Store(), host=host, port=port, workers=1, say=lambda *_: None)
+    assert str(err.value).startswith(f"--host {host} --port {port}: cannot listen there (")
+    assert says in str(err.value) and "\n" not in str(err.value)
