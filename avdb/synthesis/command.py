@@ -150,7 +150,6 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
     from avdb.config import EVAL_SPLITS, to_json
     from avdb.select.methods import store_config
-    from avdb.store import runs_io
     from avdb.synthesis.labelling import FRONT_ENDS
 
     if aligner not in FRONT_ENDS:                # (unchecked where --labels leaves it unused)
@@ -168,6 +167,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
             raise AvdbError(f"--split stores a run in the store and writes no files, so {', '.join(given)} "
                             f"would do nothing — write its takes afterwards with `avdb export --run "
                             f"{run or method} -o DIR/take.arkit.csv` (any export suffix), or leave out --split")
+        from avdb.store import runs_io                  # (SQLAlchemy: never on the cold one-file path)
         from avdb.synthesis.synthesizer import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)

@@ -170,23 +170,24 @@ def test_a_word_tier_is_refused_as_phones(built_store, demo_corpus):
 
 def test_cold_synth_of_one_file_loads_neither_librosa_nor_numba_nor_scipy(built_store, demo_corpus, tmp_path):
     """The cold one-file path (selector from the cache) stays numpy + DuckDB: the imports that cost
-    a cold ``avdb synth`` most of its second (measured by ``avdb bench``'s cold_synth_s)."""
+    a cold ``avdb synth`` most of its second (measured by ``avdb bench``'s cold_synth_s). Run as the
+    user runs it, through the command line: SQLAlchemy came back there once, through a check that only
+    ``--split`` needs."""
     store, _ = built_store
     Synthesizer(store, AVDB).selector()                  # the cache exists
     code = f"""
 import sys
-from avdb.synthesis.output import write_stream
-from avdb.select.methods import AVDB
-from avdb.synthesis.synthesizer import synth_file
-from avdb.store import open_store
-r = synth_file(open_store({str(store.path)!r}), {str(demo_corpus / 't001_r1.wav')!r},
-               {str(demo_corpus / 't001_r1.TextGrid')!r}, cfg=AVDB)
-write_stream({str(tmp_path / 'x.fap')!r}, r, AVDB, name="x")
-print(sorted(m for m in ("librosa", "numba", "scipy", "sklearn") if m in sys.modules))
+from avdb.cli import main
+try:
+    main(["synth", {str(demo_corpus / 't001_r1.wav')!r}, "--labels", {str(demo_corpus / 't001_r1.TextGrid')!r},
+          "-o", {str(tmp_path / 'x.fap')!r}, "--db", {str(store.path)!r}])
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print(sorted(m for m in ("librosa", "numba", "scipy", "sklearn", "sqlalchemy") if m in sys.modules))
 """
     store.close()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "[]"
+    assert out.stdout.strip().splitlines()[-1] == "[]"
     assert (tmp_path / "x.fap").stat().st_size > 0
