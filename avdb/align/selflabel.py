@@ -27,7 +27,7 @@ from avdb.align.lexicon import LEXICON_FILE, Lexicon, is_silence_text, session_l
 from avdb.config import LIMITS, MfccConfig, SelfLabelConfig, to_json
 from avdb.corpus.files import exists, read_bytes
 from avdb.corpus.labels import Interval
-from avdb.corpus.phones import SILENCE_LABELS, normalise_phone
+from avdb.corpus.phones import avdb_phone, normalise_phone
 from avdb.errors import InputError
 
 if TYPE_CHECKING:
@@ -195,7 +195,7 @@ def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(
     if not plan.silence_texts:
         return []
     levels = session_levels([t.audio.samples for t in data.takes if t.name in plan.to_align
-                              or any(normalise_phone(iv.label) not in SILENCE_LABELS for iv in t.phones)])
+                              or any(avdb_phone(iv.label, data.spec.phone_map) != "sil" for iv in t.phones)])
     if levels is None:
         return []
     out = []
@@ -263,7 +263,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         elif t.phones:
             x = feats[t.name]
             T = len(x)
-            spans = [(normalise_phone(iv.label), min(T - 1, int(round(iv.start_s / HOP_S))),
+            spans = [(avdb_phone(iv.label, data.spec.phone_map), min(T - 1, int(round(iv.start_s / HOP_S))),
                       min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
             if T >= 3 * len(spans):
                 utts.append(Utterance(t.name, x, [], labelled=spans))

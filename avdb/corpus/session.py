@@ -23,7 +23,7 @@ from avdb.corpus.audio import Audio, read_wav
 from avdb.corpus.files import exists, read_text
 from avdb.corpus.labels import Interval, LabelFile, read_textgrid, validate_tier
 from avdb.corpus.mocap import UNIT_SCALE, Markers, read_markers
-from avdb.corpus.phones import corpus_phone, is_vowel, phone_class
+from avdb.corpus.phones import avdb_phone, is_vowel, phone_class
 from avdb.errors import InputError
 from avdb.mpeg4 import FAP_FDPS  # noqa: F401  (the FDPs of the paper's 15 FAPs; tests import it from here)
 
@@ -324,7 +324,7 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig, *,
     if phones:                     # a take to be labelled by --align has none yet
         check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg,
                          wav=str(wav), mocap_s=markers.duration_s)
-        spoken = sum(corpus_phone(iv.label) != "sil" for iv in phones)
+        spoken = sum(avdb_phone(iv.label, spec.phone_map) != "sil" for iv in phones)
         if spoken and not np.any(audio.samples):       # (imported as units with no sound to match)
             raise InputError(wav, f"the audio is digital silence (every sample 0), but {tg_path.name} labels "
                              f"{spoken} phones", fix="export the microphone's track again (a muted or wrong "
@@ -456,7 +456,7 @@ def phone_rows(phones: list[Interval], phone_map: str = "") -> list[tuple[str, s
     """(label, phone, class, is_vowel, start_s, end_s) per interval; label as in the file."""
     out = []
     for iv in phones:
-        p = corpus_phone(iv.label, phone_map)
+        p = avdb_phone(iv.label, phone_map)
         out.append((iv.label, p, phone_class(p), is_vowel(p), iv.start_s, iv.end_s))
     return out
 

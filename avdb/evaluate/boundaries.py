@@ -3,7 +3,7 @@
 The rule:
 1. both label sets are mapped to avdb's phones: ARPAbet without stress (``AH0`` → ``ah``); the
    Montreal Forced Aligner's IPA phones mapped to ARPAbet (``ɑ`` → ``aa``, ``tʲ`` → ``t``,
-   ``aj`` → ``ay`` …); ``sp``, ``sil``, ``spn``, pocketsphinx's ``SIL`` and fillers (``+NSN+``,
+   ``aj`` → ``ay`` …: :func:`avdb.corpus.phones.avdb_phone`, the map every label reader uses); ``sp``, ``sil``, ``spn``, pocketsphinx's ``SIL`` and fillers (``+NSN+``,
    ``[noise]``, ``<sil>`` …) and empty intervals (pauses) are silence, and neighbouring silences
    merge;
 2. every reference phone that is not silence gives two boundaries, its start and its end;
@@ -19,52 +19,9 @@ inventories (IPA and ARPAbet) are compared on the same footing.
 
 from __future__ import annotations
 
-import unicodedata
-
 import numpy as np
 
-from avdb.corpus.phones import CLASS_OF, corpus_phone
-
-# Montreal Forced Aligner (english_us_mfa / english_mfa) IPA → ARPAbet, after diacritics are
-# stripped (see :func:`ipa_base`). Flaps count as the stop they stand for (ARPAbet's ``dx`` is
-# not among avdb's phones); palatal stops are velar in ARPAbet.
-IPA_TO_ARPABET: dict[str, str] = {
-    "p": "p", "b": "b", "t": "t", "d": "d", "k": "k", "g": "g", "ɡ": "g", "c": "k", "ɟ": "g",
-    "ʔ": "t", "ɾ": "t", "ɾ̃": "n", "tʃ": "ch", "dʒ": "jh", "f": "f", "v": "v", "θ": "th", "ð": "dh",
-    "s": "s", "z": "z", "ʃ": "sh", "ʒ": "zh", "h": "hh", "ç": "hh", "m": "m", "ɱ": "m", "n": "n",
-    "ɲ": "n", "ŋ": "ng", "l": "l", "ɫ": "l", "ʎ": "l", "ɹ": "r", "ɻ": "r", "r": "r", "w": "w",
-    "ʍ": "w", "j": "y",
-    "i": "iy", "ɪ": "ih", "e": "ey", "ej": "ey", "eɪ": "ey", "ɛ": "eh", "æ": "ae", "a": "aa",
-    "aj": "ay", "aɪ": "ay", "aw": "aw", "aʊ": "aw", "ɑ": "aa", "ɒ": "ao", "ɔ": "ao", "ɔj": "oy",
-    "ɔɪ": "oy", "o": "ow", "ow": "ow", "oʊ": "ow", "əʊ": "ow", "ʊ": "uh", "u": "uw", "ʉ": "uw",
-    "ə": "ah", "ʌ": "ah", "ɐ": "ah", "ɚ": "er", "ɝ": "er", "ɜ": "er", "ɵ": "ow", "ɨ": "ih",
-}
-_MODIFIERS = set("ʰʲʷˠˤːˑ̩̯̪̥̃̚ʼ")      # aspiration, palatalisation, length, syllabicity, nasalisation …
-FILLERS = frozenset({"spn", "+nsn+", "+spn+", "[noise]", "[speech]", "[laughter]", "<s>", "</s>", "(null)",
-                     "<eps>", "<unk>", "noise", "breath", "lg", "ns", "br", "cg", "ls", "sl"})
-
-
-def ipa_base(label: str) -> str:
-    """``label`` in NFD with diacritics and length marks removed (``tʲ`` → ``t``, ``ɑː`` → ``ɑ``)."""
-    return "".join(c for c in unicodedata.normalize("NFD", label) if c not in _MODIFIERS
-                   and not unicodedata.combining(c))
-
-
-def avdb_phone(label: str, phone_map: str = "") -> str:
-    """avdb's phone for a label of any of the sets above (``phone_map`` as in
-    :func:`avdb.corpus.phones.corpus_phone`: ``mocha``, ``xrmb``, or none). ASCII labels are
-    ARPAbet (or the corpus's own symbols) unless ARPAbet lacks them (MFA's ``i``, ``j``, ``aj`` …)."""
-    raw = unicodedata.normalize("NFC", label).strip()
-    low = raw.lower()
-    if low in FILLERS or (len(low) > 1 and low[0] == "+" and low[-1] == "+"):
-        return "sil"
-    if raw.isascii():
-        p = corpus_phone(raw, phone_map)
-        return p if p in CLASS_OF or phone_map else IPA_TO_ARPABET.get(p, p)
-    if raw in IPA_TO_ARPABET:
-        return IPA_TO_ARPABET[raw]
-    base = ipa_base(raw)
-    return IPA_TO_ARPABET.get(base, base.lower())
+from avdb.corpus.phones import CLASS_OF, avdb_phone  # noqa: F401  (avdb_phone: re-exported)
 
 
 def normalise_labels(labels, phone_map: str = "") -> list[tuple[str, float, float]]:

@@ -167,7 +167,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
             raise AvdbError(f"--split stores a run in the store and writes no files, so {', '.join(given)} "
                             f"would do nothing — write its takes afterwards with `avdb export --run "
                             f"{run or method} -o DIR/take.arkit.csv` (any export suffix), or leave out --split")
-        from avdb.store import runs_io                  # (SQLAlchemy: never on the cold one-file path)
+        from avdb.store import runs_io  # (SQLAlchemy: never on the cold one-file path)
         from avdb.synthesis.synthesizer import synth_split
 
         cfg = store_config(store, method, alpha=alpha, candidates=candidates)

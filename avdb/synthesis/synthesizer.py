@@ -351,7 +351,7 @@ def _run_for(conn, run: str, split: str, cfg: SelectConfig, *, kind: str = "user
 def prepare_checked(wav, phones, sel: Selector, *, basis, fps: float, labels=None, tier: str = "phones"):
     """:func:`avdb.synthesis.targets.prepare_targets` after refusing labels that are not phones of
     the corpus of ``sel`` (:func:`avdb.synthesis.labels.check_phones`)."""
-    from avdb.phones import normalise_phone
+    from avdb.corpus.phones import avdb_phone
 
-    check_phones([normalise_phone(iv.label) for iv in phones], sel.phone_names, labels=labels, tier=tier)
+    check_phones([avdb_phone(iv.label) for iv in phones], sel.phone_names, labels=labels, tier=tier)
     return prepare_targets(wav, phones, basis=basis, fps=fps)

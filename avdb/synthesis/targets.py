@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from avdb.corpus.phones import avdb_phone
 from avdb.featurize.units import acoustic_vectors
-from avdb.phones import is_vowel, normalise_phone, phone_class
+from avdb.phones import is_vowel, phone_class
 from avdb.select.selector import Targets
 
 
@@ -28,7 +29,7 @@ def prepare_targets(wav, intervals, *, basis, fps: float) -> tuple[Targets, np.n
     phone intervals (objects with ``label``, ``start_s``, ``end_s``; labels are normalised here)."""
     from avdb.featurize.mfcc import take_mfcc
 
-    names = [normalise_phone(iv.label) for iv in intervals]
+    names = [avdb_phone(iv.label) for iv in intervals]       # ARPAbet, or MFA's IPA mapped to it
     mt, mc = take_mfcc(wav.samples, basis=basis)
     targets = make_targets(names, [iv.start_s for iv in intervals], [iv.end_s for iv in intervals], mt, mc)
     return targets, frame_grid(wav.duration_s, fps)

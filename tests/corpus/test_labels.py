@@ -121,3 +121,16 @@ def test_textgrid_times_keep_full_precision(tmp_path):
     assert len(back) == 50
     assert [round(iv.end_s, 6) for iv in back] == [round((k + 1) * 3e-6, 6) for k in range(50)]
     validate_tier(str(tmp_path / "fine.TextGrid"), "phones", back)
+
+
+def test_a_session_labelled_by_mfa_in_ipa_imports_the_same_phones(demo_corpus):
+    """Import maps the Montreal Forced Aligner's IPA phones (``ɑ``, ``aj``, ``tʲ``, empty pauses,
+    ``spn``) as ``synth --labels`` and boundary scoring do: onto the same avdb phones and classes."""
+    from avdb.corpus.session import phone_rows
+    from tests.mfa import as_mfa_ipa
+
+    for tg in sorted(demo_corpus.glob("*.TextGrid")):
+        arpabet = read_textgrid(tg).tier("phones")
+        ipa = [Interval(iv.start_s, iv.end_s, as_mfa_ipa(iv.label)) for iv in arpabet]
+        assert [r[1:] for r in phone_rows(ipa)] == [r[1:] for r in phone_rows(arpabet)], tg.name
+    assert phone_rows([Interval(0, 1, "spn")])[0][1] == "sil"

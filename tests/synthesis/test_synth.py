@@ -109,6 +109,24 @@ def test_unseen_phones_back_off_and_are_counted(built_store, demo_corpus, tmp_pa
     assert np.isfinite(r.selection.frames[:, 0]).all()
 
 
+def test_mfa_ipa_labels_synthesize_as_their_arpabet(built_store, demo_corpus, tmp_path):
+    """A TextGrid from the Montreal Forced Aligner's IPA models (``ɑ``, ``aj``, ``tʲ``, empty
+    pauses) used to be refused as "not phones of the corpus"; its phones are the same ones."""
+    from avdb.corpus.labels import Interval, read_textgrid, write_textgrid
+    from tests.mfa import as_mfa_ipa
+
+    store, _ = built_store
+    ph = read_textgrid(demo_corpus / "t001_r1.TextGrid").tier("phones")
+    ipa = [Interval(iv.start_s, iv.end_s, as_mfa_ipa(iv.label)) for iv in ph]
+    assert sum(not iv.label.isascii() for iv in ipa) >= len(ipa) // 3        # plainly IPA
+    write_textgrid(tmp_path / "mfa.TextGrid", {"phones": ipa}, xmax=ph[-1].end_s)
+    base = synth_file(store, demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid", cfg=PAPER)
+    r = synth_file(store, demo_corpus / "t001_r1.wav", tmp_path / "mfa.TextGrid", cfg=PAPER)
+    assert r.backoff_targets == base.backoff_targets == 0
+    np.testing.assert_array_equal(r.selection.rows, base.selection.rows)
+    np.testing.assert_array_equal(r.selection.frames, base.selection.frames)
+
+
 def test_store_without_training_units_is_a_clear_error(tmp_path, session_copy):
     from avdb.importer import import_path
     from avdb.store import init_store
@@ -155,3 +173,21 @@ def test_the_json_output_gives_each_unit_its_running_total(built_store, demo_cor
         total += tc + jc
         assert u["running_cost"] == pytest.approx(round(total, 4), abs=1e-4)
     assert units[-1]["running_cost"] == pytest.approx(r.selection.total, abs=1e-3)
+
+
+def test_a_real_mfa_textgrid_animates_its_voice(built_store, tmp_path):
+    """The shared MFA test recording with MFA's own IPA TextGrid, through the command line."""
+    from tests.cli_runner import run_avdb
+    from tests.conftest import REAL
+
+    voices = REAL.parent / "voices"
+    if not (voices / "mfa_michael.mfa.TextGrid").exists():
+        pytest.skip("../shared/data/voices is not present")
+    store, _ = built_store
+    db = store.path
+    store.close()                                  # the command opens it itself
+    out = tmp_path / "michael.arkit.csv"
+    r = run_avdb("synth", voices / "mfa_michael.wav", "--labels", voices / "mfa_michael.mfa.TextGrid",
+                 "-o", out, "--db", db)
+    assert r.returncode == 0, r.stderr
+    assert "for 18 phones" in r.stdout and out.stat().st_size > 0
