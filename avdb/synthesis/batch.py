@@ -105,8 +105,10 @@ class BatchResult:
 
     def raise_for_failures(self) -> None:
         if self.failed:
+            rest = ("the others were written" if len(self.failed) < len(self.items) else "nothing was written")
+            more = f" and {len(self.failed) - 5} more" if len(self.failed) > 5 else ""
             raise AvdbError(f"{len(self.failed)} of {len(self.items)} inputs failed (listed above: "
-                            f"{', '.join(f.name for f in self.failed[:5])}); the others were written")
+                            f"{', '.join(f.name for f in self.failed[:5])}{more}); {rest}")
 
 
 # -- gathering inputs ------------------------------------------------------------------------------
@@ -395,7 +397,7 @@ def synth_batch(store, inputs, out: str | Path, *, cfg: SelectConfig = SelectCon
         from avdb.synthesis.labelling import front_ends
 
         ctx.front = front_ends(store, choice=aligner, force=force, lexicon=lexicon, basis=synth.basis,
-                               need_prons=any(it.text for it in items if it.labels is None))
+                               need_prons=any(it.text for it in items if it.labels is None), command="batch")
     chunks = [items[a:a + chunk] for a in range(0, len(items), chunk)]
     done, results = 0, []
     used: dict[str, int] = {}

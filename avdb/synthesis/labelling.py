@@ -59,6 +59,14 @@ class Labelled:
         return f"{how} with the {self.front_end} front end ({self.reason}{score}){heard}"
 
 
+# what to give instead of labels a front end cannot vouch for, in each command's own terms:
+# (the text of an input without one, its phone labels)
+HINTS = {"synth": ("give what is said with --text", "give phone labels with --labels"),
+         "batch": ("put what is said beside it as <stem>.txt (or in the manifest's text column)",
+                   "put its phone labels beside it as <stem>.TextGrid"),
+         "align": ("give what is said with --text", "label its phones in Praat")}
+
+
 @dataclass
 class FrontEnds:
     """What labelling needs, loaded once per command and shipped to batch workers (picklable).
@@ -75,6 +83,7 @@ class FrontEnds:
     lexicon: Lexicon | None = None
     corpus_error: str | None = None          # why there is no corpus aligner
     basis: AnalysisBasis | None = None       # MFCC bases
+    command: str = "synth"                   # whose options a refusal's hint names: a key of HINTS
 
     def label(self, wav, *, text: str | None = None, where: str = "audio") -> Labelled:
         """Labels of ``wav`` (an ``avdb.corpus.audio.Wav`` at 16 kHz): forced alignment of ``text``,
@@ -90,8 +99,10 @@ class FrontEnds:
         conf = lab.confidence or {}
         if conf and not conf.get("ok", True):
             what = "; ".join(conf.get("problems") or ()) or "the labels look wrong"
-            hint = ("check the text, or give phone labels with --labels" if front == "generic"
-                    else "check the text, or try --aligner generic if the voice is not the store's speaker")
+            said, labelled = HINTS[self.command]
+            first = "check the text" if text is not None else said
+            hint = (f"{first}, or {labelled}" if front == "generic"
+                    else f"{first}, or try --aligner generic if the voice is not the store's speaker")
             if front == "generic" and self.hmm is None and self.choice == "auto":
                 hint += " (or, for a voice of the store's own speakers, run `avdb train-aligner`)"
             msg = f"{where}: the {front} front end's labels cannot be trusted: {what}"
@@ -146,13 +157,13 @@ class FrontEnds:
 
 
 def front_ends(store, *, choice: str = "auto", force: bool = False, lexicon: str | Path | None = None,
-               need_prons: bool = True, writes: bool = False, basis=None) -> FrontEnds:
+               need_prons: bool = True, writes: bool = False, basis=None, command: str = "synth") -> FrontEnds:
     """The front ends of ``store`` for a command: the corpus aligner (if trained), the corpus's
     pronunciations, the speaker model (fitted once per training split, see
     :mod:`avdb.synthesis.derived`) and the user's lexicon."""
     if choice not in FRONT_ENDS:
         raise AvdbError(f"--aligner {choice!r}: use one of {', '.join(FRONT_ENDS)}")
-    fe = FrontEnds(choice, force, basis=basis)
+    fe = FrontEnds(choice, force, basis=basis, command=command)
     if lexicon is not None:
         from avdb.align.lexicon import read_lexicon
 
@@ -229,7 +240,7 @@ def label_to_textgrid(store, audio: str | Path, out: str | Path, *, text: str | 
     if text_file is not None:
         text = read_text(text_file, limit=1 << 20, what="text file", fix="give the words of this recording only")
     wav = read_wav(audio)
-    fe = front_ends(store, choice=choice, force=force, lexicon=lexicon, need_prons=text is not None)
+    fe = front_ends(store, choice=choice, force=force, lexicon=lexicon, need_prons=text is not None, command="align")
     lab = fe.label(wav, text=text, where=str(audio))
     write_textgrid(out, {"phones": lab.phones, **({"words": lab.words} if lab.words else {})}, xmax=wav.duration_s)
     return {"out": str(out), "phones": len(lab.phones), "words": len(lab.words), "mode": lab.mode,

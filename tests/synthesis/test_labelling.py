@@ -73,9 +73,20 @@ def test_a_voice_the_generic_model_cannot_follow_is_refused_in_one_line(aligned_
     assert r.returncode == 1 and r.stderr.count("\n") == 1 and "cannot be trusted" in r.stderr
     assert "espeak_en.wav" in r.stderr and "--force" in r.stderr
     assert not (tmp_path / "e.fap").exists()
+    assert "check the text, or give phone labels with --labels" in r.stderr
     r = avdb("synth", espeak, "--text", "Bob bought my map. Papa plays a big piano.", "-o", tmp_path / "e.fap",
              "--force", "--db", aligned_store)
     assert r.returncode == 0 and "written anyway: --force" in r.stderr and (tmp_path / "e.fap").exists()
+    # in a batch, without its text: the hint names what a batch reads (it named --text and --labels,
+    # which a folder does not take, and said "check the text" of an input that had none)
+    (tmp_path / "batch").mkdir()
+    (tmp_path / "batch" / "espeak.wav").write_bytes(espeak.read_bytes())
+    r = avdb("synth", tmp_path / "batch", "-o", tmp_path / "out", "--db", aligned_store)
+    assert r.returncode == 1 and "cannot be trusted" in r.stdout
+    assert ("put what is said beside it as <stem>.txt (or in the manifest's text column), or put its phone "
+            "labels beside it as <stem>.TextGrid") in r.stdout
+    assert "--labels" not in r.stdout and "check the text" not in r.stdout
+    assert r.stderr == "error: 1 of 1 inputs failed (listed above: espeak); nothing was written\n"
 
 
 @needs_voices
