@@ -20,6 +20,7 @@ from avdb.formats.suffixes import READS_CALIBRATION, check_fps
 from avdb.store import runs_io
 from avdb.store.db import Store
 from avdb.store.frames_io import phones_by_take
+from avdb.wording import listing
 
 
 def safe_name(name: str) -> str:
@@ -40,8 +41,7 @@ def run_animations(store: Store, run: str, *, take: str | None = None, calibrate
         names = [str(n) for n in takes["name"]]
         if take is not None:
             if take not in names:
-                raise StoreError(f"run {run!r} has no take {take!r}; it has: {', '.join(names[:12]) or 'none'}"
-                                 + (" …" if len(names) > 12 else ""))
+                raise StoreError(f"run {run!r} has no take {take!r}; it has: {listing(names, most=12) or 'none'}")
             keep = [names.index(take)]
         else:
             keep = list(range(len(names)))

@@ -194,8 +194,8 @@ def pronounce(decoder, words: list[str], lexicon=None, *, source: str = "--text"
         n = len(dict.fromkeys(missing))
         raise InputError(source, f"{n} word{'s are' if n > 1 else ' is'} not in the generic front end's "
                          f"dictionary: {listed}",
-                         fix="add them with --lexicon FILE (one line per word: 'WORD PH1 PH2 …', ARPAbet "
-                             "phones), or respell them")
+                         fix=f"add {'them' if n > 1 else 'it'} with --lexicon FILE (one line per word: 'WORD PH1 "
+                             f"PH2 …', ARPAbet phones), or respell {'them' if n > 1 else 'it'}")
     return tokens, list(dict.fromkeys(notes))
 
 

@@ -233,3 +233,21 @@ def test_the_same_split_again_keeps_what_was_derived_from_it(store, session_copy
         assign_splits(duck, assignments=["s001_r1=none"])
         assign_splits(duck)                              # back to the scheme: s001_r1 moved
         assert stats.get(duck, "probe", "s") is None
+
+
+def test_an_unknown_run_lists_the_users_runs_first_and_not_every_sweep(tmp_path):
+    """A demo store holds 37 runs, most of them ablation and sweep runs: the message listed them all."""
+    from avdb.errors import StoreError
+    from avdb.store import init_store, runs_io
+
+    store = init_store(tmp_path / "r.duckdb")
+    with store.begin() as conn:
+        for k in range(12):
+            runs_io.reuse_or_create_run(conn, f"sweep-alpha={k}", "validation", "{}", kind="sweep")
+        for name in ("paper", "avdb"):
+            runs_io.reuse_or_create_run(conn, name, "validation", "{}")
+    with store.connect() as conn, pytest.raises(StoreError) as err:
+        runs_io.run_row(conn, "nope")
+    assert str(err.value) == ("no run 'nope'; there are: paper, avdb, sweep-alpha=0, sweep-alpha=1, sweep-alpha=2, "
+                              "sweep-alpha=3, sweep-alpha=4, sweep-alpha=5, … (+6 more)")
+    store.close()
