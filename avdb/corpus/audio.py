@@ -1,4 +1,8 @@
-"""WAV reading: any rate and channel count → 16 kHz mono float32."""
+"""Audio reading: any rate and channel count → 16 kHz mono float32.
+
+WAV, FLAC, OGG and MP3 are read with ``soundfile`` (libsndfile); what it cannot open, such as the
+AAC of an ``.m4a`` or the sound track of a video (``.mp4``, ``.mov``, ``.webm``), is decoded with PyAV
+(FFmpeg), avdb's video library."""
 
 from __future__ import annotations
 
@@ -46,6 +50,9 @@ def read_samples(path: str | Path, *, limits: InputLimits = LIMITS) -> tuple[np.
     try:
         f = sf.SoundFile(str(path))
     except Exception as exc:
+        decoded = _decode_with_av(path, limits=limits)
+        if decoded is not None:
+            return decoded
         raise InputError(path, f"not a readable audio file ({_reason(exc)})",
                          fix="re-export it as PCM WAV") from None
     with f:
@@ -59,6 +66,74 @@ def read_samples(path: str | Path, *, limits: InputLimits = LIMITS) -> tuple[np.
             raise InputError(path, f"not a readable audio file ({_reason(exc)})",
                              fix="re-export it as PCM WAV") from None
         return data, int(f.samplerate)
+
+
+def audio_duration_s(path: str | Path, *, default: float) -> float:
+    """The length (s) of a recording the synthesizer has read already: from its header, else
+    decoded (an ``.m4a``); ``default`` if it cannot be read now."""
+    import soundfile as sf
+
+    try:
+        return float(sf.info(str(path)).duration)
+    except Exception:
+        pass
+    try:
+        x, sr = read_samples(path)
+    except InputError:
+        return default
+    return len(x) / sr
+
+
+def _decode_with_av(path: str | Path, *, limits: InputLimits) -> tuple[np.ndarray, int] | None:
+    """The first audio stream of a file FFmpeg can open (samples [n, channels] float32, its rate),
+    or None when FFmpeg cannot open it or it holds no audio stream. Its rate and length are
+    checked as :func:`read_samples` checks a WAV's, the length while decoding."""
+    import av
+
+    try:
+        container = av.open(str(path), metadata_errors="ignore")
+    except Exception:                              # not a container FFmpeg knows either
+        return None
+    with container:
+        if not container.streams.audio:
+            if container.streams.video:
+                raise InputError(path, "holds no sound track (only video or pictures)",
+                                 fix="give a recording of the voice")
+            return None
+        stream = container.streams.audio[0]
+        codec = stream.codec_context
+        if codec is None:                          # a stream FFmpeg found but has no decoder for
+            raise InputError(path, "not a readable audio file (its sound track has no known codec)",
+                             fix="re-export it as PCM WAV")
+        rate = int(codec.sample_rate or 0)
+        check_rate(path, rate, limits)
+        try:
+            chunks = _decoded(container, stream, rate=rate, most=int(limits.max_take_s * rate))
+        except Exception as exc:                   # FFmpeg's errors, or a stream PyAV cannot convert
+            raise InputError(path, f"its {codec.name} audio cannot be decoded "
+                             f"({exc.__class__.__name__}: {str(exc)[:120]})", fix="re-export it as PCM WAV") from None
+        if chunks is None:
+            raise InputError(path, f"audio is longer than {limits.max_take_s:g} s, the limit for one take",
+                             fix="split the recording into shorter takes")
+    if not chunks:
+        raise InputError(path, "audio file holds no samples", fix="re-record or re-export it")
+    return np.ascontiguousarray(np.concatenate(chunks, axis=1).T, dtype=np.float32), rate
+
+
+def _decoded(container, stream, *, rate: int, most: int) -> list[np.ndarray] | None:
+    """Planar float32 blocks [channels, samples] of ``stream``; None past ``most`` samples."""
+    import av
+
+    resampler = av.AudioResampler(format="fltp", layout=stream.codec_context.layout, rate=rate)
+    chunks, n = [], 0
+    for frame in container.decode(stream):
+        for out in resampler.resample(frame):
+            chunks.append(out.to_ndarray())
+            n += chunks[-1].shape[1]
+        if n > most:
+            return None
+    chunks += [out.to_ndarray() for out in resampler.resample(None)]
+    return chunks
 
 
 def _reason(exc: Exception) -> str:

@@ -99,12 +99,9 @@ def load_audio(path: str | None) -> tuple[np.ndarray, int] | None:
     if Path(path).suffix.lower() == ".mat":
         x, sr = hprc_listening_audio(path)
         return x.astype(np.float32), sr
-    import soundfile as sf
+    from avdb.corpus.audio import read_samples
 
-    try:
-        x, sr = sf.read(str(path), dtype="float32", always_2d=True)
-    except Exception as exc:
-        raise InputError(path, f"not a readable audio file ({exc})") from None
+    x, sr = read_samples(path)                     # WAV, FLAC …, or an .m4a / a video's sound (PyAV)
     return x.mean(axis=1), int(sr)
 
 

@@ -29,8 +29,6 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
     ``audio`` is the input recording (its length is the animation's), ``store`` calibrates ARKit
     (or ``calibration``, computed once for many files); ``labelling`` says which front end labelled the
     audio (kept in the ``.json`` output's meta)."""
-    import soundfile as sf
-
     from avdb.formats.animation import Animation, format_of, write_animation
     from avdb.formats.suffixes import FORMATS
 
@@ -38,10 +36,9 @@ def write_stream(path, result, cfg: SelectConfig, *, name: str, take_names: dict
     t = result.targets
     duration = float(t.end_s[-1]) if len(t.end_s) else float(result.times[-1])
     if audio is not None:
-        try:
-            duration = float(sf.info(str(audio)).duration)
-        except Exception:   # the synthesizer read it already; fall back on the labels' end
-            pass
+        from avdb.corpus.audio import audio_duration_s
+
+        duration = audio_duration_s(audio, default=duration)
     needs = FORMATS[suffix].needs
     if calibration is None and store is not None and needs & {"calibration", "ranges"}:
         from avdb.calibration import calibration_of
