@@ -115,9 +115,13 @@ def _decode_with_av(path: str | Path, *, limits: InputLimits) -> tuple[np.ndarra
         if chunks is None:
             raise InputError(path, f"audio is longer than {limits.max_take_s:g} s, the limit for one take",
                              fix="split the recording into shorter takes")
+        # the container's own length (its edit list): AAC pads its last frame
+        n = int(round(float(stream.duration * stream.time_base) * rate)) if stream.duration and stream.time_base else 0
     if not chunks:
         raise InputError(path, "audio file holds no samples", fix="re-record or re-export it")
-    return np.ascontiguousarray(np.concatenate(chunks, axis=1).T, dtype=np.float32), rate
+    samples = np.concatenate(chunks, axis=1).T
+    samples = samples[:n] if 0 < n < len(samples) else samples
+    return np.ascontiguousarray(samples, dtype=np.float32), rate
 
 
 def _decoded(container, stream, *, rate: int, most: int) -> list[np.ndarray] | None:

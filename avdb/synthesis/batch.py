@@ -112,15 +112,22 @@ class BatchResult:
 
 
 # -- gathering inputs ------------------------------------------------------------------------------
+# the recordings a folder's batch takes (avdb.corpus.audio reads them all); videos only through a
+# manifest, since a folder may hold avdb's own .mp4 exports
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".opus", ".mp3", ".m4a", ".aac")
+
+
 def gather_inputs(paths: list[Path] | Path) -> list[BatchItem]:
-    """The recordings of WAV files, folders of WAVs and TSV manifests, in order (names unique)."""
+    """The recordings of audio files, folders of them (:data:`AUDIO_SUFFIXES`) and TSV manifests, in
+    order (two that would write one output file are refused when the outputs are planned)."""
     items: list[BatchItem] = []
     for p in [paths] if isinstance(paths, (str, Path)) else paths:
         p = Path(p)
         if p.is_dir():
-            wavs = sorted(x for x in p.iterdir() if x.suffix.lower() == ".wav")
+            wavs = sorted(x for x in p.iterdir() if x.suffix.lower() in AUDIO_SUFFIXES)
             if not wavs:
-                raise InputError(p, "the folder holds no .wav files", fix="give a folder of WAV recordings")
+                raise InputError(p, f"the folder holds no recordings ({', '.join(AUDIO_SUFFIXES)})",
+                                 fix="give a folder of recordings, or a manifest that lists them (videos too)")
             items.extend(_beside(w) for w in wavs)
         elif p.suffix.lower() in (".tsv", ".txt") and p.exists():
             items.extend(read_manifest(p))

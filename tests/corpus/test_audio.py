@@ -3,38 +3,12 @@ PyAV; a video without sound and a broken file are one clear message."""
 
 from __future__ import annotations
 
-from fractions import Fraction
-
 import numpy as np
 import pytest
 
 from avdb.corpus.audio import read_wav
 from avdb.errors import InputError
-
-
-def encode(path, samples: np.ndarray, rate: int, *, video: bool = False, audio: bool = True) -> None:
-    """``samples`` as AAC in an MP4-family file (``.m4a`` / ``.mp4``), with a few frames of video if
-    ``video``: what a phone or an editor exports."""
-    import av
-
-    with av.open(str(path), "w") as out:
-        if video:
-            vs = out.add_stream("h264", rate=25)
-            vs.width, vs.height, vs.pix_fmt = 64, 48, "yuv420p"
-        if audio:
-            st = out.add_stream("aac", rate=rate, layout="mono")
-            for i in range(0, len(samples), 1024):
-                f = av.AudioFrame.from_ndarray(samples[None, i:i + 1024].astype(np.float32), format="fltp",
-                                               layout="mono")
-                f.sample_rate, f.pts, f.time_base = rate, i, Fraction(1, rate)
-                out.mux(st.encode(f))
-            out.mux(st.encode(None))
-        if video:
-            for k in range(10):
-                frame = av.VideoFrame.from_ndarray(np.full((48, 64, 3), 16 * k, np.uint8), format="rgb24")
-                frame.pts = k
-                out.mux(vs.encode(frame))
-            out.mux(vs.encode(None))
+from tests.media import encode
 
 
 @pytest.mark.parametrize("name, video", [("voice.m4a", False), ("interview.mp4", True)])
@@ -43,8 +17,9 @@ def test_an_m4a_or_a_videos_sound_reads_as_the_wav_it_was_made_from(demo_corpus,
     encode(tmp_path / name, wav.samples, wav.rate, video=video)
     got = read_wav(tmp_path / name)
     assert got.source_rate == 16000
-    # the encoder's priming is trimmed at the start; the end is padded to a whole AAC frame (1024 samples)
-    assert 0 <= got.duration_s - wav.duration_s <= 1024 / 16000
+    # the encoder's priming (1024 samples) and the padding of its last frame (up to 1024) are trimmed,
+    # to the container's time base (a video's is coarser than a sample)
+    assert abs(len(got.samples) - len(wav.samples)) <= 16
     n = min(len(got.samples), len(wav.samples))
     assert np.corrcoef(got.samples[:n], wav.samples[:n])[0, 1] > 0.98      # in time, sample for sample
 

@@ -50,6 +50,31 @@ def test_a_folder_is_synthesized_and_bad_inputs_are_named(built_store, inputs, t
     np.testing.assert_allclose(got.fap, alone.selection.frames, rtol=1e-6, atol=1e-6)
 
 
+def test_a_folder_of_flac_and_m4a_recordings_is_a_batch(built_store, demo_corpus, tmp_path):
+    """A folder batch took .wav files only; a video in the folder (maybe an export) is not an input."""
+    import soundfile as sf
+
+    from avdb.corpus.audio import read_wav
+    from tests.media import encode
+
+    store, _ = built_store
+    d = tmp_path / "in"
+    d.mkdir()
+    for t, suffix in (("t001_r1", ".flac"), ("t002_r1", ".m4a")):
+        wav = read_wav(demo_corpus / f"{t}.wav")
+        if suffix == ".flac":
+            sf.write(d / f"{t}.flac", wav.samples, wav.rate)
+        else:
+            encode(d / f"{t}.m4a", wav.samples, wav.rate)
+        shutil.copy(demo_corpus / f"{t}.TextGrid", d)
+    encode(d / "export.mp4", np.zeros(16000, np.float32), 16000, video=True)
+    r = synth_batch(store, d, tmp_path / "out", cfg=PAPER, formats="fap", keep_frames=True)
+    assert [i.name for i in r.items] == ["t001_r1", "t002_r1"] and not r.failed
+    alone = synth_file(store, demo_corpus / "t001_r1.wav", demo_corpus / "t001_r1.TextGrid", cfg=PAPER)
+    np.testing.assert_allclose(r.items[0].fap, alone.selection.frames, rtol=1e-6, atol=1e-6)   # FLAC is lossless
+    assert (tmp_path / "out" / "t002_r1.fap").exists()
+
+
 def test_a_manifest_names_labels_and_outputs(built_store, demo_corpus, tmp_path):
     store, _ = built_store
     m = tmp_path / "list.tsv"
