@@ -130,8 +130,9 @@ class SelectConfig:
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:
             raise ConfigError(f"alpha={self.alpha} must be between 0 and 1")
-        if self.candidates < 1 or self.prefilter < 1:
-            raise ConfigError("candidates and prefilter must be at least 1")
+        for name in ("candidates", "prefilter"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name}={getattr(self, name)} must be at least 1")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
         if self.window_model not in ("ridge", "mlp"):

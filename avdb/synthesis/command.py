@@ -139,6 +139,23 @@ class SplitSynthesized:
         return None
 
 
+def _config(store: Store, method: str, *, alpha: float | None, candidates: int | None) -> SelectConfig:
+    """The store's configuration of ``method`` with the options' overrides; a value out of range is
+    named by its option (``--alpha 2``), not by the config field."""
+    from avdb.errors import ConfigError
+    from avdb.select.methods import store_config
+
+    try:
+        return store_config(store, method, alpha=alpha, candidates=candidates)
+    except ConfigError as exc:
+        for option, value in (("alpha", alpha), ("candidates", candidates)):
+            if value is not None and str(exc).startswith(f"{option}="):
+                hint = (" (0: the join cost alone, 1: the target cost alone; Eq. 2)" if option == "alpha"
+                        else " (the units kept per target after the pre-filter)")
+                raise AvdbError(f"--{option} {value}: {str(exc).split(' ', 1)[1]}{hint}") from None
+        raise
+
+
 def synthesize(store: Store, audio: Path | None = None, out: Path | None = None, *, labels: Path | None = None,
                text: str | None = None, tier: str = "phones", split: str | None = None, run: str | None = None,
                method: str = "avdb", alpha: float | None = None, candidates: int | None = None,
@@ -149,7 +166,6 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
     recording. The configuration is the store's default for ``method`` (``avdb tune``), then the
     options. Returns a result with ``to_json``, ``to_text``, ``warnings`` and ``raise_for_failures``."""
     from avdb.config import EVAL_SPLITS, to_json
-    from avdb.select.methods import store_config
     from avdb.synthesis.labelling import FRONT_ENDS
 
     if aligner not in FRONT_ENDS:                # (unchecked where --labels leaves it unused)
@@ -170,7 +186,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         from avdb.store import runs_io  # (SQLAlchemy: never on the cold one-file path)
         from avdb.synthesis.synthesizer import synth_split
 
-        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+        cfg = _config(store, method, alpha=alpha, candidates=candidates)
         name = run or cfg.method                  # (the run Synthesizer.split writes)
         with store.connect() as conn:
             replaced = runs_io.replaces_run(conn, name, to_json(cfg))
@@ -191,7 +207,7 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
             raise AvdbError(f"{what} — --labels/--text are for one recording; a folder is synthesized as a batch "
                             "(-o FOLDER) with each WAV's <stem>.TextGrid or <stem>.txt beside it, a manifest with "
                             "its labels or text column")
-        cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+        cfg = _config(store, method, alpha=alpha, candidates=candidates)
         return synth_batch(store, audio, out, cfg=cfg, formats=formats, fps=fps, tier=tier, speaker=speaker,
                            aligner=aligner, lexicon=lexicon, force=force,
                            workers=workers, dask=dask, progress=progress)
@@ -201,6 +217,6 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         from avdb.formats.suffixes import OUT_HELP
 
         raise AvdbError("-o FILE is needed; " + OUT_HELP[0].lower() + OUT_HELP[1:])
-    cfg = store_config(store, method, alpha=alpha, candidates=candidates)
+    cfg = _config(store, method, alpha=alpha, candidates=candidates)
     return animate_file(store, audio, out, labels=labels, text=text, tier=tier, cfg=cfg, fps=fps, speaker=speaker,
                         progress=progress, aligner=aligner, lexicon=lexicon, force=force)

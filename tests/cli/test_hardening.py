@@ -604,6 +604,9 @@ def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tm
     (["synth", "--split", "train"], "--split 'train': use validation or test"),
     (["synth", "--split", "test", "--run", ""], "--run '': give the run a name"),
     (["synth", "--split", "test", "--aligner", "psychic"], "--aligner 'psychic': use one of"),
+    # named by the option the user typed (they said "candidates and prefilter must be …", "alpha=2.0 …")
+    (["synth", "--split", "test", "--candidates", "0"], "--candidates 0: must be at least 1 (the units kept"),
+    (["synth", "--split", "test", "--alpha", "2"], "--alpha 2.0: must be between 0 and 1 (0: the join cost"),
 ])
 def test_options_that_did_nothing_or_the_wrong_thing_are_one_line(args, says, synth_store):
     """Each of these exited 0: featurize of an unknown take ("no sessions to featurize"), a synthesis
