@@ -158,6 +158,11 @@ def read_trc(path: str | Path, *, limits: InputLimits = LIMITS) -> Markers:
         raise _bad_row(path, lines[5], first_line=6, sep="\t", columns=columns, exc=exc) from None
     if data.shape[0] == 0 or data.shape[1] != ncol:
         raise InputError(path, "no data rows", where="line 6", fix="export the whole take from the capture")
+    declared = header.get("NumFrames", "")
+    if declared.isdigit() and len(data) < int(declared):       # (more rows than declared: read as they are)
+        raise InputError(path, f"the file ends early: its header declares NumFrames={declared}, and it holds "
+                         f"{len(data)} frames", where="line 3", fix="it was cut short: copy it again, or export the "
+                         "take again from the capture")
     xyz = data[:, 2:].reshape(len(data), n_markers, 3) * scale
     return checked(Markers(labels, rate, xyz, str(path)), limits)
 

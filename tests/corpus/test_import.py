@@ -90,6 +90,8 @@ def _edit(path, pattern, repl, count=1):
 BAD_CASES = {
     "overlap": (lambda f: _shift_interval(f, +0.0, -0.02), r"overlaps the previous interval", "and interval 3"),
     "gap": (lambda f: _shift_interval(f, +0.02, 0.0), r"gap of 20.0 ms", "between interval 2"),
+    "trc_cut_short": (lambda f: (f / "s001_r1.trc").write_text("\n".join((f / "s001_r1.trc").read_text().split("\n")[:-40])),
+                      r"the file ends early: its header declares NumFrames=\d+, and it holds \d+ frames", "line 3"),
     "cut_short": (lambda f: _textgrid(f).write_text("\n".join(_textgrid(f).read_text().splitlines()[:40])),
                   r"the file ends early: tier 'phones' declares \d+ intervals", "line 40, its last"),
     "past_end": (lambda f: _stretch_end(f, 0.5), r"past the audio end", "interval"),
