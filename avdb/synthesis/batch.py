@@ -467,8 +467,27 @@ def _run_dask(address: str, ctx: Context, chunks, workers: int, collect) -> str:
         for f in as_completed(futures):
             collect(f.result())
         n = len(client.scheduler_info().get("workers", {}))
+    except BaseException:
+        if cluster is not None:                  # stopped (Ctrl-C, SIGTERM) or failed: the cluster is ours, and
+            _quiet_dask(client)                  # its cancelled tasks and killed workers are no news to the user
+        raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     return f"dask {address} ({n} workers)"
+
+
+def _quiet_logs() -> None:
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
+
+def _quiet_dask(client) -> None:
+    """Dask's warnings of a local cluster being stopped, here (its nannies) and in its workers, off."""
+    _quiet_logs()
+    try:
+        client.run(_quiet_logs, wait=True)
+    except Exception:               # a worker already gone: nothing to quiet there
+        pass
