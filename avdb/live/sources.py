@@ -55,6 +55,20 @@ class WavSource:
             a = b
 
 
+# the first bytes of the audio files a user may pipe by mistake into `avdb stream -`
+_MAGIC = ((0, b"RIFF", "a WAV"), (0, b"fLaC", "a FLAC"), (0, b"OggS", "an OGG"), (0, b"ID3", "an MP3"),
+          (4, b"ftyp", "an MP4/M4A"), (0, b"\x1aE\xdf\xa3", "a WebM/Matroska"), (0, b"FORM", "an AIFF"))
+
+
+def container_of(head: bytes) -> str | None:
+    """``"a WAV"``, ``"an MP4/M4A"`` … when ``head`` (a stream's first 12 bytes) starts a file of
+    that kind by its 4-byte signature, else None (raw samples)."""
+    for at, magic, kind in _MAGIC:
+        if head[at:at + len(magic)] == magic and (magic != b"RIFF" or head[8:12] == b"WAVE"):
+            return kind
+    return None             # (an MP3 without its ID3 tag starts like samples could: not guessed)
+
+
 class PcmSource:
     """Raw signed 16-bit little-endian mono PCM at 16 kHz from a binary stream (standard input).
     The producer sets the pace; ``origin`` is when the first chunk arrived, less its duration."""
@@ -80,10 +94,11 @@ class PcmSource:
                 first = False
                 while len(data) < 12 and (more := self.stream.read(12 - len(data))):
                     data += more
-                if data[:4] == b"RIFF" and data[8:12] == b"WAVE":    # (read as samples, header and all)
-                    raise AvdbError(f"{self.name}: it carries a WAV file, and `-` reads raw 16 kHz mono s16le "
-                                    "PCM — give the file itself (avdb stream FILE.wav), or pipe raw samples "
-                                    "(sox FILE.wav -t raw -r 16000 -c 1 -e signed -b 16 -)")
+                kind = container_of(data)
+                if kind is not None:             # (read as samples, header and all)
+                    raise AvdbError(f"{self.name}: it carries {kind} file, and `-` reads raw 16 kHz mono s16le "
+                                    "PCM — give the file itself (avdb stream FILE), or pipe raw samples "
+                                    "(ffmpeg -i FILE -f s16le -ar 16000 -ac 1 -)")
             data = rest + data
             n = len(data) // 2 * 2
             data, rest = data[:n], data[n:]

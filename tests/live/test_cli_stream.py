@@ -64,6 +64,29 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
     assert len(out.read_text().splitlines()) == summary["sent"] and summary["latency_ms"] is not None
 
 
+def test_a_piped_audio_file_of_any_kind_is_named_and_raw_samples_are_not(tmp_path):
+    """`cat x.m4a | avdb stream -` streamed its bytes as samples (only a WAV was recognised)."""
+    import io
+
+    import soundfile as sf
+
+    from avdb.live.sources import container_of
+    from tests.media import encode
+
+    y = np.sin(np.arange(16000) / 10).astype(np.float32) * 0.3
+    heads = {}
+    for fmt, kind in (("wav", "a WAV"), ("flac", "a FLAC"), ("ogg", "an OGG"), ("aiff", "an AIFF")):
+        buf = io.BytesIO()
+        sf.write(buf, y, 16000, format=fmt.upper())
+        heads[kind] = buf.getvalue()[:12]
+    encode(tmp_path / "x.m4a", y, 16000)
+    heads["an MP4/M4A"] = (tmp_path / "x.m4a").read_bytes()[:12]
+    for kind, head in heads.items():
+        assert container_of(head) == kind
+    raw = (y * 32767).astype("<i2").tobytes()          # raw samples, from any even offset, are not a file
+    assert all(container_of(raw[k:k + 12]) is None for k in range(0, 4000, 2))
+
+
 @pytest.mark.parametrize("piped", ["a WAV file", "nothing"])
 def test_standard_input_that_is_a_wav_or_empty_is_one_line(piped, live_store, test_take, tmp_path, monkeypatch,
                                                            capsys):
