@@ -154,7 +154,7 @@ def read_manifest(path: Path) -> list[BatchItem]:
     """A TSV with a header: ``audio`` (required), ``labels``, ``text``, ``out``; paths relative to
     the manifest's folder (``out`` relative to the output folder)."""
     try:
-        with open(path, encoding="utf-8", newline="") as f:
+        with open(path, encoding="utf-8-sig", newline="") as f:      # (Excel and Notepad save a BOM)
             rows = list(csv.reader(f, delimiter="\t"))
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(path, f"cannot read the manifest ({exc})") from None
@@ -206,6 +206,8 @@ def plan_outputs(items: list[BatchItem], out: Path, formats: tuple[str, ...]) ->
     root = out.resolve()
     plans: list[BatchItem] = []
     owner: dict[Path, BatchItem] = {}
+    reads = {Path(f).resolve(): (it, what) for it in items       # every file the batch reads
+             for f, what in ((it.audio, "recording"), (it.labels, "TextGrid")) if f is not None}
     for it in items:
         if it.out is not None:
             o = it.out
@@ -224,10 +226,18 @@ def plan_outputs(items: list[BatchItem], out: Path, formats: tuple[str, ...]) ->
             if real != root and root not in real.parents:
                 raise InputError(it.row or it.audio, f"the output {str(p)!r} resolves to {str(real)!r}, outside "
                                  f"the output folder", fix="remove the symbolic link in the path")
+            if real in reads:          # (a manifest row's out could name its own input, or another row's)
+                other, what = reads[real]
+                whose = f"its own {what}" if other is it else f"the {what} of {other.row or other.audio}"
+                raise InputError(it.row or it.audio, f"the output {str(p)!r} is {whose}",
+                                 fix="writing it would destroy it: set another out, or write into another folder (-o)")
             if real in owner:
                 other = owner[real]
+                listed = it.row != str(it.audio) or other.row != str(other.audio)      # a manifest row
                 raise InputError(it.row or it.audio, f"writes the same file {str(p)!r} as {other.row or other.audio}",
-                                 fix="rename one, or set the manifest's out column")
+                                 fix="rename one, or set the manifest's out column" if listed
+                                 else "rename one of the recordings (they share a name), or list them in a "
+                                      "manifest with an out column")
             owner[real] = it
         plans.append(replace(it, paths=tuple(paths)))
     return plans

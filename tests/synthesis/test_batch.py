@@ -100,6 +100,56 @@ def test_bad_manifests_say_where(tmp_path):
         gather_inputs(tmp_path / "nothere")
 
 
+def test_a_manifest_saved_with_a_bom_reads_its_header(tmp_path):
+    """Excel and Notepad save UTF-8 with a byte-order mark: the header was then 'not an audio column'."""
+    m = tmp_path / "excel.tsv"
+    m.write_bytes("\ufeffaudio\ttext\tout\r\nx.wav\tfire fox\tff.csv\r\n".encode("utf-8"))
+    (item,) = gather_inputs(m)
+    assert item.audio == tmp_path / "x.wav" and item.text == "fire fox" and item.name == "ff"
+
+
+def test_no_output_is_written_onto_an_input_of_the_batch(built_store, demo_corpus, tmp_path):
+    """A manifest's out column could name its own recording, or another row's (the later output was
+    then made from the overwritten file): exit 0, inputs destroyed. Refused before any work now."""
+    store, _ = built_store
+    d = tmp_path / "in"
+    d.mkdir()
+    for t in ("t001_r1", "t002_r1"):
+        shutil.copy(demo_corpus / f"{t}.wav", d)
+        shutil.copy(demo_corpus / f"{t}.TextGrid", d)
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    cases = {
+        "own": ("t001_r1.wav\tt001_r1.TextGrid\tt001_r1.wav\n", "is its own recording"),
+        "other": ("t001_r1.wav\tt001_r1.TextGrid\tt002_r1.TextGrid\n"
+                  "t002_r1.wav\tt002_r1.TextGrid\tsecond.fap\n", "is the TextGrid of "),
+    }
+    for name, (rows, says) in cases.items():
+        m = d / f"{name}.tsv"
+        m.write_text("audio\tlabels\tout\n" + rows, encoding="utf-8")
+        with pytest.raises(InputError) as err:
+            synth_batch(store, m, d, cfg=PAPER)
+        assert says in str(err.value) and "writing it would destroy it" in str(err.value), str(err.value)
+        assert str(err.value).startswith(f"{m} line 2")
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.suffix != ".tsv"} == before
+    assert not list(d.glob("*.fap"))
+
+
+def test_a_folder_batch_whose_recordings_share_a_name_says_how_to_part_them(built_store, demo_corpus, tmp_path):
+    import soundfile as sf
+
+    from avdb.corpus.audio import read_wav
+
+    store, _ = built_store
+    d = tmp_path / "in"
+    d.mkdir()
+    wav = read_wav(demo_corpus / "t001_r1.wav")
+    sf.write(d / "v.flac", wav.samples, wav.rate)
+    sf.write(d / "v.wav", wav.samples, wav.rate)
+    with pytest.raises(InputError) as err:
+        synth_batch(store, d, tmp_path / "out", cfg=PAPER)
+    assert "writes the same file" in str(err.value) and "rename one of the recordings (they share a name)" in str(err.value)
+
+
 def _labelled(inputs):
     return [p for p in sorted(inputs.glob("*.wav")) if p.with_suffix(".TextGrid").exists() and p.stem != "mislabelled"]
 
