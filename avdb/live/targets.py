@@ -141,25 +141,35 @@ class Target:
 
 
 class JsonlTarget(Target):
+    """One JSON object per frame into a file (or ``-``: standard output). The file is checked at
+    once but opened (and truncated) at the first frame: a stream that fails before any frame, such
+    as an empty pipe, leaves a file that was there as it was."""
+
     def __init__(self, path: str):
+        import os
+
         self.path = path
-        if path == "-":
-            self.f, self.own = sys.stdout, False
-        else:
+        self.f = sys.stdout if path == "-" else None
+        self.own = path != "-"
+        if self.own:
             p = Path(path)
             if p.parent and not p.parent.is_dir():
                 raise AvdbError(f"--to jsonl:{path}: folder {p.parent} does not exist — create it first")
-            try:
-                self.f, self.own = open(p, "w", encoding="utf-8"), True
-            except OSError as exc:
-                raise AvdbError(f"--to jsonl:{path}: cannot write it ({exc.strerror})") from None
+            if p.is_dir() or not os.access(p if p.exists() else (p.parent or Path(".")), os.W_OK):
+                raise AvdbError(f"--to jsonl:{path}: cannot write it "
+                                f"({'a folder' if p.is_dir() else 'permission denied'})")
 
     def send(self, k, t, phone, latency_ms, weights) -> None:
+        if self.f is None:
+            try:
+                self.f = open(self.path, "w", encoding="utf-8")
+            except OSError as exc:
+                raise AvdbError(f"--to jsonl:{self.path}: cannot write it ({exc.strerror})") from None
         self.f.write(json.dumps(frame_object(t, phone, latency_ms, weights), separators=(",", ":")) + "\n")
         self.f.flush()
 
     def close(self) -> None:
-        if self.own:
+        if self.own and self.f is not None:
             self.f.close()
 
 

@@ -100,12 +100,13 @@ def test_standard_input_that_is_a_wav_or_empty_is_one_line(piped, live_store, te
     data = wav.read_bytes() if piped == "a WAV file" else b""
     monkeypatch.setattr(sys, "stdin", type("Stdin", (), {"buffer": io.BytesIO(data)})())
     out = tmp_path / "x.jsonl"
+    out.write_text("an earlier stream's frames\n")
     with pytest.raises(SystemExit) as ended:
         main(["stream", "-", "--to", f"jsonl:{out}", "--aligner", "corpus", "--db", str(live_store.path)])
     err = capsys.readouterr().err
     says = "it carries a WAV file" if piped == "a WAV file" else "no audio arrived"
     assert ended.value.code == 1 and err.count("\n") == 1 and f"standard input: {says}" in err, err
-    assert not out.exists() or out.read_text() == ""
+    assert out.read_text() == "an earlier stream's frames\n"        # (it was emptied before the refusal)
 
 
 def test_sigterm_stops_a_stream_as_ctrl_c_does(live_store, test_take, tmp_path, monkeypatch, capsys):
