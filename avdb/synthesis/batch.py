@@ -86,7 +86,18 @@ class BatchResult:
         return {"inputs": len(self.items), "written": len(self.items) - len(self.failed),
                 "failed": {f.name: f.error for f in self.failed}, "speech_s": round(self.speech_s, 2),
                 "seconds": round(self.seconds, 3), "x_realtime": round(self.speech_s / max(self.seconds, 1e-9), 1),
-                "engine": self.engine, "unit_speakers": self.unit_speakers}
+                "engine": self.engine, "unit_speakers": self.unit_speakers,
+                "labelled_by": {r.name: r.labels for r in self.items if not r.error}}
+
+    def labelled(self) -> str:
+        """How the written inputs were labelled, counted: "2 from TextGrids, 1 aligned (generic)"."""
+        from collections import Counter
+
+        from avdb.wording import plural
+
+        counts = Counter(r.labels for r in self.items if not r.error)
+        return ", ".join(f"{n} from TextGrids" if how == "labels" else f"{n} {how}" for how, n in counts.items()
+                         ) if counts else plural(0, "input")
 
     def to_text(self) -> str:
         from avdb.wording import listing, plural
@@ -95,6 +106,8 @@ class BatchResult:
         lines = [f"synthesized {ok} of {plural(len(self.items), 'input')} ({self.speech_s:.1f} s of speech) in "
                  f"{self.seconds:.2f} s ({self.speech_s / max(self.seconds, 1e-9):.1f}x real time, {self.engine}); "
                  f"units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()]) or 'no speaker'}"]
+        if ok:
+            lines.append(f"labels: {self.labelled()}")
         lines += [f"failed: {f.error}" for f in self.failed]
         return "\n".join(lines)
 
@@ -286,9 +299,9 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
                 raise InputError(it.audio, "no such file", fix="check the path (manifest paths are relative "
                                  "to the manifest's folder)")
             wav = read_wav(it.audio)
-            phones, mode, warns = _labels(ctx, it, wav)
+            phones, mode, warns, labelling = _labels(ctx, it, wav)
             targets, times = _prepare(ctx, wav, phones, it)
-            prepared.append((k, it, wav, mode, warns, targets, times))
+            prepared.append((k, it, wav, (mode, labelling), warns, targets, times))
         except AvdbError as exc:
             results[k] = ItemResult(it.name, error=str(exc), index=it.index)
         except Exception as exc:  # noqa: BLE001 — one unreadable input must not stop the batch
@@ -297,14 +310,14 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
     if prepared:
         sel = ctx.selector
         sels = select_batch(sel, [p[5] for p in prepared], [p[6] for p in prepared], chunk=CHUNK)
-        for (k, it, wav, mode, warns, targets, times), s in zip(prepared, sels):
+        for (k, it, wav, (mode, labelling), warns, targets, times), s in zip(prepared, sels):
             r = FileResult(times, s, targets, int((s.backoff > 0).sum()), wav.source_rate, sel.units, {})
             outs: list[str] = []
             try:
                 for path in it.paths:
                     path.parent.mkdir(parents=True, exist_ok=True)
                     write_stream(path, r, ctx.cfg, name=it.name, take_names=ctx.take_names, audio=it.audio,
-                                 calibration=ctx.calibration, fps=ctx.fps)
+                                 calibration=ctx.calibration, fps=ctx.fps, labelling=labelling)
                     outs.append(str(path))
             except (AvdbError, OSError) as exc:
                 results[k] = ItemResult(it.name, error=str(exc) if isinstance(exc, AvdbError)
@@ -319,12 +332,15 @@ def _run_chunk(ctx: Context, items: list[BatchItem]) -> tuple[list[ItemResult], 
 
 
 def _labels(ctx: Context, it: BatchItem, wav):
-    """(phone intervals, how they were made, warnings) of one input."""
+    """(phone intervals, how they were made, warnings, the ``labelling`` of its ``.json`` outputs, as
+    one-file synth writes it) of one input."""
     if it.labels is not None:
-        return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", ()
+        labelling = {"front_end": "file", "mode": "labels", "reason": str(it.labels), "confidence": None,
+                     "recognized": None}
+        return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", (), labelling
     assert ctx.front is not None        # synth_batch loads the front ends when an input has no labels
     lab = ctx.front.label(wav, text=it.text, where=str(it.audio))
-    return lab.phones, f"{lab.mode} ({lab.front_end})", lab.warnings
+    return lab.phones, f"{lab.mode} ({lab.front_end})", lab.warnings, lab.to_json()
 
 
 def _prepare(ctx: Context, wav, phones, it: BatchItem):

@@ -85,7 +85,12 @@ def test_a_manifest_names_labels_and_outputs(built_store, demo_corpus, tmp_path)
     r = synth_batch(store, m, tmp_path / "out", cfg=PAPER, formats=["fap", ".csv"])
     assert not r.failed
     assert (tmp_path / "out" / "first.fap").exists() and (tmp_path / "out" / "first.csv").exists()
-    assert (tmp_path / "out" / "sub" / "second.json").exists()
+    # each input says how it was labelled, as one-file synth does (a batch's .json had no labelling)
+    second = json.loads((tmp_path / "out" / "sub" / "second.json").read_text())
+    assert second["labelling"] == {"front_end": "file", "mode": "labels", "reason": str(demo_corpus / "t002_r1.TextGrid"),
+                                   "confidence": None, "recognized": None}
+    assert r.to_json()["labelled_by"] == {"first": "labels", "second": "labels"}
+    assert "labels: 2 from TextGrids" in r.to_text().splitlines()
 
 
 def test_bad_manifests_say_where(tmp_path):
