@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from avdb.errors import ConfigError
+from avdb.levers import TABLE as _LEVERS
 from avdb.levers import paper_value as _paper
 from avdb.mpeg4 import FAP_COLUMNS, FAP_IDS  # noqa: F401  (defined in avdb.mpeg4; many modules import them from here)
 
@@ -133,6 +134,12 @@ class SelectConfig:
         for name in ("candidates", "prefilter"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name}={getattr(self, name)} must be at least 1")
+        for lever in _LEVERS:                # each lever within the values that mean something
+            lo, hi = lever.bounds
+            v = getattr(self, lever.name)
+            if lever.is_lever and not lo <= v <= hi:          # (nan compares false)
+                within = f"at least {lo:g}" if hi == float("inf") else f"between {lo:g} and {hi:g}"
+                raise ConfigError(f"{lever.name}={v} must be {within}")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
         if self.window_model not in ("ridge", "mlp"):

@@ -31,6 +31,7 @@ class Lever:
     doc: str                      # one line: what it does
     builtin: bool = False         # on (at ``on_value``) in the built-in ``avdb`` method
     through: tuple[str, ...] = ()  # levers it only acts through: ``paper+X`` switches them on too
+    bounds: tuple[float, float] = (0.0, float("inf"))   # the values that mean something (SelectConfig checks)
 
     @property
     def is_lever(self) -> bool:
@@ -47,27 +48,27 @@ TABLE: tuple[Lever, ...] = (
           "1: the phone_window regressor (Taylor et al. 2017) is the guide of guide_weight / guide_blend "
           "instead of the 3-knot phone-in-context means (where the training split has a median of "
           "window_min_units units per phone; fewer: the means)", through=("guide_weight", "guide_blend"),
-          builtin=True),
+          builtin=True, bounds=(0.0, 1.0)),
     Lever("guide_blend", 0.0, 0.5, (0.0, 0.25, 0.5, 0.75),
           "share of the statistical trajectory target mixed into every output frame (< 1: part of every "
-          "frame stays from recorded units)", builtin=True),
+          "frame stays from recorded units)", builtin=True, bounds=(0.0, 1.0)),
     Lever("guide_weight", 0.0, 10.0, (0.0, 3.0, 10.0, 30.0),
           "target cost of a unit's distance to the trajectory target of its phone in this class context "
           "at 1/4, 1/2, 3/4 of the phone (x d_med)", builtin=True),
     Lever("trajectory_smooth", 0.0, 25.0, (0.0, 15.0, 25.0, 40.0),
-          "minimum-acceleration smoothing of the concatenated output, time constant in ms", builtin=True),
+          "minimum-acceleration smoothing of the concatenated output, time constant in ms", builtin=True, bounds=(0.0, 1000.0)),
     Lever("class_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost per context neighbour whose phone class (viseme) differs (x d_med)", builtin=True),
     Lever("join_velocity", 0.0, 1.0, (0.0, 1.0, 3.0),
           "weight of the velocity (delta FAP, FAPU per frame) mismatch in the join cost (Eq. 4)"),
     Lever("warp_natural", 0.0, 1.0, (0.0, 0.5, 1.0),
           "0: each unit warped linearly onto its target; 1: units play at their own recorded speed about "
-          "their centre (phone-internal timing kept)"),
+          "their centre (phone-internal timing kept)", bounds=(0.0, 1.0)),
     Lever("fap_smooth", 0.0, 1.0, (0.0, 1.0),
           "1: trajectory_smooth per FAP, scaled by each FAP's recorded time constant (training split); "
-          "0: one time constant for all", through=("trajectory_smooth",)),
+          "0: one time constant for all", through=("trajectory_smooth",), bounds=(0.0, 1.0)),
     Lever("lead_ms", 0.0, 10.0, (-20.0, -10.0, 0.0, 10.0, 20.0, 30.0),
-          "the output at t shows the selected motion at t + lead_ms (lips lead the sound), ms"),
+          "the output at t shows the selected motion at t + lead_ms (lips lead the sound), ms", bounds=(-200.0, 200.0)),
     Lever("guide_evidence", 0.0, 5.0, (0.0, 3.0, 10.0, 30.0),
           "k (units): a target's guide weight (guide_weight, guide_blend) x n/(n + k), n = training units "
           "of its phone (a guide resting on few units is trusted less); 0: full weight",
@@ -75,7 +76,7 @@ TABLE: tuple[Lever, ...] = (
     Lever("mfcc_normalise", 0.0, 1.0, (0.0, 1.0),
           "1: the spectral part of Eq. 3 compares MFCCs normalised per speaker (store units: cepstral mean "
           "and variance of each speaker's units) and per utterance (the input), so another person's voice "
-          "meets the units on one scale (DESIGN §13); 0: as recorded (CMS per take only)"),
+          "meets the units on one scale (DESIGN §13); 0: as recorded (CMS per take only)", bounds=(0.0, 1.0)),
     Lever("duration_weight", 0.0, 1.0, (0.0, 0.5, 1.0, 2.0),
           "target cost of |log(unit duration / target duration)| (x d_med): units of the target's length "
           "need less time warping"),
@@ -83,7 +84,7 @@ TABLE: tuple[Lever, ...] = (
           "window (s) of each training take's slow departure from its phone-in-context means (a drift of "
           "the corners or jaw, a posture: in no input), removed from the units' motion before they are "
           "joined and played (only FAPs whose residual is mostly slow: detrend_share); 0: units as recorded",
-          builtin=True),
+          builtin=True, bounds=(0.0, 60.0)),
     Lever("round_weight", 0.0, 3.0, (),
           "target cost of a /uw ow w/ unit's shortfall in peak corner narrowing and protrusion below the "
           "trajectory target's (x d_med, in the guide's scale): units that round less than the talker does "
@@ -91,11 +92,11 @@ TABLE: tuple[Lever, ...] = (
     Lever("contact_keep", 0.0, 1.0, (),
           "1: the smoothing solve keeps the chosen units' contacts as equality constraints: the peak closure "
           "(FAP 51 + 52) of each /p b m/, the lower-lip raise (FAP 52, 57, 58) of each /f v/, the narrowing and "
-          "protrusion (FAP 53, 54, 16, 17) of each /uw ow w/, at the unit's own peak frame", builtin=True),
+          "protrusion (FAP 53, 54, 16, 17) of each /uw ow w/, at the unit's own peak frame", builtin=True, bounds=(0.0, 1.0)),
     Lever("lip_floor", 0.0, 1.0, (),
           "1: the lip closure FAP 51 + 52 never exceeds the training speaker's closed level (median at mid "
           "/p b m/): the lips never pass through each other (an inequality constraint of the smoothing solve)",
-          builtin=True),
+          builtin=True, bounds=(0.0, 1.0)),
     Lever("alpha", 0.5, None, (0.3, 0.5, 0.7),
           "Eq. 2: the weight of the target cost against the join cost (each over its training median)"),
     Lever("candidates", 30, None, (15, 30, 60),

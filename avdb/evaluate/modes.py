@@ -11,7 +11,7 @@ from avdb.errors import AvdbError
 from avdb.store.db import Store
 
 
-def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, method: str = "avdb",
+def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, method: str | None = None,
              ablation: bool = False, labels: bool = False, split: str | None = None,
              reference: Path | None = None, session: str | None = None,
              progress=None) -> tuple[dict, Callable[[], str]]:
@@ -22,6 +22,12 @@ def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, 
         raise AvdbError("give one of --sweep, --ablation and --labels")
     if (reference is not None or session is not None) and not labels:
         raise AvdbError("--reference and --session go with --labels")
+    if method is not None and not (sweep or (labels and reference is None)):   # (it was ignored)
+        raise AvdbError(f"--method {method}: goes with --sweep or --labels — a run is scored with --run NAME "
+                        f"(e.g. --run {method})")
+    if method not in (None, "avdb", "paper"):
+        raise AvdbError(f"--method {method!r}: use avdb or paper")
+    method = method or "avdb"
     if labels and reference is not None:
         from avdb.evaluate.labels import evaluate_reference
 

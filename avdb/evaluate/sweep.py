@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from avdb import levers as _levers
 from avdb.config import SelectConfig, replace
-from avdb.errors import AvdbError
+from avdb.errors import AvdbError, ConfigError
 from avdb.evaluate.run import evaluate_run
 from avdb.select.methods import ablations, store_config
 from avdb.store.db import Store
@@ -25,12 +25,21 @@ def parse_sweep(text: str) -> tuple[str, list]:
     key = key.strip()
     if not sep or key not in SWEEPABLE:
         raise AvdbError(f"--sweep {text!r}: write KEY=V1,V2,… with KEY one of {', '.join(SWEEPABLE)}")
-    try:
-        vals = [SWEEPABLE[key](v) for v in values.split(",") if v.strip()]
-    except ValueError:
-        raise AvdbError(f"--sweep {text!r}: values must be numbers") from None
-    if not vals:
+    kind = SWEEPABLE[key]
+    parts = [v.strip() for v in values.split(",")]
+    if not any(parts):
         raise AvdbError(f"--sweep {text!r}: give at least one value")
+    if "" in parts:                                   # (a typo such as 0,,1 was dropped silently)
+        raise AvdbError(f"--sweep {text!r}: value {parts.index('') + 1} is empty")
+    try:
+        vals = [kind(v) for v in parts]
+    except ValueError:
+        raise AvdbError(f"--sweep {text!r}: values must be {'whole numbers' if kind is int else 'numbers'}") from None
+    for v in vals:                                    # each point a configuration that means something
+        try:
+            replace(SelectConfig(), **{key: v})
+        except ConfigError as exc:
+            raise AvdbError(f"--sweep {text!r}: {exc}") from None
     return key, vals
 
 

@@ -62,6 +62,12 @@ def replaces_run(conn, name: str, config_json: str, *, kind: str = "user") -> bo
     return row is not None and _other_settings(row, config_json, kind)
 
 
+def run_kind(conn, name: str) -> str | None:
+    """The kind of stored run ``name`` ('user', 'sweep', 'ablation', 'tune'), None if there is none."""
+    row = conn.execute(sa.select(s.synth_runs.c.kind).where(s.synth_runs.c.name == name)).first()
+    return None if row is None else (row[0] or "user")
+
+
 def clear_evaluations(conn, run_id: int) -> None:
     """Every score of run ``run_id`` (CC/RMSE and perceptual measures)."""
     conn.execute(s.evaluations.delete().where(s.evaluations.c.run_id == run_id))

@@ -172,6 +172,11 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         raise AvdbError(f"--aligner {aligner!r}: use one of {', '.join(FRONT_ENDS)}")
     if run is not None and not run.strip():      # ("" became the method's own run, silently)
         raise AvdbError("--run '': give the run a name, or leave --run out (the run is then the method's name)")
+    from avdb.config import EvalConfig
+
+    if run in (*EvalConfig().baselines, "train_mean"):     # (its scores then sat beside the baseline's own)
+        raise AvdbError(f"--run {run}: that is the name of a baseline in evaluate's tables — give the run "
+                        "another name")
     if split:
         if audio is not None:
             raise AvdbError("give either AUDIO (with --labels) or --split, not both")
@@ -189,9 +194,14 @@ def synthesize(store: Store, audio: Path | None = None, out: Path | None = None,
         cfg = _config(store, method, alpha=alpha, candidates=candidates)
         name = run or cfg.method                  # (the run Synthesizer.split writes)
         with store.connect() as conn:
+            kind = runs_io.run_kind(conn, name)
             replaced = runs_io.replaces_run(conn, name, to_json(cfg))
+        if kind not in (None, "user"):           # (a tune's run became a user run, its takes dropped)
+            made_by = "avdb tune" if kind == "tune" else f"avdb evaluate --{kind}"
+            raise AvdbError(f"--run {name}: that is a {kind} run, made by `{made_by}` — give your run another name")
         done = synth_split(store, split, run=run, cfg=cfg, speaker=speaker, progress=progress)
-        note = (f"run {name!r} held takes synthesized with other settings; they were replaced (give --run NAME "
+        keep = "give another --run NAME" if run else "give --run NAME"
+        note = (f"run {name!r} held takes synthesized with other settings; they were replaced ({keep} "
                 "to keep both)",) if replaced else ()      # (replaced without a word)
         return SplitSynthesized(done, split, warnings=note)
     if audio is None:

@@ -604,6 +604,15 @@ def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tm
     (["synth", "--split", "train"], "--split 'train': use validation or test"),
     (["synth", "--split", "test", "--run", ""], "--run '': give the run a name"),
     (["synth", "--split", "test", "--aligner", "psychic"], "--aligner 'psychic': use one of"),
+    # a baseline's name: its scores sat beside the baseline's own under one column name
+    (["synth", "--split", "test", "--run", "phone_mean"], "--run phone_mean: that is the name of a baseline"),
+    # --method without --sweep or --labels was ignored (the avdb run was scored)
+    (["evaluate", "--method", "paper"], "--method paper: goes with --sweep or --labels"),
+    # a lever outside its range, an empty value, a fraction for a count: scored, dropped, "must be numbers"
+    (["evaluate", "--sweep", "guide_blend=0.5,2"], "guide_blend=2.0 must be between 0 and 1"),
+    (["evaluate", "--sweep", "lead_ms=-1000"], "lead_ms=-1000.0 must be between -200 and 200"),
+    (["evaluate", "--sweep", "alpha=0,,1"], "--sweep 'alpha=0,,1': value 2 is empty"),
+    (["evaluate", "--sweep", "candidates=1.5"], "values must be whole numbers"),
     # named by the option the user typed (they said "candidates and prefilter must be …", "alpha=2.0 …")
     (["synth", "--split", "test", "--candidates", "0"], "--candidates 0: must be at least 1 (the units kept"),
     (["synth", "--split", "test", "--alpha", "2"], "--alpha 2.0: must be between 0 and 1 (0: the join cost"),
@@ -615,6 +624,23 @@ def test_options_that_did_nothing_or_the_wrong_thing_are_one_line(args, says, sy
     code, _, err = cli(*args, "--db", synth_store)
     assert code == 1 and err.count("\n") == 1 and says in err, err
     assert counts(synth_store) == before
+
+
+def test_synth_into_a_run_of_tune_or_a_sweep_is_refused(synth_store, tmp_path):
+    """`synth --split test --run tune` turned avdb tune's run into a user run and dropped its
+    validation takes (the report's run list lost it)."""
+    from avdb.store import open_store, runs_io
+
+    db = tmp_path / "s.duckdb"
+    shutil.copy(synth_store, db)
+    store = open_store(db)
+    with store.begin() as conn:
+        runs_io.create_run(conn, "tune", "validation", "{}", kind="tune")
+    store.close()
+    before = counts(db)
+    code, _, err = cli("synth", "--split", "test", "--run", "tune", "--db", db)
+    assert code == 1 and "--run tune: that is a tune run, made by `avdb tune` — give your run another name" in err, err
+    assert counts(db) == before
 
 
 @pytest.mark.parametrize("address", ["garbage", "tcp://", "tcp://host:notaport"])
@@ -661,7 +687,7 @@ def test_a_run_replaced_by_other_settings_says_so(synth_store, tmp_path):
     assert code == 0 and "warning" not in err, err                 # the built store's own paper run, again
     code, _, err = cli("synth", "--split", "test", "--run", "paper", "--method", "avdb", "--db", db)
     assert code == 0 and "run 'paper' held takes synthesized with other settings; they were replaced" in err, err
-    assert "give --run NAME to keep both" in err
+    assert "give another --run NAME to keep both" in err           # (--run was given: "give --run NAME")
 
 
 def test_a_labelled_take_whose_audio_is_digital_silence_is_refused(session_copy, db):
