@@ -153,6 +153,10 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
     if not ref.is_dir():
         raise InputError(ref, "not a folder", fix="pass the folder holding the reference TextGrids")
     with store.connect() as conn:
+        if session is not None and session not in (names := [r[1] for r in labels_io.sessions(conn)]):
+            from avdb.wording import listing
+
+            raise StoreError(f"--session {session}: no such session; there are: {listing(names) or 'none'}")
         info = labels_io.labelled_takes(conn, split=split, session=session)
         ph = labels_io.phones_with_source(conn, split=split, session=session)
     from avdb.store.frames_io import split_by_take

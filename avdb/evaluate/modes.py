@@ -25,6 +25,10 @@ def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, 
     if method is not None and not (sweep or (labels and reference is None)):   # (it was ignored)
         raise AvdbError(f"--method {method}: goes with --sweep or --labels — a run is scored with --run NAME "
                         f"(e.g. --run {method})")
+    from avdb.config import SPLITS
+
+    if split is not None and split not in SPLITS:          # (reported as "in split nonsense")
+        raise AvdbError(f"--split {split!r}: use one of {', '.join(SPLITS)}")
     if method not in (None, "avdb", "paper"):
         raise AvdbError(f"--method {method!r}: use avdb or paper")
     method = method or "avdb"

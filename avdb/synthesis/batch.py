@@ -48,6 +48,7 @@ class BatchItem:
     text: str | None = None     # a transcript (forced alignment); neither → recognition
     out: Path | None = None     # explicit output path (manifest ``out``), else OUT/<name>.<suffix>
     row: str = ""               # where it came from, for messages ("lines.tsv line 3", or the WAV)
+    text_file: Path | None = None   # the <stem>.txt the text was read from (a folder batch)
     paths: tuple[Path, ...] = ()  # the output files (:func:`plan_outputs`), set before any work
     index: int = 0              # position in the batch (results come back in this order)
 
@@ -103,9 +104,12 @@ class BatchResult:
         from avdb.wording import listing, plural
 
         ok = len(self.items) - len(self.failed)
-        lines = [f"synthesized {ok} of {plural(len(self.items), 'input')} ({self.speech_s:.1f} s of speech) in "
-                 f"{self.seconds:.2f} s ({self.speech_s / max(self.seconds, 1e-9):.1f}x real time, {self.engine}); "
-                 f"units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()]) or 'no speaker'}"]
+        if not ok:                       # (no speed, no speakers: "0.0x real time … units of no speaker")
+            lines = [f"synthesized none of {plural(len(self.items), 'input')}"]
+        else:
+            lines = [f"synthesized {ok} of {plural(len(self.items), 'input')} ({self.speech_s:.1f} s of speech) in "
+                     f"{self.seconds:.2f} s ({self.speech_s / max(self.seconds, 1e-9):.1f}x real time, "
+                     f"{self.engine}); units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()])}"]
         if ok:
             lines.append(f"labels: {self.labelled()}")
         lines += [f"failed: {f.error}" for f in self.failed]
@@ -159,7 +163,7 @@ def _beside(wav: Path) -> BatchItem:
         from avdb.corpus.files import read_text
 
         text = read_text(txt, limit=1 << 20, what="transcript", fix="give the words of this recording only")
-        return BatchItem(wav.stem, wav, text=text.strip(), row=str(wav))
+        return BatchItem(wav.stem, wav, text=text.strip(), row=str(wav), text_file=txt)
     return BatchItem(wav.stem, wav, row=str(wav))
 
 
@@ -339,6 +343,12 @@ def _labels(ctx: Context, it: BatchItem, wav):
                      "recognized": None}
         return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", (), labelling
     assert ctx.front is not None        # synth_batch loads the front ends when an input has no labels
+    if it.text is not None:
+        from avdb.align.lexicon import words_of
+
+        if not words_of(it.text):       # (the error named the WAV, never the transcript beside it)
+            raise InputError(it.text_file or it.row, "the transcript holds no words",
+                             fix="write the words said, or remove it to have the speech recognized")
     lab = ctx.front.label(wav, text=it.text, where=str(it.audio))
     return lab.phones, f"{lab.mode} ({lab.front_end})", lab.warnings, lab.to_json()
 

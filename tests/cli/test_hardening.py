@@ -608,6 +608,9 @@ def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tm
     (["synth", "--split", "test", "--run", "phone_mean"], "--run phone_mean: that is the name of a baseline"),
     # --method without --sweep or --labels was ignored (the avdb run was scored)
     (["evaluate", "--method", "paper"], "--method paper: goes with --sweep or --labels"),
+    # an unknown split was reported as "in split nonsense"; an unknown session as "no reference matches"
+    (["evaluate", "--labels", "--split", "nonsense"], "--split 'nonsense': use one of train, validation, test, none"),
+    (["evaluate", "--labels", "--reference", ".", "--session", "nope"], "--session nope: no such session; there are:"),
     # a lever outside its range, an empty value, a fraction for a count: scored, dropped, "must be numbers"
     (["evaluate", "--sweep", "guide_blend=0.5,2"], "guide_blend=2.0 must be between 0 and 1"),
     (["evaluate", "--sweep", "lead_ms=-1000"], "lead_ms=-1000.0 must be between -200 and 200"),

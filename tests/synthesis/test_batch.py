@@ -139,6 +139,19 @@ def test_no_output_is_written_onto_an_input_of_the_batch(built_store, demo_corpu
     assert not list(d.glob("*.fap"))
 
 
+def test_an_empty_transcript_beside_a_recording_is_named(built_store, demo_corpus, tmp_path):
+    """The error named the WAV and said "the text holds no words", never the .txt that was empty."""
+    store, _ = built_store
+    d = tmp_path / "in"
+    d.mkdir()
+    shutil.copy(demo_corpus / "t001_r1.wav", d / "a.wav")
+    (d / "a.txt").write_text("  \n")
+    r = synth_batch(store, d, tmp_path / "out", cfg=PAPER)
+    assert [f.error for f in r.failed] == [f"{d / 'a.txt'}: the transcript holds no words — write the words said, "
+                                           "or remove it to have the speech recognized"]
+    assert r.to_text().splitlines()[0] == "synthesized none of 1 input"
+
+
 def test_a_folder_batch_whose_recordings_share_a_name_says_how_to_part_them(built_store, demo_corpus, tmp_path):
     import soundfile as sf
 
