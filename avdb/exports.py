@@ -94,5 +94,7 @@ def export_run(store: Store, run: str, out: str | Path, *, take: str | None = No
 
 def export_text(results: list[dict]) -> str:
     """One line per written file."""
-    return "\n".join(f"wrote {r['out']}: take {r['take']}, {r['frames']} "
-                     f"{'cues' if 'rhubarb' in r['format'] else 'frames'} at {r['fps']:g} fps" for r in results)
+    from avdb.wording import counted
+
+    return "\n".join(f"wrote {r['out']}: take {r['take']}, {counted(r['frames'], r['format'], r['fps'])}"
+                     for r in results)

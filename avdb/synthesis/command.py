@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 from avdb.config import SelectConfig
 from avdb.errors import AvdbError, StoreError
 from avdb.store.db import Store
-from avdb.wording import listing, plural
+from avdb.wording import counted, listing, plural
 
 if TYPE_CHECKING:
     from avdb.synthesis.synthesizer import SplitResult
@@ -51,8 +51,7 @@ class Animated:
             lines.append(f"no --labels: {self.labelling['text']} ({plural(self.targets, 'phone')})")
         note = f" (audio resampled from {self.source_rate} Hz)" if self.source_rate != 16000 else ""
         lacks = f" ({listing(self.backoff_phones)})" if self.backoff_phones else ""
-        unit = "cue" if "rhubarb" in self.format else "frame"
-        lines.append(f"wrote {self.out}: {plural(self.frames, unit)} at {self.fps:g} fps for "
+        lines.append(f"wrote {self.out}: {counted(self.frames, self.format, self.fps)} for "
                      f"{plural(self.targets, 'phone')}; {plural(self.backoff_targets, 'phone')} the corpus lacks"
                      f"{lacks} synthesized by back-off{note}"
                      + (f"; units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()])}"

@@ -299,3 +299,12 @@ def test_mp4_of_a_take_whose_audio_is_gone_says_so(take, tmp_path):
     with pytest.raises(InputError, match=r"moved\.wav: the take's audio file is missing"):
         write_animation(tmp_path / "t.mp4", gone)
     assert not (tmp_path / "t.mp4").exists()
+
+
+def test_the_export_line_counts_cues_as_cues_and_one_as_one():
+    """It said "41 cues at 75 fps" (cues are events, not frames at a rate) and "1 frames"."""
+    from avdb.exports import export_text
+
+    assert export_text([{"out": "a.rhubarb.tsv", "take": "t", "frames": 41, "fps": 75.0, "format": ".rhubarb.tsv"},
+                        {"out": "a.fap", "take": "t", "frames": 1, "fps": 75.0, "format": ".fap"}]).splitlines() == [
+        "wrote a.rhubarb.tsv: take t, 41 cues, timed on a 75 fps grid", "wrote a.fap: take t, 1 frame at 75 fps"]
