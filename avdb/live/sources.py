@@ -77,7 +77,7 @@ class PcmSource:
         self.stream = stream if stream is not None else sys.stdin.buffer
         self.name = name
         self.chunk_bytes = 2 * max(1, int(round(chunk_s * RATE)))
-        self.paced = True
+        self.paced = not _is_regular_file(self.stream)    # `< raw.pcm` arrives at once: no clock to be late against
         self.origin: float | None = None
         self.duration_s = None
 
@@ -108,6 +108,17 @@ class PcmSource:
             if self.origin is None:
                 self.origin = time.perf_counter() - len(x) / RATE
             yield x
+
+
+def _is_regular_file(stream) -> bool:
+    """Standard input redirected from a file (not a pipe, a terminal or a socket)."""
+    import os
+    import stat
+
+    try:
+        return stat.S_ISREG(os.fstat(stream.fileno()).st_mode)
+    except (AttributeError, OSError, ValueError):      # (a BytesIO in tests, a closed stream)
+        return False
 
 
 class MicSource:

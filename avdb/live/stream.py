@@ -3,7 +3,8 @@
 Every decided frame is stamped when it goes out: its latency is that time − (the stream's start
 + the frame's audio time). A frame later than look-ahead + ``drop_margin_ms`` is *dropped* (not
 sent: a receiver has moved on). The result says how many frames went out and were dropped, the
-latency percentiles (paced input only: an unpaced WAV has no clock to be late against) and the
+latency percentiles (paced input only: an unpaced WAV, or standard input redirected from a file or
+written faster than it plays, has no clock to be late against) and the
 real-time factor (seconds of computing per second of audio).
 """
 
@@ -43,8 +44,15 @@ class StreamResult:
     def x_realtime(self) -> float:
         return self.audio_s / max(self.compute_s, 1e-9)
 
+    @property
+    def outran_real_time(self) -> bool:
+        """The audio arrived ahead of its time (``cat x.pcm |``, or a producer that wrote before the
+        stream started): frames went out before their audio's time (latency < −50 ms, beyond a
+        chunk's jitter), and a latency against the stream's start means nothing."""
+        return bool(len(self.latencies_ms)) and float(self.latencies_ms.min()) < -50.0
+
     def latency(self) -> dict | None:
-        if not self.paced or not len(self.latencies_ms):
+        if not self.paced or not len(self.latencies_ms) or self.outran_real_time:
             return None
         q = np.percentile(self.latencies_ms, [50, 95, 99])
         return {"p50": round(float(q[0]), 1), "p95": round(float(q[1]), 1), "p99": round(float(q[2]), 1),
@@ -72,8 +80,10 @@ class StreamResult:
             lines.append(f"latency (send time − (stream start + frame time)): p50 {lat['p50']} ms, p95 {lat['p95']} ms, "
                          f"p99 {lat['p99']} ms, max {lat['max']} ms")
         else:
-            lines.append("latency: not measured (--no-pace reads the audio as fast as it can, with no clock to be "
-                         "late against)")
+            why = ("the audio arrived faster than real time" if self.paced and self.outran_real_time else
+                   "the audio was read as fast as it could be: a file with --no-pace, or standard input redirected "
+                   "from a file")
+            lines.append(f"latency: not measured ({why}; there is no clock to be late against)")
         lines.append(f"real-time factor {self.compute_s / max(self.audio_s, 1e-9):.3f} "
                      f"({self.x_realtime:.1f}× real time: {self.compute_s:.2f} s of computing for "
                      f"{self.audio_s:.2f} s of audio)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 import time
@@ -54,14 +55,54 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
 
     wav, _ = test_take
     pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
-    out = tmp_path / "stdin.jsonl"
     live_store.close()                               # another process opens it (reopened on next use here)
-    r = subprocess.run([sys.executable, "-m", "avdb", "stream", "-", "--to", f"jsonl:{out}", "--json",
-                        "--db", str(live_store.path)], input=pcm, capture_output=True, timeout=300)
-    assert r.returncode == 0, r.stderr.decode()
-    summary = json.loads(r.stdout)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rx:      # a VMC receiver on this machine
+        rx.bind(("127.0.0.1", 0))
+        proc = subprocess.Popen([sys.executable, "-m", "avdb", "stream", "-", "--to",
+                                 f"osc://127.0.0.1:{rx.getsockname()[1]}", "--json", "--db", str(live_store.path)],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        stdout, stderr = _paced_into(proc, pcm)
+    assert proc.returncode == 0, stderr.decode()
+    summary = json.loads(stdout)
     assert summary["source"] == "standard input" and summary["audio_s"] == round(len(pcm) / 2 / 16000, 3)
-    assert len(out.read_text().splitlines()) == summary["sent"] and summary["latency_ms"] is not None
+    assert summary["sent"] == summary["frames"] > 0
+    # a frame is sent after its audio arrived and within look-ahead + the drop margin of it
+    lat = summary["latency_ms"]
+    assert lat is not None and 0 <= lat["p50"] <= lat["max"] <= summary["lookahead_ms"] + 50 + 100, lat
+
+
+def _paced_into(proc, pcm: bytes) -> tuple[bytes, bytes]:
+    """Write ``pcm`` into ``proc``'s standard input at the pace it plays, from the moment the stream
+    is ready (its target's notice on stderr), as a capture program does; its stdout and stderr."""
+    assert proc.stdin is not None and proc.stderr is not None
+    first = proc.stderr.readline()                   # "sending VMC to … over UDP …": the model is loaded
+    start, step = time.perf_counter(), 640           # 20 ms of samples, written at the pace they play
+    for k in range(0, len(pcm), step):
+        time.sleep(max(0.0, start + k / 2 / 16000 - time.perf_counter()))
+        proc.stdin.write(pcm[k:k + step])
+        proc.stdin.flush()
+    stdout, stderr = proc.communicate(timeout=300)       # (closes standard input: the end of the audio)
+    return stdout, first + stderr
+
+
+def test_standard_input_faster_than_real_time_has_no_latency(live_store, test_take, tmp_path, monkeypatch, capsys):
+    """`cat x.pcm | avdb stream -` (all at once) reported latencies like p50 -1384 ms: the frames went
+    out before their audio's time. Such a stream now says latency is not measured, and why."""
+    import io
+
+    from avdb.cli import main
+    from avdb.corpus.audio import read_wav
+
+    wav, _ = test_take
+    pcm = (np.clip(read_wav(wav).samples, -1, 1) * 32767).astype("<i2").tobytes()
+    monkeypatch.setattr(sys, "stdin", type("Stdin", (), {"buffer": io.BytesIO(pcm)})())
+    try:
+        main(["stream", "-", "--to", f"jsonl:{tmp_path / 'x.jsonl'}", "--aligner", "corpus",
+              "--db", str(live_store.path)])
+    except SystemExit as exc:
+        assert not exc.code, exc.code
+    out = capsys.readouterr().out
+    assert "latency: not measured (the audio arrived faster than real time" in out, out
 
 
 def test_a_piped_audio_file_of_any_kind_is_named_and_raw_samples_are_not(tmp_path):
