@@ -132,6 +132,17 @@ class LiveModel:
             return "generic" if self.hmm is None else "corpus" if self.speakers_model is None else "auto"
         return aligner
 
+    def front_end_reason(self, aligner: str) -> str:
+        """Why ``--aligner`` chose the front end :meth:`front_end_kind` names (as ``avdb synth`` says
+        it; an ``auto`` that decides while it listens gives its own reason)."""
+        if aligner != "auto":
+            return f"--aligner {aligner}"
+        if self.hmm is None:
+            return "auto: the store has no corpus aligner"
+        if self.speakers_model is None:
+            return "auto: the store has no speaker model to tell other voices by"
+        return "auto: not decided yet"
+
 
 def load_live_model(store, *, method: str = "avdb", speaker: str | None = None, progress=None,
                     warm: bool = True) -> LiveModel:

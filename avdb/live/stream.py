@@ -138,7 +138,7 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
     return StreamResult(getattr(source, "name", "input"), target_name or "target", front, cfg.lookahead_ms, cfg.fps,
                         engine.now, wall, compute, counts["frames"], counts["sent"], counts["dropped"],
                         bool(source.paced), np.asarray(lat), 1000.0 * np.asarray(engine.update_seconds), notices,
-                        cfg.drop_margin_ms, getattr(engine.front, "reason", None))
+                        cfg.drop_margin_ms, getattr(engine.front, "reason", None) or model.front_end_reason(aligner))
 
 
 def stream(store, input_spec: str, to: str, *, lookahead_ms: float = 100.0, fps: float = 60.0, pace: bool = True,

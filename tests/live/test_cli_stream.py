@@ -66,6 +66,7 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
     summary = json.loads(stdout)
     assert summary["source"] == "standard input" and summary["audio_s"] == round(len(pcm) / 2 / 16000, 3)
     assert summary["sent"] == summary["frames"] > 0
+    assert summary["front_end_reason"].startswith("auto: ")          # (null where no choice was made while listening)
     # a frame is sent after its audio arrived and within look-ahead + the drop margin of it
     lat = summary["latency_ms"]
     assert lat is not None and 0 <= lat["p50"] <= lat["max"] <= summary["lookahead_ms"] + 50 + 100, lat
@@ -282,3 +283,13 @@ def test_a_microphone_without_its_library_is_one_line(live_store, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_sounddevice)
     r = avdb("stream", "mic", "--to", "jsonl:-", "--db", live_store.path)
     assert r.returncode == 1 and r.stderr.count("\n") == 1 and "avdb[mic]" in r.stderr
+
+
+def test_every_front_end_choice_says_why(live_model):
+    """`stream --json` gave "front_end_reason": null where auto chose without listening."""
+    import dataclasses
+
+    assert live_model.front_end_reason("generic") == "--aligner generic"
+    no_aligner = dataclasses.replace(live_model, hmm=None)
+    assert no_aligner.front_end_kind("auto") == "generic"
+    assert no_aligner.front_end_reason("auto") == "auto: the store has no corpus aligner"
