@@ -127,14 +127,14 @@ def run_row(conn, name: str | None = None):
         q = q.where(sa.func.coalesce(s.synth_runs.c.kind, "user") == "user")
     row = conn.execute(q).mappings().first()
     if row is None:
-        from avdb.wording import listing
-
         kind = sa.func.coalesce(s.synth_runs.c.kind, "user")      # the user's own runs first, then the others
         names = [r[0] for r in conn.execute(sa.select(s.synth_runs.c.name).order_by((kind != "user"), s.synth_runs.c.id))]
+        # at most 8 names (a demo store holds 37 runs; avdb.wording.listing's form: the store imports no wording)
+        listed = ", ".join(names[:8]) + (f", … (+{len(names) - 8} more)" if len(names) > 8 else "")
         if name:
-            raise StoreError(f"no run {name!r}; there are: {listing(names) or 'none'}")
+            raise StoreError(f"no run {name!r}; there are: {listed or 'none'}")
         if names:
-            raise StoreError(f"the store has only sweep/ablation/tune runs ({listing(names)}); name one with "
+            raise StoreError(f"the store has only sweep/ablation/tune runs ({listed}); name one with "
                              "--run, or run `avdb synth --split validation` first")
         raise StoreError("the store has no synth runs yet — run `avdb synth --split validation` first")
     return row
