@@ -137,8 +137,8 @@ class SelectConfig:
         for lever in _LEVERS:                # each lever within the values that mean something
             lo, hi = lever.bounds
             v = getattr(self, lever.name)
-            if lever.is_lever and not lo <= v <= hi:          # (nan compares false)
-                within = f"at least {lo:g}" if hi == float("inf") else f"between {lo:g} and {hi:g}"
+            if lever.is_lever and not (lo <= v <= hi and abs(v) != float("inf")):    # (nan compares false)
+                within = f"a finite number ≥ {lo:g}" if hi == float("inf") else f"between {lo:g} and {hi:g}"
                 raise ConfigError(f"{lever.name}={v} must be {within}")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")

@@ -33,8 +33,8 @@ from avdb.errors import InputError
 if TYPE_CHECKING:
     from avdb.corpus.session import SessionData
 
-ALIGNER_VERSION = 3     # bump when self-labelling's output changes for the same input (2: boundary refinement,
-                        # 3: the flat start seeded by the generic front end)
+ALIGNER_VERSION = 4     # bump when self-labelling's output changes for the same input (2: boundary refinement,
+                        # 3: the flat start seeded by the generic front end, 4: IPA labels read as ARPAbet)
 FEATURE_HOP_S = MfccConfig.hop_s   # frame step of the self-labelling features, s (the MFCC hop)
 TOP_DB = 40.0           # log-mel floor, dB below the take's loudest band: weak spectral leakage across a
                         # boundary no longer outweighs the phone's own spectrum. Boundaries within 20 ms,
@@ -195,7 +195,8 @@ def silence_refusals(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(
     if not plan.silence_texts:
         return []
     levels = session_levels([t.audio.samples for t in data.takes if t.name in plan.to_align
-                              or any(avdb_phone(iv.label, data.spec.phone_map) != "sil" for iv in t.phones)])
+                              or any(avdb_phone(iv.label, data.spec.phone_map, spoken_noise="spn") != "sil"
+                                     for iv in t.phones)])
     if levels is None:
         return []
     out = []
@@ -263,7 +264,7 @@ def label_session(plan: AlignPlan, *, cfg: SelfLabelConfig = SelfLabelConfig(),
         elif t.phones:
             x = feats[t.name]
             T = len(x)
-            spans = [(avdb_phone(iv.label, data.spec.phone_map), min(T - 1, int(round(iv.start_s / HOP_S))),
+            spans = [(avdb_phone(iv.label, data.spec.phone_map, spoken_noise="spn"), min(T - 1, int(round(iv.start_s / HOP_S))),
                       min(T, max(int(round(iv.end_s / HOP_S)), int(round(iv.start_s / HOP_S)) + 1))) for iv in t.phones]
             if T >= 3 * len(spans):
                 utts.append(Utterance(t.name, x, [], labelled=spans))

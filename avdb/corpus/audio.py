@@ -84,6 +84,11 @@ def audio_duration_s(path: str | Path, *, default: float) -> float:
     return len(x) / sr
 
 
+# FFmpeg's names of the containers whose video stream really is a video (raw bytes and text files
+# open as "image2" or "tty" pictures: those are left to libsndfile's own message)
+VIDEO_CONTAINERS = frozenset({"mov", "mp4", "m4a", "matroska", "webm", "avi", "flv", "mpeg", "mpegts", "ogg", "asf"})
+
+
 def _decode_with_av(path: str | Path, *, limits: InputLimits) -> tuple[np.ndarray, int] | None:
     """The first audio stream of a file FFmpeg can open (samples [n, channels] float32, its rate),
     or None when FFmpeg cannot open it or it holds no audio stream. Its rate and length are
@@ -96,9 +101,9 @@ def _decode_with_av(path: str | Path, *, limits: InputLimits) -> tuple[np.ndarra
         return None
     with container:
         if not container.streams.audio:
-            if container.streams.video:
-                raise InputError(path, "holds no sound track (only video or pictures)",
-                                 fix="give a recording of the voice")
+            formats = set(container.format.name.split(","))
+            if container.streams.video and formats & VIDEO_CONTAINERS:    # (FFmpeg reads raw bytes as pictures)
+                raise InputError(path, "a video without a sound track", fix="give a recording of the voice")
             return None
         stream = container.streams.audio[0]
         codec = stream.codec_context

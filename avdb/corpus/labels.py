@@ -128,7 +128,7 @@ def _cut_short(path, *, limits: InputLimits) -> tuple[str, int] | None:
             tiers[-1][4] = True
     declared = int(m.group(1))
     if not tiers:
-        return None
+        return (f"the header declares {declared} tiers, and the file holds 0", len(lines)) if declared else None
     name, kind, size, held, complete = tiers[-1]
     tier = f"tier {name!r}" if name != "?" else f"tier {len(tiers)}"
     if size >= 0 and (held < size or not complete):

@@ -63,12 +63,21 @@ def ipa_base(label: str) -> str:
                    and not unicodedata.combining(c))
 
 
-def avdb_phone(label: str, phone_map: str = "") -> str:
+SPOKEN_NOISE = frozenset({"spn", "+spn+"})    # MFA's / Kaldi's phone of an out-of-vocabulary word: speech
+
+
+def avdb_phone(label: str, phone_map: str = "", *, spoken_noise: str = "sil") -> str:
     """avdb's phone for a label of any of the sets above (``phone_map`` as in
     :func:`corpus_phone`: ``mocha``, ``xrmb``, or none). ASCII labels are
-    ARPAbet (or the corpus's own symbols) unless ARPAbet lacks them (MFA's ``i``, ``j``, ``aj`` …)."""
+    ARPAbet (or the corpus's own symbols) unless ARPAbet lacks them (MFA's ``i``, ``j``, ``aj`` …).
+
+    spoken_noise : what ``spn`` (a word the aligner could not spell: the mouth moves) becomes —
+    silence for boundary scoring (the default), ``"spn"`` (a phone of its own, backed off as one)
+    where units are made or chosen: import, self-labelling, synthesis."""
     raw = unicodedata.normalize("NFC", str(label)).strip()
     low = raw.lower()
+    if low in SPOKEN_NOISE:
+        return spoken_noise
     if low in FILLERS or (len(low) > 1 and low[0] == "+" and low[-1] == "+"):
         return "sil"
     if raw.isascii():

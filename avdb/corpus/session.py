@@ -324,7 +324,7 @@ def load_take(spec: SessionSpec, name: str, meta: dict, cfg: ImportConfig, *,
     if phones:                     # a take to be labelled by --align has none yet
         check_labels_end(str(tg_path), spec.phone_tier, phones, audio.duration_s, cfg,
                          wav=str(wav), mocap_s=markers.duration_s)
-        spoken = sum(avdb_phone(iv.label, spec.phone_map) != "sil" for iv in phones)
+        spoken = sum(avdb_phone(iv.label, spec.phone_map, spoken_noise="spn") != "sil" for iv in phones)
         if spoken and not np.any(audio.samples):       # (imported as units with no sound to match)
             raise InputError(wav, f"the audio is digital silence (every sample 0), but {tg_path.name} labels "
                              f"{spoken} phones", fix="export the microphone's track again (a muted or wrong "
@@ -456,7 +456,7 @@ def phone_rows(phones: list[Interval], phone_map: str = "") -> list[tuple[str, s
     """(label, phone, class, is_vowel, start_s, end_s) per interval; label as in the file."""
     out = []
     for iv in phones:
-        p = avdb_phone(iv.label, phone_map)
+        p = avdb_phone(iv.label, phone_map, spoken_noise="spn")
         out.append((iv.label, p, phone_class(p), is_vowel(p), iv.start_s, iv.end_s))
     return out
 

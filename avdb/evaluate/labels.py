@@ -146,7 +146,7 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
     from pathlib import Path
 
     from avdb.corpus.labels import read_textgrid
-    from avdb.corpus.phones import corpus_phone
+    from avdb.corpus.phones import avdb_phone
     from avdb.errors import InputError, StoreError
 
     ref = Path(reference)
@@ -173,7 +173,7 @@ def evaluate_reference(store: Store, reference, *, split: str | None = None, ses
             continue
         spec = json.loads(config)
         tier_name = tier or spec.get("phone_tier", "phones")
-        rt = [(corpus_phone(iv.label, spec.get("phone_map", "")), iv.start_s, iv.end_s)
+        rt = [(avdb_phone(iv.label, spec.get("phone_map", "")), iv.start_s, iv.end_s)     # as boundaries are scored
               for iv in read_textgrid(path).tier(tier_name)]
         mine, source = labels[int(k)]
         e, unmatched = matched_boundary_errors(mine, rt)

@@ -22,7 +22,10 @@ def evaluate(store: Store, *, run: str | None = None, sweep: str | None = None, 
         raise AvdbError("give one of --sweep, --ablation and --labels")
     if (reference is not None or session is not None) and not labels:
         raise AvdbError("--reference and --session go with --labels")
-    if method is not None and not (sweep or (labels and reference is None)):   # (it was ignored)
+    if method is not None and labels and reference is not None:
+        raise AvdbError(f"--method {method}: --labels --reference scores the store's own labels, which no "
+                        "method made — leave --method out")
+    if method is not None and not (sweep or labels):   # (it was ignored)
         raise AvdbError(f"--method {method}: goes with --sweep or --labels — a run is scored with --run NAME "
                         f"(e.g. --run {method})")
     from avdb.config import SPLITS

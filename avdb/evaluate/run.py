@@ -229,10 +229,12 @@ def evaluate_run(store: Store, run: str | None = None, *, cfg: EvalConfig = Eval
             held = int(len(np.unique(fr.take)))
             result["splits"][sp] = {"takes": held, "frames": int(len(fr.take)), **s, "perceptual": p}
             if held < len(tk["id"]):             # e.g. `avdb split` moved takes after the run was made
+                method = result["config"].get("method", "avdb")
                 result.setdefault("warnings", []).append(
                     f"run {row['name']!r} holds {held} of the {sp} split's {len(tk['id'])} takes, so its {sp} "
-                    f"scores leave {len(tk['id']) - held} out — `avdb synth --split {sp} --run {row['name']}` "
-                    "synthesizes them")
+                    f"scores leave {len(tk['id']) - held} out — `avdb synth --split {sp} --run {row['name']} "
+                    f"--method {method}` synthesizes them (with that method's settings now: if they changed, "
+                    "the run is made anew)")
             save_scores(conn, rid, sp, "run", s, len(fr.take))
             runs_io.save_perceptual(conn, rid, sp, "run", p)
             for name, b in (_baseline_scores(store, conn, base, sp, fr, ph, spk, levels).items() if base else ()):

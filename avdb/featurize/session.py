@@ -60,12 +60,12 @@ def corrected_markers(data: SessionData, pool=None, *, fap_cfg: FapConfig = FapC
 
 
 def silence_mask(take: TakeData, phone_map: str = "") -> np.ndarray:
-    from avdb.corpus.phones import corpus_phone
+    from avdb.corpus.phones import avdb_phone
 
     t = take.markers.times()
     mask = np.zeros(len(t), bool)
     for iv in take.phones:
-        if corpus_phone(iv.label, phone_map) == "sil":
+        if avdb_phone(iv.label, phone_map, spoken_noise="spn") == "sil":     # as import stores the phone
             mask |= (t >= iv.start_s) & (t < iv.end_s)
     return mask
 

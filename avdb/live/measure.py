@@ -35,6 +35,9 @@ class NullTarget:
     def send(self, k, t, phone, latency_ms, weights) -> None:
         return None
 
+    def complete(self) -> None:
+        return None
+
     def close(self) -> None:
         return None
 

@@ -129,6 +129,7 @@ def run_stream(model, source, target, *, cfg: LiveConfig = LiveConfig(), aligner
         c0 = time.perf_counter()
         emit(engine.finish())
         compute += time.perf_counter() - c0
+        target.complete()
     finally:
         engine.close()
         target.close()

@@ -129,12 +129,16 @@ def read_livelink_packet(data: bytes) -> dict:
 # ---- the targets -----------------------------------------------------------------------------------
 
 class Target:
-    """Sends frames; ``send(k, t, phone, latency_ms, weights)`` per frame, ``close()`` at the end."""
+    """Sends frames; ``send(k, t, phone, latency_ms, weights)`` per frame, ``complete()`` when the
+    stream ended well, ``close()`` at the end however it ended."""
 
     notice: str | None = None           # said once when the stream starts (UDP: no receiver can be seen)
 
     def send(self, k: int, t: float, phone: str, latency_ms: float | None, weights: np.ndarray) -> None:
         raise NotImplementedError
+
+    def complete(self) -> None:
+        return None
 
     def close(self) -> None:
         return None
@@ -167,6 +171,12 @@ class JsonlTarget(Target):
                 raise AvdbError(f"--to jsonl:{self.path}: cannot write it ({exc.strerror})") from None
         self.f.write(json.dumps(frame_object(t, phone, latency_ms, weights), separators=(",", ":")) + "\n")
         self.f.flush()
+
+    def complete(self) -> None:
+        """The stream ended well: its file holds its frames, even none (not an earlier stream's)."""
+        if self.own and self.f is None:
+            with open(self.path, "w", encoding="utf-8"):
+                pass
 
     def close(self) -> None:
         if self.own and self.f is not None:

@@ -339,8 +339,9 @@ def _labels(ctx: Context, it: BatchItem, wav):
     """(phone intervals, how they were made, warnings, the ``labelling`` of its ``.json`` outputs, as
     one-file synth writes it) of one input."""
     if it.labels is not None:
-        labelling = {"front_end": "file", "mode": "labels", "reason": str(it.labels), "confidence": None,
-                     "recognized": None}
+        from avdb.synthesis.labelling import file_labelling
+
+        labelling = file_labelling(it.labels)
         return read_input_labels(it.labels, wav.duration_s, tier=ctx.tier), "labels", (), labelling
     assert ctx.front is not None        # synth_batch loads the front ends when an input has no labels
     if it.text is not None:

@@ -103,8 +103,9 @@ def animate_file(store: Store, audio: Path, out: Path, *, labels: Path | None = 
     elif text is not None:
         raise AvdbError("give --labels or --text, not both")
     else:
-        labelling = {"front_end": "file", "mode": "labels", "reason": f"--labels {labels}", "confidence": None,
-                     "recognized": None}
+        from avdb.synthesis.labelling import file_labelling
+
+        labelling = file_labelling(labels, reason=f"--labels {labels}")
     r = synth.file(audio, labels, tier=tier, phones=phones)
     names = r.take_names
     w = write_stream(out, r, cfg, name=Path(audio).stem, take_names=names, audio=audio, store=store, fps=fps,

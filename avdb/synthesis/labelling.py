@@ -59,6 +59,12 @@ class Labelled:
         return f"{how} with the {self.front_end} front end ({self.reason}{score}){heard}"
 
 
+def file_labelling(labels, *, reason: str | None = None) -> dict:
+    """The ``labelling`` entry of an output whose phones come from the TextGrid ``labels``."""
+    return {"front_end": "file", "mode": "labels", "reason": reason or str(labels), "confidence": None,
+            "recognized": None}
+
+
 # what to give instead of labels a front end cannot vouch for, in each command's own terms:
 # (the text of an input without one, its phone labels)
 HINTS = {"synth": ("give what is said with --text", "give phone labels with --labels"),

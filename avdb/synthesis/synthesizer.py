@@ -353,5 +353,5 @@ def prepare_checked(wav, phones, sel: Selector, *, basis, fps: float, labels=Non
     the corpus of ``sel`` (:func:`avdb.synthesis.labels.check_phones`)."""
     from avdb.corpus.phones import avdb_phone
 
-    check_phones([avdb_phone(iv.label) for iv in phones], sel.phone_names, labels=labels, tier=tier)
+    check_phones([avdb_phone(iv.label, spoken_noise="spn") for iv in phones], sel.phone_names, labels=labels, tier=tier)
     return prepare_targets(wav, phones, basis=basis, fps=fps)

@@ -29,7 +29,7 @@ def prepare_targets(wav, intervals, *, basis, fps: float) -> tuple[Targets, np.n
     phone intervals (objects with ``label``, ``start_s``, ``end_s``; labels are normalised here)."""
     from avdb.featurize.mfcc import take_mfcc
 
-    names = [avdb_phone(iv.label) for iv in intervals]       # ARPAbet, or MFA's IPA mapped to it
+    names = [avdb_phone(iv.label, spoken_noise="spn") for iv in intervals]   # ARPAbet, or MFA's IPA mapped to it
     mt, mc = take_mfcc(wav.samples, basis=basis)
     targets = make_targets(names, [iv.start_s for iv in intervals], [iv.end_s for iv in intervals], mt, mc)
     return targets, frame_grid(wav.duration_s, fps)

@@ -87,7 +87,7 @@ def test_full_cli_workflow(tmp_path, demo_corpus):
     r = avdb("evaluate", "--db", db)
     assert r.returncode == 0 and r.stderr.count("warning: ") == 1, r.stderr
     assert ("run 'paper' holds 2 of the test split's 3 takes, so its test scores leave 1 out — "
-            "`avdb synth --split test --run paper` synthesizes them") in r.stderr
+            "`avdb synth --split test --run paper --method paper` synthesizes them") in r.stderr
     assert "train 8, validation 4, test 2" in avdb("split", "--set", "s001_r2=train", "--db", db).stdout
     r = avdb("report", "-o", tmp_path / "rep", "--db", db)
     assert r.returncode == 0 and (tmp_path / "rep" / "index.html").exists()

@@ -616,6 +616,8 @@ def test_a_split_that_would_leave_nothing_to_train_on_is_refused(synth_store, tm
     (["evaluate", "--sweep", "lead_ms=-1000"], "lead_ms=-1000.0 must be between -200 and 200"),
     (["evaluate", "--sweep", "alpha=0,,1"], "--sweep 'alpha=0,,1': value 2 is empty"),
     (["evaluate", "--sweep", "candidates=1.5"], "values must be whole numbers"),
+    (["evaluate", "--sweep", "guide_weight=inf"], "guide_weight=inf must be a finite number ≥ 0"),
+    (["evaluate", "--labels", "--reference", ".", "--method", "paper"], "--labels --reference scores the store's own"),
     # named by the option the user typed (they said "candidates and prefilter must be …", "alpha=2.0 …")
     (["synth", "--split", "test", "--candidates", "0"], "--candidates 0: must be at least 1 (the units kept"),
     (["synth", "--split", "test", "--alpha", "2"], "--alpha 2.0: must be between 0 and 1 (0: the join cost"),

@@ -29,8 +29,12 @@ def test_a_video_without_sound_and_a_broken_m4a_are_one_line(demo_corpus, tmp_pa
     encode(tmp_path / "silent.mp4", wav.samples, wav.rate, video=True, audio=False)
     with pytest.raises(InputError) as err:
         read_wav(tmp_path / "silent.mp4")
-    assert str(err.value) == (f"{tmp_path / 'silent.mp4'}: holds no sound track (only video or pictures) — "
-                              "give a recording of the voice")
+    assert str(err.value) == f"{tmp_path / 'silent.mp4'}: a video without a sound track — give a recording of the voice"
+    # raw bytes and text FFmpeg opens as pictures are not called videos: libsndfile's own message stands
+    for name, data in (("x.raw", np.random.default_rng(0).bytes(40_000)), ("notes.txt", b"hello\n" * 500)):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(InputError, match="not a readable audio file"):
+            read_wav(tmp_path / name)
     encode(tmp_path / "ok.m4a", wav.samples, wav.rate)
     data = (tmp_path / "ok.m4a").read_bytes()
     for cut, what in ((data[:len(data) // 3], "cut"), (data[:64] + bytes(len(data) - 64), "zeroed")):

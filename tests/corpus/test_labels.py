@@ -70,6 +70,7 @@ def test_garbage_is_not_a_textgrid(tmp_path):
 
 @pytest.mark.parametrize("keep, what", [
     (3, "its header stops before the first tier"),
+    (8, "the header declares 2 tiers, and the file holds 0"),
     (10, "tier 1 stops before its intervals count"),
     (21, "tier 'phones' declares 3 intervals, and the file holds 1 of them whole"),
     (22, "tier 'phones' declares 3 intervals, and the file holds 2 of them whole"),
@@ -133,4 +134,5 @@ def test_a_session_labelled_by_mfa_in_ipa_imports_the_same_phones(demo_corpus):
         arpabet = read_textgrid(tg).tier("phones")
         ipa = [Interval(iv.start_s, iv.end_s, as_mfa_ipa(iv.label)) for iv in arpabet]
         assert [r[1:] for r in phone_rows(ipa)] == [r[1:] for r in phone_rows(arpabet)], tg.name
-    assert phone_rows([Interval(0, 1, "spn")])[0][1] == "sil"
+    # MFA's spn (a word it could not spell: spoken, the mouth moves) is not silence where units are made
+    assert phone_rows([Interval(0, 1, "spn")])[0][1] == "spn" and phone_rows([Interval(0, 1, "")])[0][1] == "sil"

@@ -126,8 +126,9 @@ def test_a_piped_audio_file_of_any_kind_is_named_and_raw_samples_are_not(tmp_pat
     heads["an MP4/M4A"] = (tmp_path / "x.m4a").read_bytes()[:12]
     for kind, head in heads.items():
         assert container_of(head) == kind
-    raw = (y * 32767).astype("<i2").tobytes()          # raw samples, from any even offset, are not a file
-    assert all(container_of(raw[k:k + 12]) is None for k in range(0, 4000, 2))
+    # raw samples are not a file: full-scale noise (every byte value occurs), from any even offset
+    raw = np.random.default_rng(0).integers(-32768, 32768, 50_000).astype("<i2").tobytes()
+    assert all(container_of(raw[k:k + 12]) is None for k in range(0, len(raw) - 12, 2))
 
 
 @pytest.mark.parametrize("piped", ["a WAV file", "nothing"])

@@ -35,6 +35,9 @@ class Recorded:
         self.frames.append((k, t, phone, np.array(weights)))
         self.inner.send(k, t, phone, latency_ms, weights)
 
+    def complete(self):
+        self.inner.complete()
+
     def close(self):
         self.inner.close()
 
@@ -206,3 +209,20 @@ def test_a_microphone_stream_stopped_by_ctrl_c_or_sigterm_ends_as_a_file_does(li
     assert len(t) == r.sent and r.sent + r.dropped == r.frames and t == sorted(t)
     assert t[-1] >= r.audio_s - 1 / 60 and r.frames >= r.audio_s * 60  # every frame heard was decided
     assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_stream_that_sent_no_frame_leaves_its_own_empty_file(tmp_path):
+    """The file opens at the first frame (a refused stream leaves an existing file as it was); a
+    stream that ended well with every frame dropped must not leave the previous stream's frames."""
+    from avdb.live.targets import JsonlTarget
+
+    out = tmp_path / "x.jsonl"
+    out.write_text("the last stream's frames\n")
+    failed = JsonlTarget(str(out))
+    failed.close()                                   # (refused before any frame)
+    assert out.read_text() == "the last stream's frames\n"
+    ended = JsonlTarget(str(out))
+    ended.complete()
+    ended.close()
+    assert out.read_text() == ""
+
