@@ -130,16 +130,18 @@ class SelectConfig:
 
     def __post_init__(self):
         if not 0.0 <= self.alpha <= 1.0:
-            raise ConfigError(f"alpha={self.alpha} must be between 0 and 1")
+            raise ConfigError(f"alpha={self.alpha} must be between 0 and 1", key="alpha",
+                              problem="must be between 0 and 1")
         for name in ("candidates", "prefilter"):
             if getattr(self, name) < 1:
-                raise ConfigError(f"{name}={getattr(self, name)} must be at least 1")
+                raise ConfigError(f"{name}={getattr(self, name)} must be at least 1", key=name,
+                                  problem="must be at least 1")
         for lever in _LEVERS:                # each lever within the values that mean something
             lo, hi = lever.bounds
             v = getattr(self, lever.name)
             if lever.is_lever and not (lo <= v <= hi and abs(v) != float("inf")):    # (nan compares false)
                 within = f"a finite number ≥ {lo:g}" if hi == float("inf") else f"between {lo:g} and {hi:g}"
-                raise ConfigError(f"{lever.name}={v} must be {within}")
+                raise ConfigError(f"{lever.name}={v} must be {within}", key=lever.name, problem=f"must be {within}")
         if self.method not in ("paper", "avdb"):
             raise ConfigError(f"method={self.method!r} must be 'paper' or 'avdb'")
         if self.window_model not in ("ridge", "mlp"):

@@ -44,4 +44,9 @@ class StoreBusy(StoreError):
 
 
 class ConfigError(AvdbError):
-    """An unknown or invalid configuration key or value."""
+    """An unknown or invalid configuration key or value. ``key`` names the field when one value is
+    out of range, and ``problem`` says what it must be (a command names its own option with them)."""
+
+    def __init__(self, message: str, *, key: str | None = None, problem: str | None = None):
+        super().__init__(message)
+        self.key, self.problem = key, problem

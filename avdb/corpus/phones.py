@@ -53,17 +53,15 @@ IPA_TO_ARPABET: dict[str, str] = {
     "ə": "ah", "ʌ": "ah", "ɐ": "ah", "ɚ": "er", "ɝ": "er", "ɜ": "er", "ɵ": "ow", "ɨ": "ih",
 }
 _MODIFIERS = set("ʰʲʷˠˤːˑ̩̯̪̥̃̚ʼ")      # aspiration, palatalisation, length, syllabicity, nasalisation …
-FILLERS = frozenset({"spn", "+nsn+", "+spn+", "[noise]", "[speech]", "[laughter]", "<s>", "</s>", "(null)",
+FILLERS = frozenset({"+nsn+", "[noise]", "[speech]", "[laughter]", "<s>", "</s>", "(null)",
                      "<eps>", "<unk>", "noise", "breath", "lg", "ns", "br", "cg", "ls", "sl"})
+SPOKEN_NOISE = frozenset({"spn", "+spn+"})    # MFA's / Kaldi's phone of an out-of-vocabulary word: speech
 
 
 def ipa_base(label: str) -> str:
     """``label`` in NFD with diacritics and length marks removed (``tʲ`` → ``t``, ``ɑː`` → ``ɑ``)."""
     return "".join(c for c in unicodedata.normalize("NFD", label) if c not in _MODIFIERS
                    and not unicodedata.combining(c))
-
-
-SPOKEN_NOISE = frozenset({"spn", "+spn+"})    # MFA's / Kaldi's phone of an out-of-vocabulary word: speech
 
 
 def avdb_phone(label: str, phone_map: str = "", *, spoken_noise: str = "sil") -> str:

@@ -37,8 +37,7 @@ def reuse_or_create_run(conn, name: str, split: str, config_json: str, *, kind: 
                         log: dict | None = None) -> int:
     """Run ``name`` for ``split``: the same run when its config and kind are the same (this split's
     takes and every evaluation cleared, other splits kept), else a new run in its place."""
-    row = conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json, s.synth_runs.c.kind)
-                       .where(s.synth_runs.c.name == name)).first()
+    row = _stored_run(conn, name)
     if row is None or _other_settings(row, config_json, kind):
         return create_run(conn, name, split, config_json, kind=kind, log=log)
     rid = int(row[0])
@@ -49,6 +48,12 @@ def reuse_or_create_run(conn, name: str, split: str, config_json: str, *, kind: 
     return rid
 
 
+def _stored_run(conn, name: str):
+    """(id, config JSON, kind) of the stored run ``name``, or None."""
+    return conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json, s.synth_runs.c.kind)
+                        .where(s.synth_runs.c.name == name)).first()
+
+
 def _other_settings(row, config_json: str, kind: str) -> bool:
     """A stored run (id, config JSON, kind) made with other settings than these: reusing its name
     replaces it (:func:`reuse_or_create_run`)."""
@@ -57,15 +62,14 @@ def _other_settings(row, config_json: str, kind: str) -> bool:
 
 def replaces_run(conn, name: str, config_json: str, *, kind: str = "user") -> bool:
     """Whether :func:`reuse_or_create_run` with these settings would replace a stored run ``name``."""
-    row = conn.execute(sa.select(s.synth_runs.c.id, s.synth_runs.c.config_json, s.synth_runs.c.kind)
-                       .where(s.synth_runs.c.name == name)).first()
+    row = _stored_run(conn, name)
     return row is not None and _other_settings(row, config_json, kind)
 
 
 def run_kind(conn, name: str) -> str | None:
     """The kind of stored run ``name`` ('user', 'sweep', 'ablation', 'tune'), None if there is none."""
-    row = conn.execute(sa.select(s.synth_runs.c.kind).where(s.synth_runs.c.name == name)).first()
-    return None if row is None else (row[0] or "user")
+    row = _stored_run(conn, name)
+    return None if row is None else (row[2] or "user")
 
 
 def clear_evaluations(conn, run_id: int) -> None:

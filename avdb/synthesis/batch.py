@@ -94,11 +94,8 @@ class BatchResult:
         """How the written inputs were labelled, counted: "2 from TextGrids, 1 aligned (generic)"."""
         from collections import Counter
 
-        from avdb.wording import plural
-
         counts = Counter(r.labels for r in self.items if not r.error)
-        return ", ".join(f"{n} from TextGrids" if how == "labels" else f"{n} {how}" for how, n in counts.items()
-                         ) if counts else plural(0, "input")
+        return ", ".join(f"{n} from TextGrids" if how == "labels" else f"{n} {how}" for how, n in counts.items())
 
     def to_text(self) -> str:
         from avdb.wording import listing, plural
@@ -109,9 +106,8 @@ class BatchResult:
         else:
             lines = [f"synthesized {ok} of {plural(len(self.items), 'input')} ({self.speech_s:.1f} s of speech) in "
                      f"{self.seconds:.2f} s ({self.speech_s / max(self.seconds, 1e-9):.1f}x real time, "
-                     f"{self.engine}); units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()])}"]
-        if ok:
-            lines.append(f"labels: {self.labelled()}")
+                     f"{self.engine}); units of {listing([f'{k} ({v})' for k, v in self.unit_speakers.items()])}",
+                     f"labels: {self.labelled()}"]
         lines += [f"failed: {f.error}" for f in self.failed]
         return "\n".join(lines)
 

@@ -148,11 +148,11 @@ def _config(store: Store, method: str, *, alpha: float | None, candidates: int |
     try:
         return store_config(store, method, alpha=alpha, candidates=candidates)
     except ConfigError as exc:
-        for option, value in (("alpha", alpha), ("candidates", candidates)):
-            if value is not None and str(exc).startswith(f"{option}="):
-                hint = (" (0: the join cost alone, 1: the target cost alone; Eq. 2)" if option == "alpha"
-                        else " (the units kept per target after the pre-filter)")
-                raise AvdbError(f"--{option} {value}: {str(exc).split(' ', 1)[1]}{hint}") from None
+        hints = {"alpha": (alpha, " (0: the join cost alone, 1: the target cost alone; Eq. 2)"),
+                 "candidates": (candidates, " (the units kept per target after the pre-filter)")}
+        value, hint = hints.get(exc.key or "", (None, ""))
+        if value is not None:
+            raise AvdbError(f"--{exc.key} {value}: {exc.problem}{hint}") from None
         raise
 
 
