@@ -76,7 +76,13 @@ def test_stream_reads_pcm_from_standard_input_in_a_real_process(live_store, test
 def _paced_into(proc, pcm: bytes) -> tuple[bytes, bytes]:
     """Write ``pcm`` into ``proc``'s standard input at the pace it plays, from the moment the stream
     is ready (its target's notice on stderr), as a capture program does; its stdout and stderr."""
+    import select
+
     assert proc.stdin is not None and proc.stderr is not None
+    if not select.select([proc.stderr], [], [], 120)[0]:        # bounded: a stream that never gets ready fails
+        proc.kill()
+        proc.communicate()
+        pytest.fail("avdb stream said nothing in 120 s")
     first = proc.stderr.readline()                   # "sending VMC to … over UDP …": the model is loaded
     start, step = time.perf_counter(), 640           # 20 ms of samples, written at the pace they play
     for k in range(0, len(pcm), step):
